@@ -1,0 +1,82 @@
+cmake_minimum_required(VERSION 3.18)
+# The version lives here only; pyproject.toml reads it with a regex.
+project(quadpath VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(QUADPATH_BUILD_TESTS "Build the GoogleTest suite" OFF)
+option(QUADPATH_BUILD_PYTHON "Build the pybind11 module _core" ${SKBUILD})
+option(QUADPATH_BUILD_APPS "Build the LCM executables (quadpath-node, ...)" ON)
+option(QUADPATH_BUILD_BENCHMARKS "Build the C++ benchmarks" OFF)
+option(QUADPATH_WERROR "Treat warnings as errors on quadpath's own targets" OFF)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+# Warnings for quadpath's own targets only (never for consumers).
+add_library(quadpath_warnings INTERFACE)
+target_compile_options(quadpath_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${QUADPATH_WERROR}>:-Werror>)
+
+# ---- core: the math. No I/O, clocks, threads, LCM or pybind11 in here. ----
+file(GLOB QUADPATH_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/*.cpp)
+add_library(quadpath_core STATIC ${QUADPATH_CORE_SOURCES})
+add_library(quadpath::core ALIAS quadpath_core)
+set_target_properties(quadpath_core PROPERTIES EXPORT_NAME core OUTPUT_NAME quadpath_core)
+target_include_directories(quadpath_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(quadpath_core PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:quadpath_warnings>)
+# Eigen's run-time malloc check, switched on for the library itself inside the build tree, so the
+# allocation tests catch any dynamic Eigen allocation in update(). Installed consumers do not get it.
+target_compile_definitions(quadpath_core PUBLIC $<BUILD_INTERFACE:EIGEN_RUNTIME_NO_MALLOC>)
+
+include(GNUInstallDirs)
+
+# ---- Python module ----
+if(QUADPATH_BUILD_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  file(GLOB QUADPATH_BINDING_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bindings/*.cpp)
+  pybind11_add_module(_core ${QUADPATH_BINDING_SOURCES})
+  target_link_libraries(_core PRIVATE quadpath_core quadpath_warnings)
+  target_compile_definitions(_core PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
+  install(TARGETS _core LIBRARY DESTINATION quadpath COMPONENT python)
+endif()
+
+# ---- apps (LCM node, simulated vehicle): own their clocks and sockets ----
+if(QUADPATH_BUILD_APPS AND EXISTS ${PROJECT_SOURCE_DIR}/cpp/apps/CMakeLists.txt)
+  add_subdirectory(cpp/apps)
+endif()
+
+# ---- tests ----
+if(QUADPATH_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB QUADPATH_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/*.cpp)
+  add_executable(quadpath_tests ${QUADPATH_TEST_SOURCES})
+  target_link_libraries(quadpath_tests PRIVATE quadpath_core quadpath_warnings GTest::gtest GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(quadpath_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+if(QUADPATH_BUILD_BENCHMARKS AND EXISTS ${PROJECT_SOURCE_DIR}/benchmarks/CMakeLists.txt)
+  add_subdirectory(benchmarks)
+endif()
+
+# ---- install: headers, library and a CMake package for find_package(quadpath) ----
+install(DIRECTORY cpp/include/quadpath DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT devel)
+install(TARGETS quadpath_core EXPORT quadpathTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT devel)
+install(EXPORT quadpathTargets NAMESPACE quadpath:: FILE quadpathTargets.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadpath COMPONENT devel)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/quadpathConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/quadpathConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadpath)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/quadpathConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/quadpathConfig.cmake ${PROJECT_BINARY_DIR}/quadpathConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadpath COMPONENT devel)

@@ -1,0 +1,12 @@
+// The _core extension module: one bind_<area>() per area; no logic here.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+void bind_core(py::module_& m);
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "quadpath C++ core: path-following control (Gandolfo et al. 2017)";
+  m.attr("__version__") = QUADPATH_VERSION;
+  bind_core(m);
+}

@@ -1,0 +1,31 @@
+"""quadpath: energy-aware path following for multirotors (Gandolfo et al., IEEE TCST 2017).
+
+The C++ core (``quadpath._core``) is re-exported here; pure-Python conveniences live beside it.
+"""
+from ._core import (  # noqa: F401
+    __version__,
+    ControllerConfig,
+    ControllerGains,
+    ControllerOutput,
+    Path,
+    PathFollowingController,
+    PathOptions,
+    PathPoint,
+    SpeedMode,
+    SpeedProfile,
+    SpeedProfileParams,
+    Status,
+    YawMode,
+    body_to_world,
+    closest_points,
+    jacobian,
+    jacobian_inverse,
+    kinematic_step,
+    path_curvature,
+    simulate_kinematic,
+    speed_from_curvature,
+    world_to_body,
+    wrap_angle,
+)
+from . import paths  # noqa: F401
+from .errors import QuadpathError  # noqa: F401
