@@ -1,0 +1,98 @@
+#pragma once
+/// LiPo battery as a Thevenin equivalent circuit (models.md section 4): OCV(SOC) per cell (default the
+/// Gandolfo [24] polynomial), series resistance R0 and up to two RC branches per cell, N_s cells in series,
+/// coulomb-counted SOC. Under a constant-power load P the current solves P = V I with
+/// V = N_s (OCV - R0 I - sum V_j):  I = (E - sqrt(E^2 - 4 R P)) / (2 R), E = N_s (OCV - sum V_j), R = N_s R0;
+/// no real root = the pack cannot deliver P (voltage collapse), reported as a status.
+#include <array>
+#include <string>
+
+namespace quadpath {
+
+/// Number of coefficients of the OCV polynomial (7th order).
+inline constexpr int kOcvOrder = 8;
+
+/// Parameters of the equivalent circuit. Resistances are per cell; the pack has `series_cells` cells.
+struct BatteryParams {
+  int series_cells{3};        ///< N_s: 3S, the paper's 11.1 V pack (Section II).
+  double capacity{1.05};      ///< Q [Ah]: the paper's 1050 mAh pack (Section II, models.md section 4).
+  double r0{0.025};           ///< Series resistance R0 per cell [Ohm]; models.md section 4 suggests 20-30 mOhm [E].
+  std::array<double, 2> rc_resistance{0.015, 0.0};      ///< R_j per cell [Ohm]; branch 1: 10-20 mOhm, models.md section 4 [E]; 0 disables a branch.
+  std::array<double, 2> rc_time_constant{20.0, 100.0};  ///< tau_j = R_j C_j [s]; branch 1: 10-30 s, models.md section 4 [E].
+  /// OCV per cell, ascending powers of SOC in [0, 1] [V]: the Gandolfo [24] polynomial as published in sim4cd,
+  /// models.md section 4 (SOC 0 -> 2.588 V, 1 -> 4.217 V).
+  std::array<double, kOcvOrder> ocv_coefficients{2.5881836050934073,  19.977045504620776, -140.6535733701412,
+                                                 515.4239704625197,   -1057.4258331010678, 1226.7602703659068,
+                                                 -750.1861137479827,  187.73276915201495};
+  double initial_soc{1.0};         ///< SOC at construction / reset [0-1] (the paper starts every flight full).
+  double cutoff_cell_voltage{3.0}; ///< Terminal voltage per cell at which the pack counts as empty [V]; estimate (common LiPo cut-off).
+
+  /// Throws std::invalid_argument naming the first bad field (e.g. "capacity must be > 0, got -1").
+  void validate() const;
+};
+
+/// Preset by name: "ardrone2_3s1050" (alias "3s1050", "ardrone2"): 3S 1050 mAh 11.1 V, the paper's pack.
+/// Throws std::invalid_argument for an unknown name.
+[[nodiscard]] BatteryParams battery_preset(const std::string& name);
+
+/// Outcome of one battery step.
+enum class BatteryStatus {
+  Ok,             ///< Load delivered.
+  Empty,          ///< SOC reached 0 or the terminal voltage fell below the cut-off (load delivered this step).
+  Overload,       ///< The pack cannot deliver the requested power (E^2 < 4 R P): state unchanged.
+  InvalidInput,   ///< NaN/inf load, negative power or dt <= 0: state unchanged.
+};
+
+/// Battery state after the last step. "Consumed" figures count from construction / reset.
+struct BatteryState {
+  double time{0.0};             ///< Time integrated so far [s].
+  double soc{1.0};              ///< State of charge [0-1].
+  double voltage{0.0};          ///< Terminal voltage of the pack [V].
+  double open_circuit_voltage{0.0};  ///< N_s OCV(SOC) [V].
+  double current{0.0};          ///< Discharge current (positive out of the pack) [A].
+  double power{0.0};            ///< Delivered electrical power V I [W].
+  std::array<double, 2> rc_voltage{0.0, 0.0};  ///< Polarisation voltage V_j of each branch, per cell [V].
+  double consumed_soc{0.0};     ///< Consumed SOC, initial - current [0-1] (x100 for the paper's %).
+  double consumed_energy{0.0};  ///< Delivered energy, integral of V I [Wh].
+  double consumed_charge{0.0};  ///< Delivered charge, integral of I [mAh].
+  BatteryStatus status{BatteryStatus::Ok};
+};
+
+/// The battery model, stepped one fixed step at a time with a load held constant over the step (zero-order
+/// hold; exact RC update V_j <- V_j e^(-dt/tau_j) + R_j (1 - e^(-dt/tau_j)) I). Construct once (validates,
+/// may throw); steps allocate nothing and throw nothing.
+class Battery {
+ public:
+  explicit Battery(const BatteryParams& params = {});
+
+  /// Draws constant electrical power P [W] for dt [s]. Overload / InvalidInput leave the state unchanged.
+  [[nodiscard]] BatteryStatus step_power(double power, double dt) noexcept;
+  /// Draws constant current I [A] (negative = charge) for dt [s].
+  [[nodiscard]] BatteryStatus step_current(double current, double dt) noexcept;
+
+  /// Current state.
+  [[nodiscard]] const BatteryState& state() const noexcept { return state_; }
+  /// Back to `soc` [0-1] at rest (RC branches relaxed, counters zeroed). Throws std::invalid_argument outside [0, 1].
+  void reset(double soc);
+  /// Back to params().initial_soc at rest.
+  void reset() noexcept;
+
+  /// OCV of one cell at `soc` (clamped to [0, 1]) [V].
+  [[nodiscard]] double cell_ocv(double soc) const noexcept;
+  /// Current the pack would draw for power P [W] in its present state, or NaN if it cannot deliver it [A].
+  [[nodiscard]] double current_for_power(double power) const noexcept;
+  /// Largest power the pack can deliver in its present state, E^2 / (4 R) [W].
+  [[nodiscard]] double max_power() const noexcept;
+  [[nodiscard]] const BatteryParams& params() const noexcept { return params_; }
+
+ private:
+  [[nodiscard]] double polarisation() const noexcept;  // sum of V_j per cell
+  void advance(double current, double dt) noexcept;
+
+  BatteryParams params_;
+  BatteryState state_;
+  std::array<double, 2> decay_cache_dt_{-1.0, -1.0};
+  std::array<double, 2> decay_cache_{0.0, 0.0};
+};
+
+}  // namespace quadpath

@@ -1,0 +1,149 @@
+#pragma once
+/// Closed-loop simulation of the paper's setup (Fig. 3 / Fig. 4 of Gandolfo et al. 2017): the path-following
+/// controller of eq. (2) at its own rate, the adaptation stage of Section V, the vehicle dynamics at >= 500 Hz,
+/// the power model and the LiPo battery, with the paper's stop conditions and a record of every signal.
+#include <array>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "quadpath/adaptation.hpp"
+#include "quadpath/battery.hpp"
+#include "quadpath/controller.hpp"
+#include "quadpath/power.hpp"
+#include "quadpath/vehicle.hpp"
+
+namespace quadpath {
+
+/// Everything a SimulatedVehicle is made of (defaults: the ardrone2 preset and the paper's 3S 1050 mAh pack).
+struct SimulatedVehicleConfig {
+  VehicleParams vehicle{};
+  PidAdaptationParams adaptation{};
+  PowerParams power{};
+  BatteryParams battery{};
+};
+
+/// Outcome of one SimulatedVehicle step.
+struct SimulatedVehicleStatus {
+  VehicleStatus vehicle{VehicleStatus::Ok};
+  BatteryStatus battery{BatteryStatus::Ok};
+};
+
+/// A vehicle flown by body velocity commands: adaptation stage -> vehicle dynamics -> power -> battery.
+/// The unit the LCM simulated vehicle and the Simulator both step. step() allocates nothing, throws nothing.
+class SimulatedVehicle {
+ public:
+  /// Validates every part (std::invalid_argument naming the field); uses the PID adaptation of Fig. 4.
+  explicit SimulatedVehicle(const SimulatedVehicleConfig& config = {});
+  /// Same, with another adaptation stage (another vehicle's inner loop, Section V).
+  SimulatedVehicle(const SimulatedVehicleConfig& config, std::unique_ptr<AdaptationStage> adaptation);
+
+  /// Runs the adaptation stage once for the body velocity command u_c = [v_axc, v_ayc, v_azc, w_azc]
+  /// [m/s, rad/s] over the control period dt [s]; the resulting low-level command is held until the next call.
+  void set_velocity_command(const Vector4d& command_body, double dt) noexcept;
+  /// Holds a low-level command directly (bypasses the adaptation stage).
+  void set_attitude_command(const AttitudeCommand& command) noexcept;
+  /// Integrates dynamics, power and battery over dt [s] with the held command.
+  [[nodiscard]] SimulatedVehicleStatus step(double dt) noexcept;
+  /// set_velocity_command(command_body, dt) then step(dt): one call per step for a real-time loop.
+  [[nodiscard]] SimulatedVehicleStatus step(const Vector4d& command_body, double dt) noexcept;
+
+  /// Hover at pose [x, y, z, psi], battery back to its initial SOC, adaptation reset.
+  void reset(const Vector4d& pose) noexcept;
+
+  [[nodiscard]] const Vehicle& vehicle() const noexcept { return vehicle_; }
+  [[nodiscard]] const Battery& battery() const noexcept { return battery_; }
+  [[nodiscard]] const PowerModel& power_model() const noexcept { return power_; }
+  [[nodiscard]] const AdaptationStage& adaptation() const noexcept { return *adaptation_; }
+  /// The low-level command currently held.
+  [[nodiscard]] const AttitudeCommand& attitude_command() const noexcept { return attitude_command_; }
+  /// Electrical power drawn in the last step [W].
+  [[nodiscard]] double power() const noexcept { return power_w_; }
+  [[nodiscard]] const SimulatedVehicleConfig& config() const noexcept { return config_; }
+
+ private:
+  SimulatedVehicleConfig config_;
+  Vehicle vehicle_;
+  PowerModel power_;
+  Battery battery_;
+  std::unique_ptr<AdaptationStage> adaptation_;
+  AttitudeCommand attitude_command_{};
+  double power_w_{0.0};
+};
+
+/// Why a simulated flight stopped.
+enum class StopReason {
+  Duration,        ///< The configured duration elapsed.
+  Distance,        ///< The travelled distance (TD) reached the target.
+  TrackingError,   ///< Distance to the path above the limit: the paper's "forced landing" (Table III, 3 m/s).
+  BatteryEmpty,    ///< SOC 0 or terminal voltage below the cut-off.
+  BatteryOverload, ///< The battery could not deliver the demanded power (voltage collapse).
+  EndOfPath,       ///< Open path: the controller reached its end and the vehicle stopped there.
+  InvalidState,    ///< NaN/inf appeared in the state.
+};
+
+/// Settings of a closed-loop run.
+struct SimulationConfig {
+  double dynamics_rate{1000.0};   ///< Vehicle / battery integration rate [Hz] (>= 500).
+  double controller_rate{50.0};   ///< Controller + adaptation rate [Hz]; estimate of the paper's WiFi loop (30-100 Hz).
+  double duration{60.0};          ///< Maximum simulated time [s] (Tables II/III: 80 s / 180 s).
+  double max_distance{std::numeric_limits<double>::infinity()};  ///< Stop at this travelled distance [m] (Tables I/IV: 500 m).
+  double max_tracking_error{1.0}; ///< Forced landing above this distance to the path [m]; estimate (paper: RMSE 1.25 m failed); inf disables.
+  double error_check_delay{0.0};  ///< The tracking-error stop is armed after this time [s].
+  bool stop_when_battery_empty{true};  ///< Stop on BatteryStatus::Empty.
+  bool start_on_path{true};       ///< Start hovering at the path's first point, yaw along its tangent.
+  Vector4d initial_pose{Vector4d::Zero()};  ///< Start pose [x, y, z, psi] when start_on_path is false [m, rad].
+  int record_every{1};            ///< Record every n-th controller step (1 = at the controller rate).
+
+  /// Throws std::invalid_argument naming the first bad field.
+  void validate() const;
+};
+
+/// Columns of the flight record, one row per recorded controller step.
+enum class RecordColumn : int {
+  Time, X, Y, Z, Yaw,
+  VxWorld, VyWorld, VzWorld,
+  VaxMeasured, VayMeasured, VazMeasured, WazMeasured,
+  VaxCommand, VayCommand, VazCommand, WazCommand,
+  DesiredSpeed, ErrorX, ErrorY, ErrorZ, ErrorYaw, PathDistance, Progress,
+  XRef, YRef, ZRef, YawRef,
+  Roll, Pitch, RollCommand, PitchCommand, Thrust, Airspeed,
+  Power, Current, Voltage, Soc, EnergyWh, ChargeMah, Travelled,
+  ControllerStatus,
+  Count
+};
+/// Number of record columns.
+inline constexpr int kRecordColumns = static_cast<int>(RecordColumn::Count);
+/// Column names, snake_case, unit-suffixed where useful (e.g. "time", "x", "v_ax", "power_w", "soc").
+[[nodiscard]] const std::array<const char*, kRecordColumns>& record_column_names() noexcept;
+
+/// Metrics of a flight (the paper's table columns plus time and mean speed).
+struct FlightMetrics {
+  double time{0.0};             ///< Flight time [s].
+  double distance{0.0};         ///< Travelled distance TD, integral of |ground velocity| [m].
+  double mean_speed{0.0};       ///< TD / time [m/s].
+  double rmse{0.0};             ///< RMS distance to the path over the recorded rows [m].
+  double max_error{0.0};        ///< Largest distance to the path [m].
+  double consumed_soc{0.0};     ///< Consumed SOC [0-1] (x100 = the paper's "consumed energy [%]").
+  double consumed_energy{0.0};  ///< Delivered energy [Wh].
+  double consumed_charge{0.0};  ///< Delivered charge [mAh].
+  double final_soc{0.0};        ///< SOC at the end [0-1].
+  double mean_power{0.0};       ///< Mean electrical power [W].
+  StopReason stop_reason{StopReason::Duration};
+};
+
+/// A finished run: the record (rows x kRecordColumns, row-major) and its metrics.
+struct SimulationResult {
+  Eigen::Matrix<double, Eigen::Dynamic, kRecordColumns, Eigen::RowMajor> record;
+  FlightMetrics metrics{};
+};
+
+/// Flies `controller` with `vehicle` under `config` (validated; may throw std::invalid_argument). The record is
+/// allocated once before the loop; the loop itself allocates nothing. The vehicle is reset at the start pose
+/// and the controller reset.
+[[nodiscard]] SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle& vehicle,
+                                        const SimulationConfig& config);
+
+}  // namespace quadpath

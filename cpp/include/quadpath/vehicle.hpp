@@ -1,0 +1,123 @@
+#pragma once
+/// Translational rigid-body dynamics of a multirotor flown through its onboard attitude loops: thrust follows
+/// the tilt (Fig. 1 of Gandolfo et al. 2017: a faster flight tilts more and needs more thrust), linear rotor
+/// drag plus quadratic body drag, first-order responses of the onboard pitch/roll, vertical-speed and yaw-rate
+/// loops, tilt / rate / thrust limits, optional constant wind and velocity-sensor noise.
+///
+/// Frames: world x-y-z with z up (the paper's frame, z = altitude); body x forward, y left, z up (FLU);
+/// attitude as Z-Y-X Euler angles (yaw psi, pitch theta, roll phi). Positive pitch tilts the thrust toward
+/// +x_body (accelerates forward); positive roll tilts it toward -y_body (accelerates to the right).
+#include <cstdint>
+#include <random>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "quadpath/kinematics.hpp"
+
+namespace quadpath {
+
+/// Commands accepted by the onboard (low-level) loops of an AR.Drone-like vehicle, models.md section 2.
+struct AttitudeCommand {
+  double roll{0.0};            ///< Roll angle command phi_c [rad] (positive: accelerate toward -y_body).
+  double pitch{0.0};           ///< Pitch angle command theta_c [rad] (positive: accelerate toward +x_body).
+  double vertical_speed{0.0};  ///< Vertical speed command v_azc, world z [m/s].
+  double yaw_rate{0.0};        ///< Yaw rate command w_azc [rad/s].
+};
+
+/// Physical and onboard-loop parameters of a multirotor. Plain values; validate() checks them once.
+struct VehicleParams {
+  double mass{0.380};                   ///< Take-off mass [kg]; AR.Drone 2.0 outdoor hull, models.md section 2 (Paparazzi AR_Drone2.xml).
+  double gravity{9.81};                 ///< Gravitational acceleration [m/s^2].
+  double air_density{1.225};            ///< Air density rho [kg/m^3] (ISA sea level).
+  double rotor_drag{0.58};              ///< Linear (rotor) drag coefficient per unit mass on horizontal airspeed [1/s]; tum_ardrone model, models.md section 2.
+  double body_drag_area{0.0151};        ///< Body drag area Cd*A [m^2]; Paparazzi JSBSim model, models.md section 2.
+  double max_thrust{6.24};              ///< Total maximum thrust [N]; 4 x 1.56 N, Paparazzi simple_ardrone2.xml, models.md section 2.
+  double attitude_time_constant{0.1};   ///< First-order time constant of the onboard pitch/roll loops [s]; tum_ardrone (10 1/s), models.md section 2.
+  double max_tilt{0.35};                ///< Limit on |pitch| and |roll| commands [rad]; estimate within the 0.52 rad maximum setting, models.md section 2.
+  double max_tilt_rate{3.5};            ///< Limit on the pitch/roll rate [rad/s]; estimate (35 deg step in 0.1 s, tum_ardrone), models.md section 2.
+  double vertical_time_constant{0.7};   ///< First-order time constant of the onboard vertical-speed loop [s]; tum_ardrone (1.4 1/s), models.md section 2.
+  double max_vertical_speed{2.0};       ///< Limit on |vertical speed command| [m/s]; AR.Drone SDK, models.md section 2.
+  double yaw_time_constant{0.1};        ///< First-order time constant of the onboard yaw-rate loop [s]; tum_ardrone (10 1/s), models.md section 2.
+  double max_yaw_rate{1.75};            ///< Limit on |yaw rate command| [rad/s]; estimate (AR.Drone SDK default ~100 deg/s).
+  Vector3d wind_world{Vector3d::Zero()};  ///< Constant wind velocity, world frame [m/s].
+  double velocity_noise_std{0.0};       ///< Std. dev. of white noise on the measured body velocities [m/s] (0 = exact).
+  std::uint64_t seed{1};                ///< Seed of the velocity-noise generator.
+
+  /// Throws std::invalid_argument naming the first bad field (non-finite, non-positive where required, ...).
+  void validate() const;
+};
+
+/// Preset parameters by name: "ardrone2" (AR.Drone 2.0, 0.38 kg outdoor hull, models.md section 2).
+/// Throws std::invalid_argument for an unknown name.
+[[nodiscard]] VehicleParams vehicle_preset(const std::string& name);
+
+/// The AR.Drone 2.0 preset (the defaults of VehicleParams).
+[[nodiscard]] inline VehicleParams ardrone2_params() { return VehicleParams{}; }
+
+/// Full state of the simulated vehicle.
+struct VehicleState {
+  double time{0.0};                              ///< Simulated time [s].
+  Vector3d position_world{Vector3d::Zero()};     ///< Position [m].
+  Vector3d velocity_world{Vector3d::Zero()};     ///< Ground velocity, world frame [m/s].
+  double roll{0.0};                              ///< Roll phi [rad].
+  double pitch{0.0};                             ///< Pitch theta [rad].
+  double yaw{0.0};                               ///< Yaw psi, wrapped to (-pi, pi] [rad].
+  double yaw_rate{0.0};                          ///< Yaw rate w_az [rad/s].
+  double thrust{0.0};                            ///< Total thrust T along body z [N].
+  Vector3d thrust_direction_world{Vector3d::UnitZ()};  ///< Unit vector of the thrust (body z) in the world frame.
+  Vector3d airspeed_world{Vector3d::Zero()};     ///< Air-relative velocity (ground velocity minus wind) [m/s].
+  bool thrust_saturated{false};                  ///< The vertical loop asked for more than max_thrust (or < 0) this step.
+  bool on_ground{false};                         ///< Resting on z = 0.
+};
+
+/// Result of Vehicle::step.
+enum class VehicleStatus {
+  Ok,                ///< Stepped normally.
+  ThrustSaturated,   ///< Stepped, but the thrust was clamped to [0, max_thrust] (altitude cannot be held).
+  InvalidCommand,    ///< NaN/inf command or dt <= 0: state unchanged.
+};
+
+/// The vehicle dynamics, integrated one fixed step at a time. Construct (validates, may throw); step()
+/// allocates nothing and throws nothing.
+class Vehicle {
+ public:
+  explicit Vehicle(const VehicleParams& params = {}, const VehicleState& initial = {});
+
+  /// Advances by dt [s] under a low-level command (clamped to the tilt / vertical-speed / yaw-rate limits).
+  /// Attitude and yaw rate: exact first-order step toward the command (rate-limited); vertical loop:
+  /// thrust T = m (g + (v_zc - v_z)/tau_z) / (cos phi cos theta), clamped; translation: semi-implicit Euler of
+  /// m a = T n - m g e_z - m k_d v_air,xy - 0.5 rho CdA |v_air| v_air.
+  [[nodiscard]] VehicleStatus step(const AttitudeCommand& command, double dt) noexcept;
+
+  /// Current state.
+  [[nodiscard]] const VehicleState& state() const noexcept { return state_; }
+  /// Pose x = [x, y, z, psi] for the controller, eq. (1) [m, rad].
+  [[nodiscard]] Vector4d pose() const noexcept;
+  /// True body velocity u = [v_ax, v_ay, v_az, w_az] (v_ax, v_ay in the yaw frame, as eq. (1)) [m/s, rad/s].
+  [[nodiscard]] Vector4d velocity_body() const noexcept;
+  /// Measured body velocity: velocity_body() plus the configured sensor noise (drawn once per step) [m/s, rad/s].
+  [[nodiscard]] const Vector4d& measured_velocity_body() const noexcept { return measured_; }
+  /// Steady level-flight tilt for a horizontal airspeed [rad]: tan(alpha) = D / (m g) with this vehicle's drag.
+  [[nodiscard]] double steady_tilt(double speed) const noexcept;
+  /// Total drag force magnitude at a horizontal airspeed [N]: m k_d V + 0.5 rho CdA V^2.
+  [[nodiscard]] double drag_force(double speed) const noexcept;
+
+  /// Puts the vehicle in `initial` (thrust set to hover when it is zero and the vehicle is airborne).
+  void reset(const VehicleState& initial) noexcept;
+  /// Hover at `pose` = [x, y, z, psi], at rest, thrust = m g.
+  void reset_hover(const Vector4d& pose) noexcept;
+
+  [[nodiscard]] const VehicleParams& params() const noexcept { return params_; }
+
+ private:
+  void update_measurement() noexcept;
+
+  VehicleParams params_;
+  VehicleState state_;
+  Vector4d measured_{Vector4d::Zero()};
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> noise_{0.0, 1.0};
+};
+
+}  // namespace quadpath
