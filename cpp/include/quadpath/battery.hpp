@@ -93,6 +93,7 @@ class Battery {
   BatteryState state_;
   std::array<double, 2> decay_cache_dt_{-1.0, -1.0};
   std::array<double, 2> decay_cache_{0.0, 0.0};
+  double initial_soc_{1.0};
 };
 
 }  // namespace quadpath

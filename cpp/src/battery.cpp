@@ -1,0 +1,155 @@
+#include "quadpath/battery.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace quadpath {
+namespace {
+
+[[noreturn]] void bad_field(const std::string& field, const char* requirement, double value) {
+  std::ostringstream os;
+  os << "BatteryParams." << field << " must be " << requirement << ", got " << value;
+  throw std::invalid_argument(os.str());
+}
+
+}  // namespace
+
+void BatteryParams::validate() const {
+  if (series_cells < 1) bad_field("series_cells", ">= 1", series_cells);
+  if (!std::isfinite(capacity) || capacity <= 0.0) bad_field("capacity", "finite and > 0 [Ah]", capacity);
+  if (!std::isfinite(r0) || r0 < 0.0) bad_field("r0", "finite and >= 0 [Ohm]", r0);
+  for (int j = 0; j < 2; ++j) {
+    const std::string idx = "[" + std::to_string(j) + "]";
+    if (!std::isfinite(rc_resistance[j]) || rc_resistance[j] < 0.0) {
+      bad_field("rc_resistance" + idx, "finite and >= 0 [Ohm]", rc_resistance[j]);
+    }
+    if (!std::isfinite(rc_time_constant[j]) || rc_time_constant[j] <= 0.0) {
+      bad_field("rc_time_constant" + idx, "finite and > 0 [s]", rc_time_constant[j]);
+    }
+  }
+  for (int i = 0; i < kOcvOrder; ++i) {
+    if (!std::isfinite(ocv_coefficients[i])) {
+      bad_field("ocv_coefficients[" + std::to_string(i) + "]", "finite", ocv_coefficients[i]);
+    }
+  }
+  if (!std::isfinite(initial_soc) || initial_soc < 0.0 || initial_soc > 1.0) {
+    bad_field("initial_soc", "in [0, 1]", initial_soc);
+  }
+  if (!std::isfinite(cutoff_cell_voltage) || cutoff_cell_voltage < 0.0) {
+    bad_field("cutoff_cell_voltage", "finite and >= 0 [V]", cutoff_cell_voltage);
+  }
+  double full = 0.0;
+  for (int i = kOcvOrder - 1; i >= 0; --i) full = full * 1.0 + ocv_coefficients[i];
+  if (!(full > cutoff_cell_voltage)) {
+    bad_field("ocv_coefficients", "such that OCV(SOC = 1) > cutoff_cell_voltage; OCV(1) is", full);
+  }
+}
+
+BatteryParams battery_preset(const std::string& name) {
+  if (name == "ardrone2_3s1050" || name == "3s1050" || name == "ardrone2") return BatteryParams{};
+  throw std::invalid_argument("battery preset: unknown name '" + name + "' (known: ardrone2_3s1050, 3s1050, ardrone2)");
+}
+
+Battery::Battery(const BatteryParams& params) : params_(params) {
+  params_.validate();
+  reset();
+}
+
+void Battery::reset(double soc) {
+  if (!std::isfinite(soc) || soc < 0.0 || soc > 1.0) {
+    throw std::invalid_argument("Battery.reset: soc must be in [0, 1], got " + std::to_string(soc));
+  }
+  state_ = BatteryState{};
+  state_.soc = soc;
+  state_.open_circuit_voltage = params_.series_cells * cell_ocv(soc);
+  state_.voltage = state_.open_circuit_voltage;
+  state_.status = BatteryStatus::Ok;
+  initial_soc_ = soc;
+}
+
+void Battery::reset() noexcept {
+  state_ = BatteryState{};
+  state_.soc = params_.initial_soc;
+  state_.open_circuit_voltage = params_.series_cells * cell_ocv(params_.initial_soc);
+  state_.voltage = state_.open_circuit_voltage;
+  state_.status = BatteryStatus::Ok;
+  initial_soc_ = params_.initial_soc;
+}
+
+double Battery::cell_ocv(double soc) const noexcept {
+  const double s = std::clamp(soc, 0.0, 1.0);
+  double v = 0.0;
+  for (int i = kOcvOrder - 1; i >= 0; --i) v = v * s + params_.ocv_coefficients[i];
+  return v;
+}
+
+double Battery::polarisation() const noexcept {
+  return state_.rc_voltage[0] + state_.rc_voltage[1];
+}
+
+double Battery::max_power() const noexcept {
+  const double e = params_.series_cells * (cell_ocv(state_.soc) - polarisation());
+  const double r = params_.series_cells * params_.r0;
+  if (e <= 0.0) return 0.0;
+  return r > 0.0 ? e * e / (4.0 * r) : std::numeric_limits<double>::infinity();
+}
+
+double Battery::current_for_power(double power) const noexcept {
+  const double e = params_.series_cells * (cell_ocv(state_.soc) - polarisation());
+  const double r = params_.series_cells * params_.r0;
+  if (!std::isfinite(power) || power < 0.0) return std::numeric_limits<double>::quiet_NaN();
+  if (power == 0.0) return 0.0;
+  if (e <= 0.0) return std::numeric_limits<double>::quiet_NaN();
+  const double disc = e * e - 4.0 * r * power;
+  if (disc < 0.0) return std::numeric_limits<double>::quiet_NaN();
+  // 2P / (E + sqrt(disc)) == (E - sqrt(disc)) / (2R), without cancellation and valid for R = 0.
+  return 2.0 * power / (e + std::sqrt(disc));
+}
+
+void Battery::advance(double current, double dt) noexcept {
+  const int ns = params_.series_cells;
+  const double v_start = ns * (cell_ocv(state_.soc) - params_.r0 * current - polarisation());
+  state_.soc = std::clamp(state_.soc - current * dt / (3600.0 * params_.capacity), 0.0, 1.0);
+  for (int j = 0; j < 2; ++j) {
+    if (params_.rc_resistance[j] <= 0.0) {
+      state_.rc_voltage[j] = 0.0;
+      continue;
+    }
+    if (decay_cache_dt_[j] != dt) {
+      decay_cache_[j] = std::exp(-dt / params_.rc_time_constant[j]);
+      decay_cache_dt_[j] = dt;
+    }
+    const double a = decay_cache_[j];
+    state_.rc_voltage[j] = state_.rc_voltage[j] * a + params_.rc_resistance[j] * (1.0 - a) * current;
+  }
+  state_.time += dt;
+  state_.current = current;
+  state_.power = v_start * current;
+  state_.consumed_energy += v_start * current * dt / 3600.0;
+  state_.consumed_charge += current * dt / 3.6;
+  state_.consumed_soc = initial_soc_ - state_.soc;
+  state_.open_circuit_voltage = ns * cell_ocv(state_.soc);
+  // Terminal voltage at the end of the step, still under this step's current (what a sensor reads).
+  state_.voltage = ns * (cell_ocv(state_.soc) - params_.r0 * current - polarisation());
+  const bool empty = state_.soc <= 0.0 || state_.voltage < ns * params_.cutoff_cell_voltage;
+  state_.status = empty ? BatteryStatus::Empty : BatteryStatus::Ok;
+}
+
+BatteryStatus Battery::step_power(double power, double dt) noexcept {
+  if (!std::isfinite(power) || power < 0.0 || !std::isfinite(dt) || dt <= 0.0) return BatteryStatus::InvalidInput;
+  const double current = current_for_power(power);
+  if (!std::isfinite(current)) return BatteryStatus::Overload;
+  advance(current, dt);
+  return state_.status;
+}
+
+BatteryStatus Battery::step_current(double current, double dt) noexcept {
+  if (!std::isfinite(current) || !std::isfinite(dt) || dt <= 0.0) return BatteryStatus::InvalidInput;
+  advance(current, dt);
+  return state_.status;
+}
+
+}  // namespace quadpath

@@ -1,0 +1,135 @@
+#include "quadpath/power.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace quadpath {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+[[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
+  std::ostringstream os;
+  os << "PowerParams." << field << " must be " << requirement << ", got " << value;
+  throw std::invalid_argument(os.str());
+}
+
+void require_positive(const char* field, double v) {
+  if (!std::isfinite(v) || v <= 0.0) bad_field(field, "finite and > 0", v);
+}
+
+void require_non_negative(const char* field, double v) {
+  if (!std::isfinite(v) || v < 0.0) bad_field(field, "finite and >= 0", v);
+}
+
+void require_efficiency(const char* field, double v) {
+  if (!std::isfinite(v) || v <= 0.0 || v > 1.0) bad_field(field, "in (0, 1]", v);
+}
+
+/// Root of f(v) = v sqrt(ve^2 + (va + v)^2) - vh2 on [0, hi]: Newton safeguarded by bisection.
+double solve_induced_velocity(double vh2, double va, double ve) noexcept {
+  if (vh2 <= 0.0) return 0.0;
+  const double vh = std::sqrt(vh2);
+  double lo = 0.0;
+  double hi = vh + std::max(0.0, -va);  // f(hi) >= 0, f(0) = -vh2 < 0
+  // Start from the forward-flight approximation v = vh2 / sqrt(ve^2 + (va + vh)^2) (exact in hover).
+  double v = std::clamp(vh2 / std::max(std::hypot(ve, std::max(va, 0.0) + vh), 1e-12), lo, hi);
+  for (int it = 0; it < 60; ++it) {
+    const double w = va + v;
+    const double r = std::sqrt(ve * ve + w * w);
+    const double f = v * r - vh2;
+    if (std::abs(f) <= 1e-12 * vh2) break;
+    if (f < 0.0) lo = v; else hi = v;
+    const double df = r + (r > 0.0 ? v * w / r : 0.0);
+    double next = df > 0.0 ? v - f / df : 0.5 * (lo + hi);
+    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
+    if (std::abs(next - v) <= 1e-14 * vh) {
+      v = next;
+      break;
+    }
+    v = next;
+  }
+  return v;
+}
+
+}  // namespace
+
+void PowerParams::validate() const {
+  if (rotor_count < 1) bad_field("rotor_count", ">= 1", rotor_count);
+  require_positive("rotor_radius", rotor_radius);
+  require_positive("air_density", air_density);
+  if (!std::isfinite(induced_power_factor) || induced_power_factor < 1.0) {
+    bad_field("induced_power_factor", "finite and >= 1", induced_power_factor);
+  }
+  require_non_negative("profile_power_hover", profile_power_hover);
+  require_positive("tip_speed", tip_speed);
+  require_non_negative("profile_advance_factor", profile_advance_factor);
+  require_efficiency("motor_efficiency", motor_efficiency);
+  require_efficiency("esc_efficiency", esc_efficiency);
+  require_non_negative("avionics_power", avionics_power);
+}
+
+PowerParams power_preset(const std::string& name) {
+  if (name == "ardrone2") return PowerParams{};
+  throw std::invalid_argument("power preset: unknown name '" + name + "' (known: ardrone2)");
+}
+
+LevelFlightTrim level_flight_trim(const VehicleParams& vehicle, double speed) noexcept {
+  const double v = std::abs(speed);
+  const double drag = vehicle.mass * vehicle.rotor_drag * v + 0.5 * vehicle.air_density * vehicle.body_drag_area * v * v;
+  const double weight = vehicle.mass * vehicle.gravity;
+  return LevelFlightTrim{std::atan2(drag, weight), std::hypot(weight, drag)};
+}
+
+PowerModel::PowerModel(const PowerParams& params) : params_(params) {
+  params_.validate();
+  disk_area_ = params_.rotor_count * kPi * params_.rotor_radius * params_.rotor_radius;
+}
+
+PowerBreakdown PowerModel::evaluate(double thrust, double axial_airspeed, double edgewise_airspeed) const noexcept {
+  PowerBreakdown b;
+  if (!std::isfinite(thrust) || thrust < 0.0 || !std::isfinite(axial_airspeed) || !std::isfinite(edgewise_airspeed)) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    b.induced_velocity = b.induced = b.parasitic = b.profile = b.shaft = b.electrical = nan;
+    return b;
+  }
+  const double ve = std::abs(edgewise_airspeed);
+  const double vh2 = thrust / (2.0 * params_.air_density * disk_area_);
+  b.induced_velocity = solve_induced_velocity(vh2, axial_airspeed, ve);
+  b.induced = params_.induced_power_factor * thrust * b.induced_velocity;
+  b.parasitic = thrust * axial_airspeed;
+  const double mu = ve / params_.tip_speed;
+  b.profile = params_.profile_power_hover * (1.0 + params_.profile_advance_factor * mu * mu);
+  b.shaft = std::max(0.0, b.induced + b.parasitic + b.profile);
+  b.electrical = b.shaft / (params_.motor_efficiency * params_.esc_efficiency) + params_.avionics_power;
+  return b;
+}
+
+double PowerModel::electrical_power(double thrust, const Vector3d& thrust_direction_world,
+                                    const Vector3d& airspeed_world) const noexcept {
+  const double va = airspeed_world.dot(thrust_direction_world);
+  const double ve = (airspeed_world - va * thrust_direction_world).norm();
+  return evaluate(thrust, va, ve).electrical;
+}
+
+double PowerModel::level_flight_power_at_tilt(const VehicleParams& vehicle, double speed, double tilt) const noexcept {
+  const double v = std::abs(speed);
+  const double c = std::cos(tilt);
+  if (!(c > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  const double thrust = vehicle.mass * vehicle.gravity / c;
+  return evaluate(thrust, v * std::sin(std::abs(tilt)), v * c).electrical;
+}
+
+double PowerModel::level_flight_power(const VehicleParams& vehicle, double speed) const noexcept {
+  const LevelFlightTrim trim = level_flight_trim(vehicle, speed);
+  return level_flight_power_at_tilt(vehicle, speed, trim.tilt);
+}
+
+double PowerModel::hover_power(const VehicleParams& vehicle) const noexcept {
+  return evaluate(vehicle.mass * vehicle.gravity, 0.0, 0.0).electrical;
+}
+
+}  // namespace quadpath

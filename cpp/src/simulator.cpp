@@ -1,0 +1,254 @@
+#include "quadpath/simulator.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace quadpath {
+namespace {
+
+[[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
+  std::ostringstream os;
+  os << "SimulationConfig." << field << " must be " << requirement << ", got " << value;
+  throw std::invalid_argument(os.str());
+}
+
+std::unique_ptr<AdaptationStage> default_adaptation(const SimulatedVehicleConfig& config) {
+  return std::make_unique<PidVelocityAdaptation>(config.adaptation);
+}
+
+}  // namespace
+
+// ---- SimulatedVehicle ----
+
+SimulatedVehicle::SimulatedVehicle(const SimulatedVehicleConfig& config)
+    : SimulatedVehicle(config, default_adaptation(config)) {}
+
+SimulatedVehicle::SimulatedVehicle(const SimulatedVehicleConfig& config, std::unique_ptr<AdaptationStage> adaptation)
+    : config_(config), vehicle_(config.vehicle), power_(config.power), battery_(config.battery),
+      adaptation_(std::move(adaptation)) {
+  if (!adaptation_) throw std::invalid_argument("SimulatedVehicle: adaptation stage must not be null");
+  const double mg = config_.vehicle.mass * config_.vehicle.gravity;
+  power_w_ = power_.evaluate(mg, 0.0, 0.0).electrical;
+}
+
+void SimulatedVehicle::set_velocity_command(const Vector4d& command_body, double dt) noexcept {
+  attitude_command_ = adaptation_->update(command_body, vehicle_.measured_velocity_body(), dt);
+}
+
+void SimulatedVehicle::set_attitude_command(const AttitudeCommand& command) noexcept { attitude_command_ = command; }
+
+SimulatedVehicleStatus SimulatedVehicle::step(double dt) noexcept {
+  SimulatedVehicleStatus s;
+  s.vehicle = vehicle_.step(attitude_command_, dt);
+  if (s.vehicle == VehicleStatus::InvalidCommand) {
+    s.battery = BatteryStatus::InvalidInput;
+    return s;
+  }
+  const VehicleState& vs = vehicle_.state();
+  // Resting on the ground with the motors idle draws the avionics load only.
+  const double p = vs.on_ground && vs.thrust <= 0.0
+                       ? config_.power.avionics_power
+                       : power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
+  power_w_ = p;
+  s.battery = battery_.step_power(p, dt);
+  return s;
+}
+
+SimulatedVehicleStatus SimulatedVehicle::step(const Vector4d& command_body, double dt) noexcept {
+  set_velocity_command(command_body, dt);
+  return step(dt);
+}
+
+void SimulatedVehicle::reset(const Vector4d& pose) noexcept {
+  vehicle_.reset_hover(pose);
+  battery_.reset();
+  adaptation_->reset();
+  attitude_command_ = AttitudeCommand{};
+  const VehicleState& vs = vehicle_.state();
+  power_w_ = power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
+}
+
+// ---- Simulation ----
+
+void SimulationConfig::validate() const {
+  if (!std::isfinite(dynamics_rate) || dynamics_rate < 500.0) bad_field("dynamics_rate", "finite and >= 500 [Hz]", dynamics_rate);
+  if (!std::isfinite(controller_rate) || controller_rate <= 0.0) bad_field("controller_rate", "finite and > 0 [Hz]", controller_rate);
+  if (controller_rate > dynamics_rate) bad_field("controller_rate", "<= dynamics_rate", controller_rate);
+  if (!std::isfinite(duration) || duration <= 0.0) bad_field("duration", "finite and > 0 [s]", duration);
+  if (std::isnan(max_distance) || max_distance <= 0.0) bad_field("max_distance", "> 0 [m] (inf = no limit)", max_distance);
+  if (std::isnan(max_tracking_error) || max_tracking_error <= 0.0) {
+    bad_field("max_tracking_error", "> 0 [m] (inf = no limit)", max_tracking_error);
+  }
+  if (!std::isfinite(error_check_delay) || error_check_delay < 0.0) bad_field("error_check_delay", "finite and >= 0 [s]", error_check_delay);
+  if (!initial_pose.allFinite()) bad_field("initial_pose", "finite", initial_pose.sum());
+  if (record_every < 1) bad_field("record_every", ">= 1", record_every);
+}
+
+const std::array<const char*, kRecordColumns>& record_column_names() noexcept {
+  static const std::array<const char*, kRecordColumns> names{
+      "time", "x", "y", "z", "yaw",
+      "vx_world", "vy_world", "vz_world",
+      "v_ax", "v_ay", "v_az", "w_az",
+      "v_axc", "v_ayc", "v_azc", "w_azc",
+      "desired_speed", "error_x", "error_y", "error_z", "error_yaw", "path_distance", "progress",
+      "x_ref", "y_ref", "z_ref", "yaw_ref",
+      "roll", "pitch", "roll_command", "pitch_command", "thrust", "airspeed",
+      "power_w", "current_a", "voltage_v", "soc", "energy_wh", "charge_mah", "travelled",
+      "controller_status"};
+  return names;
+}
+
+SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle& vehicle,
+                          const SimulationConfig& config) {
+  config.validate();
+  const double dt = 1.0 / config.dynamics_rate;
+  const int substeps = std::max(1, static_cast<int>(std::lround(config.dynamics_rate / config.controller_rate)));
+  const double dt_control = substeps * dt;
+  const long control_steps = static_cast<long>(std::ceil(config.duration / dt_control - 1e-9));
+  const long max_rows = control_steps / config.record_every + 2;
+
+  Vector4d start = config.initial_pose;
+  if (config.start_on_path) {
+    const PathPoint p0 = controller.path().point_at(0.0);
+    start.head<3>() = p0.point;
+    start[3] = controller.config().yaw_mode == YawMode::Fixed ? controller.config().fixed_yaw : p0.psi_r;
+  }
+  vehicle.reset(start);
+  controller.reset();
+
+  SimulationResult result;
+  auto& rec = result.record;
+  rec.resize(max_rows, kRecordColumns);
+  long rows = 0;
+  double travelled = 0.0;
+  double sum_sq = 0.0;
+  double max_error = 0.0;
+  long error_count = 0;
+  StopReason reason = StopReason::Duration;
+  ControllerOutput out;
+
+  auto record_row = [&](const ControllerOutput& o) {
+    if (rows >= max_rows) return;
+    const VehicleState& s = vehicle.vehicle().state();
+    const Vector4d& um = vehicle.vehicle().measured_velocity_body();
+    const BatteryState& b = vehicle.battery().state();
+    const AttitudeCommand& ac = vehicle.attitude_command();
+    auto r = rec.row(rows++);
+    using C = RecordColumn;
+    auto set = [&r](C c, double v) { r[static_cast<int>(c)] = v; };
+    set(C::Time, s.time);
+    set(C::X, s.position_world.x());
+    set(C::Y, s.position_world.y());
+    set(C::Z, s.position_world.z());
+    set(C::Yaw, s.yaw);
+    set(C::VxWorld, s.velocity_world.x());
+    set(C::VyWorld, s.velocity_world.y());
+    set(C::VzWorld, s.velocity_world.z());
+    set(C::VaxMeasured, um[0]);
+    set(C::VayMeasured, um[1]);
+    set(C::VazMeasured, um[2]);
+    set(C::WazMeasured, um[3]);
+    set(C::VaxCommand, o.command_body[0]);
+    set(C::VayCommand, o.command_body[1]);
+    set(C::VazCommand, o.command_body[2]);
+    set(C::WazCommand, o.command_body[3]);
+    set(C::DesiredSpeed, o.desired_speed);
+    set(C::ErrorX, o.error[0]);
+    set(C::ErrorY, o.error[1]);
+    set(C::ErrorZ, o.error[2]);
+    set(C::ErrorYaw, o.error[3]);
+    set(C::PathDistance, o.distance);
+    set(C::Progress, o.progress);
+    set(C::XRef, o.reference[0]);
+    set(C::YRef, o.reference[1]);
+    set(C::ZRef, o.reference[2]);
+    set(C::YawRef, o.reference[3]);
+    set(C::Roll, s.roll);
+    set(C::Pitch, s.pitch);
+    set(C::RollCommand, ac.roll);
+    set(C::PitchCommand, ac.pitch);
+    set(C::Thrust, s.thrust);
+    set(C::Airspeed, s.airspeed_world.norm());
+    set(C::Power, vehicle.power());
+    set(C::Current, b.current);
+    set(C::Voltage, b.voltage);
+    set(C::Soc, b.soc);
+    set(C::EnergyWh, b.consumed_energy);
+    set(C::ChargeMah, b.consumed_charge);
+    set(C::Travelled, travelled);
+    set(C::ControllerStatus, static_cast<double>(static_cast<int>(o.status)));
+  };
+
+  bool stop = false;
+  for (long k = 0; !stop; ++k) {
+    const Status st = controller.update(vehicle.vehicle().pose(), out);
+    if (st == Status::InvalidState) {
+      reason = StopReason::InvalidState;
+      record_row(out);
+      break;
+    }
+    vehicle.set_velocity_command(out.command_body, dt_control);
+    if (k % config.record_every == 0) record_row(out);
+    sum_sq += out.distance * out.distance;
+    max_error = std::max(max_error, out.distance);
+    ++error_count;
+    const double t = vehicle.vehicle().state().time;
+    if (t >= config.error_check_delay && out.distance > config.max_tracking_error) {
+      reason = StopReason::TrackingError;
+      break;
+    }
+    if (st == Status::EndReached && vehicle.vehicle().state().velocity_world.norm() < 0.05) {
+      reason = StopReason::EndOfPath;
+      break;
+    }
+    if (k >= control_steps) {
+      reason = StopReason::Duration;
+      break;
+    }
+    for (int i = 0; i < substeps; ++i) {
+      const SimulatedVehicleStatus s = vehicle.step(dt);
+      travelled += vehicle.vehicle().state().velocity_world.norm() * dt;
+      if (!vehicle.vehicle().state().position_world.allFinite()) {
+        reason = StopReason::InvalidState;
+        stop = true;
+      } else if (s.battery == BatteryStatus::Overload) {
+        reason = StopReason::BatteryOverload;
+        stop = true;
+      } else if (s.battery == BatteryStatus::Empty && config.stop_when_battery_empty) {
+        reason = StopReason::BatteryEmpty;
+        stop = true;
+      } else if (travelled >= config.max_distance) {
+        reason = StopReason::Distance;
+        stop = true;
+      }
+      if (stop) break;
+    }
+    if (stop) {
+      // Final row: the state where the flight ended, with the last command.
+      (void)controller.update(vehicle.vehicle().pose(), out);
+      record_row(out);
+      sum_sq += out.distance * out.distance;
+      max_error = std::max(max_error, out.distance);
+      ++error_count;
+    }
+  }
+  rec.conservativeResize(rows, kRecordColumns);
+
+  FlightMetrics& m = result.metrics;
+  const BatteryState& b = vehicle.battery().state();
+  m.time = vehicle.vehicle().state().time;
+  m.distance = travelled;
+  m.mean_speed = m.time > 0.0 ? travelled / m.time : 0.0;
+  m.rmse = error_count > 0 ? std::sqrt(sum_sq / static_cast<double>(error_count)) : 0.0;
+  m.max_error = max_error;
+  m.consumed_soc = b.consumed_soc;
+  m.consumed_energy = b.consumed_energy;
+  m.consumed_charge = b.consumed_charge;
+  m.final_soc = b.soc;
+  m.mean_power = m.time > 0.0 ? b.consumed_energy * 3600.0 / m.time : 0.0;
+  m.stop_reason = reason;
+  return result;
+}
+
+}  // namespace quadpath

@@ -1,0 +1,185 @@
+#include "quadpath/vehicle.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace quadpath {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+[[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
+  std::ostringstream os;
+  os << "VehicleParams." << field << " must be " << requirement << ", got " << value;
+  throw std::invalid_argument(os.str());
+}
+
+void require_positive(const char* field, double v) {
+  if (!std::isfinite(v) || v <= 0.0) bad_field(field, "finite and > 0", v);
+}
+
+void require_non_negative(const char* field, double v) {
+  if (!std::isfinite(v) || v < 0.0) bad_field(field, "finite and >= 0", v);
+}
+
+double wrap(double a) noexcept {
+  a = std::fmod(a + kPi, 2.0 * kPi);
+  if (a <= 0.0) a += 2.0 * kPi;
+  return a - kPi;
+}
+
+double clamp_abs(double v, double limit) noexcept { return std::clamp(v, -limit, limit); }
+
+/// First-order step of x toward target with time constant tau over dt, the change limited to rate * dt.
+double first_order(double x, double target, double tau, double dt, double rate) noexcept {
+  double delta = (target - x) * (1.0 - std::exp(-dt / tau));
+  if (rate > 0.0) delta = clamp_abs(delta, rate * dt);
+  return x + delta;
+}
+
+}  // namespace
+
+void VehicleParams::validate() const {
+  require_positive("mass", mass);
+  require_positive("gravity", gravity);
+  require_positive("air_density", air_density);
+  require_non_negative("rotor_drag", rotor_drag);
+  require_non_negative("body_drag_area", body_drag_area);
+  require_positive("max_thrust", max_thrust);
+  if (max_thrust <= mass * gravity) bad_field("max_thrust", "> mass * gravity (the vehicle must be able to hover)", max_thrust);
+  require_positive("attitude_time_constant", attitude_time_constant);
+  require_positive("max_tilt", max_tilt);
+  if (max_tilt >= kPi / 2.0) bad_field("max_tilt", "< pi/2", max_tilt);
+  require_positive("max_tilt_rate", max_tilt_rate);
+  require_positive("vertical_time_constant", vertical_time_constant);
+  require_positive("max_vertical_speed", max_vertical_speed);
+  require_positive("yaw_time_constant", yaw_time_constant);
+  require_positive("max_yaw_rate", max_yaw_rate);
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(wind_world[i])) bad_field("wind_world", "finite", wind_world[i]);
+  }
+  require_non_negative("velocity_noise_std", velocity_noise_std);
+}
+
+VehicleParams vehicle_preset(const std::string& name) {
+  if (name == "ardrone2") return ardrone2_params();
+  throw std::invalid_argument("vehicle preset: unknown name '" + name + "' (known: ardrone2)");
+}
+
+Vehicle::Vehicle(const VehicleParams& params, const VehicleState& initial) : params_(params), rng_(params.seed) {
+  params_.validate();
+  reset(initial);
+}
+
+void Vehicle::reset(const VehicleState& initial) noexcept {
+  state_ = initial;
+  state_.yaw = wrap(state_.yaw);
+  if (state_.thrust == 0.0 && state_.position_world.z() > 0.0) {
+    state_.thrust = params_.mass * params_.gravity / (std::cos(state_.roll) * std::cos(state_.pitch));
+  }
+  const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
+  const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
+  const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
+  state_.thrust_direction_world = Vector3d(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+  state_.airspeed_world = state_.velocity_world - params_.wind_world;
+  state_.on_ground = state_.position_world.z() <= 0.0 && state_.thrust < params_.mass * params_.gravity;
+  rng_.seed(params_.seed);
+  noise_.reset();
+  update_measurement();
+}
+
+void Vehicle::reset_hover(const Vector4d& pose) noexcept {
+  VehicleState s;
+  s.position_world = pose.head<3>();
+  s.yaw = pose[3];
+  s.thrust = params_.mass * params_.gravity;
+  reset(s);
+}
+
+Vector4d Vehicle::pose() const noexcept {
+  Vector4d x;
+  x << state_.position_world, state_.yaw;
+  return x;
+}
+
+Vector4d Vehicle::velocity_body() const noexcept {
+  const double c = std::cos(state_.yaw), s = std::sin(state_.yaw);
+  const Vector3d& v = state_.velocity_world;
+  Vector4d u;
+  u << c * v.x() + s * v.y(), -s * v.x() + c * v.y(), v.z(), state_.yaw_rate;
+  return u;
+}
+
+double Vehicle::drag_force(double speed) const noexcept {
+  const double v = std::abs(speed);
+  return params_.mass * params_.rotor_drag * v + 0.5 * params_.air_density * params_.body_drag_area * v * v;
+}
+
+double Vehicle::steady_tilt(double speed) const noexcept {
+  return std::atan2(drag_force(speed), params_.mass * params_.gravity);
+}
+
+void Vehicle::update_measurement() noexcept {
+  measured_ = velocity_body();
+  if (params_.velocity_noise_std > 0.0) {
+    for (int i = 0; i < 3; ++i) measured_[i] += params_.velocity_noise_std * noise_(rng_);
+  }
+}
+
+VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept {
+  if (!std::isfinite(dt) || dt <= 0.0 || !std::isfinite(command.roll) || !std::isfinite(command.pitch) ||
+      !std::isfinite(command.vertical_speed) || !std::isfinite(command.yaw_rate)) {
+    return VehicleStatus::InvalidCommand;
+  }
+  const VehicleParams& p = params_;
+  const double roll_c = clamp_abs(command.roll, p.max_tilt);
+  const double pitch_c = clamp_abs(command.pitch, p.max_tilt);
+  const double vz_c = clamp_abs(command.vertical_speed, p.max_vertical_speed);
+  const double r_c = clamp_abs(command.yaw_rate, p.max_yaw_rate);
+
+  // Onboard loops: attitude and yaw rate as first-order responses.
+  state_.roll = first_order(state_.roll, roll_c, p.attitude_time_constant, dt, p.max_tilt_rate);
+  state_.pitch = first_order(state_.pitch, pitch_c, p.attitude_time_constant, dt, p.max_tilt_rate);
+  const double r_prev = state_.yaw_rate;
+  state_.yaw_rate = first_order(state_.yaw_rate, r_c, p.yaw_time_constant, dt, 0.0);
+  state_.yaw = wrap(state_.yaw + 0.5 * (r_prev + state_.yaw_rate) * dt);
+
+  const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
+  const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
+  const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
+  const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+
+  // Vertical-speed loop: the thrust follows the tilt so that its vertical component gives the commanded
+  // vertical acceleration (Fig. 1: E' = E / cos(tilt) > E).
+  const double az_c = (vz_c - state_.velocity_world.z()) / p.vertical_time_constant;
+  const double thrust_wanted = p.mass * (p.gravity + az_c) / (cp * cr);
+  const double thrust = std::clamp(thrust_wanted, 0.0, p.max_thrust);
+  state_.thrust_saturated = thrust != thrust_wanted;
+  state_.thrust = thrust;
+  state_.thrust_direction_world = n;
+
+  const Vector3d v_air = state_.velocity_world - p.wind_world;
+  Vector3d accel = (thrust / p.mass) * n;
+  accel.z() -= p.gravity;
+  accel.x() -= p.rotor_drag * v_air.x();
+  accel.y() -= p.rotor_drag * v_air.y();
+  accel -= (0.5 * p.air_density * p.body_drag_area * v_air.norm() / p.mass) * v_air;
+
+  // Semi-implicit Euler: velocity first, then position with the new velocity.
+  state_.velocity_world += accel * dt;
+  state_.position_world += state_.velocity_world * dt;
+  state_.on_ground = false;
+  if (state_.position_world.z() <= 0.0 && state_.velocity_world.z() <= 0.0) {
+    state_.position_world.z() = 0.0;
+    state_.velocity_world.setZero();
+    state_.on_ground = true;
+  }
+  state_.airspeed_world = state_.velocity_world - p.wind_world;
+  state_.time += dt;
+  update_measurement();
+  return state_.thrust_saturated ? VehicleStatus::ThrustSaturated : VehicleStatus::Ok;
+}
+
+}  // namespace quadpath

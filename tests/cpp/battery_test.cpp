@@ -1,0 +1,152 @@
+#include "quadpath/battery.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace quadpath {
+namespace {
+
+constexpr double kTol = 1e-9;
+
+BatteryParams no_rc() {
+  BatteryParams p;
+  p.rc_resistance = {0.0, 0.0};
+  return p;
+}
+
+TEST(Battery, PresetIsThePapersThreeCellPack) {
+  const Battery b(battery_preset("3s1050"));
+  EXPECT_EQ(b.params().series_cells, 3);
+  EXPECT_DOUBLE_EQ(b.params().capacity, 1.05);
+  EXPECT_NEAR(b.state().voltage, 3 * 4.2167, 1e-3);  // models.md section 4: OCV(1) = 4.217 V per cell
+  EXPECT_NEAR(b.cell_ocv(0.5), 3.833, 1e-3);
+  EXPECT_NEAR(b.cell_ocv(0.3), 3.749, 1e-3);
+  EXPECT_NEAR(b.cell_ocv(0.0), 2.588, 1e-3);
+}
+
+TEST(Battery, ConstantCurrentDischargeMatchesTheAnalyticSoc) {
+  Battery b;
+  const double current = 5.0, dt = 0.01;
+  for (int i = 0; i < 36000; ++i) ASSERT_EQ(b.step_current(current, dt), BatteryStatus::Ok);
+  const double expected = 1.0 - current * 360.0 / (3600.0 * 1.05);
+  EXPECT_NEAR(b.state().soc, expected, 1e-9);
+  EXPECT_NEAR(b.state().consumed_charge, 500.0, 1e-6);  // 5 A for 0.1 h = 500 mAh
+  EXPECT_NEAR(b.state().consumed_soc * 1050.0, 500.0, 1e-6);
+}
+
+TEST(Battery, VoltageSagsByR0TimesCurrentAtOnce) {
+  Battery b(no_rc());
+  const double ocv = b.state().voltage;
+  (void)b.step_current(10.0, 1e-6);
+  EXPECT_NEAR(b.state().voltage, 3.0 * (b.cell_ocv(b.state().soc) - 0.025 * 10.0), kTol);
+  EXPECT_NEAR(ocv - b.state().voltage, 0.75, 1e-3);
+}
+
+TEST(Battery, RcBranchHasAnExactStepResponse) {
+  BatteryParams p;
+  p.rc_resistance = {0.015, 0.0};
+  p.rc_time_constant = {20.0, 100.0};
+  Battery b(p);
+  const double current = 4.0;
+  for (int i = 0; i < 2000; ++i) (void)b.step_current(current, 0.01);  // 20 s = one time constant
+  EXPECT_NEAR(b.state().rc_voltage[0], 0.015 * current * (1.0 - std::exp(-1.0)), 1e-12);
+  const double v_expected = 3.0 * (b.cell_ocv(b.state().soc) - 0.025 * current - b.state().rc_voltage[0]);
+  EXPECT_NEAR(b.state().voltage, v_expected, kTol);
+  // Relaxation after the load is removed.
+  for (int i = 0; i < 2000; ++i) (void)b.step_current(0.0, 0.01);
+  EXPECT_NEAR(b.state().rc_voltage[0], 0.015 * current * (1.0 - std::exp(-1.0)) * std::exp(-1.0), 1e-12);
+}
+
+TEST(Battery, ConstantPowerLoadSolvesPEqualsVI) {
+  Battery b;
+  for (int i = 0; i < 1000; ++i) (void)b.step_current(4.0, 0.1);  // polarise the RC branch first
+  const double power = 55.0;
+  const double i = b.current_for_power(power);
+  const BatteryParams& p = b.params();
+  const double v = 3.0 * (b.cell_ocv(b.state().soc) - p.r0 * i - b.state().rc_voltage[0] - b.state().rc_voltage[1]);
+  EXPECT_NEAR(v * i, power, 1e-9);
+  ASSERT_EQ(b.step_power(power, 0.01), BatteryStatus::Ok);
+  EXPECT_NEAR(b.state().power, power, 1e-9);
+  EXPECT_NEAR(b.state().current, i, kTol);
+}
+
+TEST(Battery, HoverLoadReachesTenPercentInAboutElevenMinutes) {
+  // models.md section 4 [E]: R0 = 25 mOhm/cell, one RC, 55 W -> 10 % SOC in ~11 min.
+  Battery b;
+  double t = 0.0;
+  while (b.state().soc > 0.10) {
+    ASSERT_EQ(b.step_power(55.0, 0.1), BatteryStatus::Ok);
+    t += 0.1;
+  }
+  EXPECT_GT(t / 60.0, 10.0);
+  EXPECT_LT(t / 60.0, 12.5);
+  EXPECT_NEAR(b.state().consumed_energy, 55.0 * t / 3600.0, 1e-6);
+}
+
+TEST(Battery, RefusesALoadItCannotCarryAndKeepsItsState) {
+  Battery b;
+  const double pmax = b.max_power();
+  EXPECT_NEAR(pmax, std::pow(3.0 * b.cell_ocv(1.0), 2) / (4.0 * 3.0 * 0.025), 1e-9);
+  const BatteryState before = b.state();
+  EXPECT_EQ(b.step_power(1.01 * pmax, 0.01), BatteryStatus::Overload);
+  EXPECT_EQ(b.state().soc, before.soc);
+  EXPECT_EQ(b.state().time, before.time);
+  EXPECT_TRUE(std::isnan(b.current_for_power(1.01 * pmax)));
+  EXPECT_EQ(b.step_power(0.99 * pmax, 0.01), BatteryStatus::Empty);  // deliverable, but the voltage is below cut-off
+}
+
+TEST(Battery, ReportsEmptyAtTheCutOffOrZeroSoc) {
+  Battery b;
+  BatteryStatus s = BatteryStatus::Ok;
+  int steps = 0;
+  while (s == BatteryStatus::Ok && steps < 100000) {
+    s = b.step_power(55.0, 0.1);
+    ++steps;
+  }
+  EXPECT_EQ(s, BatteryStatus::Empty);
+  EXPECT_LT(b.state().voltage, 9.0 + 1e-9 + 1.0);
+  EXPECT_LT(b.state().soc, 0.15);
+}
+
+TEST(Battery, RejectsInvalidLoads) {
+  Battery b;
+  EXPECT_EQ(b.step_power(-1.0, 0.1), BatteryStatus::InvalidInput);
+  EXPECT_EQ(b.step_power(std::numeric_limits<double>::quiet_NaN(), 0.1), BatteryStatus::InvalidInput);
+  EXPECT_EQ(b.step_current(1.0, 0.0), BatteryStatus::InvalidInput);
+  EXPECT_EQ(b.state().time, 0.0);
+}
+
+TEST(Battery, ResetRestoresTheStartState) {
+  Battery b;
+  for (int i = 0; i < 100; ++i) (void)b.step_current(5.0, 1.0);
+  b.reset(0.5);
+  EXPECT_DOUBLE_EQ(b.state().soc, 0.5);
+  EXPECT_DOUBLE_EQ(b.state().consumed_charge, 0.0);
+  EXPECT_DOUBLE_EQ(b.state().rc_voltage[0], 0.0);
+  EXPECT_THROW(b.reset(1.5), std::invalid_argument);
+}
+
+TEST(Battery, InvalidParametersNameTheField) {
+  BatteryParams p;
+  p.capacity = -1.0;
+  try {
+    Battery b(p);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("capacity"), std::string::npos) << e.what();
+  }
+  BatteryParams q;
+  q.r0 = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(Battery{q}, std::invalid_argument);
+  BatteryParams r;
+  r.series_cells = 0;
+  EXPECT_THROW(Battery{r}, std::invalid_argument);
+  EXPECT_THROW((void)battery_preset("6s"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace quadpath

@@ -1,0 +1,112 @@
+#include "quadpath/power.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace quadpath {
+namespace {
+
+constexpr double kTol = 1e-9;
+
+TEST(PowerModel, Ardrone2HoversAtAbout55Watts) {
+  // models.md section 3: 50-57 W in hover, suggested default 55 W.
+  const PowerModel m(power_preset("ardrone2"));
+  const double p = m.hover_power(vehicle_preset("ardrone2"));
+  EXPECT_NEAR(p, 55.0, 1.0);
+}
+
+TEST(PowerModel, HoverInducedVelocityIsMomentumTheory) {
+  const PowerModel m;
+  const double thrust = 3.7278;
+  const PowerBreakdown b = m.evaluate(thrust, 0.0, 0.0);
+  EXPECT_NEAR(b.induced_velocity, std::sqrt(thrust / (2.0 * 1.225 * m.disk_area())), kTol);
+  EXPECT_NEAR(b.induced, 1.15 * std::pow(thrust, 1.5) / std::sqrt(2.0 * 1.225 * m.disk_area()), 1e-8);
+  EXPECT_DOUBLE_EQ(b.parasitic, 0.0);
+}
+
+TEST(PowerModel, ForwardFlightInducedVelocitySolvesStolaroffsEquation) {
+  const PowerModel m;
+  const double rho_a2 = 2.0 * 1.225 * m.disk_area();
+  for (double thrust : {2.0, 3.8, 6.0}) {
+    for (double va : {-1.0, 0.0, 0.3, 2.0}) {
+      for (double ve : {0.0, 1.0, 3.5, 8.0}) {
+        const double vi = m.evaluate(thrust, va, ve).induced_velocity;
+        const double rhs = thrust / (rho_a2 * std::sqrt(ve * ve + (va + vi) * (va + vi)));
+        EXPECT_NEAR(vi, rhs, 1e-8) << thrust << " " << va << " " << ve;
+      }
+    }
+  }
+}
+
+TEST(PowerModel, InducedPowerFallsWithEdgewiseSpeed) {
+  const PowerModel m;
+  double prev = m.evaluate(3.8, 0.0, 0.0).induced;
+  for (double ve = 0.5; ve < 6.0; ve += 0.5) {
+    const double p = m.evaluate(3.8, 0.0, ve).induced;
+    EXPECT_LT(p, prev);
+    prev = p;
+  }
+}
+
+TEST(PowerModel, ClimbAndMoreThrustCostMorePower) {
+  const PowerModel m;
+  EXPECT_GT(m.evaluate(3.8, 1.0, 0.0).electrical, m.evaluate(3.8, 0.0, 0.0).electrical);
+  EXPECT_GT(m.evaluate(4.5, 0.0, 0.0).electrical, m.evaluate(3.8, 0.0, 0.0).electrical);
+  EXPECT_LT(m.evaluate(3.8, -0.5, 0.0).electrical, m.evaluate(3.8, 0.0, 0.0).electrical);
+}
+
+TEST(PowerModel, LevelFlightNearHoverAtThePapersSpeeds) {
+  // models.md section 3: at 1.4-3.6 m/s power stays within a few % of hover for the AR.Drone.
+  const PowerModel m;
+  const VehicleParams v = vehicle_preset("ardrone2");
+  const double hover = m.hover_power(v);
+  for (double speed : {1.38, 2.63, 3.57}) {
+    const double p = m.level_flight_power(v, speed);
+    EXPECT_NEAR(p / hover, 1.0, 0.06) << speed;
+  }
+  // And the parasitic term makes fast flight expensive eventually.
+  EXPECT_GT(m.level_flight_power(v, 12.0), 1.2 * hover);
+}
+
+TEST(PowerModel, VectorFormMatchesTheTrimForm) {
+  const PowerModel m;
+  const VehicleParams v;
+  const double speed = 2.5;
+  const LevelFlightTrim trim = level_flight_trim(v, speed);
+  EXPECT_NEAR(trim.thrust * std::cos(trim.tilt), v.mass * v.gravity, kTol);
+  const Vector3d n(std::sin(trim.tilt), 0.0, std::cos(trim.tilt));  // tilted toward +x
+  const double p = m.electrical_power(trim.thrust, n, Vector3d(speed, 0.0, 0.0));
+  EXPECT_NEAR(p, m.level_flight_power(v, speed), 1e-9);
+  EXPECT_NEAR(m.level_flight_power_at_tilt(v, speed, trim.tilt), p, 1e-9);
+}
+
+TEST(PowerModel, NonFiniteOrNegativeThrustGivesNaN) {
+  const PowerModel m;
+  EXPECT_TRUE(std::isnan(m.evaluate(-1.0, 0.0, 0.0).electrical));
+  EXPECT_TRUE(std::isnan(m.evaluate(std::numeric_limits<double>::infinity(), 0.0, 0.0).electrical));
+  EXPECT_TRUE(std::isnan(m.evaluate(3.0, std::numeric_limits<double>::quiet_NaN(), 0.0).electrical));
+  EXPECT_NEAR(m.evaluate(0.0, 0.0, 0.0).electrical,
+              m.params().profile_power_hover / (0.6 * 0.9) + m.params().avionics_power, kTol);
+}
+
+TEST(PowerModel, InvalidParametersNameTheField) {
+  PowerParams p;
+  p.motor_efficiency = 1.5;
+  try {
+    PowerModel m(p);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("motor_efficiency"), std::string::npos) << e.what();
+  }
+  PowerParams q;
+  q.rotor_radius = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(PowerModel{q}, std::invalid_argument);
+  EXPECT_THROW((void)power_preset("nope"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace quadpath
