@@ -77,15 +77,12 @@ class PathFollowingController {
   [[nodiscard]] double progress() const noexcept { return last_s_; }
 
  private:
-  PathPoint locate(const Vector3d& position, bool& reacquired) const noexcept;
-
   Path path_;
   ControllerConfig config_;
   SpeedProfile profile_;
-  int window_back_points_{1};
-  int window_forward_points_{1};
-  int last_index_{-1};
+  ProgressTracker tracker_;
   double last_s_{0.0};
+  bool end_reached_{false};
 };
 
 /// Flies the controller against eq. (1) with perfect velocity tracking (u = u_c, Theorem 1) for `steps`

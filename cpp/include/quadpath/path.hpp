@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "quadpath/kinematics.hpp"
 
@@ -90,6 +91,29 @@ class Path {
   double length_{0.0};
   bool closed_{false};
   bool has_yaw_{false};
+};
+
+/// Progress along a path between calls: a windowed minimum-distance search around the last progress
+/// (O(window) per call, and no jump to another branch where a path crosses itself), with a global
+/// re-acquisition when the vehicle is far from the window. Holds no reference to the path.
+class ProgressTracker {
+ public:
+  ProgressTracker() = default;
+  /// Window behind / ahead of the last progress [m] and the distance beyond which a global search is made [m].
+  /// Throws std::invalid_argument naming a non-positive or non-finite field.
+  ProgressTracker(const Path& path, double window_back, double window_forward, double reacquire_distance);
+  /// The closest point to `position`; `reacquired` tells whether the whole path was searched.
+  [[nodiscard]] PathPoint locate(const Path& path, const Vector3d& position, bool& reacquired) noexcept;
+  /// Forgets the progress: the next call searches the whole path.
+  void reset() noexcept { last_index_ = -1; }
+  /// Segment index of the last located point (-1 before the first).
+  [[nodiscard]] int last_index() const noexcept { return last_index_; }
+
+ private:
+  int back_points_{1};
+  int forward_points_{1};
+  double reacquire_distance_{1.0};
+  int last_index_{-1};
 };
 
 /// Curvature approximation of Section IV-A at each point of an equidistant polyline (3 x N):

@@ -1,0 +1,345 @@
+// Bindings of the core: kinematics, path, speed profile, controller. Thin: no logic beyond conversion.
+#include <pybind11/eigen.h>
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <sstream>
+#include <string>
+
+#include "quadpath/controller.hpp"
+#include "quadpath/kinematics.hpp"
+#include "quadpath/path.hpp"
+#include "quadpath/speed_profile.hpp"
+
+namespace py = pybind11;
+using namespace pybind11::literals;
+using namespace quadpath;
+
+namespace {
+
+using RowMatrixX3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using RowMatrixX4 = Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>;
+
+std::string fmt(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+std::string vec_str(const Eigen::Ref<const Eigen::VectorXd>& v) {
+  std::string s = "[";
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + fmt(v[i]);
+  return s + "]";
+}
+
+const char* status_name(Status s) {
+  switch (s) {
+    case Status::Tracking: return "Tracking";
+    case Status::EndReached: return "EndReached";
+    case Status::InvalidState: return "InvalidState";
+  }
+  return "?";
+}
+
+RowMatrixX3 as_rows(const Eigen::Matrix3Xd& m) { return m.transpose(); }
+
+}  // namespace
+
+void bind_core(py::module_& m) {
+  py::enum_<SpeedMode>(m, "SpeedMode", "Constant speed (the paper's baselines) or the curvature profile, eq. (22).")
+      .value("Constant", SpeedMode::Constant)
+      .value("Curvature", SpeedMode::Curvature);
+  py::enum_<YawMode>(m, "YawMode", "Source of the yaw reference psi_r.")
+      .value("PathTangent", YawMode::PathTangent)
+      .value("Fixed", YawMode::Fixed)
+      .value("Waypoint", YawMode::Waypoint);
+  py::enum_<Status>(m, "Status", "Result of PathFollowingController.update().")
+      .value("Tracking", Status::Tracking)
+      .value("EndReached", Status::EndReached)
+      .value("InvalidState", Status::InvalidState);
+
+  // ---- kinematics, eq. (1) ----
+  m.def("jacobian", &jacobian, "psi"_a, "J(psi) of eq. (1).");
+  m.def("jacobian_inverse", &jacobian_inverse, "psi"_a, "J^-1(psi) of eq. (1).");
+  m.def("body_to_world", &body_to_world, "velocity_body"_a, "psi"_a, "x' = J(psi) u, eq. (1).");
+  m.def("world_to_body", &world_to_body, "velocity_world"_a, "psi"_a, "u = J^-1(psi) x', eq. (1).");
+  m.def("wrap_angle", py::vectorize(&wrap_angle), "angle"_a, "Wraps angles to (-pi, pi] [rad].");
+  m.def("kinematic_step", &kinematic_step, "pose"_a, "velocity_body"_a, "dt"_a,
+        "Exact step of eq. (1) for a body velocity held constant over dt [s]; returns [x, y, z, psi].");
+
+  // ---- path ----
+  py::class_<PathOptions>(m, "PathOptions", "How a Path is built.")
+      .def(py::init<>())
+      .def(py::init([](double spacing, bool closed) { return PathOptions{spacing, closed}; }), "spacing"_a = 0.05,
+           "closed"_a = false)
+      .def_readwrite("spacing", &PathOptions::spacing, "Requested spacing Delta_l [m].")
+      .def_readwrite("closed", &PathOptions::closed, "Closed path: progress wraps.")
+      .def("__repr__", [](const PathOptions& o) {
+        return "PathOptions(spacing=" + fmt(o.spacing) + ", closed=" + (o.closed ? "True" : "False") + ")";
+      });
+
+  py::class_<PathPoint>(m, "PathPoint", "Point of minimum distance on the path, eq. (3).")
+      .def(py::init<>())
+      .def_readonly("point", &PathPoint::point, "x_r, y_r, z_r [m].")
+      .def_readonly("tangent", &PathPoint::tangent, "Unit tangent.")
+      .def_readonly("s", &PathPoint::s, "Arc length [m].")
+      .def_readonly("index", &PathPoint::index, "Segment index.")
+      .def_readonly("fraction", &PathPoint::fraction, "Position along the segment in [0, 1].")
+      .def_readonly("theta_r", &PathPoint::theta_r, "Tangent direction in XY, eq. (3) [rad].")
+      .def_readonly("phi_r", &PathPoint::phi_r, "Tangent elevation, eq. (3) [rad].")
+      .def_readonly("psi_r", &PathPoint::psi_r, "Per-point yaw at the point [rad].")
+      .def_readonly("distance", &PathPoint::distance, "Distance from the query [m].")
+      .def("__repr__", [](const PathPoint& p) {
+        return "PathPoint(point=" + vec_str(p.point) + ", s=" + fmt(p.s) + ", index=" + std::to_string(p.index) +
+               ", theta_r=" + fmt(p.theta_r) + ", phi_r=" + fmt(p.phi_r) + ", distance=" + fmt(p.distance) + ")";
+      });
+
+  py::class_<Path>(m, "Path", "Reference path resampled to equidistant points (Sections III, IV-A).")
+      .def(py::init([](const RowMatrixX3& waypoints, double spacing, bool closed, std::optional<std::vector<double>> yaw) {
+             return Path(waypoints, PathOptions{spacing, closed}, yaw.value_or(std::vector<double>{}));
+           }),
+           "waypoints"_a, "spacing"_a = 0.05, "closed"_a = false, "yaw"_a = py::none(),
+           "Builds from an (N, 3) array of waypoints [m], with an optional per-waypoint yaw [rad].")
+      .def_static(
+          "from_sampler",
+          [](const std::function<Vector3d(double)>& f, double t0, double t1, int samples, double spacing, bool closed) {
+            return Path::from_sampler(f, t0, t1, samples, PathOptions{spacing, closed});
+          },
+          "sampler"_a, "t0"_a, "t1"_a, "samples"_a = 2000, "spacing"_a = 0.05, "closed"_a = false,
+          "Builds from p(t) sampled at `samples` values of t over [t0, t1] (t1 excluded when closed).")
+      .def("__len__", &Path::size)
+      .def_property_readonly("size", &Path::size, "Number of equidistant points.")
+      .def_property_readonly("segments", &Path::segments, "Number of segments.")
+      .def_property_readonly("spacing", &Path::spacing, "Actual spacing Delta_l [m].")
+      .def_property_readonly("length", &Path::length, "Total length [m].")
+      .def_property_readonly("closed", &Path::closed)
+      .def_property_readonly("has_yaw", &Path::has_yaw)
+      .def_property_readonly("points", [](const Path& p) { return as_rows(p.points()); }, "(N, 3) points [m].")
+      .def_property_readonly("yaw", [](const Path& p) { return Eigen::VectorXd(p.yaw()); }, "Per-point yaw [rad].")
+      .def_property_readonly("curvature", [](const Path& p) { return Eigen::VectorXd(p.curvature()); },
+                             "Curvature Gamma per point, Section IV-A [1/m].")
+      .def("closest_point", &Path::closest_point, "position"_a, "Minimum-distance point over the whole path.")
+      .def(
+          "closest_point_in_window",
+          [](const Path& p, const Vector3d& pos, int center, int back, int forward) {
+            bool edge = false;
+            PathPoint r = p.closest_point_in_window(pos, center, back, forward, &edge);
+            return py::make_tuple(r, edge);
+          },
+          "position"_a, "center"_a, "back"_a, "forward"_a,
+          "Minimum-distance point over segments [center-back, center+forward]; returns (point, at_window_edge).")
+      .def("point_at", &Path::point_at, "s"_a, "The point at arc length s [m].")
+      .def("__repr__", [](const Path& p) {
+        return "Path(size=" + std::to_string(p.size()) + ", length=" + fmt(p.length()) + " m, spacing=" +
+               fmt(p.spacing()) + " m, closed=" + (p.closed() ? "True" : "False") + ")";
+      });
+
+  py::class_<ProgressTracker>(m, "ProgressTracker", "Windowed closest-point search with global re-acquisition.")
+      .def(py::init<const Path&, double, double, double>(), "path"_a, "window_back"_a = 1.0, "window_forward"_a = 2.0,
+           "reacquire_distance"_a = 1.0)
+      .def(
+          "locate",
+          [](ProgressTracker& t, const Path& p, const Vector3d& pos) {
+            bool re = false;
+            PathPoint r = t.locate(p, pos, re);
+            return py::make_tuple(r, re);
+          },
+          "path"_a, "position"_a, "Returns (point, reacquired).")
+      .def("reset", &ProgressTracker::reset)
+      .def_property_readonly("last_index", &ProgressTracker::last_index);
+
+  m.def(
+      "path_curvature",
+      [](const RowMatrixX3& points, double spacing, bool closed) {
+        return path_curvature(points.transpose(), spacing, closed);
+      },
+      "points"_a, "spacing"_a, "closed"_a = false,
+      "Section IV-A curvature Gamma = atan2(|v1 x v2|, <v1, v2>) / Delta_l of an equidistant (N, 3) polyline.");
+
+  m.def(
+      "closest_points",
+      [](const Path& path, const RowMatrixX3& positions, bool sequential, double window_back, double window_forward,
+         double reacquire_distance) {
+        const Eigen::Index n = positions.rows();
+        RowMatrixX3 pts(n, 3);
+        Eigen::VectorXd s(n), dist(n), theta(n), phi(n), psi(n);
+        Eigen::VectorXi idx(n);
+        ProgressTracker tracker(path, window_back, window_forward, reacquire_distance);
+        {
+          py::gil_scoped_release release;
+          for (Eigen::Index i = 0; i < n; ++i) {
+            const Vector3d q = positions.row(i).transpose();
+            PathPoint r;
+            if (!q.allFinite()) {
+              r.point.setConstant(std::nan(""));
+              r.s = r.distance = r.theta_r = r.phi_r = r.psi_r = std::nan("");
+              r.index = -1;
+            } else if (sequential) {
+              bool re = false;
+              r = tracker.locate(path, q, re);
+            } else {
+              r = path.closest_point(q);
+            }
+            pts.row(i) = r.point.transpose();
+            s[i] = r.s;
+            dist[i] = r.distance;
+            theta[i] = r.theta_r;
+            phi[i] = r.phi_r;
+            psi[i] = r.psi_r;
+            idx[i] = r.index;
+          }
+        }
+        py::dict d;
+        d["point"] = pts;
+        d["s"] = s;
+        d["distance"] = dist;
+        d["index"] = idx;
+        d["theta_r"] = theta;
+        d["phi_r"] = phi;
+        d["psi_r"] = psi;
+        return d;
+      },
+      "path"_a, "positions"_a, "sequential"_a = false, "window_back"_a = 1.0, "window_forward"_a = 2.0,
+      "reacquire_distance"_a = 1.0,
+      "Closest points for an (M, 3) array of positions. sequential=True treats them as a time series and tracks\n"
+      "progress (windowed search, as the controller does); otherwise each is a global search. NaN rows give NaN.\n"
+      "Returns a dict of arrays: point, s, distance, index, theta_r, phi_r, psi_r.");
+
+  // ---- speed profile, eq. (22) ----
+  py::class_<SpeedProfileParams>(m, "SpeedProfileParams", "Parameters of the speed profile, eq. (22).")
+      .def(py::init([](SpeedMode mode, double vmax, double ksc, double kc, int n) {
+             return SpeedProfileParams{mode, vmax, ksc, kc, n};
+           }),
+           "mode"_a = SpeedMode::Curvature, "vmax"_a = 2.0, "ksc"_a = 2.0, "kc"_a = 0.8, "lookahead_points"_a = 0)
+      .def_readwrite("mode", &SpeedProfileParams::mode)
+      .def_readwrite("vmax", &SpeedProfileParams::vmax, "V_max (or the constant speed) [m/s].")
+      .def_readwrite("ksc", &SpeedProfileParams::ksc, "k_sc of eq. (22).")
+      .def_readwrite("kc", &SpeedProfileParams::kc, "k_c of eq. (22) [m].")
+      .def_readwrite("lookahead_points", &SpeedProfileParams::lookahead_points, "N of eq. (22).")
+      .def_static("constant", [](double v) { return SpeedProfileParams{SpeedMode::Constant, v, 0.0, 0.0, 0}; },
+                  "speed"_a, "Constant speed V_d [m/s].")
+      .def("__repr__", [](const SpeedProfileParams& p) {
+        return std::string("SpeedProfileParams(mode=") + (p.mode == SpeedMode::Constant ? "Constant" : "Curvature") +
+               ", vmax=" + fmt(p.vmax) + ", ksc=" + fmt(p.ksc) + ", kc=" + fmt(p.kc) +
+               ", lookahead_points=" + std::to_string(p.lookahead_points) + ")";
+      });
+
+  py::class_<SpeedProfile>(m, "SpeedProfile", "V_d along a path, eq. (22), bounded by eq. (23).")
+      .def(py::init<const Path&, const SpeedProfileParams&>(), "path"_a, "params"_a)
+      .def("at_index", &SpeedProfile::at_index, "i"_a, "V_d at point i [m/s].")
+      .def("at", &SpeedProfile::at, "point"_a, "V_d at a PathPoint [m/s].")
+      .def_property_readonly("min_speed", &SpeedProfile::min_speed, "Lower bound of eq. (23) [m/s].")
+      .def_property_readonly("max_speed", &SpeedProfile::max_speed, "Upper bound of eq. (23) [m/s].")
+      .def_property_readonly("params", &SpeedProfile::params)
+      .def_property_readonly("table", [](const SpeedProfile& p) { return Eigen::VectorXd(p.table()); },
+                             "V_d per path point [m/s].")
+      .def("__repr__", [](const SpeedProfile& p) {
+        return "SpeedProfile(points=" + std::to_string(p.table().size()) + ", min=" + fmt(p.min_speed()) +
+               " m/s, max=" + fmt(p.max_speed()) + " m/s)";
+      });
+  m.def("speed_from_curvature", py::vectorize(&speed_from_curvature), "curvature"_a, "vmax"_a, "ksc"_a, "kc"_a,
+        "Eq. (22): V_max / (1 + k_sc tanh(k_c |Gamma|)) [m/s].");
+
+  // ---- controller, eqs. (2)-(3) ----
+  py::class_<ControllerGains>(m, "ControllerGains", "Gains of eq. (2); defaults are the paper's.")
+      .def(py::init<>())
+      .def(py::init([](const Vector4d& k, const Vector4d& ks) { return ControllerGains{k, ks}; }), "k"_a, "ks"_a)
+      .def_readwrite("k", &ControllerGains::k, "K = diag(k_x, k_y, k_z, k_psi).")
+      .def_readwrite("ks", &ControllerGains::ks, "K_s = diag(k_sx, k_sy, k_sz, k_spsi).")
+      .def("__repr__", [](const ControllerGains& g) {
+        return "ControllerGains(k=" + vec_str(g.k) + ", ks=" + vec_str(g.ks) + ")";
+      });
+
+  py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of PathFollowingController.")
+      .def(py::init([](const ControllerGains& gains, const SpeedProfileParams& profile, YawMode yaw_mode,
+                       double fixed_yaw, double window_back, double window_forward, double reacquire_distance,
+                       double stop_deceleration, double end_tolerance) {
+             return ControllerConfig{gains,       profile,        yaw_mode,           fixed_yaw,    window_back,
+                                     window_forward, reacquire_distance, stop_deceleration, end_tolerance};
+           }),
+           "gains"_a = ControllerGains{}, "profile"_a = SpeedProfileParams{}, "yaw_mode"_a = YawMode::PathTangent,
+           "fixed_yaw"_a = 0.0, "window_back"_a = 1.0, "window_forward"_a = 2.0, "reacquire_distance"_a = 1.0,
+           "stop_deceleration"_a = 1.0, "end_tolerance"_a = 0.05)
+      .def_readwrite("gains", &ControllerConfig::gains)
+      .def_readwrite("profile", &ControllerConfig::profile)
+      .def_readwrite("yaw_mode", &ControllerConfig::yaw_mode)
+      .def_readwrite("fixed_yaw", &ControllerConfig::fixed_yaw, "[rad]")
+      .def_readwrite("window_back", &ControllerConfig::window_back, "[m]")
+      .def_readwrite("window_forward", &ControllerConfig::window_forward, "[m]")
+      .def_readwrite("reacquire_distance", &ControllerConfig::reacquire_distance, "[m]")
+      .def_readwrite("stop_deceleration", &ControllerConfig::stop_deceleration, "[m/s^2]; 0 disables")
+      .def_readwrite("end_tolerance", &ControllerConfig::end_tolerance, "[m]")
+      .def("__repr__", [](const ControllerConfig& c) {
+        return "ControllerConfig(gains=ControllerGains(k=" + vec_str(c.gains.k) + ", ks=" + vec_str(c.gains.ks) +
+               "), vmax=" + fmt(c.profile.vmax) + ", mode=" +
+               (c.profile.mode == SpeedMode::Constant ? "Constant" : "Curvature") + ")";
+      });
+
+  py::class_<ControllerOutput>(m, "ControllerOutput", "Command and diagnostics of one update.")
+      .def(py::init<>())
+      .def_readonly("command_body", &ControllerOutput::command_body, "u_c = [v_axc, v_ayc, v_azc, w_azc], eq. (2).")
+      .def_readonly("error", &ControllerOutput::error, "x~ = x_r - x, yaw wrapped [m, rad].")
+      .def_readonly("reference", &ControllerOutput::reference, "x_r [m, rad].")
+      .def_readonly("desired_velocity", &ControllerOutput::desired_velocity, "v_d of eq. (3) [m/s].")
+      .def_readonly("desired_speed", &ControllerOutput::desired_speed, "V_d [m/s].")
+      .def_readonly("progress", &ControllerOutput::progress, "Arc length of x_r [m].")
+      .def_readonly("distance", &ControllerOutput::distance, "Distance to x_r [m].")
+      .def_readonly("theta_r", &ControllerOutput::theta_r)
+      .def_readonly("phi_r", &ControllerOutput::phi_r)
+      .def_readonly("index", &ControllerOutput::index)
+      .def_readonly("reacquired", &ControllerOutput::reacquired)
+      .def_readonly("status", &ControllerOutput::status)
+      .def("__repr__", [](const ControllerOutput& o) {
+        return std::string("ControllerOutput(status=") + status_name(o.status) + ", command_body=" +
+               vec_str(o.command_body) + ", desired_speed=" + fmt(o.desired_speed) + ", progress=" + fmt(o.progress) +
+               ", distance=" + fmt(o.distance) + ")";
+      });
+
+  py::class_<PathFollowingController>(m, "PathFollowingController",
+                                      "Kinematic path-following controller, eqs. (2)-(3).")
+      .def(py::init<Path, const ControllerConfig&>(), "path"_a, "config"_a = ControllerConfig{})
+      .def(
+          "update",
+          [](PathFollowingController& c, const Vector4d& state) {
+            ControllerOutput out;
+            (void)c.update(state, out);
+            return out;
+          },
+          "state"_a, "One step for x = [x, y, z, psi] [m, rad]; returns a ControllerOutput.")
+      .def("reset", &PathFollowingController::reset, "Forget the progress.")
+      .def_property_readonly("path", &PathFollowingController::path, py::return_value_policy::reference_internal)
+      .def_property_readonly("profile", &PathFollowingController::profile, py::return_value_policy::reference_internal)
+      .def_property_readonly("config", &PathFollowingController::config)
+      .def_property_readonly("progress", &PathFollowingController::progress, "Last progress [m].")
+      .def("__repr__", [](const PathFollowingController& c) {
+        return "PathFollowingController(path=Path(size=" + std::to_string(c.path().size()) + ", length=" +
+               fmt(c.path().length()) + " m), vmax=" + fmt(c.config().profile.vmax) + " m/s)";
+      });
+
+  m.def(
+      "simulate_kinematic",
+      [](PathFollowingController& c, const Vector4d& x0, double dt, int steps) {
+        RowMatrixX4 poses, errors, commands;
+        Eigen::VectorXd vd;
+        Eigen::VectorXi status;
+        {
+          py::gil_scoped_release release;
+          simulate_kinematic(c, x0, dt, steps, poses, errors, commands, vd, status);
+        }
+        py::dict d;
+        d["time"] = Eigen::VectorXd(Eigen::VectorXd::LinSpaced(steps + 1, 0.0, steps * dt));
+        d["pose"] = poses;
+        d["error"] = errors;
+        d["command"] = commands;
+        d["desired_speed"] = vd;
+        d["status"] = status;
+        return d;
+      },
+      "controller"_a, "x0"_a, "dt"_a, "steps"_a,
+      "Flies the controller against eq. (1) with perfect velocity tracking (Theorem 1). Returns a dict of arrays:\n"
+      "time (steps+1), pose (steps+1, 4), error, command (steps, 4), desired_speed, status (steps).");
+}
