@@ -81,6 +81,9 @@ void SimulationConfig::validate() const {
     bad_field("max_tracking_error", "> 0 [m] (inf = no limit)", max_tracking_error);
   }
   if (!std::isfinite(error_check_delay) || error_check_delay < 0.0) bad_field("error_check_delay", "finite and >= 0 [s]", error_check_delay);
+  if (!std::isfinite(command_delay) || command_delay < 0.0 || command_delay > 10.0) {
+    bad_field("command_delay", "finite and in [0, 10] [s]", command_delay);
+  }
   if (!initial_pose.allFinite()) bad_field("initial_pose", "finite", initial_pose.sum());
   if (record_every < 1) bad_field("record_every", ">= 1", record_every);
 }
@@ -127,6 +130,9 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   long error_count = 0;
   StopReason reason = StopReason::Duration;
   ControllerOutput out;
+  // Ring buffer of the commands in flight (the link's dead time), allocated before the loop; hover at start.
+  const int delay_steps = static_cast<int>(std::lround(config.command_delay / dt_control));
+  std::vector<Vector4d> in_flight(static_cast<size_t>(delay_steps) + 1, Vector4d::Zero());
 
   auto record_row = [&](const ControllerOutput& o) {
     if (rows >= max_rows) return;
@@ -188,7 +194,8 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
       record_row(out);
       break;
     }
-    vehicle.set_velocity_command(out.command_body, dt_control);
+    in_flight[static_cast<size_t>(k % (delay_steps + 1))] = out.command_body;
+    vehicle.set_velocity_command(in_flight[static_cast<size_t>((k + 1) % (delay_steps + 1))], dt_control);
     if (k % config.record_every == 0) record_row(out);
     sum_sq += out.distance * out.distance;
     max_error = std::max(max_error, out.distance);

@@ -25,6 +25,7 @@ void require_non_negative(const char* field, double v) {
 }
 
 double wrap(double a) noexcept {
+  if (a > -kPi && a <= kPi) return a;
   a = std::fmod(a + kPi, 2.0 * kPi);
   if (a <= 0.0) a += 2.0 * kPi;
   return a - kPi;
@@ -32,9 +33,9 @@ double wrap(double a) noexcept {
 
 double clamp_abs(double v, double limit) noexcept { return std::clamp(v, -limit, limit); }
 
-/// First-order step of x toward target with time constant tau over dt, the change limited to rate * dt.
-double first_order(double x, double target, double tau, double dt, double rate) noexcept {
-  double delta = (target - x) * (1.0 - std::exp(-dt / tau));
+/// First-order step of x toward target (factor = 1 - exp(-dt / tau)), the change limited to rate * dt.
+double first_order(double x, double target, double factor, double dt, double rate) noexcept {
+  double delta = (target - x) * factor;
   if (rate > 0.0) delta = clamp_abs(delta, rate * dt);
   return x + delta;
 }
@@ -139,11 +140,16 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   const double vz_c = clamp_abs(command.vertical_speed, p.max_vertical_speed);
   const double r_c = clamp_abs(command.yaw_rate, p.max_yaw_rate);
 
+  if (dt != cached_dt_) {
+    attitude_factor_ = 1.0 - std::exp(-dt / p.attitude_time_constant);
+    yaw_factor_ = 1.0 - std::exp(-dt / p.yaw_time_constant);
+    cached_dt_ = dt;
+  }
   // Onboard loops: attitude and yaw rate as first-order responses.
-  state_.roll = first_order(state_.roll, roll_c, p.attitude_time_constant, dt, p.max_tilt_rate);
-  state_.pitch = first_order(state_.pitch, pitch_c, p.attitude_time_constant, dt, p.max_tilt_rate);
+  state_.roll = first_order(state_.roll, roll_c, attitude_factor_, dt, p.max_tilt_rate);
+  state_.pitch = first_order(state_.pitch, pitch_c, attitude_factor_, dt, p.max_tilt_rate);
   const double r_prev = state_.yaw_rate;
-  state_.yaw_rate = first_order(state_.yaw_rate, r_c, p.yaw_time_constant, dt, 0.0);
+  state_.yaw_rate = first_order(state_.yaw_rate, r_c, yaw_factor_, dt, 0.0);
   state_.yaw = wrap(state_.yaw + 0.5 * (r_prev + state_.yaw_rate) * dt);
 
   const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);

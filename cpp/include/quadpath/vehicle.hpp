@@ -116,6 +116,9 @@ class Vehicle {
   VehicleParams params_;
   VehicleState state_;
   Vector4d measured_{Vector4d::Zero()};
+  double cached_dt_{-1.0};       // dt of the cached first-order factors below
+  double attitude_factor_{0.0};  // 1 - exp(-dt / tau_attitude)
+  double yaw_factor_{0.0};       // 1 - exp(-dt / tau_yaw)
   std::mt19937_64 rng_;
   std::normal_distribution<double> noise_{0.0, 1.0};
 };
