@@ -267,8 +267,11 @@ void bind_sim(py::module_& m) {
 
   py::class_<PowerModel>(m, "PowerModel", "Electrical power from thrust, tilt and airspeed (models.md section 3).")
       .def(py::init<const PowerParams&>(), "params"_a = PowerParams{})
-      .def("evaluate", &PowerModel::evaluate, "thrust"_a, "axial_airspeed"_a, "edgewise_airspeed"_a,
-           "PowerBreakdown for thrust [N], axial and edgewise airspeed [m/s].")
+      .def(
+          "evaluate",
+          [](const PowerModel& p, double thrust, double va, double ve) { return p.evaluate(thrust, va, ve); },
+          "thrust"_a, "axial_airspeed"_a, "edgewise_airspeed"_a,
+          "PowerBreakdown for thrust [N], axial and edgewise airspeed [m/s].")
       .def("electrical_power",
            [](const PowerModel& p, py::object thrust, py::object va, py::object ve) {
              return py::vectorize([&p](double t, double a, double e) { return p.evaluate(t, a, e).electrical; })(thrust, va, ve);

@@ -98,7 +98,7 @@ double Battery::max_power() const noexcept {
 }
 
 double Battery::current_for_power(double power) const noexcept {
-  const double e = params_.series_cells * (cell_ocv(state_.soc) - polarisation());
+  const double e = state_.open_circuit_voltage - params_.series_cells * polarisation();
   const double r = params_.series_cells * params_.r0;
   if (!std::isfinite(power) || power < 0.0) return std::numeric_limits<double>::quiet_NaN();
   if (power == 0.0) return 0.0;
@@ -111,7 +111,8 @@ double Battery::current_for_power(double power) const noexcept {
 
 void Battery::advance(double current, double dt) noexcept {
   const int ns = params_.series_cells;
-  const double v_start = ns * (cell_ocv(state_.soc) - params_.r0 * current - polarisation());
+  // state_.open_circuit_voltage always holds N_s OCV(SOC) of the present SOC.
+  const double v_start = state_.open_circuit_voltage - ns * (params_.r0 * current + polarisation());
   state_.soc = std::clamp(state_.soc - current * dt / (3600.0 * params_.capacity), 0.0, 1.0);
   for (int j = 0; j < 2; ++j) {
     if (params_.rc_resistance[j] <= 0.0) {
@@ -133,7 +134,7 @@ void Battery::advance(double current, double dt) noexcept {
   state_.consumed_soc = initial_soc_ - state_.soc;
   state_.open_circuit_voltage = ns * cell_ocv(state_.soc);
   // Terminal voltage at the end of the step, still under this step's current (what a sensor reads).
-  state_.voltage = ns * (cell_ocv(state_.soc) - params_.r0 * current - polarisation());
+  state_.voltage = state_.open_circuit_voltage - ns * (params_.r0 * current + polarisation());
   const bool empty = state_.soc <= 0.0 || state_.voltage < ns * params_.cutoff_cell_voltage;
   state_.status = empty ? BatteryStatus::Empty : BatteryStatus::Ok;
 }

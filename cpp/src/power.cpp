@@ -30,13 +30,15 @@ void require_efficiency(const char* field, double v) {
 }
 
 /// Root of f(v) = v sqrt(ve^2 + (va + v)^2) - vh2 on [0, hi]: Newton safeguarded by bisection.
-double solve_induced_velocity(double vh2, double va, double ve) noexcept {
+double solve_induced_velocity(double vh2, double va, double ve, double guess) noexcept {
   if (vh2 <= 0.0) return 0.0;
   const double vh = std::sqrt(vh2);
   double lo = 0.0;
   double hi = vh + std::max(0.0, -va);  // f(hi) >= 0, f(0) = -vh2 < 0
   // Start from the forward-flight approximation v = vh2 / sqrt(ve^2 + (va + vh)^2) (exact in hover).
-  double v = std::clamp(vh2 / std::max(std::hypot(ve, std::max(va, 0.0) + vh), 1e-12), lo, hi);
+  const double w0 = std::max(va, 0.0) + vh;
+  double v = guess > 0.0 ? guess : vh2 / std::max(std::sqrt(ve * ve + w0 * w0), 1e-12);
+  v = std::clamp(v, lo, hi);
   for (int it = 0; it < 60; ++it) {
     const double w = va + v;
     const double r = std::sqrt(ve * ve + w * w);
@@ -89,7 +91,8 @@ PowerModel::PowerModel(const PowerParams& params) : params_(params) {
   disk_area_ = params_.rotor_count * kPi * params_.rotor_radius * params_.rotor_radius;
 }
 
-PowerBreakdown PowerModel::evaluate(double thrust, double axial_airspeed, double edgewise_airspeed) const noexcept {
+PowerBreakdown PowerModel::evaluate(double thrust, double axial_airspeed, double edgewise_airspeed,
+                                   double induced_velocity_guess) const noexcept {
   PowerBreakdown b;
   if (!std::isfinite(thrust) || thrust < 0.0 || !std::isfinite(axial_airspeed) || !std::isfinite(edgewise_airspeed)) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -98,7 +101,7 @@ PowerBreakdown PowerModel::evaluate(double thrust, double axial_airspeed, double
   }
   const double ve = std::abs(edgewise_airspeed);
   const double vh2 = thrust / (2.0 * params_.air_density * disk_area_);
-  b.induced_velocity = solve_induced_velocity(vh2, axial_airspeed, ve);
+  b.induced_velocity = solve_induced_velocity(vh2, axial_airspeed, ve, induced_velocity_guess);
   b.induced = params_.induced_power_factor * thrust * b.induced_velocity;
   b.parasitic = thrust * axial_airspeed;
   const double mu = ve / params_.tip_speed;
@@ -108,11 +111,16 @@ PowerBreakdown PowerModel::evaluate(double thrust, double axial_airspeed, double
   return b;
 }
 
-double PowerModel::electrical_power(double thrust, const Vector3d& thrust_direction_world,
-                                    const Vector3d& airspeed_world) const noexcept {
+PowerBreakdown PowerModel::evaluate(double thrust, const Vector3d& thrust_direction_world,
+                                   const Vector3d& airspeed_world, double induced_velocity_guess) const noexcept {
   const double va = airspeed_world.dot(thrust_direction_world);
   const double ve = (airspeed_world - va * thrust_direction_world).norm();
-  return evaluate(thrust, va, ve).electrical;
+  return evaluate(thrust, va, ve, induced_velocity_guess);
+}
+
+double PowerModel::electrical_power(double thrust, const Vector3d& thrust_direction_world,
+                                    const Vector3d& airspeed_world) const noexcept {
+  return evaluate(thrust, thrust_direction_world, airspeed_world).electrical;
 }
 
 double PowerModel::level_flight_power_at_tilt(const VehicleParams& vehicle, double speed, double tilt) const noexcept {

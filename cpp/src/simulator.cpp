@@ -47,9 +47,12 @@ SimulatedVehicleStatus SimulatedVehicle::step(double dt) noexcept {
   }
   const VehicleState& vs = vehicle_.state();
   // Resting on the ground with the motors idle draws the avionics load only.
-  const double p = vs.on_ground && vs.thrust <= 0.0
-                       ? config_.power.avionics_power
-                       : power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
+  double p = config_.power.avionics_power;
+  if (!(vs.on_ground && vs.thrust <= 0.0)) {
+    const PowerBreakdown b = power_.evaluate(vs.thrust, vs.thrust_direction_world, vs.airspeed_world, induced_velocity_);
+    p = b.electrical;
+    induced_velocity_ = b.induced_velocity;
+  }
   power_w_ = p;
   s.battery = battery_.step_power(p, dt);
   return s;
@@ -65,6 +68,7 @@ void SimulatedVehicle::reset(const Vector4d& pose) noexcept {
   battery_.reset();
   adaptation_->reset();
   attitude_command_ = AttitudeCommand{};
+  induced_velocity_ = -1.0;
   const VehicleState& vs = vehicle_.state();
   power_w_ = power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
 }

@@ -83,6 +83,8 @@ void Vehicle::reset(const VehicleState& initial) noexcept {
   const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
   const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
   const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
+  sin_yaw_ = sy;
+  cos_yaw_ = cy;
   state_.thrust_direction_world = Vector3d(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
   state_.airspeed_world = state_.velocity_world - params_.wind_world;
   state_.on_ground = state_.position_world.z() <= 0.0 && state_.thrust < params_.mass * params_.gravity;
@@ -106,7 +108,7 @@ Vector4d Vehicle::pose() const noexcept {
 }
 
 Vector4d Vehicle::velocity_body() const noexcept {
-  const double c = std::cos(state_.yaw), s = std::sin(state_.yaw);
+  const double c = cos_yaw_, s = sin_yaw_;
   const Vector3d& v = state_.velocity_world;
   Vector4d u;
   u << c * v.x() + s * v.y(), -s * v.x() + c * v.y(), v.z(), state_.yaw_rate;
@@ -155,6 +157,8 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
   const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
   const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
+  sin_yaw_ = sy;
+  cos_yaw_ = cy;
   const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
 
   // Vertical-speed loop: the thrust follows the tilt so that its vertical component gives the commanded

@@ -60,7 +60,14 @@ class PowerModel {
   /// Electrical power [W] for thrust T [N], axial airspeed V_a through the disks (positive when the air
   /// flows down through them: climb, or forward flight with the disk tilted forward) [m/s] and edgewise
   /// airspeed V_e (in the disk plane) [m/s]. Non-finite or negative thrust gives NaN in every field.
-  [[nodiscard]] PowerBreakdown evaluate(double thrust, double axial_airspeed, double edgewise_airspeed) const noexcept;
+  /// `induced_velocity_guess` [m/s] (e.g. the previous step's v_i) speeds up the solve; < 0 = none.
+  [[nodiscard]] PowerBreakdown evaluate(double thrust, double axial_airspeed, double edgewise_airspeed,
+                                        double induced_velocity_guess = -1.0) const noexcept;
+  /// Same for thrust T [N] along the unit vector `thrust_direction_world` with the air-relative velocity
+  /// `airspeed_world` [m/s]: V_a = v_air . n, V_e = |v_air - V_a n|.
+  [[nodiscard]] PowerBreakdown evaluate(double thrust, const Vector3d& thrust_direction_world,
+                                        const Vector3d& airspeed_world,
+                                        double induced_velocity_guess = -1.0) const noexcept;
   /// Electrical power [W] for thrust T [N] along the unit vector `thrust_direction_world`, with the
   /// air-relative velocity `airspeed_world` [m/s] (V_a = v_air . n, V_e = |v_air - V_a n|).
   [[nodiscard]] double electrical_power(double thrust, const Vector3d& thrust_direction_world,

@@ -71,6 +71,7 @@ class SimulatedVehicle {
   std::unique_ptr<AdaptationStage> adaptation_;
   AttitudeCommand attitude_command_{};
   double power_w_{0.0};
+  double induced_velocity_{-1.0};  // last v_i: warm start of the power model's solve
 };
 
 /// Why a simulated flight stopped.

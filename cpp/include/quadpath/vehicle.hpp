@@ -116,6 +116,7 @@ class Vehicle {
   VehicleParams params_;
   VehicleState state_;
   Vector4d measured_{Vector4d::Zero()};
+  double sin_yaw_{0.0}, cos_yaw_{1.0};  // of state_.yaw, kept in step with it
   double cached_dt_{-1.0};       // dt of the cached first-order factors below
   double attitude_factor_{0.0};  // 1 - exp(-dt / tau_attitude)
   double yaw_factor_{0.0};       // 1 - exp(-dt / tau_yaw)
