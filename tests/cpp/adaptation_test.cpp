@@ -76,7 +76,7 @@ TEST(PidVelocityAdaptation, WithTheVehicleTracksABodySpeedStepWithoutSteadyError
 
 TEST(PidVelocityAdaptation, ResetClearsTheIntegrators) {
   PidVelocityAdaptation a;
-  for (int i = 0; i < 10; ++i) (void)a.update(Vector4d(1.0, 1.0, 0.0, 0.0), Vector4d::Zero(), kDtControl);
+  for (int i = 0; i < 10; ++i) (void)a.update(Vector4d(0.2, 0.2, 0.0, 0.0), Vector4d::Zero(), kDtControl);
   EXPECT_NE(a.integral_x(), 0.0);
   a.reset();
   EXPECT_EQ(a.integral_x(), 0.0);

@@ -21,7 +21,7 @@ struct PidGains {
 struct PidAdaptationParams {
   PidGains x{};                        ///< Loop e_ax -> pitch theta_a.
   PidGains y{};                        ///< Loop e_ay -> roll phi_a (sign flipped: +v_ay needs negative roll).
-  double max_tilt{0.35};               ///< Clamp on the pitch / roll outputs [rad]; same estimate as VehicleParams::max_tilt.
+  double max_tilt{0.25};               ///< Clamp on the pitch / roll outputs [rad]; as VehicleParams::max_tilt (models.md section 2).
   double derivative_time_constant{0.05};  ///< First-order filter on the derivative term [s]; estimate.
   /// Optional drag feed-forward theta_ff = atan(k_d v_c / g) [1/s]; 0 = the paper's plain PID (default).
   double drag_feedforward{0.0};

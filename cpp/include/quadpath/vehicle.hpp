@@ -34,7 +34,7 @@ struct VehicleParams {
   double body_drag_area{0.0151};        ///< Body drag area Cd*A [m^2]; Paparazzi JSBSim model, models.md section 2.
   double max_thrust{6.24};              ///< Total maximum thrust [N]; 4 x 1.56 N, Paparazzi simple_ardrone2.xml, models.md section 2.
   double attitude_time_constant{0.1};   ///< First-order time constant of the onboard pitch/roll loops [s]; tum_ardrone (10 1/s), models.md section 2.
-  double max_tilt{0.35};                ///< Limit on |pitch| and |roll| commands [rad]; estimate within the 0.52 rad maximum setting, models.md section 2.
+  double max_tilt{0.25};                ///< Limit on |pitch| and |roll| commands [rad]; AR.Drone SDK default 0.21-0.25 rad (max setting 0.52), models.md section 2.
   double max_tilt_rate{3.5};            ///< Limit on the pitch/roll rate [rad/s]; estimate (35 deg step in 0.1 s, tum_ardrone), models.md section 2.
   double vertical_time_constant{0.7};   ///< First-order time constant of the onboard vertical-speed loop [s]; tum_ardrone (1.4 1/s), models.md section 2.
   double max_vertical_speed{2.0};       ///< Limit on |vertical speed command| [m/s]; AR.Drone SDK, models.md section 2.
