@@ -29,3 +29,35 @@ from ._core import (  # noqa: F401
 )
 from . import paths  # noqa: F401
 from .errors import QuadpathError  # noqa: F401
+
+# ---- simulation (issue 3): vehicle, adaptation stage, power, battery, closed-loop simulator ----
+from ._core import (  # noqa: F401,E402
+    AttitudeCommand,
+    Battery,
+    BatteryParams,
+    BatteryState,
+    BatteryStatus,
+    FlightMetrics,
+    LevelFlightTrim,
+    PidAdaptationParams,
+    PidGains,
+    PidVelocityAdaptation,
+    PowerBreakdown,
+    PowerModel,
+    PowerParams,
+    SimulatedVehicle,
+    SimulatedVehicleConfig,
+    SimulatedVehicleStatus,
+    SimulationConfig,
+    StopReason,
+    Vehicle,
+    VehicleParams,
+    VehicleState,
+    VehicleStatus,
+    battery_preset,
+    level_flight_trim,
+    power_preset,
+    simulate_flight,
+    vehicle_preset,
+)
+from .sim import FlightResult, battery_discharge, power_from_speed, simulate  # noqa: F401,E402

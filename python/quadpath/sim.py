@@ -1,0 +1,234 @@
+"""Closed-loop simulation from Python: ``quadpath.simulate(path, profile=..., duration=...)``.
+
+The flight runs entirely in C++ (controller of eq. (2) -> adaptation stage of Fig. 4 -> vehicle dynamics
+-> power model -> LiPo battery); Python only assembles the configuration and wraps the record.
+Also the batch battery / power helpers used on logged flights (``battery_discharge``, ``power_from_speed``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional, Union
+
+import numpy as np
+import pandas as pd
+
+from . import _core
+from ._core import (
+    Battery,
+    BatteryParams,
+    ControllerConfig,
+    ControllerGains,
+    Path,
+    PathFollowingController,
+    PidAdaptationParams,
+    PowerModel,
+    PowerParams,
+    SimulatedVehicle,
+    SimulatedVehicleConfig,
+    SimulationConfig,
+    SpeedMode,
+    SpeedProfileParams,
+    VehicleParams,
+)
+
+__all__ = ["FlightResult", "simulate", "make_vehicle_config", "make_profile", "battery_discharge",
+           "power_from_speed", "RECORD_COLUMNS"]
+
+RECORD_COLUMNS: tuple[str, ...] = tuple(_core.RECORD_COLUMNS)
+
+ProfileLike = Union[SpeedProfileParams, float, int, None]
+
+
+@dataclass
+class FlightResult:
+    """A simulated flight: the record (one row per controller step) and its metrics.
+
+    ``metrics`` keys: time [s], distance (TD) [m], mean_speed [m/s], rmse [m], max_error [m],
+    consumed_soc_percent [%], consumed_energy_wh [Wh], consumed_charge_mah [mAh], final_soc_percent [%],
+    mean_power_w [W], stop_reason (str), failed (bool: stopped by the tracking-error limit, the paper's forced
+    landing, or by the battery).
+    """
+
+    record: pd.DataFrame
+    metrics: dict[str, Any]
+    stop_reason: str
+    path: Path
+    profile: SpeedProfileParams
+    config: SimulationConfig
+    vehicle: SimulatedVehicleConfig = field(repr=False)
+
+    @property
+    def failed(self) -> bool:
+        return bool(self.metrics["failed"])
+
+    @property
+    def data(self) -> np.ndarray:
+        """The record as an (n, len(RECORD_COLUMNS)) float array."""
+        return self.record.to_numpy()
+
+    def __repr__(self) -> str:
+        m = self.metrics
+        return (f"FlightResult(stop={self.stop_reason}, time={m['time']:.1f} s, TD={m['distance']:.1f} m, "
+                f"RMSE={m['rmse']:.3f} m, energy={m['consumed_soc_percent']:.1f} % / {m['consumed_energy_wh']:.2f} Wh"
+                f" / {m['consumed_charge_mah']:.0f} mAh, rows={len(self.record)})")
+
+
+def make_profile(profile: ProfileLike, vmax: Optional[float] = None) -> SpeedProfileParams:
+    """A SpeedProfileParams from: None (the paper's curvature profile, eq. (22), V_max = ``vmax`` or 2 m/s),
+    a number (constant V_d [m/s]) or a SpeedProfileParams (used as is)."""
+    if profile is None:
+        return SpeedProfileParams(mode=SpeedMode.Curvature, vmax=2.0 if vmax is None else float(vmax))
+    if isinstance(profile, SpeedProfileParams):
+        return profile
+    if isinstance(profile, (int, float, np.floating, np.integer)) and not isinstance(profile, bool):
+        v = float(profile)
+        if not math.isfinite(v) or v <= 0.0:
+            raise ValueError(f"profile: a constant speed must be finite and > 0 [m/s], got {profile!r}")
+        return SpeedProfileParams.constant(v)
+    raise ValueError(f"profile: expected None, a constant speed [m/s] or SpeedProfileParams, got {profile!r}")
+
+
+def _params(value, cls, preset_fn, name: str):
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, str) and preset_fn is not None:
+        return preset_fn(value)  # unknown names raise ValueError from the C++ preset lookup
+    if isinstance(value, dict):
+        try:
+            return cls(**value)
+        except TypeError as e:
+            raise ValueError(f"{name}: {e}") from None
+    raise ValueError(f"{name}: expected a preset name, a dict or {cls.__name__}, got {value!r}")
+
+
+def make_vehicle_config(vehicle: Union[str, VehicleParams, SimulatedVehicleConfig, dict] = "ardrone2",
+                        battery: Union[str, BatteryParams, dict] = "3s1050",
+                        power: Union[str, PowerParams, dict, None] = None,
+                        adaptation: Union[PidAdaptationParams, dict, None] = None) -> SimulatedVehicleConfig:
+    """Assembles a SimulatedVehicleConfig from presets / parameter objects / dicts of fields.
+    ``power`` defaults to the preset named like the vehicle (when it is a name) else 'ardrone2'."""
+    if isinstance(vehicle, SimulatedVehicleConfig):
+        cfg = vehicle
+    else:
+        cfg = SimulatedVehicleConfig()
+        cfg.vehicle = _params(vehicle, VehicleParams, _core.vehicle_preset, "vehicle")
+        if power is None:
+            power = vehicle if isinstance(vehicle, str) else "ardrone2"
+        # The adaptation's tilt clamp follows the vehicle's unless given.
+        cfg.adaptation = PidAdaptationParams(max_tilt=cfg.vehicle.max_tilt)
+    cfg.battery = _params(battery, BatteryParams, _core.battery_preset, "battery")
+    if power is not None:
+        cfg.power = _params(power, PowerParams, _core.power_preset, "power")
+    if adaptation is not None:
+        cfg.adaptation = adaptation if isinstance(adaptation, PidAdaptationParams) else \
+            _params(adaptation, PidAdaptationParams, None, "adaptation")
+    cfg.vehicle.validate()
+    cfg.power.validate()
+    cfg.battery.validate()
+    cfg.adaptation.validate()
+    return cfg
+
+
+def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", battery="3s1050", power=None,
+             adaptation=None, duration: Optional[float] = None, distance: Optional[float] = None,
+             gains: Optional[ControllerGains] = None, controller: Optional[ControllerConfig] = None,
+             controller_rate: float = 50.0, dynamics_rate: float = 1000.0, command_delay: float = 0.0,
+             max_tracking_error: float = 1.0, error_check_delay: float = 0.0, stop_when_battery_empty: bool = True,
+             initial_pose=None, record_every: int = 1, vmax: Optional[float] = None) -> FlightResult:
+    """Flies ``path`` in closed loop and returns a FlightResult.
+
+    profile: None = the curvature profile of eq. (22) (V_max = ``vmax`` or 2 m/s, k_sc = 2, k_c = 0.8), a number
+    = constant V_d [m/s], or SpeedProfileParams. Stop after ``duration`` [s] (default 60 s, or 3600 s when only
+    ``distance`` is given) or when the travelled distance reaches ``distance`` [m]; also when the distance to the
+    path exceeds ``max_tracking_error`` [m] (the paper's forced landing; ``math.inf`` disables) or the battery is
+    empty. ``command_delay`` [s] models the PC -> vehicle link. ``initial_pose`` = [x, y, z, psi] (default: hover on
+    the path's first point). Bad input raises ValueError naming the field.
+    """
+    if not isinstance(path, Path):
+        raise ValueError(f"path: expected a quadpath.Path, got {type(path).__name__}")
+    prof = make_profile(profile, vmax)
+    if controller is None:
+        controller = ControllerConfig(gains=gains if gains is not None else ControllerGains(), profile=prof)
+    else:
+        controller.profile = prof
+        if gains is not None:
+            controller.gains = gains
+    if duration is None:
+        duration = 60.0 if distance is None else 3600.0
+    cfg = SimulationConfig(
+        duration=float(duration),
+        max_distance=math.inf if distance is None else float(distance),
+        controller_rate=float(controller_rate), dynamics_rate=float(dynamics_rate),
+        command_delay=float(command_delay), max_tracking_error=float(max_tracking_error),
+        error_check_delay=float(error_check_delay), stop_when_battery_empty=bool(stop_when_battery_empty),
+        record_every=int(record_every))
+    if initial_pose is not None:
+        pose = np.asarray(initial_pose, dtype=float).reshape(-1)
+        if pose.shape != (4,):
+            raise ValueError(f"initial_pose: expected [x, y, z, psi], got shape {pose.shape}")
+        cfg.start_on_path = False
+        cfg.initial_pose = pose
+    cfg.validate()
+    vcfg = make_vehicle_config(vehicle, battery, power, adaptation)
+    ctrl = PathFollowingController(path, controller)
+    sim_vehicle = SimulatedVehicle(vcfg)
+    record, m = _core.simulate_flight(ctrl, sim_vehicle, cfg)
+    frame = pd.DataFrame(np.asarray(record), columns=list(RECORD_COLUMNS))
+    frame["controller_status"] = frame["controller_status"].astype(int)
+    stop = m.stop_reason.name
+    metrics = {
+        "time": m.time,
+        "distance": m.distance,
+        "mean_speed": m.mean_speed,
+        "rmse": m.rmse,
+        "max_error": m.max_error,
+        "consumed_soc_percent": 100.0 * m.consumed_soc,
+        "consumed_energy_wh": m.consumed_energy,
+        "consumed_charge_mah": m.consumed_charge,
+        "final_soc_percent": 100.0 * m.final_soc,
+        "mean_power_w": m.mean_power,
+        "stop_reason": stop,
+        "failed": stop in ("TrackingError", "BatteryEmpty", "BatteryOverload", "InvalidState"),
+    }
+    return FlightResult(record=frame, metrics=metrics, stop_reason=stop, path=path, profile=prof, config=cfg,
+                        vehicle=vcfg)
+
+
+def battery_discharge(time, current=None, power=None, battery: Union[str, BatteryParams, dict] = "3s1050",
+                      initial_soc: Optional[float] = None) -> pd.DataFrame:
+    """Integrates a logged current [A] or electrical power [W] series sampled at ``time`` [s] through the LiPo
+    model (zero-order hold between samples). Returns a DataFrame with time, soc [0-1], voltage [V], current [A],
+    energy_wh, charge_mah (consumed since the first sample), consumed_soc [0-1] and status (BatteryStatus name).
+    Exactly one of ``current`` and ``power`` must be given."""
+    if (current is None) == (power is None):
+        raise ValueError("battery_discharge: give exactly one of current= or power=")
+    params = _params(battery, BatteryParams, _core.battery_preset, "battery")
+    if initial_soc is not None:
+        params.initial_soc = float(initial_soc)
+    b = Battery(params)
+    t = np.asarray(time, dtype=float)
+    if current is not None:
+        out = b.discharge_current(t, np.asarray(current, dtype=float))
+    else:
+        out = b.discharge_power(t, np.asarray(power, dtype=float))
+    frame = pd.DataFrame({k: np.asarray(v) for k, v in out.items() if k != "status"})
+    names = {int(s): s.name for s in _core.BatteryStatus.__members__.values()}
+    frame["status"] = [names[int(s)] for s in out["status"]]
+    return frame
+
+
+def power_from_speed(speed, tilt=None, vehicle: Union[str, VehicleParams, dict] = "ardrone2",
+                     power: Union[str, PowerParams, dict] = "ardrone2"):
+    """Electrical power [W] in level flight at horizontal airspeed ``speed`` [m/s] (scalar or array), from the
+    vehicle's steady trim or at the given ``tilt`` [rad]: for logs that carry no electrical signal."""
+    vp = _params(vehicle, VehicleParams, _core.vehicle_preset, "vehicle")
+    pp = _params(power, PowerParams, _core.power_preset, "power")
+    vp.validate()
+    s = np.asarray(speed, dtype=float)
+    if not np.all(np.isfinite(s)):
+        raise ValueError("speed: contains NaN or inf")
+    model = PowerModel(pp)
+    if tilt is None:
+        return model.level_flight_power(s, vehicle=vp)
+    return model.level_flight_power(s, tilt=np.asarray(tilt, dtype=float), vehicle=vp)
