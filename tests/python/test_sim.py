@@ -1,0 +1,111 @@
+"""quadpath.simulate(): closed-loop flights, the record, metrics, stop conditions and errors."""
+import math
+
+import numpy as np
+import pytest
+
+import quadpath as q
+
+
+@pytest.fixture(scope="module")
+def ellipse():
+    return q.paths.ellipse()
+
+
+def test_fixed_time_flight_returns_record_and_metrics(ellipse):
+    r = q.simulate(ellipse, 1.0, duration=20.0)
+    assert r.stop_reason == "Duration" and not r.failed
+    assert len(r.record) == 20 * 50 + 1
+    assert tuple(r.record.columns) == q.sim.RECORD_COLUMNS
+    m = r.metrics
+    assert m["time"] == pytest.approx(20.0)
+    assert m["distance"] == pytest.approx(20.0, abs=1.0)
+    assert m["rmse"] < 0.1
+    # The record carries every signal and agrees with the metrics.
+    rec = r.record
+    err = rec["path_distance"].to_numpy()
+    assert m["rmse"] == pytest.approx(float(np.sqrt(np.mean(err ** 2))), rel=1e-9)
+    assert m["consumed_soc_percent"] == pytest.approx(100.0 * (1.0 - rec["soc"].iloc[-1]), rel=1e-6)
+    assert m["consumed_energy_wh"] == pytest.approx(rec["energy_wh"].iloc[-1], rel=1e-6)
+    assert np.all(np.isfinite(r.data))
+    assert rec["power_w"].between(50.0, 60.0).all()
+    assert "FlightResult(stop=Duration" in repr(r)
+
+
+def test_distance_stop_and_profile(ellipse):
+    r = q.simulate(ellipse, None, vmax=2.0, distance=60.0)
+    assert r.stop_reason == "Distance"
+    assert r.metrics["distance"] == pytest.approx(60.0, abs=0.05)
+    assert r.profile.mode == q.SpeedMode.Curvature
+    vd = r.record["desired_speed"]
+    assert vd.max() <= 2.0 + 1e-9 and vd.min() >= 2.0 / 3.0 - 1e-9  # eq. (23)
+
+
+def test_faster_flight_tilts_more_and_needs_more_thrust():
+    line = q.paths.line()
+    slow = q.simulate(line, 1.0, duration=15.0).record.iloc[-1]
+    fast = q.simulate(line, 3.5, duration=15.0).record.iloc[-1]
+    assert fast["pitch"] > slow["pitch"] > 0.0
+    assert fast["thrust"] > slow["thrust"]  # Fig. 1: E' > E
+
+
+def test_tracking_error_limit_is_a_forced_landing():
+    hyper = q.paths.hyperellipse()
+    r = q.simulate(hyper, 3.0, duration=40.0, controller_rate=30.0, command_delay=0.1, max_tracking_error=1.0)
+    assert r.stop_reason == "TrackingError" and r.failed
+    assert r.metrics["max_error"] > 1.0
+
+
+def test_battery_empty_stop(ellipse):
+    r = q.simulate(ellipse, 1.0, duration=300.0, battery={"capacity": 0.02})
+    assert r.stop_reason == "BatteryEmpty" and r.failed
+
+
+def test_wind_and_noise_are_seeded(ellipse):
+    v = q.VehicleParams(velocity_noise_std=0.05, seed=7, wind_world=np.array([0.5, 0.0, 0.0]))
+    a = q.simulate(ellipse, 1.0, duration=10.0, vehicle=v)
+    b = q.simulate(ellipse, 1.0, duration=10.0, vehicle=v)
+    np.testing.assert_array_equal(a.data, b.data)
+    calm = q.simulate(ellipse, 1.0, duration=10.0)
+    assert a.metrics["rmse"] != calm.metrics["rmse"]
+
+
+def test_off_path_start_converges():
+    line = q.paths.line()
+    r = q.simulate(line, 1.0, duration=20.0, initial_pose=[0.0, 2.0, 1.5, 0.3], max_tracking_error=math.inf)
+    err = r.record["path_distance"].to_numpy()
+    assert err[0] > 2.0 and err[-1] < 0.05
+
+
+def test_step_api_for_real_time_loops():
+    sv = q.SimulatedVehicle()
+    sv.reset(np.array([0.0, 0.0, 1.0, 0.0]))
+    for _ in range(3000):
+        s = sv.step(np.array([1.0, 0.0, 0.0, 0.0]), 1e-3)
+    assert s.vehicle == q.VehicleStatus.Ok and s.battery == q.BatteryStatus.Ok
+    assert sv.vehicle.velocity_body[0] == pytest.approx(1.0, abs=0.1)
+    assert 50.0 < sv.power < 60.0
+    assert sv.battery.state.soc < 1.0
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(vehicle="cessna"), "unknown name"),
+    (dict(battery={"capacity": -1.0}), "capacity"),
+    (dict(vehicle={"mass": math.nan}), "mass"),
+    (dict(duration=math.nan), "duration"),
+    (dict(dynamics_rate=100.0), "dynamics_rate"),
+    (dict(initial_pose=[0.0, 1.0]), "initial_pose"),
+    (dict(vehicle={"mas": 1.0}), "unknown field 'mas'"),
+])
+def test_bad_input_raises_value_error_naming_the_field(ellipse, kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        q.simulate(ellipse, 1.0, **kwargs)
+
+
+def test_bad_path_and_profile():
+    with pytest.raises(ValueError):
+        q.simulate(q.Path(np.zeros((0, 3))), 1.0)
+    with pytest.raises(ValueError, match="path"):
+        q.simulate([[0, 0, 0], [1, 0, 0]], 1.0)
+    with pytest.raises(ValueError, match="profile"):
+        q.simulate(q.paths.line(), -1.0)
