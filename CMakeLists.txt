@@ -62,6 +62,8 @@ endif()
 if(QUADPATH_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
+  # Asserts stay on in the test build so Eigen's malloc check (eigen_assert) is live inside the library.
+  target_compile_options(quadpath_core PUBLIC $<BUILD_INTERFACE:-UNDEBUG>)
   file(GLOB QUADPATH_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/*.cpp)
   add_executable(quadpath_tests ${QUADPATH_TEST_SOURCES})
   target_link_libraries(quadpath_tests PRIVATE quadpath_core quadpath_warnings GTest::gtest GTest::gtest_main)

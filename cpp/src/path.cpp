@@ -103,18 +103,39 @@ Path Path::from_sampler(const std::function<Vector3d(double)>& sampler, double t
   if (!sampler) fail("sampler is empty");
   if (samples < 2) fail("samples must be >= 2, got " + std::to_string(samples));
   if (!std::isfinite(t0) || !std::isfinite(t1) || !(t1 > t0)) fail("sampler range needs finite t0 < t1");
-  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> pts(samples, 3);
-  const double dt = (t1 - t0) / (options.closed ? samples : samples - 1);
-  int kept = 0;
-  for (int i = 0; i < samples; ++i) {
-    const Vector3d p = sampler(t0 + i * dt);
-    if (!p.allFinite()) fail("sampler returned a non-finite point at t = " + std::to_string(t0 + i * dt));
-    // Samplers may repeat a point (e.g. at a cusp): keep distinct consecutive points only.
-    if (kept > 0 && (p - pts.row(kept - 1).transpose()).norm() <= kDuplicateTolerance) continue;
-    pts.row(kept++) = p.transpose();
+  if (!std::isfinite(options.spacing) || options.spacing <= 0.0)
+    fail("spacing must be a positive finite number [m], got " + std::to_string(options.spacing));
+  // Dense pass: the arc length as a function of t.
+  const int n = samples;
+  std::vector<double> ts(static_cast<size_t>(n) + 1), cum(static_cast<size_t>(n) + 1, 0.0);
+  const double dt = (t1 - t0) / n;
+  Vector3d prev = sampler(t0);
+  if (!prev.allFinite()) fail("sampler returned a non-finite point at t = " + std::to_string(t0));
+  ts[0] = t0;
+  for (int i = 1; i <= n; ++i) {
+    ts[static_cast<size_t>(i)] = t0 + i * dt;
+    const Vector3d p = sampler(ts[static_cast<size_t>(i)]);
+    if (!p.allFinite()) fail("sampler returned a non-finite point at t = " + std::to_string(ts[static_cast<size_t>(i)]));
+    cum[static_cast<size_t>(i)] = cum[static_cast<size_t>(i) - 1] + (p - prev).norm();
+    prev = p;
   }
-  if (options.closed && kept > 1 && (pts.row(kept - 1) - pts.row(0)).norm() <= kDuplicateTolerance) --kept;
-  return Path(pts.topRows(kept), options);
+  const double length = cum.back();
+  if (!(length > 0.0)) fail("the sampled path has zero length");
+  // Second pass: evaluate the sampler at the t of each equidistant arc length, so the points lie on the
+  // curve itself (resampling the dense polyline would put them on its chords and alias the curvature).
+  int steps = std::max(1, static_cast<int>(std::ceil(length / options.spacing - 1e-9)));
+  if (options.closed) steps = std::max(steps, 3);
+  const int n_out = options.closed ? steps : steps + 1;
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> pts(n_out, 3);
+  size_t j = 0;
+  for (int k = 0; k < n_out; ++k) {
+    const double s = length * k / steps;
+    while (j + 2 < cum.size() && cum[j + 1] < s) ++j;
+    const double seg = cum[j + 1] - cum[j];
+    const double f = seg > 0.0 ? std::clamp((s - cum[j]) / seg, 0.0, 1.0) : 0.0;
+    pts.row(k) = sampler(ts[j] + f * (ts[j + 1] - ts[j])).transpose();
+  }
+  return Path(pts, options);
 }
 
 int Path::wrap_index(int i) const noexcept {

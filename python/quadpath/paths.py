@@ -29,9 +29,10 @@ def ellipse(a: float = 8.0, b: float = 4.0, z: float = 1.0, center=(0.0, 0.0),
             spacing: float = 0.05, samples: int = _SAMPLES) -> Path:
     """The paper's elliptical path (Section VI-A): semi-axes a = 8 m, b = 4 m at z = 1 m (models.md section 1)."""
     _check_positive(a=a, b=b)
-    t = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-    pts = np.column_stack([center[0] + a * np.cos(t), center[1] + b * np.sin(t), np.full_like(t, z)])
-    return Path(pts, spacing=spacing, closed=True)
+    def f(t):
+        return np.column_stack([center[0] + a * np.cos(t), center[1] + b * np.sin(t), np.full_like(t, z)])
+
+    return _arc_uniform(f, 0.0, 2.0 * math.pi, spacing, True, samples)
 
 
 def hyperellipse(a: float = 6.0, b: float = 6.0, n: float = 4.0, z: float = 1.8,
@@ -39,30 +40,31 @@ def hyperellipse(a: float = 6.0, b: float = 6.0, n: float = 4.0, z: float = 1.8,
     """The paper's hyperellipse x = ±a cos^(2/n)θ, y = ±b sin^(2/n)θ, z = c (Section VI-A):
     a = b = 6 m, n = 4, c = 1.8 m (models.md section 1); the signs follow the quadrant of θ."""
     _check_positive(a=a, b=b, n=n)
-    t = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-    c, s = np.cos(t), np.sin(t)
-    x = a * np.sign(c) * np.abs(c) ** (2.0 / n)
-    y = b * np.sign(s) * np.abs(s) ** (2.0 / n)
-    pts = np.column_stack([x, y, np.full_like(t, z)])
-    return Path(_distinct(pts), spacing=spacing, closed=True)
+    def f(t):
+        c, s = np.cos(t), np.sin(t)
+        return np.column_stack([a * np.sign(c) * np.abs(c) ** (2.0 / n), b * np.sign(s) * np.abs(s) ** (2.0 / n),
+                                np.full_like(t, z)])
+
+    return _arc_uniform(f, 0.0, 2.0 * math.pi, spacing, True, samples)
 
 
 def lemniscate(a: float = 6.0, z: float = 1.5, spacing: float = 0.05, samples: int = _SAMPLES) -> Path:
     """Figure-eight (lemniscate of Gerono, x = a cos t, y = a sin t cos t): a closed path that crosses itself."""
     _check_positive(a=a)
-    t = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-    pts = np.column_stack([a * np.cos(t), a * np.sin(t) * np.cos(t), np.full_like(t, z)])
-    return Path(pts, spacing=spacing, closed=True)
+    def f(t):
+        return np.column_stack([a * np.cos(t), a * np.sin(t) * np.cos(t), np.full_like(t, z)])
+
+    return _arc_uniform(f, 0.0, 2.0 * math.pi, spacing, True, samples)
 
 
 def helix(radius: float = 3.0, pitch: float = 1.0, turns: float = 3.0, z0: float = 1.0,
           spacing: float = 0.05, samples_per_turn: int = 400) -> Path:
     """Helix climbing ``pitch`` [m] per turn: an open 3-D path with constant curvature and elevation φ_r."""
     _check_positive(radius=radius, turns=turns)
-    n = max(2, int(samples_per_turn * turns))
-    t = np.linspace(0.0, 2.0 * math.pi * turns, n)
-    pts = np.column_stack([radius * np.cos(t), radius * np.sin(t), z0 + pitch * t / (2.0 * math.pi)])
-    return Path(pts, spacing=spacing, closed=False)
+    def f(t):
+        return np.column_stack([radius * np.cos(t), radius * np.sin(t), z0 + pitch * t / (2.0 * math.pi)])
+
+    return _arc_uniform(f, 0.0, 2.0 * math.pi * turns, spacing, False, max(2, int(samples_per_turn * turns)))
 
 
 def from_csv(filename: str | os.PathLike, spacing: float = 0.05, closed: Optional[bool] = None) -> Path:
@@ -140,10 +142,17 @@ def from_spec(spec: str, spacing: float = 0.05) -> Path:
         raise PathFileError(f"path spec {spec!r}: {e}") from None
 
 
-def _distinct(pts: np.ndarray) -> np.ndarray:
-    keep = np.ones(len(pts), dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
-    return pts[keep]
+def _arc_uniform(f, t0: float, t1: float, spacing: float, closed: bool, samples: int) -> Path:
+    """Points of the curve f(t) at equal arc-length steps (f evaluated at the inverted arc length, so the points
+    lie on the curve, not on the chords of a dense polyline), then a Path."""
+    if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing must be a positive finite number [m], got {spacing!r}")
+    t = np.linspace(t0, t1, max(int(samples), 2) * 8 + 1)
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(f(t), axis=0), axis=1))])
+    length = cum[-1]
+    steps = max(3 if closed else 1, int(math.ceil(length / spacing - 1e-9)))
+    s = length * np.arange(steps if closed else steps + 1) / steps
+    return Path(f(np.interp(s, cum, t)), spacing=spacing, closed=closed)
 
 
 def _check_positive(**kw) -> None:
