@@ -22,6 +22,7 @@ option(QUADPATH_BUILD_BENCHMARKS "Build the C++ benchmarks" OFF)
 option(QUADPATH_WERROR "Treat warnings as errors on quadpath's own targets" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+include(GNUInstallDirs)
 
 # Warnings for quadpath's own targets only (never for consumers).
 add_library(quadpath_warnings INTERFACE)
@@ -40,7 +41,6 @@ target_link_libraries(quadpath_core PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFA
 # allocation tests catch any dynamic Eigen allocation in update(). Installed consumers do not get it.
 target_compile_definitions(quadpath_core PUBLIC $<BUILD_INTERFACE:EIGEN_RUNTIME_NO_MALLOC>)
 
-include(GNUInstallDirs)
 
 # ---- Python module ----
 if(QUADPATH_BUILD_PYTHON)

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Idempotent set-up on a fresh Debian machine: Debian packages (only those missing), a virtual environment in
+# .venv with quadpath's Python dependencies, and the build of the package itself (incremental).
+# Sourced or run by scripts/test.sh and scripts/demo.sh.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+
+APT_PACKAGES=(build-essential pkg-config libeigen3-dev libgtest-dev liblcm-dev liblcm-bin iproute2 util-linux)
+missing=()
+for p in "${APT_PACKAGES[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+command -v cmake >/dev/null 2>&1 || missing+=(cmake)
+command -v ninja >/dev/null 2>&1 || missing+=(ninja-build)
+python3 -m venv --help >/dev/null 2>&1 || missing+=(python3-venv python3-dev)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing Debian packages: ${missing[*]}"
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  echo "setup: creating the virtual environment .venv"
+  python3 -m venv .venv
+fi
+PY="$ROOT/.venv/bin/python"
+stamp=.venv/.quadpath-deps
+if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
+  echo "setup: installing Python build and test dependencies"
+  "$PY" -m pip install -q --upgrade pip
+  "$PY" -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12"
+  touch "$stamp"
+fi
+echo "setup: building and installing quadpath into .venv"
+"$PY" -m pip install -q --no-build-isolation ".[test]"
