@@ -262,7 +262,7 @@ void bind_core(py::module_& m) {
                                      window_forward, reacquire_distance, stop_deceleration, end_tolerance};
            }),
            "gains"_a = ControllerGains{}, "profile"_a = SpeedProfileParams{}, "yaw_mode"_a = YawMode::PathTangent,
-           "fixed_yaw"_a = 0.0, "window_back"_a = 1.0, "window_forward"_a = 2.0, "reacquire_distance"_a = 1.0,
+           "fixed_yaw"_a = 0.0, "window_back"_a = 0.5, "window_forward"_a = 1.0, "reacquire_distance"_a = 1.0,
            "stop_deceleration"_a = 1.0, "end_tolerance"_a = 0.05)
       .def_readwrite("gains", &ControllerConfig::gains)
       .def_readwrite("profile", &ControllerConfig::profile)

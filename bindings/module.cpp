@@ -4,9 +4,11 @@
 namespace py = pybind11;
 
 void bind_core(py::module_& m);
+void bind_timing(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "quadpath C++ core: path-following control (Gandolfo et al. 2017)";
   m.attr("__version__") = QUADPATH_VERSION;
   bind_core(m);
+  bind_timing(m);
 }

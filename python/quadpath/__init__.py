@@ -23,6 +23,8 @@ from ._core import (  # noqa: F401
     kinematic_step,
     path_curvature,
     simulate_kinematic,
+    time_updates,
+    ProgressTracker,
     speed_from_curvature,
     world_to_body,
     wrap_angle,

@@ -34,8 +34,8 @@ struct ControllerConfig {
   SpeedProfileParams profile{};
   YawMode yaw_mode{YawMode::PathTangent};
   double fixed_yaw{0.0};            ///< psi_r in YawMode::Fixed [rad].
-  double window_back{1.0};          ///< Closest-point search window behind the last progress [m].
-  double window_forward{2.0};       ///< Closest-point search window ahead of the last progress [m].
+  double window_back{0.5};          ///< Closest-point search window behind the last progress [m].
+  double window_forward{1.0};       ///< Closest-point search window ahead of the last progress [m].
   double reacquire_distance{1.0};   ///< Beyond this distance from the window's best point, search globally [m].
   double stop_deceleration{1.0};    ///< Open path: V_d <= sqrt(2 a (L - s)) near the end; 0 disables [m/s^2].
   double end_tolerance{0.05};       ///< Open path: progress within this of the end counts as the end [m].
