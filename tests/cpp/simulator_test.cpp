@@ -175,6 +175,23 @@ TEST(SimulatedVehicle, StepAllocatesNothing) {
   for (int i = 0; i < 5000; ++i) (void)v.step(Vector4d(1.0, 0.5, 0.1, 0.1), 1e-3);
   EXPECT_EQ(test::allocation_count(), before);
 }
+
+TEST(Simulate, AllocationsDoNotGrowWithTheFlightLength) {
+  // The record and the delay line are allocated before the loop; the loop itself allocates nothing, so a
+  // 60 s flight makes exactly as many allocations as a 10 s one.
+  auto count = [](double duration) {
+    PathFollowingController c = constant_speed(ellipse(), 1.5);
+    SimulatedVehicle v;
+    SimulationConfig cfg;
+    cfg.duration = duration;
+    cfg.command_delay = 0.1;
+    const std::size_t before = test::allocation_count();
+    const SimulationResult r = simulate(c, v, cfg);
+    EXPECT_EQ(r.metrics.stop_reason, StopReason::Duration);
+    return test::allocation_count() - before;
+  };
+  EXPECT_EQ(count(10.0), count(60.0));
+}
 #endif
 
 }  // namespace
