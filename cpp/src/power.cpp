@@ -43,7 +43,7 @@ double solve_induced_velocity(double vh2, double va, double ve, double guess) no
     const double w = va + v;
     const double r = std::sqrt(ve * ve + w * w);
     const double f = v * r - vh2;
-    if (std::abs(f) <= 1e-12 * vh2) break;
+    if (std::abs(f) <= 1e-10 * vh2) break;  // v_i to ~1e-10 relative: far below any modelling error
     if (f < 0.0) lo = v; else hi = v;
     const double df = r + (r > 0.0 ? v * w / r : 0.0);
     double next = df > 0.0 ? v - f / df : 0.5 * (lo + hi);

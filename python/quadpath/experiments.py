@@ -89,6 +89,14 @@ def _row(label: str, r: FlightResult, **extra) -> dict[str, Any]:
             "failed": r.failed, **extra}
 
 
+def _rate_note(sim_rows: list[dict[str, Any]], paper_pairs: list[tuple[float, float]]) -> str:
+    """Consumption rate [%/s] simulated vs the paper's (energy % / time s), to show how far magnitudes are."""
+    sim = [r["energy"] / r["time"] for r in sim_rows if not r["failed"] and r["time"] > 0.0]
+    paper = [e / t for e, t in paper_pairs]
+    return (f"consumption rate: simulated {min(sim):.3f}-{max(sim):.3f} %/s, paper {min(paper):.3f}-{max(paper):.3f} %/s"
+            " (the paper's rates differ between its tables: I 0.14-0.16, II 0.16-0.17, III 0.18-0.19, IV 0.22-0.24 %/s)")
+
+
 def equal_rmse_speed(fly_constant: Callable[[float], FlightResult], target_rmse: float, lo: float, hi: float,
                      tol: float = 0.01, max_iter: int = 30) -> tuple[float, FlightResult]:
     """The constant V_d whose flight has RMSE = target_rmse (bisection on V_d in [lo, hi] [m/s]; RMSE grows with
@@ -142,7 +150,8 @@ def table1(setup: ExperimentSetup = ExperimentSetup(), speeds=(1.38, 2.63, 3.57)
                        "sim": f"{e[0] / e[2]:.2f}x", "paper": f"{50.0 / 22.0:.2f}x"})
     notes = [f"distance {d:g} m" + (" (shortened)" if setup.time_scale != 1.0 else ""),
              "power stays near hover (55 W) at these speeds, so energy ~ time aloft (models.md section 3);"
-             " the paper's extra ~5 % (take-off, landing) is not simulated"]
+             " the paper's extra ~5 % (take-off, landing) is not simulated",
+             _rate_note(rows, [(p["energy"], p["time"]) for p in paper])]
     return TableResult("table1", f"TABLE I - {d:g} m straight path", rows, paper, trends, flights, notes)
 
 
@@ -166,7 +175,10 @@ def table2(setup: ExperimentSetup = ExperimentSetup(), duration: float = 80.0) -
                "sim": f"{const.metrics['consumed_soc_percent']:.1f} vs {prof.metrics['consumed_soc_percent']:.1f} %",
                "paper": "13 vs 13.5 %"}]
     notes = [f"fixed time {t:g} s" + (" (shortened)" if setup.time_scale != 1.0 else ""),
-             f"equal-RMSE constant speed found by bisection: {v_eq:.3f} m/s (paper, by hand: 1.5 m/s)"]
+             f"equal-RMSE constant speed found by bisection: {v_eq:.3f} m/s (paper, by hand: 1.5 m/s)",
+             _rate_note(rows, [(13.0, 80.0), (13.5, 80.0)]),
+             f"RMSE: simulated {prof.metrics['rmse']:.3f} m vs paper 0.30 m (the simulated loop tracks tighter than"
+             " the real AR.Drone: no dead-reckoning drift, no sensor noise by default)"]
     return TableResult("table2", f"TABLE II - elliptical path and {t:g} s of navigation", rows, PAPER["table2"],
                        trends, {"profile": prof, "constant": const, "paper_constant": paper_const}, notes)
 
@@ -201,7 +213,8 @@ def table3(setup: ExperimentSetup = ExperimentSetup(), duration: float = 180.0, 
                    "sim": prof.metrics["stop_reason"], "paper": "382 m flown"})
     notes = [f"fixed time {t:g} s" + (" (shortened)" if setup.time_scale != 1.0 else ""),
              f"forced landing = distance to the path above {setup.max_tracking_error:g} m",
-             f"equal-RMSE constant speed found by bisection: {v_eq:.3f} m/s (paper compared with 2 m/s)"]
+             f"equal-RMSE constant speed found by bisection: {v_eq:.3f} m/s (paper compared with 2 m/s)",
+             _rate_note(rows, [(33.5, 180.0), (34.5, 180.0), (33.0, 180.0)])]
     return TableResult("table3", f"TABLE III - hyperelliptical path and {t:g} s of navigation", rows,
                        PAPER["table3"], trends, flights, notes)
 
@@ -230,7 +243,9 @@ def table4(setup: ExperimentSetup = ExperimentSetup(), distance: float = 500.0,
               {"claim": "... and against the paper's 1.5 m/s", "ok": True, "sim": f"{saving_15:.1f} % less",
                "paper": "25 % less", "info": True}]
     notes = [f"distance {d:g} m" + (" (shortened)" if setup.time_scale != 1.0 else ""),
-             "energy ~ time aloft at near-constant power: the saving is the time saved"]
+             "energy ~ time aloft at near-constant power: the saving is the time saved",
+             _rate_note(rows, [(81.0, 500.0 / 1.5), (56.0, 500.0 / 2.0)]) +
+             " [paper's Table IV times inferred from Table II's mean speeds, 1.5 and 2.0 m/s]"]
     return TableResult("table4", f"TABLE IV - elliptical path and a fixed distance of {d:g} m", rows,
                        PAPER["table4"], trends, {"profile": prof, "constant": const, "paper_constant": paper_const},
                        notes)
