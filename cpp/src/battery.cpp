@@ -55,6 +55,7 @@ BatteryParams battery_preset(const std::string& name) {
 
 Battery::Battery(const BatteryParams& params) : params_(params) {
   params_.validate();
+  soc_per_coulomb_ = 1.0 / (3600.0 * params_.capacity);
   reset();
 }
 
@@ -113,7 +114,7 @@ void Battery::advance(double current, double dt) noexcept {
   const int ns = params_.series_cells;
   // state_.open_circuit_voltage always holds N_s OCV(SOC) of the present SOC.
   const double v_start = state_.open_circuit_voltage - ns * (params_.r0 * current + polarisation());
-  state_.soc = std::clamp(state_.soc - current * dt / (3600.0 * params_.capacity), 0.0, 1.0);
+  state_.soc = std::clamp(state_.soc - current * dt * soc_per_coulomb_, 0.0, 1.0);
   for (int j = 0; j < 2; ++j) {
     if (params_.rc_resistance[j] <= 0.0) {
       state_.rc_voltage[j] = 0.0;

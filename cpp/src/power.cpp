@@ -89,6 +89,9 @@ LevelFlightTrim level_flight_trim(const VehicleParams& vehicle, double speed) no
 PowerModel::PowerModel(const PowerParams& params) : params_(params) {
   params_.validate();
   disk_area_ = params_.rotor_count * kPi * params_.rotor_radius * params_.rotor_radius;
+  inv_2_rho_a_ = 1.0 / (2.0 * params_.air_density * disk_area_);
+  inv_efficiency_ = 1.0 / (params_.motor_efficiency * params_.esc_efficiency);
+  inv_tip_speed_sq_ = 1.0 / (params_.tip_speed * params_.tip_speed);
 }
 
 PowerBreakdown PowerModel::evaluate(double thrust, double axial_airspeed, double edgewise_airspeed,
@@ -100,14 +103,14 @@ PowerBreakdown PowerModel::evaluate(double thrust, double axial_airspeed, double
     return b;
   }
   const double ve = std::abs(edgewise_airspeed);
-  const double vh2 = thrust / (2.0 * params_.air_density * disk_area_);
+  const double vh2 = thrust * inv_2_rho_a_;
   b.induced_velocity = solve_induced_velocity(vh2, axial_airspeed, ve, induced_velocity_guess);
   b.induced = params_.induced_power_factor * thrust * b.induced_velocity;
   b.parasitic = thrust * axial_airspeed;
-  const double mu = ve / params_.tip_speed;
-  b.profile = params_.profile_power_hover * (1.0 + params_.profile_advance_factor * mu * mu);
+  const double mu2 = ve * ve * inv_tip_speed_sq_;
+  b.profile = params_.profile_power_hover * (1.0 + params_.profile_advance_factor * mu2);
   b.shaft = std::max(0.0, b.induced + b.parasitic + b.profile);
-  b.electrical = b.shaft / (params_.motor_efficiency * params_.esc_efficiency) + params_.avionics_power;
+  b.electrical = b.shaft * inv_efficiency_ + params_.avionics_power;
   return b;
 }
 

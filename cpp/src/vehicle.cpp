@@ -69,8 +69,35 @@ VehicleParams vehicle_preset(const std::string& name) {
   throw std::invalid_argument("vehicle preset: unknown name '" + name + "' (known: ardrone2)");
 }
 
+void Vehicle::SinCos::set(double a) noexcept {
+  angle = a;
+  s = std::sin(a);
+  c = std::cos(a);
+  updates = 0;
+}
+
+void Vehicle::SinCos::update(double a) noexcept {
+  const double d = a - angle;
+  if (d == 0.0) return;
+  if (std::abs(d) > 5e-3 || ++updates >= 256) {
+    set(a);
+    return;
+  }
+  // Taylor series of sin d and cos d to d^7 / d^6 (Horner, constant multipliers): truncation < 1e-20 for
+  // |d| <= 5 mrad.
+  const double d2 = d * d;
+  const double sd = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
+  const double cd = 1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
+  const double s_new = s * cd + c * sd;
+  c = c * cd - s * sd;
+  s = s_new;
+  angle = a;
+}
+
 Vehicle::Vehicle(const VehicleParams& params, const VehicleState& initial) : params_(params), rng_(params.seed) {
   params_.validate();
+  inv_mass_ = 1.0 / params_.mass;
+  body_drag_per_mass_ = 0.5 * params_.air_density * params_.body_drag_area / params_.mass;
   reset(initial);
 }
 
@@ -80,11 +107,12 @@ void Vehicle::reset(const VehicleState& initial) noexcept {
   if (state_.thrust == 0.0 && state_.position_world.z() > 0.0) {
     state_.thrust = params_.mass * params_.gravity / (std::cos(state_.roll) * std::cos(state_.pitch));
   }
-  const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
-  const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
-  const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
-  sin_yaw_ = sy;
-  cos_yaw_ = cy;
+  roll_sc_.set(state_.roll);
+  pitch_sc_.set(state_.pitch);
+  yaw_sc_.set(state_.yaw);
+  const double sr = roll_sc_.s, cr = roll_sc_.c;
+  const double sp = pitch_sc_.s, cp = pitch_sc_.c;
+  const double sy = yaw_sc_.s, cy = yaw_sc_.c;
   state_.thrust_direction_world = Vector3d(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
   state_.airspeed_world = state_.velocity_world - params_.wind_world;
   state_.on_ground = state_.position_world.z() <= 0.0 && state_.thrust < params_.mass * params_.gravity;
@@ -108,7 +136,7 @@ Vector4d Vehicle::pose() const noexcept {
 }
 
 Vector4d Vehicle::velocity_body() const noexcept {
-  const double c = cos_yaw_, s = sin_yaw_;
+  const double c = yaw_sc_.c, s = yaw_sc_.s;
   const Vector3d& v = state_.velocity_world;
   Vector4d u;
   u << c * v.x() + s * v.y(), -s * v.x() + c * v.y(), v.z(), state_.yaw_rate;
@@ -154,11 +182,12 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   state_.yaw_rate = first_order(state_.yaw_rate, r_c, yaw_factor_, dt, 0.0);
   state_.yaw = wrap(state_.yaw + 0.5 * (r_prev + state_.yaw_rate) * dt);
 
-  const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
-  const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
-  const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
-  sin_yaw_ = sy;
-  cos_yaw_ = cy;
+  roll_sc_.update(state_.roll);
+  pitch_sc_.update(state_.pitch);
+  yaw_sc_.update(state_.yaw);
+  const double sr = roll_sc_.s, cr = roll_sc_.c;
+  const double sp = pitch_sc_.s, cp = pitch_sc_.c;
+  const double sy = yaw_sc_.s, cy = yaw_sc_.c;
   const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
 
   // Vertical-speed loop: the thrust follows the tilt so that its vertical component gives the commanded
@@ -171,11 +200,11 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   state_.thrust_direction_world = n;
 
   const Vector3d v_air = state_.velocity_world - p.wind_world;
-  Vector3d accel = (thrust / p.mass) * n;
+  Vector3d accel = (thrust * inv_mass_) * n;
   accel.z() -= p.gravity;
   accel.x() -= p.rotor_drag * v_air.x();
   accel.y() -= p.rotor_drag * v_air.y();
-  accel -= (0.5 * p.air_density * p.body_drag_area * v_air.norm() / p.mass) * v_air;
+  accel -= (body_drag_per_mass_ * v_air.norm()) * v_air;
 
   // Semi-implicit Euler: velocity first, then position with the new velocity.
   state_.velocity_world += accel * dt;

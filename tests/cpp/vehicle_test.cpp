@@ -88,6 +88,27 @@ TEST(Vehicle, PositiveRollAcceleratesToTheRightAndYawRotatesTheBodyFrame) {
   EXPECT_GT(w.velocity_body()[0], 0.5);
 }
 
+TEST(Vehicle, IncrementalTrigonometryStaysExact) {
+  // The thrust direction uses sin/cos advanced by angle addition; after a long manoeuvre with yaw wrapping
+  // it must still equal the direct evaluation from the Euler angles.
+  Vehicle v = hovering();
+  for (int i = 0; i < 60000; ++i) {
+    const double t = i * kDt;
+    AttitudeCommand c;
+    c.roll = 0.2 * std::sin(1.3 * t);
+    c.pitch = 0.2 * std::cos(0.7 * t);
+    c.yaw_rate = 1.5;
+    (void)v.step(c, kDt);
+  }
+  const VehicleState& s = v.state();
+  const double sr = std::sin(s.roll), cr = std::cos(s.roll), sp = std::sin(s.pitch), cp = std::cos(s.pitch);
+  const double sy = std::sin(s.yaw), cy = std::cos(s.yaw);
+  const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+  EXPECT_LT((s.thrust_direction_world - n).norm(), 1e-12);
+  const Vector4d u = v.velocity_body();
+  EXPECT_NEAR(u[0], cy * s.velocity_world.x() + sy * s.velocity_world.y(), 1e-12);
+}
+
 TEST(Vehicle, AttitudeFollowsAFirstOrderResponse) {
   Vehicle v = hovering();
   AttitudeCommand c;

@@ -94,6 +94,7 @@ class Battery {
   std::array<double, 2> decay_cache_dt_{-1.0, -1.0};
   std::array<double, 2> decay_cache_{0.0, 0.0};
   double initial_soc_{1.0};
+  double soc_per_coulomb_{0.0};  // 1 / (3600 Q)
 };
 
 }  // namespace quadpath

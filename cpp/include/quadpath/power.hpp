@@ -88,6 +88,9 @@ class PowerModel {
  private:
   PowerParams params_;
   double disk_area_{0.0};
+  double inv_2_rho_a_{0.0};       // 1 / (2 rho A)
+  double inv_efficiency_{0.0};    // 1 / (eta_motor eta_esc)
+  double inv_tip_speed_sq_{0.0};  // 1 / (Omega R)^2
 };
 
 }  // namespace quadpath

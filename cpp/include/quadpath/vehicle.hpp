@@ -116,7 +116,17 @@ class Vehicle {
   VehicleParams params_;
   VehicleState state_;
   Vector4d measured_{Vector4d::Zero()};
-  double sin_yaw_{0.0}, cos_yaw_{1.0};  // of state_.yaw, kept in step with it
+  /// sin/cos of an angle, advanced by the angle-addition formulas while the angle moves by small steps
+  /// (exactly recomputed every 256 updates or on any jump > 5 mrad): saves three sincos per step.
+  struct SinCos {
+    double angle{0.0}, s{0.0}, c{1.0};
+    int updates{0};
+    void set(double a) noexcept;
+    void update(double a) noexcept;
+  };
+  SinCos roll_sc_, pitch_sc_, yaw_sc_;
+  double inv_mass_{0.0};          // 1 / mass
+  double body_drag_per_mass_{0.0};  // 0.5 rho CdA / mass
   double cached_dt_{-1.0};       // dt of the cached first-order factors below
   double attitude_factor_{0.0};  // 1 - exp(-dt / tau_attitude)
   double yaw_factor_{0.0};       // 1 - exp(-dt / tau_yaw)
