@@ -346,6 +346,13 @@ def main(argv: Optional[list[str]] = None) -> int:
             print(f"quadpath-experiments: unknown table {t!r} (choose from table1, table2, table3, table4, all)",
                   file=sys.stderr)
             return 2
+    if not args.no_plots:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            print("quadpath-experiments: the figures need matplotlib (pip install matplotlib), or use --no-plots",
+                  file=sys.stderr)
+            return 2
     setup = ExperimentSetup(controller_rate=args.controller_rate, command_delay=args.command_delay,
                             max_tracking_error=args.max_error, time_scale=0.25 if args.quick else 1.0)
     try:
