@@ -109,3 +109,10 @@ def test_bad_path_and_profile():
         q.simulate([[0, 0, 0], [1, 0, 0]], 1.0)
     with pytest.raises(ValueError, match="profile"):
         q.simulate(q.paths.line(), -1.0)
+
+
+def test_open_path_ends_when_the_vehicle_stops_at_its_end():
+    r = q.simulate(q.paths.line(end=(10.0, 0.0, 1.0)), 1.5, duration=60.0)
+    assert r.stop_reason == "EndOfPath" and not r.failed
+    assert r.metrics["time"] < 30.0
+    assert r.record["x"].iloc[-1] == pytest.approx(10.0, abs=0.3)
