@@ -64,17 +64,20 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=180.0, help="simulated time [s]")
     ap.add_argument("--repeats", type=int, default=7, help="quadpath runs (median)")
     ap.add_argument("--rotorpy-repeats", type=int, default=1, help="RotorPy runs (median)")
-    ap.add_argument("--controller-rate", type=float, default=100.0, help="[Hz], both simulators")
+    ap.add_argument("--controller-rate", type=float, default=100.0, help="RotorPy step / controller rate [Hz]")
+    ap.add_argument("--quadpath-rates", default="50,100", help="quadpath controller rates to time [Hz]")
     args = ap.parse_args(argv)
 
     path = q.paths.hyperellipse()
     quadpath_run(path, 5.0, args.controller_rate)  # warm-up
-    runs = [quadpath_run(path, args.duration, args.controller_rate) for _ in range(args.repeats)]
-    qp_wall = statistics.median(r[0] for r in runs)
-    qp_rtf = args.duration / qp_wall
-    print(f"quadpath  : {args.duration:g} s flight, dynamics 1000 Hz, controller {args.controller_rate:g} Hz: "
-          f"median {qp_wall * 1e3:.1f} ms over {args.repeats} runs (min {min(r[0] for r in runs) * 1e3:.1f}) -> "
-          f"{qp_rtf:,.0f}x real time, RMSE {runs[0][1]:.3f} m")
+    qp = {}
+    for rate in [float(x) for x in args.quadpath_rates.split(",")]:
+        runs = [quadpath_run(path, args.duration, rate) for _ in range(args.repeats)]
+        wall = statistics.median(r[0] for r in runs)
+        qp[rate] = wall
+        print(f"quadpath  : {args.duration:g} s flight, dynamics + power + battery 1000 Hz, controller {rate:g} Hz: "
+              f"median {wall * 1e3:.1f} ms over {args.repeats} runs (min {min(r[0] for r in runs) * 1e3:.1f}) -> "
+              f"{args.duration / wall:,.0f}x real time, RMSE {runs[0][1]:.3f} m")
     try:
         import rotorpy  # noqa: F401
     except ImportError as e:
@@ -85,10 +88,12 @@ def main(argv=None) -> int:
     rp_rtf = args.duration / rp_wall
     print(f"RotorPy   : {args.duration:g} s flight, cmd_vel at {args.controller_rate:g} Hz (solve_ivp per step): "
           f"median {rp_wall:.2f} s over {args.rotorpy_repeats} runs -> {rp_rtf:.1f}x real time, RMSE {rp[0][1]:.3f} m")
-    ratio = rp_wall / qp_wall
-    print(f"ratio     : quadpath is {ratio:,.0f}x faster than RotorPy "
-          f"(targets: >= 5,000x real time: {'met' if qp_rtf >= 5000 else 'MISSED'}; "
-          f">= 1,000x RotorPy: {'met' if ratio >= 1000 else 'MISSED'})")
+    for rate, wall in qp.items():
+        ratio = rp_wall / wall
+        rtf = args.duration / wall
+        print(f"ratio     : quadpath (controller {rate:g} Hz) is {ratio:,.0f}x faster than RotorPy "
+              f"(targets: >= 5,000x real time: {'met' if rtf >= 5000 else 'MISSED'}; "
+              f">= 1,000x RotorPy: {'met' if ratio >= 1000 else 'MISSED'})")
     return 0
 
 
