@@ -7,6 +7,7 @@ Also the batch battery / power helpers used on logged flights (``battery_dischar
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any, Optional, Union
 
@@ -47,7 +48,7 @@ class FlightResult:
     ``metrics`` keys: time [s], distance (TD) [m], mean_speed [m/s], rmse [m], max_error [m],
     consumed_soc_percent [%], consumed_energy_wh [Wh], consumed_charge_mah [mAh], final_soc_percent [%],
     mean_power_w [W], stop_reason (str), failed (bool: stopped by the tracking-error limit, the paper's forced
-    landing, or by the battery).
+    landing, or by the battery), wall_time_s and real_time_factor (how long the C++ run took here).
     """
 
     record: pd.DataFrame
@@ -173,7 +174,9 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     vcfg = make_vehicle_config(vehicle, battery, power, adaptation)
     ctrl = PathFollowingController(path, controller)
     sim_vehicle = SimulatedVehicle(vcfg)
+    t0 = time.perf_counter()
     record, m = _core.simulate_flight(ctrl, sim_vehicle, cfg)
+    wall = time.perf_counter() - t0
     frame = pd.DataFrame(np.asarray(record), columns=list(RECORD_COLUMNS))
     frame["controller_status"] = frame["controller_status"].astype(int)
     stop = m.stop_reason.name
@@ -190,6 +193,8 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
         "mean_power_w": m.mean_power,
         "stop_reason": stop,
         "failed": stop in ("TrackingError", "BatteryEmpty", "BatteryOverload", "InvalidState"),
+        "wall_time_s": wall,
+        "real_time_factor": m.time / wall if wall > 0.0 else math.inf,
     }
     return FlightResult(record=frame, metrics=metrics, stop_reason=stop, path=path, profile=prof, config=cfg,
                         vehicle=vcfg)
