@@ -25,7 +25,7 @@ struct PidAdaptationParams {
   double derivative_time_constant{0.05};  ///< First-order filter on the derivative term [s]; estimate.
   /// Optional drag feed-forward theta_ff = atan(k_d v_c / g) [1/s]; 0 = the paper's plain PID (default).
   double drag_feedforward{0.0};
-  double gravity{9.81};                ///< Used by the feed-forward only [m/s^2].
+  double gravity{9.81};                ///< Used by the feed-forward only [m/s^2] (standard value).
 
   /// Throws std::invalid_argument naming the first bad field.
   void validate() const;

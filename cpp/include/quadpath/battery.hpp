@@ -18,7 +18,7 @@ struct BatteryParams {
   double capacity{1.05};      ///< Q [Ah]: the paper's 1050 mAh pack (Section II, models.md section 4).
   double r0{0.025};           ///< Series resistance R0 per cell [Ohm]; models.md section 4 suggests 20-30 mOhm [E].
   std::array<double, 2> rc_resistance{0.015, 0.0};      ///< R_j per cell [Ohm]; branch 1: 10-20 mOhm, models.md section 4 [E]; 0 disables a branch.
-  std::array<double, 2> rc_time_constant{20.0, 100.0};  ///< tau_j = R_j C_j [s]; branch 1: 10-30 s, models.md section 4 [E].
+  std::array<double, 2> rc_time_constant{20.0, 100.0};  ///< tau_j = R_j C_j [s]; branch 1: 10-30 s, models.md section 4 [E]; branch 2 unused while R_2 = 0 [E].
   /// OCV per cell, ascending powers of SOC in [0, 1] [V]: the Gandolfo [24] polynomial as published in sim4cd,
   /// models.md section 4 (SOC 0 -> 2.588 V, 1 -> 4.217 V).
   std::array<double, kOcvOrder> ocv_coefficients{2.5881836050934073,  19.977045504620776, -140.6535733701412,

@@ -17,7 +17,7 @@ namespace quadpath {
 struct PowerParams {
   int rotor_count{4};                  ///< Number of rotors.
   double rotor_radius{0.095};          ///< Rotor radius [m]; estimate 0.09-0.10 m, models.md section 2.
-  double air_density{1.225};           ///< Air density rho [kg/m^3] (ISA sea level).
+  double air_density{1.225};           ///< Air density rho [kg/m^3] (ISA sea level, standard value).
   double induced_power_factor{1.15};   ///< kappa: real / ideal induced power [-]; textbook estimate.
   double profile_power_hover{11.4};    ///< Rotor profile power in hover, all rotors [W]; estimate, sets the ardrone2 hover at ~55 W (models.md section 3).
   double tip_speed{33.0};              ///< Blade tip speed Omega R in hover [m/s]; estimate (~3300 rpm at R = 0.095 m).

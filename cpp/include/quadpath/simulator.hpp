@@ -87,12 +87,12 @@ enum class StopReason {
 
 /// Settings of a closed-loop run.
 struct SimulationConfig {
-  double dynamics_rate{1000.0};   ///< Vehicle / battery integration rate [Hz] (>= 500).
+  double dynamics_rate{1000.0};   ///< Vehicle / power / battery integration rate [Hz] (>= 500; 1 kHz is issue #3's requirement).
   double controller_rate{50.0};   ///< Controller + adaptation rate [Hz]; estimate of the paper's WiFi loop (30-100 Hz).
   /// Dead time between the controller's output and its application by the vehicle [s], rounded to whole
   /// controller periods (the paper's PC -> WiFi -> AR.Drone link, Fig. 3); 0 = none. Estimate when used.
   double command_delay{0.0};
-  double duration{60.0};          ///< Maximum simulated time [s] (Tables II/III: 80 s / 180 s).
+  double duration{60.0};          ///< Maximum simulated time [s]; a default, not the paper's (Tables II/III: 80 s / 180 s).
   double max_distance{std::numeric_limits<double>::infinity()};  ///< Stop at this travelled distance [m] (Tables I/IV: 500 m).
   double max_tracking_error{1.0}; ///< Forced landing above this distance to the path [m]; estimate (paper: RMSE 1.25 m failed); inf disables.
   double error_check_delay{0.0};  ///< The tracking-error stop is armed after this time [s].

@@ -28,8 +28,8 @@ struct AttitudeCommand {
 /// Physical and onboard-loop parameters of a multirotor. Plain values; validate() checks them once.
 struct VehicleParams {
   double mass{0.380};                   ///< Take-off mass [kg]; AR.Drone 2.0 outdoor hull, models.md section 2 (Paparazzi AR_Drone2.xml).
-  double gravity{9.81};                 ///< Gravitational acceleration [m/s^2].
-  double air_density{1.225};            ///< Air density rho [kg/m^3] (ISA sea level).
+  double gravity{9.81};                 ///< Gravitational acceleration [m/s^2] (standard value).
+  double air_density{1.225};            ///< Air density rho [kg/m^3] (ISA sea level, standard value).
   double rotor_drag{0.58};              ///< Linear (rotor) drag coefficient per unit mass on horizontal airspeed [1/s]; tum_ardrone model, models.md section 2.
   double body_drag_area{0.0151};        ///< Body drag area Cd*A [m^2]; Paparazzi JSBSim model, models.md section 2.
   double max_thrust{6.24};              ///< Total maximum thrust [N]; 4 x 1.56 N, Paparazzi simple_ardrone2.xml, models.md section 2.
@@ -41,7 +41,7 @@ struct VehicleParams {
   double yaw_time_constant{0.1};        ///< First-order time constant of the onboard yaw-rate loop [s]; tum_ardrone (10 1/s), models.md section 2.
   double max_yaw_rate{1.75};            ///< Limit on |yaw rate command| [rad/s]; estimate (AR.Drone SDK default ~100 deg/s).
   Vector3d wind_world{Vector3d::Zero()};  ///< Constant wind velocity, world frame [m/s].
-  double velocity_noise_std{0.0};       ///< Std. dev. of white noise on the measured body velocities [m/s] (0 = exact).
+  double velocity_noise_std{0.0};       ///< Std. dev. of white noise on the measured body velocities [m/s] (0 = exact; off by default).
   std::uint64_t seed{1};                ///< Seed of the velocity-noise generator.
 
   /// Throws std::invalid_argument naming the first bad field (non-finite, non-positive where required, ...).
