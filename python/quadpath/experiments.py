@@ -49,7 +49,7 @@ class ExperimentSetup:
     controller_rate: float = 30.0    # [Hz] estimate: MATLAB loop over WiFi (navdata 15-200 Hz, models.md section 2)
     command_delay: float = 0.1       # [s] estimate: PC -> WiFi -> AR.Drone dead time
     dynamics_rate: float = 1000.0    # [Hz]
-    max_tracking_error: float = 1.0  # [m] estimate: the "forced landing" of Table III (paper: RMSE 1.25 m failed)
+    max_tracking_error: float = 0.75  # [m] estimate: "forced landing"; paper RMSE <= 0.31 m flew, 1.25 m failed
     vehicle: str = "ardrone2"        # models.md section 2
     battery: str = "3s1050"          # the paper's 3S 1050 mAh pack, models.md section 4
     vmax_ellipse: float = 2.0        # models.md section 1
@@ -209,6 +209,13 @@ def table3(setup: ExperimentSetup = ExperimentSetup(), duration: float = 180.0, 
                        "ok": fast.metrics["stop_reason"] == "TrackingError",
                        "sim": f"{fast.metrics['stop_reason']} at {fast.metrics['time']:.1f} s, "
                               f"max error {fast.metrics['max_error']:.2f} m", "paper": "forced landing, RMSE 1.25 m"})
+    if fast is not None:
+        free = setup.fly(path, 3.0, duration=t, max_tracking_error=math.inf)
+        flights["3_unlimited"] = free
+        trends.append({"claim": "3 m/s without the limit: tracking error (paper's failed run: RMSE 1.25 m)",
+                       "ok": True, "info": True,
+                       "sim": f"RMSE {free.metrics['rmse']:.2f} m, max {free.metrics['max_error']:.2f} m over "
+                              f"{free.metrics['time']:.0f} s", "paper": "RMSE 1.25 m"})
     trends.append({"claim": "the profile does not fail", "ok": not prof.failed,
                    "sim": prof.metrics["stop_reason"], "paper": "382 m flown"})
     notes = [f"fixed time {t:g} s" + (" (shortened)" if setup.time_scale != 1.0 else ""),

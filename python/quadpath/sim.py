@@ -135,7 +135,7 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
              adaptation=None, duration: Optional[float] = None, distance: Optional[float] = None,
              gains: Optional[ControllerGains] = None, controller: Optional[ControllerConfig] = None,
              controller_rate: float = 50.0, dynamics_rate: float = 1000.0, command_delay: float = 0.0,
-             max_tracking_error: float = 1.0, error_check_delay: float = 0.0, stop_when_battery_empty: bool = True,
+             max_tracking_error: float = 0.75, error_check_delay: float = 0.0, stop_when_battery_empty: bool = True,
              initial_pose=None, record_every: int = 1, vmax: Optional[float] = None) -> FlightResult:
     """Flies ``path`` in closed loop and returns a FlightResult.
 

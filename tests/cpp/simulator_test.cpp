@@ -99,17 +99,17 @@ TEST(Simulate, StopsAtTheTravelledDistance) {
 
 TEST(Simulate, ConstantThreeMetresPerSecondOnTheHyperellipseIsAForcedLanding) {
   // Table III: at a constant 3 m/s the AR.Drone could not follow the hyperellipse. With the link dead time
-  // of the paper's setup the simulated vehicle leaves the 1 m error band too; the curvature profile does not.
+  // of the paper's setup the simulated vehicle leaves the 0.75 m error band too; the curvature profile does not.
   SimulationConfig cfg;
   cfg.duration = 60.0;
   cfg.controller_rate = 30.0;
   cfg.command_delay = 0.1;
-  cfg.max_tracking_error = 1.0;
+  cfg.max_tracking_error = 0.75;
   PathFollowingController fast = constant_speed(hyperellipse(), 3.0);
   SimulatedVehicle v;
   const SimulationResult failed = simulate(fast, v, cfg);
   EXPECT_EQ(failed.metrics.stop_reason, StopReason::TrackingError);
-  EXPECT_GT(failed.metrics.max_error, 1.0);
+  EXPECT_GT(failed.metrics.max_error, 0.75);
   EXPECT_LT(failed.metrics.time, 60.0);
 
   ControllerConfig profile;
@@ -117,7 +117,7 @@ TEST(Simulate, ConstantThreeMetresPerSecondOnTheHyperellipseIsAForcedLanding) {
   PathFollowingController curvature(hyperellipse(), profile);
   const SimulationResult ok = simulate(curvature, v, cfg);
   EXPECT_EQ(ok.metrics.stop_reason, StopReason::Duration);
-  EXPECT_LT(ok.metrics.max_error, 0.5);
+  EXPECT_LT(ok.metrics.max_error, 0.4);
 }
 
 TEST(Simulate, StopsWhenTheBatteryIsEmpty) {

@@ -51,9 +51,9 @@ def test_faster_flight_tilts_more_and_needs_more_thrust():
 
 def test_tracking_error_limit_is_a_forced_landing():
     hyper = q.paths.hyperellipse()
-    r = q.simulate(hyper, 3.0, duration=40.0, controller_rate=30.0, command_delay=0.1, max_tracking_error=1.0)
+    r = q.simulate(hyper, 3.0, duration=40.0, controller_rate=30.0, command_delay=0.1, max_tracking_error=0.75)
     assert r.stop_reason == "TrackingError" and r.failed
-    assert r.metrics["max_error"] > 1.0
+    assert r.metrics["max_error"] > 0.75
 
 
 def test_battery_empty_stop(ellipse):

@@ -14,7 +14,7 @@ struct PidGains {
   double kp{0.30};              ///< Proportional gain [rad/(m/s)]; estimate, tuned for the ardrone2 preset.
   double ki{0.25};              ///< Integral gain [rad/m]; estimate, tuned for the ardrone2 preset.
   double kd{0.02};              ///< Derivative gain (on the measurement) [rad/(m/s^2)]; estimate.
-  double integral_limit{0.20};  ///< Anti-windup: |ki * integral| is clamped to this [rad]; estimate.
+  double integral_limit{0.25};  ///< Anti-windup: |ki * integral| is clamped to this [rad]; estimate (= the 0.25 rad tilt clamp).
 };
 
 /// Parameters of the PID velocity-to-attitude adaptation (Fig. 4).

@@ -94,7 +94,9 @@ struct SimulationConfig {
   double command_delay{0.0};
   double duration{60.0};          ///< Maximum simulated time [s]; a default, not the paper's (Tables II/III: 80 s / 180 s).
   double max_distance{std::numeric_limits<double>::infinity()};  ///< Stop at this travelled distance [m] (Tables I/IV: 500 m).
-  double max_tracking_error{1.0}; ///< Forced landing above this distance to the path [m]; estimate (paper: RMSE 1.25 m failed); inf disables.
+  /// Forced landing above this distance to the path [m]; inf disables. Estimate: between the paper's successful
+  /// flights (RMSE <= 0.31 m) and its failed one (RMSE 1.25 m, Table III, models.md section 1).
+  double max_tracking_error{0.75};
   double error_check_delay{0.0};  ///< The tracking-error stop is armed after this time [s].
   bool stop_when_battery_empty{true};  ///< Stop on BatteryStatus::Empty.
   bool start_on_path{true};       ///< Start hovering at the path's first point, yaw along its tangent.
