@@ -1,4 +1,4 @@
-cmake_minimum_required(VERSION 3.18)
+cmake_minimum_required(VERSION 3.20)
 # The version lives here only; pyproject.toml reads it with a regex.
 project(quadpath VERSION 0.1.0 LANGUAGES CXX)
 

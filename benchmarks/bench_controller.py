@@ -72,7 +72,8 @@ def main() -> None:
     ap.add_argument("--numpy-steps", type=int, default=3000, help="updates timed per path for NumPy")
     args = ap.parse_args()
     cfg = qp.ControllerConfig(profile=qp.SpeedProfileParams(vmax=2.0), stop_deceleration=0.0)
-    print(f"{'points':>8s} {'C++ median':>11s} {'C++ p99':>9s} {'NumPy median':>13s} {'NumPy p99':>10s} {'ratio':>7s}")
+    print(f"{'points':>8s} {'C++ median':>11s} {'C++ p99':>9s} {'off-path med':>13s} {'off-path p99':>13s} "
+          f"{'NumPy median':>13s} {'NumPy p99':>10s} {'ratio':>7s}")
     for n in (1_000, 10_000, 100_000):
         path = helix_with_points(n)
         # Realistic states: a flight along the path (perfect tracking) from a 0.3 m offset, at 100 Hz.
@@ -83,6 +84,11 @@ def main() -> None:
         ctl = qp.PathFollowingController(path, cfg)
         ctl.update(states[0])  # the first update searches the whole path: not part of the steady state
         ns = qp.time_updates(ctl, states[1:])
+        # The same flight 1.5 m above the path: the window must still hold the closest point (no global search).
+        off = states + np.array([0.0, 0.0, 1.5, 0.0])
+        ctl_off = qp.PathFollowingController(path, cfg)
+        ctl_off.update(off[0])
+        ns_off = qp.time_updates(ctl_off, off[1:])
         ref = NumpyStep(path, cfg)
         ref.update(states[0])
         ref_ns = []
@@ -97,7 +103,9 @@ def main() -> None:
             np.testing.assert_allclose(chk.update(x).command_body, chk_ref.update(x), atol=1e-9)
         med, p99 = np.median(ns), np.percentile(ns, 99)
         rmed, rp99 = np.median(ref_ns), np.percentile(ref_ns, 99)
-        print(f"{path.size:8d} {med:9.0f}ns {p99:7.0f}ns {rmed:11.0f}ns {rp99:8.0f}ns {rmed / med:6.0f}x")
+        omed, op99 = np.median(ns_off), np.percentile(ns_off, 99)
+        print(f"{path.size:8d} {med:9.0f}ns {p99:7.0f}ns {omed:11.0f}ns {op99:11.0f}ns "
+              f"{rmed:11.0f}ns {rp99:8.0f}ns {rmed / med:6.0f}x")
     print("ratio = NumPy median / C++ median, same states, same run. Window: 0.5 m back, 1 m ahead (the defaults).")
 
 

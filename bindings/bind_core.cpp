@@ -47,6 +47,24 @@ const char* status_name(Status s) {
 
 RowMatrixX3 as_rows(const Eigen::Matrix3Xd& m) { return m.transpose(); }
 
+// An (N, 3) array of numbers, or a ValueError that names the shape it got.
+RowMatrixX3 as_waypoints(const py::object& obj) {
+  py::array_t<double, py::array::c_style | py::array::forcecast> a;
+  try {
+    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  } catch (const py::error_already_set&) {
+  }
+  if (!a) throw py::value_error("Path: waypoints must be an (N, 3) array of numbers");
+  if (a.ndim() != 2 || a.shape(1) != 3) {
+    std::string shape = "(";
+    for (py::ssize_t i = 0; i < a.ndim(); ++i) shape += (i ? ", " : "") + std::to_string(a.shape(i));
+    throw py::value_error("Path: waypoints must be an (N, 3) array, got shape " + shape + (a.ndim() == 1 ? ",)" : ")"));
+  }
+  RowMatrixX3 m(a.shape(0), 3);
+  std::copy(a.data(), a.data() + a.size(), m.data());
+  return m;
+}
+
 }  // namespace
 
 void bind_core(py::module_& m) {
@@ -99,8 +117,8 @@ void bind_core(py::module_& m) {
       });
 
   py::class_<Path>(m, "Path", "Reference path resampled to equidistant points (Sections III, IV-A).")
-      .def(py::init([](const RowMatrixX3& waypoints, double spacing, bool closed, std::optional<std::vector<double>> yaw) {
-             return Path(waypoints, PathOptions{spacing, closed}, yaw.value_or(std::vector<double>{}));
+      .def(py::init([](const py::object& waypoints, double spacing, bool closed, std::optional<std::vector<double>> yaw) {
+             return Path(as_waypoints(waypoints), PathOptions{spacing, closed}, yaw.value_or(std::vector<double>{}));
            }),
            "waypoints"_a, "spacing"_a = 0.05, "closed"_a = false, "yaw"_a = py::none(),
            "Builds from an (N, 3) array of waypoints [m], with an optional per-waypoint yaw [rad].")
@@ -139,7 +157,7 @@ void bind_core(py::module_& m) {
       });
 
   py::class_<ProgressTracker>(m, "ProgressTracker", "Windowed closest-point search with global re-acquisition.")
-      .def(py::init<const Path&, double, double, double>(), "path"_a, "window_back"_a = 1.0, "window_forward"_a = 2.0,
+      .def(py::init<const Path&, double, double, double>(), "path"_a, "window_back"_a = 0.5, "window_forward"_a = 1.0,
            "reacquire_distance"_a = 1.0)
       .def(
           "locate",
@@ -203,7 +221,7 @@ void bind_core(py::module_& m) {
         d["psi_r"] = psi;
         return d;
       },
-      "path"_a, "positions"_a, "sequential"_a = false, "window_back"_a = 1.0, "window_forward"_a = 2.0,
+      "path"_a, "positions"_a, "sequential"_a = false, "window_back"_a = 0.5, "window_forward"_a = 1.0,
       "reacquire_distance"_a = 1.0,
       "Closest points for an (M, 3) array of positions. sequential=True treats them as a time series and tracks\n"
       "progress (windowed search, as the controller does); otherwise each is a global search. NaN rows give NaN.\n"

@@ -11,7 +11,10 @@ missing=()
 for p in "${APT_PACKAGES[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 command -v cmake >/dev/null 2>&1 || missing+=(cmake)
 command -v ninja >/dev/null 2>&1 || missing+=(ninja-build)
-python3 -m venv --help >/dev/null 2>&1 || missing+=(python3-venv python3-dev)
+# A venv needs ensurepip (python3-venv on Debian's python3); the extension needs Python.h (python3-dev).
+python3 -c 'import ensurepip' >/dev/null 2>&1 || missing+=(python3-venv)
+inc="$(python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
+[ -f "$inc/Python.h" ] || missing+=(python3-dev)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "setup: installing Debian packages: ${missing[*]}"
   SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"

@@ -270,8 +270,10 @@ PathPoint ProgressTracker::locate(const Path& path, const Vector3d& position, bo
     best = path.closest_point_in_window(position, last_index_, back_points_, forward_points_, &at_edge);
     for (int slide = 0; at_edge && slide < kMaxWindowSlides; ++slide)
       best = path.closest_point_in_window(position, best.index, back_points_, forward_points_, &at_edge);
-    if (at_edge || best.distance > reacquire_distance_) {
-      // Far from the window: search the whole path, keeping the window's point unless clearly beaten.
+    // Far from the window: the minimum may lie beyond it, or the vehicle jumped. Only then search the whole
+    // path, and keep the window's point unless the global one is clearly closer.
+    const bool jumped = best.distance - last_distance_ > reacquire_distance_;
+    if (at_edge || jumped) {
       const PathPoint global = path.closest_point(position);
       const double margin = at_edge ? 0.0 : 0.5 * reacquire_distance_;
       if (global.distance < best.distance - margin) {
@@ -281,6 +283,7 @@ PathPoint ProgressTracker::locate(const Path& path, const Vector3d& position, bo
     }
   }
   last_index_ = best.index;
+  last_distance_ = best.distance;
   return best;
 }
 

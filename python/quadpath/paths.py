@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import math
+import numbers
 import os
 from typing import Optional
 
@@ -145,7 +146,7 @@ def from_spec(spec: str, spacing: float = 0.05) -> Path:
 def _arc_uniform(f, t0: float, t1: float, spacing: float, closed: bool, samples: int) -> Path:
     """Points of the curve f(t) at equal arc-length steps (f evaluated at the inverted arc length, so the points
     lie on the curve, not on the chords of a dense polyline), then a Path."""
-    if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+    if not (isinstance(spacing, numbers.Real) and math.isfinite(spacing) and spacing > 0):
         raise ValueError(f"spacing must be a positive finite number [m], got {spacing!r}")
     t = np.linspace(t0, t1, max(int(samples), 2) * 8 + 1)
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(f(t), axis=0), axis=1))])
@@ -157,5 +158,5 @@ def _arc_uniform(f, t0: float, t1: float, spacing: float, closed: bool, samples:
 
 def _check_positive(**kw) -> None:
     for k, v in kw.items():
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+        if not (isinstance(v, numbers.Real) and math.isfinite(v) and v > 0):
             raise ValueError(f"{k} must be a positive finite number, got {v!r}")

@@ -192,6 +192,24 @@ TEST(Path, TrackerReacquiresGloballyWhenFarFromTheWindow) {
   EXPECT_NEAR(jump.point.x(), -8.0, 1e-3);
 }
 
+TEST(Path, TrackerStaysInItsWindowWhenFlyingFarFromThePath) {
+  // 1.5 m off the path the window still holds the closest point: no O(size) search on every call.
+  const Path p = quadpath::test::paper_ellipse();
+  ProgressTracker tracker(p, 0.5, 1.0, 1.0);
+  bool re = false;
+  (void)tracker.locate(p, Vector3d(9.5, 0.0, 1.0), re);
+  EXPECT_TRUE(re);
+  int global_searches = 0;
+  for (double s = 0.05; s < 2 * p.length(); s += 0.05) {
+    const PathPoint on = p.point_at(s);
+    const Vector3d q = on.point + 1.5 * Vector3d(on.tangent.y(), -on.tangent.x(), 0.0);  // outside the ellipse
+    const PathPoint w = tracker.locate(p, q, re);
+    global_searches += re ? 1 : 0;
+    EXPECT_NEAR(w.distance, p.closest_point(q).distance, 1e-9);
+  }
+  EXPECT_EQ(global_searches, 0);
+}
+
 TEST(Path, PointAtWrapsOnClosedAndClampsOnOpenPaths) {
   const Path c(rows({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}), PathOptions{0.25, true});
   EXPECT_TRUE(c.point_at(4.5).point.isApprox(Vector3d(0.5, 0, 0)));

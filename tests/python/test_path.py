@@ -42,9 +42,16 @@ def test_degenerate_input_raises_value_error_naming_the_problem(pts, kwargs, wor
         qp.Path(np.array(pts, float), **kwargs)
 
 
-def test_wrong_shape_is_rejected():
-    with pytest.raises(TypeError):
-        qp.Path(np.zeros((4, 2)))
+@pytest.mark.parametrize("bad, words", [(np.zeros((4, 2)), r"got shape \(4, 2\)"), ([], r"got shape \(0,\)"),
+                                        ("abc", "array of numbers"), ([[1, 2, "x"]], "array of numbers")])
+def test_wrong_shape_is_a_value_error_naming_the_shape(bad, words):
+    with pytest.raises(ValueError, match=words):
+        qp.Path(bad)
+
+
+def test_lists_and_integer_arrays_are_accepted():
+    assert qp.Path([[0, 0, 0], [1, 0, 0]]).length == pytest.approx(1.0)
+    assert qp.Path(np.array([[0, 0, 0], [0, 2, 0]], dtype=np.int32)).length == pytest.approx(2.0)
 
 
 def test_batch_curvature_of_a_circle():

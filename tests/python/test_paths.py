@@ -78,3 +78,8 @@ def test_specs():
         qp.paths.from_spec("ellipse:a=big")
     with pytest.raises(ValueError, match="a must be a positive finite number"):
         qp.paths.ellipse(a=-1)
+
+
+def test_numpy_scalars_are_accepted_as_parameters():
+    p = qp.paths.ellipse(a=np.float32(6.0), b=np.int64(3), spacing=np.float64(0.1))
+    assert p.points[:, 0].max() == pytest.approx(6.0, abs=1e-3)

@@ -36,7 +36,7 @@ struct ControllerConfig {
   double fixed_yaw{0.0};            ///< psi_r in YawMode::Fixed [rad].
   double window_back{0.5};          ///< Closest-point search window behind the last progress [m].
   double window_forward{1.0};       ///< Closest-point search window ahead of the last progress [m].
-  double reacquire_distance{1.0};   ///< Beyond this distance from the window's best point, search globally [m].
+  double reacquire_distance{1.0};   ///< A jump of the distance to the path above this re-searches the whole path [m].
   double stop_deceleration{1.0};    ///< Open path: V_d <= sqrt(2 a (L - s)) near the end; 0 disables [m/s^2].
   double end_tolerance{0.05};       ///< Open path: progress within this of the end counts as the end [m].
 };

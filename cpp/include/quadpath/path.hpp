@@ -94,18 +94,25 @@ class Path {
 };
 
 /// Progress along a path between calls: a windowed minimum-distance search around the last progress
-/// (O(window) per call, and no jump to another branch where a path crosses itself), with a global
-/// re-acquisition when the vehicle is far from the window. Holds no reference to the path.
+/// (O(window) per call, and no jump to another branch where a path crosses itself), slid forward while the
+/// minimum lies at the window's edge. The whole path is searched again (O(size)) only when the vehicle is far
+/// from the window: the minimum is still at the edge after the slides, or the distance to the path jumped by
+/// more than `reacquire_distance` since the last call (a teleport or an estimator reset), never merely because
+/// the vehicle flies far from the path. Holds no reference to the path.
 class ProgressTracker {
  public:
   ProgressTracker() = default;
-  /// Window behind / ahead of the last progress [m] and the distance beyond which a global search is made [m].
+  /// Window behind / ahead of the last progress [m], and the jump of the distance to the path between two calls
+  /// beyond which the whole path is searched again [m].
   /// Throws std::invalid_argument naming a non-positive or non-finite field.
   ProgressTracker(const Path& path, double window_back, double window_forward, double reacquire_distance);
   /// The closest point to `position`; `reacquired` tells whether the whole path was searched.
   [[nodiscard]] PathPoint locate(const Path& path, const Vector3d& position, bool& reacquired) noexcept;
   /// Forgets the progress: the next call searches the whole path.
-  void reset() noexcept { last_index_ = -1; }
+  void reset() noexcept {
+    last_index_ = -1;
+    last_distance_ = 0.0;
+  }
   /// Segment index of the last located point (-1 before the first).
   [[nodiscard]] int last_index() const noexcept { return last_index_; }
 
@@ -114,6 +121,7 @@ class ProgressTracker {
   int forward_points_{1};
   double reacquire_distance_{1.0};
   int last_index_{-1};
+  double last_distance_{0.0};
 };
 
 /// Curvature approximation of Section IV-A at each point of an equidistant polyline (3 x N):
