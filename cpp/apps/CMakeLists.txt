@@ -1,0 +1,87 @@
+# The edge of quadpath: executables that own a clock, a socket or a file (conventions.md).
+# LCM comes from the system (Debian: liblcm-dev + liblcm-bin). The PyPI lcm wheel's CMake config is
+# deliberately not used: its lcm-static target needs a GLib2::glib target that it does not define.
+
+# ---- liblcm: pkg-config first, else the headers and library directly ----
+# Debian's lcm.pc requires glib-2.0.pc, which only libglib2.0-dev installs; liblcm-dev does not pull it
+# in, so on a fresh machine pkg-config fails and the direct search below is what finds liblcm.
+find_package(PkgConfig QUIET)
+if(PKG_CONFIG_FOUND)
+  pkg_check_modules(LCM QUIET IMPORTED_TARGET lcm)
+endif()
+add_library(quadpath_lcm INTERFACE)
+if(TARGET PkgConfig::LCM)
+  target_link_libraries(quadpath_lcm INTERFACE PkgConfig::LCM)
+  set(QUADPATH_LCM_FOUND_BY "pkg-config (lcm ${LCM_VERSION})")
+else()
+  # NO_CMAKE_PATH/NO_CMAKE_ENVIRONMENT_PATH: skip CMAKE_PREFIX_PATH, which under scikit-build-core points
+  # into site-packages, where the lcm wheel keeps another liblcm.so and lcm.h of a different version.
+  find_path(LCM_INCLUDE_DIR lcm/lcm.h HINTS ${LCM_ROOT}/include NO_CMAKE_PATH NO_CMAKE_ENVIRONMENT_PATH)
+  find_library(LCM_LIBRARY NAMES lcm HINTS ${LCM_ROOT}/lib NO_CMAKE_PATH NO_CMAKE_ENVIRONMENT_PATH)
+  if(NOT LCM_INCLUDE_DIR OR NOT LCM_LIBRARY)
+    message(FATAL_ERROR "quadpath apps need liblcm (Debian: apt-get install liblcm-dev liblcm-bin), "
+                        "or set LCM_ROOT, or configure with -DQUADPATH_BUILD_APPS=OFF")
+  endif()
+  target_include_directories(quadpath_lcm INTERFACE ${LCM_INCLUDE_DIR})
+  target_link_libraries(quadpath_lcm INTERFACE ${LCM_LIBRARY})
+  set(QUADPATH_LCM_FOUND_BY "${LCM_LIBRARY}")
+endif()
+message(STATUS "quadpath apps: liblcm from ${QUADPATH_LCM_FOUND_BY}")
+
+# ---- lcm-gen: Debian's first (it matches the Debian headers), else whatever is on PATH ----
+find_program(QUADPATH_LCM_GEN NAMES lcm-gen HINTS /usr/bin NO_CMAKE_PATH NO_CMAKE_ENVIRONMENT_PATH)
+if(NOT QUADPATH_LCM_GEN)
+  message(FATAL_ERROR "lcm-gen not found (Debian: apt-get install liblcm-bin)")
+endif()
+message(STATUS "quadpath apps: lcm-gen ${QUADPATH_LCM_GEN}")
+
+# ---- the message types: C++ headers and the Python package, generated into the build tree only ----
+file(GLOB QUADPATH_LCM_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/lcm_types/*.lcm)
+set(QUADPATH_LCM_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/lcmgen)
+set(QUADPATH_MSGS_OUTPUTS ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/__init__.py)
+foreach(lcm_file ${QUADPATH_LCM_FILES})
+  get_filename_component(type_name ${lcm_file} NAME_WE)
+  list(APPEND QUADPATH_MSGS_OUTPUTS ${QUADPATH_LCM_GEN_DIR}/cpp/quadpath_msgs/${type_name}.hpp
+       ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/${type_name}.py)
+endforeach()
+add_custom_command(
+  OUTPUT ${QUADPATH_MSGS_OUTPUTS}
+  # lcm-gen appends to an existing __init__.py: start clean so a removed type does not linger.
+  COMMAND ${CMAKE_COMMAND} -E rm -rf ${QUADPATH_LCM_GEN_DIR}
+  COMMAND ${QUADPATH_LCM_GEN} --cpp --cpp-hpath ${QUADPATH_LCM_GEN_DIR}/cpp
+          --python --ppath ${QUADPATH_LCM_GEN_DIR}/python ${QUADPATH_LCM_FILES}
+  COMMAND ${CMAKE_COMMAND} -E copy ${QUADPATH_LCM_FILES} ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/
+  DEPENDS ${QUADPATH_LCM_FILES}
+  COMMENT "lcm-gen: quadpath_msgs (C++ and Python)"
+  VERBATIM)
+add_custom_target(quadpath_msgs_gen ALL DEPENDS ${QUADPATH_MSGS_OUTPUTS})
+add_library(quadpath_msgs INTERFACE)
+target_include_directories(quadpath_msgs INTERFACE ${QUADPATH_LCM_GEN_DIR}/cpp)
+target_link_libraries(quadpath_msgs INTERFACE quadpath_lcm)
+
+# ---- the executables ----
+add_library(quadpath_apps_common STATIC app_util.cpp loop_stats.cpp node_options.cpp path_spec.cpp)
+target_include_directories(quadpath_apps_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(quadpath_apps_common PUBLIC quadpath_core quadpath_msgs PRIVATE quadpath_warnings)
+add_dependencies(quadpath_apps_common quadpath_msgs_gen)
+
+add_executable(quadpath-node node_main.cpp alloc_counter.cpp)
+target_link_libraries(quadpath-node PRIVATE quadpath_apps_common quadpath_warnings)
+target_compile_definitions(quadpath-node PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
+set(QUADPATH_APP_TARGETS quadpath-node)
+
+if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/quadpath/vehicle.hpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_vehicle_main.cpp)
+  add_executable(quadpath-sim-vehicle sim_vehicle_main.cpp)
+  target_link_libraries(quadpath-sim-vehicle PRIVATE quadpath_apps_common quadpath_warnings)
+  target_compile_definitions(quadpath-sim-vehicle PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
+  list(APPEND QUADPATH_APP_TARGETS quadpath-sim-vehicle)
+endif()
+
+if(SKBUILD)
+  # On PATH after `pip install .`; install.components = ["python"] in pyproject.toml.
+  install(TARGETS ${QUADPATH_APP_TARGETS} RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR} COMPONENT python)
+  # LCM-generated Python imports its package absolutely (`import quadpath_msgs`): a top-level package.
+  install(DIRECTORY ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs DESTINATION . COMPONENT python)
+else()
+  install(TARGETS ${QUADPATH_APP_TARGETS} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT apps)
+endif()

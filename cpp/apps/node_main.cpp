@@ -1,0 +1,541 @@
+// quadpath-node: the onboard loop. Subscribes to vehicle_state_t, runs PathFollowingController at a fixed
+// rate on absolute CLOCK_MONOTONIC deadlines (an interval timerfd), publishes velocity_command_t.
+//
+// One thread, one poll() over {timerfd, LCM fd, signalfd}: LCM messages are handled the moment they are
+// readable (so a state's arrival time is exact and the loop never blocks on a receive), the cycle runs when
+// the timer expires, SIGINT/SIGTERM arrive as events. Everything the loop touches is allocated before it
+// starts; the process counts its C++ heap allocations and reports those made inside the loop.
+#include <poll.h>
+#include <signal.h>
+#include <sys/signalfd.h>
+#include <sys/timerfd.h>
+#include <unistd.h>
+
+#include <lcm/lcm.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "app_util.hpp"
+#include "loop_stats.hpp"
+#include "node_options.hpp"
+#include "path_spec.hpp"
+#include "quadpath/controller.hpp"
+#include "quadpath_msgs/controller_status_t.hpp"
+#include "quadpath_msgs/path_t.hpp"
+#include "quadpath_msgs/vehicle_state_t.hpp"
+#include "quadpath_msgs/velocity_command_t.hpp"
+
+namespace quadpath::apps {
+extern std::atomic<int64_t> g_heap_allocations;
+}
+
+namespace {
+
+using namespace quadpath;
+using namespace quadpath::apps;
+
+/// velocity_command_t.status codes (see lcm_types/velocity_command_t.lcm).
+enum CommandStatus : int8_t {
+  kTracking = 0,
+  kEndReached = 1,
+  kInvalidState = 2,
+  kStaleState = 3,
+  kNoState = 4,
+  kStopping = 5,
+};
+
+constexpr int kMaxHandlesPerWake = 64;  // bounds the work a message flood can put between two cycles
+constexpr std::size_t kSourceCapacity = 256;
+
+bool all_finite(const quadpath_msgs::vehicle_state_t& s) noexcept {
+  bool ok = std::isfinite(s.yaw) && std::isfinite(s.yaw_rate);
+  for (int i = 0; i < 3; ++i) {
+    ok = ok && std::isfinite(s.position[i]) && std::isfinite(s.velocity_body[i]) && std::isfinite(s.attitude[i]);
+  }
+  return ok;
+}
+
+quadpath_msgs::path_t path_message(const Path& path, const std::string& name) {
+  quadpath_msgs::path_t m;
+  m.utime = 0;
+  m.num_points = path.size();
+  const auto n = static_cast<std::size_t>(path.size());
+  m.x.resize(n);
+  m.y.resize(n);
+  m.z.resize(n);
+  m.yaw.resize(n);
+  for (int i = 0; i < path.size(); ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    m.x[k] = path.points()(0, i);
+    m.y[k] = path.points()(1, i);
+    m.z[k] = path.points()(2, i);
+    m.yaw[k] = path.yaw()(i);
+  }
+  m.has_yaw = path.has_yaw();
+  m.closed = path.closed();
+  m.name = name;
+  return m;
+}
+
+class Node {
+ public:
+  Node(const NodeOptions& options, Path path, lcm_t* lcm)
+      : o_(options),
+        controller_(std::move(path), options.controller),
+        lcm_(lcm),
+        period_ns_(static_cast<int64_t>(std::llround(1e9 / options.rate_hz))),
+        timeout_ns_(static_cast<int64_t>(std::llround(options.state_timeout_s * 1e9))),
+        status_every_(std::max<int64_t>(1, std::llround(options.rate_hz / options.status_rate_hz))) {
+    latest_.source.reserve(kSourceCapacity);
+    incoming_.source.reserve(kSourceCapacity);
+    command_buf_.resize(static_cast<std::size_t>(quadpath_msgs::velocity_command_t().getEncodedSize()) + 64);
+    status_buf_.resize(static_cast<std::size_t>(quadpath_msgs::controller_status_t().getEncodedSize()) + 64);
+    path_msg_ = path_message(controller_.path(), options.path_spec);
+    path_buf_.resize(static_cast<std::size_t>(path_msg_.getEncodedSize()));
+    path_len_ = path_msg_.encode(path_buf_.data(), 0, static_cast<int>(path_buf_.size()));
+    // Touch the command once so every lazily initialised piece (type hashes) exists before the loop.
+    command_.seq = -1;
+    (void)command_.encode(command_buf_.data(), 0, static_cast<int>(command_buf_.size()));
+    (void)status_.encode(status_buf_.data(), 0, static_cast<int>(status_buf_.size()));
+    (void)quadpath_msgs::vehicle_state_t::getHash();
+  }
+
+  /// Runs until a signal or --duration; returns the process exit code.
+  int run() {
+    subscription_ = lcm_subscribe(lcm_, o_.state_channel.c_str(), &Node::on_state, this);
+    if (subscription_ == nullptr) {
+      std::fprintf(stderr, "quadpath-node: error: cannot subscribe to '%s'\n", o_.state_channel.c_str());
+      return 3;
+    }
+    const int lcm_fd = lcm_get_fileno(lcm_);
+
+    sigset_t mask;
+    sigemptyset(&mask);
+    sigaddset(&mask, SIGINT);
+    sigaddset(&mask, SIGTERM);
+    sigprocmask(SIG_BLOCK, &mask, nullptr);
+    const int sig_fd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
+    const int timer_fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+    if (sig_fd < 0 || timer_fd < 0) {
+      std::fprintf(stderr, "quadpath-node: error: signalfd/timerfd: %s\n", std::strerror(errno));
+      return 3;
+    }
+    set_fine_timer_slack();
+
+    start_ns_ = monotonic_ns() + period_ns_;  // first deadline one period from now
+    itimerspec spec{};
+    spec.it_value.tv_sec = start_ns_ / 1000000000LL;
+    spec.it_value.tv_nsec = start_ns_ % 1000000000LL;
+    spec.it_interval.tv_sec = period_ns_ / 1000000000LL;
+    spec.it_interval.tv_nsec = period_ns_ % 1000000000LL;
+    timerfd_settime(timer_fd, TFD_TIMER_ABSTIME, &spec, nullptr);
+    const int64_t max_cycles = o_.duration_s > 0.0 ? std::llround(o_.duration_s * o_.rate_hz) : -1;
+
+    std::array<pollfd, 3> fds{{{timer_fd, POLLIN, 0}, {lcm_fd, POLLIN, 0}, {sig_fd, POLLIN, 0}}};
+    const int64_t allocations_before = g_heap_allocations.load();
+    bool stop = false;
+    while (!stop) {
+      const int n = poll(fds.data(), fds.size(), -1);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        break;
+      }
+      if (fds[1].revents & POLLIN) drain_lcm(lcm_fd);
+      if (fds[2].revents & POLLIN) {
+        signalfd_siginfo info{};
+        if (read(sig_fd, &info, sizeof(info)) > 0) stop_signal_ = static_cast<int>(info.ssi_signo);
+        stop = true;
+      }
+      if (!stop && (fds[0].revents & POLLIN)) {
+        uint64_t expirations = 0;
+        if (read(timer_fd, &expirations, sizeof(expirations)) == sizeof(expirations) && expirations > 0) {
+          expirations_ += static_cast<int64_t>(expirations);
+          overruns_ += static_cast<int64_t>(expirations) - 1;
+          const int64_t deadline = start_ns_ + (expirations_ - 1) * period_ns_;
+          cycle(deadline);
+          if (max_cycles > 0 && cycles_ >= max_cycles) stop = true;
+        }
+      }
+    }
+    loop_allocations_ = g_heap_allocations.load() - allocations_before;
+    stop_ns_ = monotonic_ns();
+    publish_hover(kStopping);
+    publish_status(kStopping);
+    lcm_unsubscribe(lcm_, subscription_);
+    close(timer_fd);
+    close(sig_fd);
+    report();
+    return 0;
+  }
+
+ private:
+  static void on_state(const lcm_recv_buf_t* rbuf, const char*, void* user) {
+    static_cast<Node*>(user)->handle_state(rbuf->data, static_cast<int>(rbuf->data_size));
+  }
+
+  void drain_lcm(int lcm_fd) noexcept {
+    for (int i = 0; i < kMaxHandlesPerWake; ++i) {
+      pollfd p{lcm_fd, POLLIN, 0};
+      if (poll(&p, 1, 0) <= 0 || !(p.revents & POLLIN)) break;
+      lcm_handle(lcm_);
+    }
+  }
+
+  void handle_state(const void* data, int size) noexcept {
+    const int64_t now = monotonic_ns();
+    ++states_received_;
+    int decoded = -1;
+    try {
+      // A corrupt string length in a message with the right fingerprint makes the generated decoder
+      // throw (std::length_error) instead of returning -1.
+      decoded = incoming_.decode(data, 0, size);
+    } catch (...) {
+      decoded = -1;
+    }
+    if (decoded < 0) {
+      ++states_undecodable_;
+      input_bad_ = true;  // the newest thing on the state channel is not a state: hover until one arrives
+      return;
+    }
+    if (!all_finite(incoming_)) {
+      ++states_invalid_;
+      input_bad_ = true;
+      return;
+    }
+    if (have_seq_ && incoming_.seq > last_seq_ + 1) states_lost_ += incoming_.seq - last_seq_ - 1;
+    have_seq_ = true;
+    last_seq_ = incoming_.seq;
+    std::swap(latest_, incoming_);
+    latest_rx_ns_ = now;
+    have_state_ = true;
+    input_bad_ = false;
+    fresh_ = true;
+  }
+
+  void cycle(int64_t deadline) noexcept {
+    const int64_t wake = monotonic_ns();
+    if (cycles_ == 0) first_wake_ns_ = wake;
+    last_wake_ns_ = wake;
+    ++cycles_;
+    jitter_.add(static_cast<double>(wake - deadline) * 1e-3);
+
+    int8_t status = kTracking;
+    if (!have_state_ && !input_bad_) {
+      status = kNoState;
+    } else if (input_bad_) {
+      status = kInvalidState;
+    } else if (wake - latest_rx_ns_ > timeout_ns_) {
+      status = kStaleState;
+    }
+    last_state_age_s_ = have_state_ ? static_cast<double>(wake - latest_rx_ns_) * 1e-9 : -1.0;
+
+    if (status == kTracking) {
+      const Vector4d x(latest_.position[0], latest_.position[1], latest_.position[2], latest_.yaw);
+      const Status s = controller_.update(x, out_);
+      status = s == Status::Tracking ? kTracking : s == Status::EndReached ? kEndReached : kInvalidState;
+      if (status == kInvalidState) {
+        publish_hover(status);
+      } else {
+        fill_command(status);
+        publish_command();
+      }
+    } else {
+      publish_hover(status);
+    }
+    const int64_t sent = monotonic_ns();
+    compute_.add(static_cast<double>(sent - wake) * 1e-3);
+    if (fresh_ && status <= kEndReached) {
+      state_to_command_.add(static_cast<double>(sent - latest_rx_ns_) * 1e-3);
+      fresh_ = false;
+    }
+    last_status_ = status;
+    if (cycles_ % status_every_ == 0) {
+      publish_status(status);
+      if (!o_.path_out_channel.empty()) lcm_publish(lcm_, o_.path_out_channel.c_str(), path_buf_.data(), path_len_);
+    }
+  }
+
+  void fill_command(int8_t status) noexcept {
+    command_.utime = wall_utime();
+    command_.state_utime = latest_.utime;
+    command_.state_seq = latest_.seq;
+    for (int i = 0; i < 4; ++i) {
+      command_.velocity_body[i] = out_.command_body(i);
+      command_.error[i] = out_.error(i);
+      command_.reference[i] = out_.reference(i);
+    }
+    command_.desired_speed = out_.desired_speed;
+    command_.progress = out_.progress;
+    command_.index = out_.index;
+    command_.status = status;
+  }
+
+  void publish_hover(int8_t status) noexcept {
+    command_.utime = wall_utime();
+    command_.state_utime = have_state_ ? latest_.utime : 0;
+    command_.state_seq = have_state_ ? latest_.seq : -1;
+    for (int i = 0; i < 4; ++i) {
+      command_.velocity_body[i] = 0.0;
+      command_.error[i] = 0.0;
+      command_.reference[i] = 0.0;
+    }
+    command_.desired_speed = 0.0;
+    command_.progress = controller_.progress();
+    command_.index = 0;
+    command_.status = status;
+    ++hover_cycles_;
+    publish_command();
+  }
+
+  void publish_command() noexcept {
+    ++command_.seq;
+    const int len = command_.encode(command_buf_.data(), 0, static_cast<int>(command_buf_.size()));
+    if (len > 0) lcm_publish(lcm_, o_.command_channel.c_str(), command_buf_.data(), static_cast<unsigned>(len));
+    ++commands_sent_;
+  }
+
+  /// Cycles per second between the first and the latest wake-up [Hz].
+  [[nodiscard]] double achieved_rate() const noexcept {
+    const double span = static_cast<double>(last_wake_ns_ - first_wake_ns_) * 1e-9;
+    return span > 0.0 && cycles_ > 1 ? static_cast<double>(cycles_ - 1) / span : 0.0;
+  }
+
+  void publish_status(int8_t status) noexcept {
+    if (o_.status_channel.empty()) return;
+    status_.utime = wall_utime();
+    status_.target_rate_hz = o_.rate_hz;
+    status_.rate_hz = achieved_rate();
+    status_.jitter_p50_us = jitter_.percentile(0.50);
+    status_.jitter_p99_us = jitter_.percentile(0.99);
+    status_.jitter_max_us = jitter_.max();
+    status_.compute_p99_us = compute_.percentile(0.99);
+    status_.cycles = cycles_;
+    status_.overruns = overruns_;
+    status_.state_age_s = last_state_age_s_;
+    status_.states_received = states_received_;
+    status_.states_rejected = states_invalid_ + states_undecodable_;
+    status_.states_lost = states_lost_;
+    status_.hover_cycles = hover_cycles_;
+    status_.status = status;
+    const int len = status_.encode(status_buf_.data(), 0, static_cast<int>(status_buf_.size()));
+    if (len > 0) lcm_publish(lcm_, o_.status_channel.c_str(), status_buf_.data(), static_cast<unsigned>(len));
+  }
+
+  void report() const {
+    const double elapsed = static_cast<double>(stop_ns_ - start_ns_) * 1e-9;
+    const double rate = achieved_rate();
+    std::printf(
+        "quadpath-node: stopped (%s) after %.3f s\n"
+        "  loop: %lld cycles at %.3f Hz (target %.3f Hz), overruns %lld\n"
+        "  jitter (wake-up after deadline): p50 %.0f us, p99 %.0f us, max %.1f us\n"
+        "  compute (wake-up to command sent): p50 %.0f us, p99 %.0f us, max %.1f us\n"
+        "  state-to-command (state received to command sent): p50 %.0f us, p99 %.0f us, max %.1f us\n"
+        "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld lost (seq gaps)\n"
+        "  commands: %lld sent, %lld hover\n"
+        "  heap allocations inside the loop: %lld\n",
+        stop_signal_ == SIGINT ? "SIGINT" : stop_signal_ == SIGTERM ? "SIGTERM" : "duration", elapsed,
+        static_cast<long long>(cycles_), rate, o_.rate_hz, static_cast<long long>(overruns_), jitter_.percentile(0.5),
+        jitter_.percentile(0.99), jitter_.max(), compute_.percentile(0.5), compute_.percentile(0.99), compute_.max(),
+        state_to_command_.percentile(0.5), state_to_command_.percentile(0.99), state_to_command_.max(),
+        static_cast<long long>(states_received_), static_cast<long long>(states_invalid_),
+        static_cast<long long>(states_undecodable_), static_cast<long long>(states_lost_),
+        static_cast<long long>(commands_sent_), static_cast<long long>(hover_cycles_),
+        static_cast<long long>(loop_allocations_));
+    std::fflush(stdout);
+    if (!o_.stats_json.empty()) {
+      std::ofstream js(o_.stats_json);
+      js << "{\n"
+         << "  \"stopped_by\": \"" << (stop_signal_ == SIGINT ? "SIGINT" : stop_signal_ == SIGTERM ? "SIGTERM" : "duration") << "\",\n"
+         << "  \"elapsed_s\": " << elapsed << ",\n"
+         << "  \"target_rate_hz\": " << o_.rate_hz << ",\n"
+         << "  \"rate_hz\": " << rate << ",\n"
+         << "  \"cycles\": " << cycles_ << ",\n"
+         << "  \"overruns\": " << overruns_ << ",\n"
+         << "  \"jitter_us\": {\"p50\": " << jitter_.percentile(0.5) << ", \"p99\": " << jitter_.percentile(0.99)
+         << ", \"max\": " << jitter_.max() << ", \"mean\": " << jitter_.mean() << "},\n"
+         << "  \"compute_us\": {\"p50\": " << compute_.percentile(0.5) << ", \"p99\": " << compute_.percentile(0.99)
+         << ", \"max\": " << compute_.max() << ", \"mean\": " << compute_.mean() << "},\n"
+         << "  \"state_to_command_us\": {\"p50\": " << state_to_command_.percentile(0.5)
+         << ", \"p99\": " << state_to_command_.percentile(0.99) << ", \"max\": " << state_to_command_.max()
+         << ", \"count\": " << state_to_command_.count() << "},\n"
+         << "  \"states_received\": " << states_received_ << ",\n"
+         << "  \"states_invalid\": " << states_invalid_ << ",\n"
+         << "  \"states_undecodable\": " << states_undecodable_ << ",\n"
+         << "  \"states_lost\": " << states_lost_ << ",\n"
+         << "  \"commands_sent\": " << commands_sent_ << ",\n"
+         << "  \"hover_commands\": " << hover_cycles_ << ",\n"
+         << "  \"loop_heap_allocations\": " << loop_allocations_ << "\n"
+         << "}\n";
+      if (!js) std::fprintf(stderr, "quadpath-node: warning: cannot write '%s'\n", o_.stats_json.c_str());
+    }
+  }
+
+  const NodeOptions& o_;
+  PathFollowingController controller_;
+  lcm_t* lcm_;
+  lcm_subscription_t* subscription_{nullptr};
+  int64_t period_ns_;
+  int64_t timeout_ns_;
+  int64_t status_every_;
+  int64_t start_ns_{0};
+  int64_t stop_ns_{0};
+  int64_t first_wake_ns_{0};
+  int64_t last_wake_ns_{0};
+  int stop_signal_{0};
+
+  quadpath_msgs::vehicle_state_t latest_{};
+  quadpath_msgs::vehicle_state_t incoming_{};
+  int64_t latest_rx_ns_{0};
+  bool have_state_{false};
+  bool input_bad_{false};
+  bool fresh_{false};
+  bool have_seq_{false};
+  int64_t last_seq_{0};
+  ControllerOutput out_{};
+  quadpath_msgs::velocity_command_t command_{};
+  quadpath_msgs::controller_status_t status_{};
+  quadpath_msgs::path_t path_msg_{};
+  std::vector<uint8_t> command_buf_;
+  std::vector<uint8_t> status_buf_;
+  std::vector<uint8_t> path_buf_;
+  unsigned path_len_{0};
+
+  DurationHistogram jitter_{};
+  DurationHistogram compute_{};
+  DurationHistogram state_to_command_{};
+  int64_t cycles_{0};
+  int64_t expirations_{0};
+  int64_t overruns_{0};
+  int64_t states_received_{0};
+  int64_t states_invalid_{0};
+  int64_t states_undecodable_{0};
+  int64_t states_lost_{0};
+  int64_t hover_cycles_{0};
+  int64_t commands_sent_{0};
+  int64_t loop_allocations_{0};
+  double last_state_age_s_{-1.0};
+  int8_t last_status_{kNoState};
+};
+
+// Waits for one path_t on `channel` (before the loop: allocation is fine here).
+std::optional<Path> receive_path(lcm_t* lcm, const NodeOptions& o) {
+  struct Ctx {
+    std::optional<Waypoints> waypoints;
+    bool closed{false};
+    std::string error;
+  } ctx;
+  auto handler = [](const lcm_recv_buf_t* rbuf, const char*, void* user) {
+    auto* c = static_cast<Ctx*>(user);
+    quadpath_msgs::path_t m;
+    int ok = -1;
+    try {
+      ok = m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size));
+    } catch (...) {
+      ok = -1;
+    }
+    if (ok < 0) {
+      c->error = "a message on the path channel does not decode as quadpath_msgs.path_t";
+      return;
+    }
+    Waypoints w;
+    w.xyz.resize(m.num_points, 3);
+    for (int i = 0; i < m.num_points; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      w.xyz.row(i) << m.x[k], m.y[k], m.z[k];
+      if (m.has_yaw) w.yaw.push_back(m.yaw[k]);
+    }
+    c->waypoints = std::move(w);
+    c->closed = m.closed;
+  };
+  lcm_subscription_t* sub = lcm_subscribe(lcm, o.path_channel.c_str(), handler, &ctx);
+  const int64_t until = monotonic_ns() + static_cast<int64_t>(o.path_wait_s * 1e9);
+  while (!ctx.waypoints && monotonic_ns() < until) {
+    const int left_ms = static_cast<int>(std::max<int64_t>(1, (until - monotonic_ns()) / 1000000));
+    lcm_handle_timeout(lcm, std::min(left_ms, 100));
+  }
+  lcm_unsubscribe(lcm, sub);
+  if (!ctx.waypoints) {
+    throw UsageError("no path_t received on channel '" + o.path_channel + "' within " + std::to_string(o.path_wait_s) + " s" +
+                     (ctx.error.empty() ? "" : " (" + ctx.error + ")"));
+  }
+  PathOptions po;
+  po.spacing = o.spacing;
+  po.closed = ctx.closed;
+  return Path(ctx.waypoints->xyz, po, ctx.waypoints->yaw);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  NodeOptions options;
+  try {
+    const ParseResult r = parse_node_options(argc, argv, options);
+    if (r == ParseResult::Help) {
+      std::fputs(node_help().c_str(), stdout);
+      return 0;
+    }
+    if (r == ParseResult::Version) {
+      std::printf("quadpath-node %s\n", QUADPATH_VERSION);
+      return 0;
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "quadpath-node: error: %s\n", e.what());
+    return 2;
+  }
+
+  // Build the path and the controller before LCM exists, so a bad path never publishes anything.
+  std::optional<Path> path;
+  if (options.path_channel.empty()) {
+    try {
+      path = make_path(options.path_spec, options.spacing, options.closed_csv);
+      PathFollowingController check(*path, options.controller);
+      (void)check;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "quadpath-node: error: %s\n", e.what());
+      return 2;
+    }
+  }
+
+  const std::string url = resolve_lcm_url(options.lcm_url);
+  lcm_t* lcm = lcm_create(url.empty() ? nullptr : url.c_str());
+  if (lcm == nullptr) {
+    std::fprintf(stderr, "quadpath-node: error: cannot open LCM at '%s'\n", url.empty() ? "(liblcm default)" : url.c_str());
+    return 3;
+  }
+  int code = 0;
+  try {
+    if (!path) {
+      path = receive_path(lcm, options);
+      options.path_spec = "lcm:" + options.path_channel;
+    }
+    Node node(options, std::move(*path), lcm);
+    if (options.cpu >= 0) {
+      const std::string w = pin_to_cpu(options.cpu);
+      if (!w.empty()) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
+    }
+    if (options.realtime) {
+      for (const auto& w : try_realtime(options.rt_priority)) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
+    }
+    if (!options.quiet) {
+      std::fprintf(stderr, "quadpath-node: path %s, %.1f Hz, state '%s' -> command '%s', LCM %s\n", options.path_spec.c_str(),
+                   options.rate_hz, options.state_channel.c_str(), options.command_channel.c_str(),
+                   url.empty() ? "(liblcm default)" : url.c_str());
+    }
+    code = node.run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "quadpath-node: error: %s\n", e.what());
+    code = 2;
+  }
+  lcm_destroy(lcm);
+  return code;
+}

@@ -1,0 +1,43 @@
+#pragma once
+/// quadpath-node's settings: flags, an optional key = value config file, validation.
+#include <string>
+#include <vector>
+
+#include "quadpath/controller.hpp"
+
+namespace quadpath::apps {
+
+/// Everything quadpath-node is configured with, validated once before anything is published.
+struct NodeOptions {
+  std::string lcm_url;                           ///< --lcm-url, else $LCM_DEFAULT_URL.
+  std::string path_spec{"ellipse"};              ///< --path: built-in spec or CSV file.
+  std::string path_channel;                      ///< --path-channel: take the path from a path_t message instead.
+  double path_wait_s{10.0};                      ///< --path-wait: how long to wait for that message [s].
+  double spacing{0.05};                          ///< --spacing: resampling Delta_l [m].
+  bool closed_csv{false};                        ///< --closed: a CSV path is closed.
+  ControllerConfig controller{};                 ///< gains, profile, yaw mode.
+  double rate_hz{50.0};                          ///< --rate: command rate [Hz].
+  double state_timeout_s{0.2};                   ///< --state-timeout: older state -> hover [s].
+  double duration_s{0.0};                        ///< --duration: stop after this long (0 = until a signal) [s].
+  double status_rate_hz{1.0};                    ///< --status-rate: controller_status_t rate [Hz].
+  std::string state_channel{"QUADPATH_STATE"};   ///< --state-channel.
+  std::string command_channel{"QUADPATH_COMMAND"};  ///< --command-channel.
+  std::string status_channel{"QUADPATH_STATUS"};    ///< --status-channel ("" disables).
+  std::string path_out_channel{"QUADPATH_PATH"};    ///< --path-out-channel: the path in use, at the status rate ("" disables).
+  bool realtime{false};                          ///< --realtime: SCHED_FIFO + mlockall when permitted.
+  int rt_priority{80};                           ///< --rt-priority.
+  int cpu{-1};                                   ///< --cpu: pin to this CPU (-1 = no pinning).
+  std::string stats_json;                        ///< --stats-json FILE: timing statistics at exit.
+  bool quiet{false};                             ///< --quiet: no start-up line.
+};
+
+/// What the command line asked for.
+enum class ParseResult { Run, Help, Version };
+
+/// Parses argv (config file first, then flags on top). Throws UsageError naming the flag and value.
+[[nodiscard]] ParseResult parse_node_options(int argc, const char* const* argv, NodeOptions& options);
+
+/// The --help text.
+[[nodiscard]] std::string node_help();
+
+}  // namespace quadpath::apps
