@@ -241,7 +241,9 @@ class Node {
 
     if (status == kTracking) {
       const Vector4d x(latest_.position[0], latest_.position[1], latest_.position[2], latest_.yaw);
+      const int64_t t0 = monotonic_ns();
       const Status s = controller_.update(x, out_);
+      update_.add(static_cast<double>(monotonic_ns() - t0) * 1e-3);
       status = s == Status::Tracking ? kTracking : s == Status::EndReached ? kEndReached : kInvalidState;
       if (status == kInvalidState) {
         publish_hover(status);
@@ -338,7 +340,7 @@ class Node {
         "quadpath-node: stopped (%s) after %.3f s\n"
         "  loop: %lld cycles at %.3f Hz (target %.3f Hz), overruns %lld\n"
         "  jitter (wake-up after deadline): p50 %.0f us, p99 %.0f us, max %.1f us\n"
-        "  compute (wake-up to command sent): p50 %.0f us, p99 %.0f us, max %.1f us\n"
+        "  compute (wake-up to command sent): p50 %.0f us, p99 %.0f us, max %.1f us; controller update p50 %.0f us, p99 %.0f us\n"
         "  state-to-command (state received to command sent): p50 %.0f us, p99 %.0f us, max %.1f us\n"
         "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld lost (seq gaps)\n"
         "  commands: %lld sent, %lld hover\n"
@@ -346,6 +348,7 @@ class Node {
         stop_signal_ == SIGINT ? "SIGINT" : stop_signal_ == SIGTERM ? "SIGTERM" : "duration", elapsed,
         static_cast<long long>(cycles_), rate, o_.rate_hz, static_cast<long long>(overruns_), jitter_.percentile(0.5),
         jitter_.percentile(0.99), jitter_.max(), compute_.percentile(0.5), compute_.percentile(0.99), compute_.max(),
+        update_.percentile(0.5), update_.percentile(0.99),
         state_to_command_.percentile(0.5), state_to_command_.percentile(0.99), state_to_command_.max(),
         static_cast<long long>(states_received_), static_cast<long long>(states_invalid_),
         static_cast<long long>(states_undecodable_), static_cast<long long>(states_lost_),
@@ -365,6 +368,8 @@ class Node {
          << ", \"max\": " << jitter_.max() << ", \"mean\": " << jitter_.mean() << "},\n"
          << "  \"compute_us\": {\"p50\": " << compute_.percentile(0.5) << ", \"p99\": " << compute_.percentile(0.99)
          << ", \"max\": " << compute_.max() << ", \"mean\": " << compute_.mean() << "},\n"
+         << "  \"update_us\": {\"p50\": " << update_.percentile(0.5) << ", \"p99\": " << update_.percentile(0.99)
+         << ", \"max\": " << update_.max() << ", \"mean\": " << update_.mean() << "},\n"
          << "  \"state_to_command_us\": {\"p50\": " << state_to_command_.percentile(0.5)
          << ", \"p99\": " << state_to_command_.percentile(0.99) << ", \"max\": " << state_to_command_.max()
          << ", \"count\": " << state_to_command_.count() << "},\n"
@@ -412,6 +417,7 @@ class Node {
 
   DurationHistogram jitter_{};
   DurationHistogram compute_{};
+  DurationHistogram update_{};
   DurationHistogram state_to_command_{};
   int64_t cycles_{0};
   int64_t expirations_{0};

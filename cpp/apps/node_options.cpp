@@ -46,7 +46,8 @@ std::map<std::string, Option> option_table(NodeOptions& o) {
   t["path-channel"] = str(o.path_channel);
   t["path-wait"] = num(o.path_wait_s, "path-wait");
   t["spacing"] = num(o.spacing, "spacing");
-  t["closed"] = flag(o.closed_csv, "closed");
+  t["closed"] = Option{false, [&o](const std::string& v) { o.closed_csv = (v.empty() || parse_bool(v, "--closed")) ? 1 : 0; }};
+  t["open"] = Option{false, [&o](const std::string& v) { o.closed_csv = (v.empty() || parse_bool(v, "--open")) ? 0 : 1; }};
   t["k"] = vec4(c.gains.k, "k");
   t["ks"] = vec4(c.gains.ks, "ks");
   t["speed-mode"] = Option{true, [&c](const std::string& v) {
@@ -142,7 +143,7 @@ std::string node_help() {
     << " (default ellipse)\n"
        "  --path-channel CH      take the path from a path_t message on CH instead (waits --path-wait s)\n"
        "  --spacing M            resampling spacing Delta_l [m] (default 0.05)\n"
-       "  --closed               a CSV path is closed (default open)\n"
+       "  --closed, --open       a CSV path is closed / open (default: closed if it has a '# closed' line)\n"
        "controller (defaults: the paper's Section VI):\n"
        "  --k KX,KY,KZ,KPSI      K of eq. (2) (default 1.6,1.4,1.6,1.8)\n"
        "  --ks KSX,KSY,KSZ,KSPSI K_s of eq. (2) (default 1.5,1.5,1.5,1.5)\n"

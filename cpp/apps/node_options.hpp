@@ -14,7 +14,7 @@ struct NodeOptions {
   std::string path_channel;                      ///< --path-channel: take the path from a path_t message instead.
   double path_wait_s{10.0};                      ///< --path-wait: how long to wait for that message [s].
   double spacing{0.05};                          ///< --spacing: resampling Delta_l [m].
-  bool closed_csv{false};                        ///< --closed: a CSV path is closed.
+  int closed_csv{-1};                            ///< --closed (1) / --open (0) for a CSV path; -1: its '# closed' comment.
   ControllerConfig controller{};                 ///< gains, profile, yaw mode.
   double rate_hz{50.0};                          ///< --rate: command rate [Hz].
   double state_timeout_s{0.2};                   ///< --state-timeout: older state -> hover [s].

@@ -1,0 +1,372 @@
+"""Fly a path with quadpath-node against quadpath-sim-vehicle over real LCM, record it, say what happened.
+
+    quadpath-fly [--path ellipse] [--duration 80] [--out DIR] ...     (or: python -m quadpath.fly ...)
+
+Everything runs inside a private network namespace (LCM traffic never leaves this machine): the simulated
+vehicle (the simulator's dynamics, Fig. 4 adaptation, power and LiPo battery, in real time), the node at a
+fixed rate, ``lcm-logger`` writing ``flight.lcmlog`` and ``quadpath-record`` writing ``flight.mcap``. After
+``--duration`` seconds the state stream is cut (the vehicle process stops) and the node must fall back to
+hover commands; then everything is stopped and the MCAP recording is analysed: RMSE to the path, travelled
+distance, energy, command rate, jitter, NaNs, hover after the cut.
+
+Exit codes: 0 the flight met every check, 1 a check failed (the report says which), 2 bad arguments or an
+existing output directory, 3 a process or the network namespace could not be set up.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from typing import Optional
+
+import numpy as np
+
+from .apps import ExecutableNotFound, find_executable
+from .errors import QuadpathError
+
+#: A check's tolerance on the command rate (issue 4: "commands at the target rate within 1 %").
+RATE_TOLERANCE = 0.01
+
+
+class FlightError(QuadpathError, RuntimeError):
+    """A process of the flight failed to start or died."""
+
+
+def default_start(path_spec: str, offset: float = 0.5):
+    """Hover pose [x, y, z, yaw] `offset` [m] to the right of the path's first point, facing along it
+    (the paper brings the vehicle near the start by radio control before the controller takes over)."""
+    from . import paths
+
+    p = paths.from_spec(path_spec)
+    pts = np.asarray(p.points)
+    t = pts[1] - pts[0]
+    t = t / np.linalg.norm(t)
+    yaw = math.atan2(t[1], t[0])
+    right = np.array([t[1], -t[0], 0.0])
+    if np.linalg.norm(right) < 1e-9:
+        right = np.array([0.0, -1.0, 0.0])
+    right /= np.linalg.norm(right)
+    s = pts[0] + offset * right
+    return [float(s[0]), float(s[1]), float(s[2]), yaw]
+
+
+def _wait_for_file(path: str, proc: subprocess.Popen, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if os.path.exists(path):
+            return
+        if proc.poll() is not None:
+            raise FlightError(f"{proc.args[0]} exited with {proc.returncode} during start-up")
+        time.sleep(0.02)
+    raise FlightError(f"{proc.args[0]} did not become ready within {timeout} s")
+
+
+def _stop(proc: Optional[subprocess.Popen], sig=signal.SIGINT, timeout: float = 10.0) -> Optional[int]:
+    if proc is None:
+        return None
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, state_timeout_s: float,
+                   settle_s: float = 5.0) -> dict:
+    """Metrics of a recorded flight (LCM-in-MCAP) from the recording alone."""
+    import quadpath
+
+    from . import msgs
+    from .record import iter_log
+
+    states, commands, batteries, path_msg, status_msgs = [], [], [], None, []
+    undecodable = 0
+    for m in iter_log(mcap_path):
+        try:
+            msg = m.decode()
+        except ValueError:
+            undecodable += 1
+            continue
+        if isinstance(msg, msgs.vehicle_state_t):
+            states.append((m.log_time_ns, msg))
+        elif isinstance(msg, msgs.velocity_command_t):
+            commands.append((m.log_time_ns, msg))
+        elif isinstance(msg, msgs.battery_state_t):
+            batteries.append((m.log_time_ns, msg))
+        elif isinstance(msg, msgs.path_t):
+            path_msg = msg
+        elif isinstance(msg, msgs.controller_status_t):
+            status_msgs.append(msg)
+    if not states or not commands:
+        raise FlightError(f"{mcap_path}: no states or no commands were recorded")
+    if path_msg is None:
+        raise FlightError(f"{mcap_path}: the node's path message (QUADPATH_PATH) was not recorded")
+    states.sort(key=lambda x: x[0])
+    commands.sort(key=lambda x: x[0])
+
+    pts = np.column_stack([path_msg.x, path_msg.y, path_msg.z])
+    spacing = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    path = quadpath.Path(pts, spacing=spacing, closed=bool(path_msg.closed))
+
+    t_s = np.array([t for t, _ in states], dtype=np.int64)
+    pos = np.array([s.position for _, s in states], dtype=float)
+    state_finite = np.isfinite(np.array([[*s.position, s.yaw, *s.velocity_body, s.yaw_rate] for _, s in states]))
+    before_cut = t_s < cut_time_ns
+    first_cmd_ns = commands[0][0]
+    flying = before_cut & (t_s >= first_cmd_ns)
+    converged = flying & (t_s >= first_cmd_ns + int(settle_s * 1e9))
+    d = np.asarray(quadpath.closest_points(path, pos)["distance"], dtype=float)
+    rmse_all = float(np.sqrt(np.mean(d[flying] ** 2))) if flying.any() else float("nan")
+    rmse_conv = float(np.sqrt(np.mean(d[converged] ** 2))) if converged.any() else float("nan")
+    max_conv = float(np.max(d[converged])) if converged.any() else float("nan")
+    p_fly = pos[flying]
+    travelled = float(np.sum(np.linalg.norm(np.diff(p_fly, axis=0), axis=1))) if len(p_fly) > 1 else 0.0
+    flight_time = (t_s[flying][-1] - t_s[flying][0]) * 1e-9 if flying.sum() > 1 else 0.0
+
+    t_c = np.array([t for t, _ in commands], dtype=np.int64)
+    vel = np.array([c.velocity_body for _, c in commands], dtype=float)
+    status = np.array([c.status for _, c in commands], dtype=int)
+    cmd_before = t_c < cut_time_ns
+    tc = t_c[cmd_before]
+    rate = (len(tc) - 1) / ((tc[-1] - tc[0]) * 1e-9) if len(tc) > 2 else float("nan")
+    intervals = np.diff(tc) * 1e-6 if len(tc) > 2 else np.array([float("nan")])
+    seqs = np.array([c.seq for _, c in commands], dtype=np.int64)
+    lost_commands = int(seqs[-1] - seqs[0] + 1 - len(seqs)) if len(seqs) else 0
+    # After the cut the newest state ages past the timeout: from then on every command must be a hover.
+    hover_from = cut_time_ns + int((state_timeout_s + 3.0 / target_rate_hz) * 1e9)
+    after = t_c >= hover_from
+    after_stream = after & (status != 5)  # the final "stopping" hover is a hover too, reported apart
+    hover_ok = bool(after_stream.any() and np.all(status[after_stream] == 3)
+                    and np.all(vel[after_stream] == 0.0))
+    first_hover_ns = next((t for t, c in commands if t >= cut_time_ns and c.status == 3), None)
+
+    soc = [b.soc for _, b in batteries if _ < cut_time_ns]
+    energy = [b.energy_wh for _, b in batteries if _ < cut_time_ns]
+    power = [b.power for _, b in batteries if _ < cut_time_ns]
+    statuses, counts = np.unique(status, return_counts=True)
+    return {
+        "states": len(states),
+        "commands": len(commands),
+        "battery_messages": len(batteries),
+        "undecodable_messages": undecodable,
+        "path_points": int(path_msg.num_points),
+        "path_length_m": float(path.length),
+        "flight_time_s": float(flight_time),
+        "rmse_m": rmse_all,
+        "rmse_converged_m": rmse_conv,
+        "max_error_converged_m": max_conv,
+        "settle_s": settle_s,
+        "travelled_m": travelled,
+        "mean_speed_mps": travelled / flight_time if flight_time > 0 else float("nan"),
+        "command_rate_hz": float(rate),
+        "target_rate_hz": target_rate_hz,
+        "command_rate_error": float(abs(rate - target_rate_hz) / target_rate_hz),
+        "command_interval_ms": {"p50": float(np.nanpercentile(intervals, 50)),
+                                "p99": float(np.nanpercentile(intervals, 99)),
+                                "max": float(np.nanmax(intervals))},
+        "commands_lost": lost_commands,
+        "nan_in_commands": int(np.sum(~np.isfinite(vel))),
+        "nan_in_states": int(np.sum(~state_finite)),
+        "status_counts": {msgs.STATUS.get(int(s), str(s)): int(n) for s, n in zip(statuses, counts)},
+        "hover_after_cut": hover_ok,
+        "hover_commands_after_cut": int(after_stream.sum()),
+        "first_hover_after_cut_s": (first_hover_ns - cut_time_ns) * 1e-9 if first_hover_ns else None,
+        "soc_start_percent": soc[0] if soc else None,
+        "soc_end_percent": soc[-1] if soc else None,
+        "consumed_soc_percent": (soc[0] - soc[-1]) if soc else None,
+        "energy_wh": energy[-1] if energy else None,
+        "mean_power_w": float(np.mean(power)) if power else None,
+        "node_status_messages": len(status_msgs),
+    }
+
+
+def _count_lcm_log(path: str) -> dict:
+    from .record import iter_log
+
+    counts: dict[str, int] = {}
+    for m in iter_log(path):
+        counts[m.channel] = counts.get(m.channel, 0) + 1
+    return counts
+
+
+def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state_rate: float = 100.0,
+        out_dir: str = "quadpath-flight", hold_after_cut: float = 1.0, state_timeout: float = 0.2,
+        start: Optional[list] = None, settle: float = 5.0, node_args: Optional[list] = None,
+        use_netns: bool = True, log=print) -> dict:
+    """Runs one flight and returns the summary (also written to OUT/summary.json)."""
+    from .netns import LOOPBACK_URL, NetnsError, in_private_netns
+
+    node_exe = find_executable("quadpath-node")
+    sim_exe = find_executable("quadpath-sim-vehicle")
+    if os.path.exists(out_dir) and os.listdir(out_dir):
+        raise FileExistsError(f"output directory {out_dir!r} exists and is not empty: refusing to overwrite it")
+    if use_netns and not in_private_netns():
+        raise NetnsError("fly() must run inside a private network namespace (see quadpath.netns)")
+    url = os.environ.get("LCM_DEFAULT_URL") or LOOPBACK_URL
+    os.makedirs(out_dir, exist_ok=True)
+    files = {k: os.path.join(out_dir, v) for k, v in {
+        "mcap": "flight.mcap", "lcmlog": "flight.lcmlog", "node_stats": "node_stats.json",
+        "sim_stats": "sim_vehicle_stats.json", "node_log": "node.log", "sim_log": "sim_vehicle.log",
+        "summary": "summary.json", "ready": ".recorder-ready"}.items()}
+    start = start or default_start(path)
+    env = dict(os.environ, LCM_DEFAULT_URL=url)
+    procs: dict[str, subprocess.Popen] = {}
+    logs = []
+
+    def spawn(name, args, logfile=None):
+        out = open(logfile, "w") if logfile else subprocess.DEVNULL
+        if logfile:
+            logs.append(out)
+        procs[name] = subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
+        return procs[name]
+
+    try:
+        rec = spawn("recorder", [sys.executable, "-m", "quadpath.record", files["mcap"], "--ready-file", files["ready"]],
+                    os.path.join(out_dir, "recorder.log"))
+        _wait_for_file(files["ready"], rec, 20.0)
+        logger = shutil.which("lcm-logger")
+        if logger:
+            spawn("lcm-logger", [logger, "-q", f"--lcm-url={url}", files["lcmlog"]], os.path.join(out_dir, "lcm-logger.log"))
+        else:
+            log("quadpath-fly: lcm-logger not found (Debian: liblcm-bin): no .lcmlog written")
+        time.sleep(0.5)
+        spawn("sim", [sim_exe, "--rate", str(state_rate), "--start", ",".join(f"{v:.6f}" for v in start),
+                      "--stats-json", files["sim_stats"]], files["sim_log"])
+        time.sleep(0.3)
+        spawn("node", [node_exe, "--path", path, "--rate", str(rate), "--state-timeout", str(state_timeout),
+                       "--stats-json", files["node_stats"], *(node_args or [])], files["node_log"])
+        log(f"quadpath-fly: flying {path} for {duration:g} s at {rate:g} Hz (vehicle state at {state_rate:g} Hz), "
+            f"start {', '.join(f'{v:.2f}' for v in start)}; LCM {url} in a private network namespace")
+        t_end = time.monotonic() + duration
+        while time.monotonic() < t_end:
+            for name, p in procs.items():
+                if p.poll() is not None:
+                    raise FlightError(f"{name} exited early with code {p.returncode} (see {out_dir})")
+            time.sleep(0.05)
+        cut_ns = time.time_ns()
+        log(f"quadpath-fly: cutting the state stream (stopping the vehicle); holding {hold_after_cut:g} s")
+        _stop(procs["sim"])
+        time.sleep(hold_after_cut)
+        node_code = _stop(procs["node"])
+        time.sleep(0.3)
+        _stop(procs.get("lcm-logger"))
+        rec_code = _stop(procs["recorder"])
+    finally:
+        for p in procs.values():
+            _stop(p, signal.SIGTERM, 5.0)
+        for f in logs:
+            f.close()
+        if os.path.exists(files["ready"]):
+            os.remove(files["ready"])
+    if node_code != 0:
+        raise FlightError(f"quadpath-node exited with {node_code} (see {files['node_log']})")
+    if rec_code != 0:
+        raise FlightError(f"quadpath-record exited with {rec_code}")
+    summary = {"path": path, "duration_s": duration, "files": {k: v for k, v in files.items() if k != "ready"}}
+    summary["flight"] = analyze_flight(files["mcap"], cut_ns, rate, state_timeout, settle)
+    with open(files["node_stats"]) as f:
+        summary["node"] = json.load(f)
+    with open(files["sim_stats"]) as f:
+        summary["sim_vehicle"] = json.load(f)
+    if os.path.exists(files["lcmlog"]):
+        summary["lcmlog_counts"] = _count_lcm_log(files["lcmlog"])
+    fl = summary["flight"]
+    summary["checks"] = {
+        "command rate within 1 % of target": fl["command_rate_error"] <= RATE_TOLERANCE,
+        "no NaN in commands or states": fl["nan_in_commands"] == 0 and fl["nan_in_states"] == 0,
+        "hover commands after the state stream was cut": fl["hover_after_cut"],
+        "node loop allocated nothing": summary["node"]["loop_heap_allocations"] == 0,
+        "lcm-logger wrote the flight": bool(summary.get("lcmlog_counts", {}).get("QUADPATH_COMMAND")),
+    }
+    with open(files["summary"], "w") as f:
+        json.dump(summary, f, indent=2)
+    return summary
+
+
+def format_summary(s: dict) -> str:
+    fl, nd = s["flight"], s["node"]
+    lines = [
+        f"flight: {s['path']} ({fl['path_length_m']:.1f} m, {fl['path_points']} points), {fl['flight_time_s']:.1f} s flown",
+        f"  tracking: RMSE {fl['rmse_m']:.3f} m over the flight, {fl['rmse_converged_m']:.3f} m after {fl['settle_s']:g} s "
+        f"(max {fl['max_error_converged_m']:.3f} m)",
+        f"  travelled {fl['travelled_m']:.1f} m, mean speed {fl['mean_speed_mps']:.2f} m/s",
+    ]
+    if fl["soc_start_percent"] is not None:
+        lines.append(f"  battery: SOC {fl['soc_start_percent']:.2f} % -> {fl['soc_end_percent']:.2f} % "
+                     f"({fl['consumed_soc_percent']:.2f} % consumed, {fl['energy_wh']:.3f} Wh, mean {fl['mean_power_w']:.1f} W)")
+    lines += [
+        f"  commands: {fl['commands']} recorded at {fl['command_rate_hz']:.3f} Hz (target {fl['target_rate_hz']:g} Hz, "
+        f"error {100 * fl['command_rate_error']:.3f} %), {fl['commands_lost']} lost; interval p50 "
+        f"{fl['command_interval_ms']['p50']:.2f} ms, p99 {fl['command_interval_ms']['p99']:.2f} ms",
+        f"  node loop: {nd['rate_hz']:.3f} Hz, jitter p50 {nd['jitter_us']['p50']:.0f} us, p99 {nd['jitter_us']['p99']:.0f} us, "
+        f"max {nd['jitter_us']['max']:.0f} us, {nd['overruns']} overruns, {nd['loop_heap_allocations']} heap allocations",
+        f"  after the cut: first hover command {fl['first_hover_after_cut_s']:.3f} s later, "
+        f"{fl['hover_commands_after_cut']} hover commands" if fl["first_hover_after_cut_s"] is not None
+        else "  after the cut: no hover command seen",
+        f"  statuses: " + ", ".join(f"{k} {v}" for k, v in fl["status_counts"].items()),
+        "  recorded: " + ", ".join(f"{v}" for v in (s["files"]["mcap"], s["files"]["lcmlog"]) if os.path.exists(v)),
+        "checks:",
+    ]
+    lines += [f"  [{'ok' if ok else 'FAILED'}] {name}" for name, ok in s["checks"].items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="quadpath-fly", description=__doc__.split("\n\n")[0])
+    p.add_argument("--path", default="ellipse", help="path spec for quadpath-node (default: the paper's ellipse)")
+    p.add_argument("--duration", type=float, default=80.0, help="flight time before the cut [s] (default 80, Table II)")
+    p.add_argument("--rate", type=float, default=50.0, help="command rate [Hz] (default 50)")
+    p.add_argument("--state-rate", type=float, default=100.0, help="simulated vehicle state rate [Hz] (default 100)")
+    p.add_argument("--state-timeout", type=float, default=0.2, help="node watchdog [s] (default 0.2)")
+    p.add_argument("--hold", type=float, default=1.0, help="seconds to watch the hover after the cut (default 1)")
+    p.add_argument("--settle", type=float, default=5.0, help="seconds excluded from the converged RMSE (default 5)")
+    p.add_argument("--start", help="initial hover pose X,Y,Z,YAW (default 0.5 m beside the path's start)")
+    p.add_argument("--out", help="output directory (default ./quadpath-flight-<time>); never overwritten")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("node_args", nargs=argparse.REMAINDER, help="after --: extra quadpath-node options")
+    a = p.parse_args(argv)
+    if not (a.duration > 0 and a.rate > 0 and a.state_rate > 0 and a.hold > 0):
+        p.error("--duration, --rate, --state-rate and --hold must be > 0")
+    start = None
+    if a.start:
+        try:
+            start = [float(v) for v in a.start.split(",")]
+        except ValueError:
+            start = []
+        if len(start) != 4 or not all(math.isfinite(v) for v in start):
+            p.error(f"--start: expected X,Y,Z,YAW, got {a.start!r}")
+    out = a.out or time.strftime("quadpath-flight-%Y%m%d-%H%M%S")
+    if os.path.exists(out) and os.listdir(out):
+        print(f"quadpath-fly: error: output directory {out!r} exists and is not empty: refusing to overwrite it",
+              file=sys.stderr)
+        return 2
+    from .netns import NetnsError, reexec_in_private_netns
+
+    try:
+        reexec_in_private_netns()  # LCM stays on this machine: the flight runs in its own network namespace
+    except NetnsError as exc:
+        print(f"quadpath-fly: error: {exc}", file=sys.stderr)
+        return 3
+    node_args = a.node_args[1:] if a.node_args[:1] == ["--"] else a.node_args
+    try:
+        s = fly(a.path, a.duration, a.rate, a.state_rate, out, a.hold, a.state_timeout, start, a.settle, node_args,
+                log=(lambda *x: print(*x, file=sys.stderr)) if a.json else print)
+    except (FileExistsError, QuadpathError, ValueError) as exc:
+        code = 3 if isinstance(exc, (FlightError, ExecutableNotFound)) or type(exc).__name__ == "NetnsError" else 2
+        print(f"quadpath-fly: error: {exc}", file=sys.stderr)
+        return code
+    print(json.dumps(s, indent=2) if a.json else format_summary(s))
+    return 0 if all(s["checks"].values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,81 @@
+"""quadpath's LCM message types, re-exported from ``quadpath_msgs``.
+
+``lcm-gen`` generates the classes from ``lcm_types/*.lcm`` at build time into the top-level package
+``quadpath_msgs`` (LCM-generated Python imports its package absolutely), installed with quadpath; the
+``.lcm`` sources are installed beside them, for the MCAP schemas of the LCM-in-MCAP convention.
+"""
+from __future__ import annotations
+
+from importlib import resources
+
+try:
+    import quadpath_msgs as _pkg
+    from quadpath_msgs import (
+        battery_state_t,
+        controller_status_t,
+        path_t,
+        vehicle_state_t,
+        velocity_command_t,
+    )
+except ImportError as exc:  # pragma: no cover - only without the apps build
+    raise ImportError(
+        "quadpath_msgs is not installed: quadpath was built without its LCM apps "
+        "(needs Debian liblcm-dev and liblcm-bin, and QUADPATH_BUILD_APPS=ON)"
+    ) from exc
+
+__all__ = [
+    "battery_state_t", "controller_status_t", "path_t", "vehicle_state_t", "velocity_command_t",
+    "MESSAGE_TYPES", "CHANNELS", "STATUS", "HOVER_STATUSES", "full_name", "type_source", "by_fingerprint",
+    "decode",
+]
+
+#: Every quadpath message type.
+MESSAGE_TYPES = (vehicle_state_t, velocity_command_t, battery_state_t, path_t, controller_status_t)
+
+#: Default channel of each type, as quadpath-node and quadpath-sim-vehicle use them.
+CHANNELS = {
+    "state": "QUADPATH_STATE",
+    "command": "QUADPATH_COMMAND",
+    "battery": "QUADPATH_BATTERY",
+    "path": "QUADPATH_PATH",
+    "status": "QUADPATH_STATUS",
+}
+
+#: velocity_command_t.status codes (lcm_types/velocity_command_t.lcm).
+STATUS = {0: "tracking", 1: "end reached", 2: "invalid state (hover)", 3: "stale state (hover)",
+          4: "no state yet (hover)", 5: "stopping (hover)"}
+#: The status codes that come with a zero-velocity (hover) command.
+HOVER_STATUSES = frozenset({2, 3, 4, 5})
+
+
+def full_name(cls) -> str:
+    """The LCM full type name, e.g. ``"quadpath_msgs.vehicle_state_t"``."""
+    return f"{_pkg.__name__}.{cls.__name__}"
+
+
+def type_source(cls) -> str:
+    """The ``.lcm`` definition text the class was generated from."""
+    return resources.files(_pkg).joinpath(f"{cls.__name__}.lcm").read_text()
+
+
+def by_fingerprint() -> dict:
+    """Map of the 8-byte packed fingerprint (the first 8 bytes of every encoded message) to its class."""
+    return {cls._get_packed_fingerprint(): cls for cls in MESSAGE_TYPES}
+
+
+_FINGERPRINTS: dict | None = None
+
+
+def decode(data: bytes):
+    """Decodes any quadpath message by its fingerprint; None when the fingerprint is not quadpath's.
+    Raises ValueError when the fingerprint matches but the body does not decode."""
+    global _FINGERPRINTS
+    if _FINGERPRINTS is None:
+        _FINGERPRINTS = by_fingerprint()
+    cls = _FINGERPRINTS.get(bytes(data[:8]))
+    if cls is None:
+        return None
+    try:
+        return cls.decode(data)
+    except Exception as exc:  # struct.error, UnicodeDecodeError, ValueError from the generated code
+        raise ValueError(f"{full_name(cls)}: message does not decode ({exc})") from None
