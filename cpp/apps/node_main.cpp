@@ -97,6 +97,7 @@ class Node {
         timeout_ns_(static_cast<int64_t>(std::llround(options.state_timeout_s * 1e9))),
         status_every_(std::max<int64_t>(1, std::llround(options.rate_hz / options.status_rate_hz))) {
     latest_.source.reserve(kSourceCapacity);
+    source_length_offset_ = quadpath_msgs::vehicle_state_t().getEncodedSize() - 5;
     incoming_.source.reserve(kSourceCapacity);
     command_buf_.resize(static_cast<std::size_t>(quadpath_msgs::velocity_command_t().getEncodedSize()) + 64);
     status_buf_.resize(static_cast<std::size_t>(quadpath_msgs::controller_status_t().getEncodedSize()) + 64);
@@ -195,12 +196,12 @@ class Node {
     const int64_t now = monotonic_ns();
     ++states_received_;
     int decoded = -1;
-    try {
-      // A corrupt string length in a message with the right fingerprint makes the generated decoder
-      // throw (std::length_error) instead of returning -1.
-      decoded = incoming_.decode(data, 0, size);
-    } catch (...) {
-      decoded = -1;
+    if (source_length_ok(data, size)) {
+      try {
+        decoded = incoming_.decode(data, 0, size);
+      } catch (...) {  // not expected after the check above; never let a bad message end the loop
+        decoded = -1;
+      }
     }
     if (decoded < 0) {
       ++states_undecodable_;
@@ -220,6 +221,16 @@ class Node {
     have_state_ = true;
     input_bad_ = false;
     fresh_ = true;
+  }
+
+  /// The generated decoder throws std::length_error (allocating its message) on a string length <= 0 instead
+  /// of returning -1; check it first. `source` is the last field of vehicle_state_t, so its int32 length
+  /// sits at a fixed offset: the encoded size of an empty-source state minus 5 (length + NUL).
+  [[nodiscard]] bool source_length_ok(const void* data, int size) const noexcept {
+    if (size < source_length_offset_ + 5) return false;
+    const auto* b = static_cast<const uint8_t*>(data) + source_length_offset_;
+    const int32_t len = static_cast<int32_t>((uint32_t{b[0]} << 24) | (uint32_t{b[1]} << 16) | (uint32_t{b[2]} << 8) | uint32_t{b[3]});
+    return len >= 1 && len <= size - source_length_offset_ - 4;
   }
 
   void cycle(int64_t deadline) noexcept {
@@ -306,8 +317,13 @@ class Node {
     ++commands_sent_;
   }
 
-  /// Cycles per second between the first and the latest wake-up [Hz].
+  /// Cycles run per second of deadlines elapsed [Hz]: below the target exactly when deadlines were missed.
   [[nodiscard]] double achieved_rate() const noexcept {
+    const double span = static_cast<double>((expirations_ - 1) * period_ns_) * 1e-9;
+    return span > 0.0 && cycles_ > 1 ? static_cast<double>(cycles_ - 1) / span : 0.0;
+  }
+  /// Cycles per second between the first and the latest wake-up, as a clock on the wall sees them [Hz].
+  [[nodiscard]] double wake_rate() const noexcept {
     const double span = static_cast<double>(last_wake_ns_ - first_wake_ns_) * 1e-9;
     return span > 0.0 && cycles_ > 1 ? static_cast<double>(cycles_ - 1) / span : 0.0;
   }
@@ -338,7 +354,7 @@ class Node {
     const double rate = achieved_rate();
     std::printf(
         "quadpath-node: stopped (%s) after %.3f s\n"
-        "  loop: %lld cycles at %.3f Hz (target %.3f Hz), overruns %lld\n"
+        "  loop: %lld cycles at %.3f Hz (target %.3f Hz; %.3f Hz by wake-up times), overruns %lld\n"
         "  jitter (wake-up after deadline): p50 %.0f us, p99 %.0f us, max %.1f us\n"
         "  compute (wake-up to command sent): p50 %.0f us, p99 %.0f us, max %.1f us; controller update p50 %.0f us, p99 %.0f us\n"
         "  state-to-command (state received to command sent): p50 %.0f us, p99 %.0f us, max %.1f us\n"
@@ -346,7 +362,7 @@ class Node {
         "  commands: %lld sent, %lld hover\n"
         "  heap allocations inside the loop: %lld\n",
         stop_signal_ == SIGINT ? "SIGINT" : stop_signal_ == SIGTERM ? "SIGTERM" : "duration", elapsed,
-        static_cast<long long>(cycles_), rate, o_.rate_hz, static_cast<long long>(overruns_), jitter_.percentile(0.5),
+        static_cast<long long>(cycles_), rate, o_.rate_hz, wake_rate(), static_cast<long long>(overruns_), jitter_.percentile(0.5),
         jitter_.percentile(0.99), jitter_.max(), compute_.percentile(0.5), compute_.percentile(0.99), compute_.max(),
         update_.percentile(0.5), update_.percentile(0.99),
         state_to_command_.percentile(0.5), state_to_command_.percentile(0.99), state_to_command_.max(),
@@ -362,6 +378,7 @@ class Node {
          << "  \"elapsed_s\": " << elapsed << ",\n"
          << "  \"target_rate_hz\": " << o_.rate_hz << ",\n"
          << "  \"rate_hz\": " << rate << ",\n"
+         << "  \"wake_rate_hz\": " << wake_rate() << ",\n"
          << "  \"cycles\": " << cycles_ << ",\n"
          << "  \"overruns\": " << overruns_ << ",\n"
          << "  \"jitter_us\": {\"p50\": " << jitter_.percentile(0.5) << ", \"p99\": " << jitter_.percentile(0.99)
@@ -400,6 +417,7 @@ class Node {
 
   quadpath_msgs::vehicle_state_t latest_{};
   quadpath_msgs::vehicle_state_t incoming_{};
+  int source_length_offset_{0};
   int64_t latest_rx_ns_{0};
   bool have_state_{false};
   bool input_bad_{false};

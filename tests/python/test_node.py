@@ -1,0 +1,255 @@
+"""quadpath-node: the real executable over real LCM in a private network namespace (issue 4).
+
+Failure paths: no state, stale state, NaN state, garbage bytes, bad flags, SIGINT/SIGTERM; plus the path
+sources (built-in, CSV, path_t message), the config file and the LCM URL.
+"""
+import math
+import subprocess
+
+import pytest
+
+from lcm_fixtures import lcm_scenario, private_netns  # noqa: F401 (fixtures)
+from quadpath.apps import find_executable
+
+RATE = 50.0
+TIMEOUT = 0.2  # --state-timeout used below [s]
+PERIOD = 1.0 / RATE
+ON_PATH = (8.1, 0.0, 1.0, math.pi / 2)  # 0.1 m outside the ellipse's start, facing along it
+
+
+def node(*args):
+    return subprocess.run([find_executable("quadpath-node"), *args], capture_output=True, text=True, timeout=30)
+
+
+def in_phase(res, i, skip=0.0):
+    """Commands that arrived in phase i, later than `skip` seconds after the phase began."""
+    t0 = res["phase_times"][i]
+    return [c for c in res["commands"] if c["phase"] == i and c["t"] >= t0 + skip]
+
+
+def is_hover(c):
+    return all(v == 0.0 for v in c["v"])
+
+
+# ---- bad flags: one line naming the problem, exit 2, nothing published ----
+
+@pytest.mark.parametrize("args, names", [
+    (["--rate", "abc"], "--rate"),
+    (["--rate", "0"], "--rate"),
+    (["--rate"], "--rate"),
+    (["--bogus"], "--bogus"),
+    (["stray"], "stray"),
+    (["--k", "1,2"], "--k"),
+    (["--speed-mode", "fast"], "--speed-mode"),
+    (["--state-timeout", "-1"], "--state-timeout"),
+    (["--path", "circle"], "circle"),
+    (["--path", "/nonexistent/dir/path.csv"], "/nonexistent/dir/path.csv"),
+    (["--path", "ellipse:a=8,q=2"], "q"),
+    (["--vmax", "-1"], "vmax"),
+    (["--config", "/nonexistent.conf"], "/nonexistent.conf"),
+])
+def test_bad_flag_is_one_line_naming_it_and_exit_2(args, names):
+    r = node(*args)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("quadpath-node: error:")
+    assert names in lines[0]
+    assert r.stdout == ""
+
+
+def test_bad_path_file_row_names_file_and_line(tmp_path):
+    f = tmp_path / "p.csv"
+    f.write_text("x,y,z\n0,0,1\n1,zz,1\n")
+    r = node("--path", str(f))
+    assert r.returncode == 2
+    assert str(f) in r.stderr and "line 3" in r.stderr
+
+
+def test_help_and_version_exit_0():
+    h = node("--help")
+    assert h.returncode == 0 and "--state-timeout" in h.stdout and "exit codes" in h.stdout
+    v = node("--version")
+    assert v.returncode == 0 and v.stdout.startswith("quadpath-node ")
+
+
+def test_bad_flags_publish_nothing(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", "-5"], "stats": False, "startup": 0.5,
+                        "phases": [{"kind": "silence", "duration": 0.5}]})
+    assert res["rc"] == 2
+    assert res["messages_seen"] == 0
+
+
+# ---- the loop ----
+
+def test_tracks_a_fresh_state_then_hovers_when_it_goes_stale(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE), "--state-timeout", str(TIMEOUT)], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 1.0, "pose": ON_PATH},
+                                   {"kind": "silence", "duration": 1.0}]})
+    assert res["rc"] == 0, res["stderr"]
+    tracking = in_phase(res, 0, skip=0.1)
+    assert len(tracking) > 30
+    assert all(c["status"] == 0 for c in tracking)
+    assert all(math.hypot(c["v"][0], c["v"][1]) > 0.5 for c in tracking)  # V_d > 0: it moves along the path
+    stale = in_phase(res, 1, skip=TIMEOUT + 3 * PERIOD)
+    assert len(stale) > 30
+    assert all(c["status"] == 3 and is_hover(c) for c in stale)
+    # The watchdog fires within one period of the timeout (generous margin for a loaded machine).
+    first = next(c for c in res["commands"] if c["status"] == 3)
+    assert first["t"] - res["phase_times"][1] < TIMEOUT + 0.1
+
+
+def test_hover_with_status_4_before_any_state(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "silence", "duration": 0.6}]})
+    assert res["rc"] == 0
+    cmds = [c for c in res["commands"] if c["status"] != 5]
+    assert len(cmds) >= 20
+    assert all(c["status"] == 4 and is_hover(c) for c in cmds)
+
+
+def test_nan_state_gives_hover_and_is_counted(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.5, "pose": ON_PATH},
+                                   {"kind": "nan", "duration": 0.5, "pose": ON_PATH},
+                                   {"kind": "states", "duration": 0.5, "pose": ON_PATH}]})
+    assert res["rc"] == 0
+    bad = in_phase(res, 1, skip=2 * PERIOD)
+    assert bad and all(c["status"] == 2 and is_hover(c) for c in bad)
+    assert all(c["status"] == 0 for c in in_phase(res, 2, skip=2 * PERIOD))
+    assert all(math.isfinite(v) for c in res["commands"] for v in c["v"])
+    assert res["stats"]["states_invalid"] == res["sent"]["nan"]
+    assert res["stats"]["states_received"] == res["sent"]["states"] + res["sent"]["nan"]
+
+
+def test_garbage_bytes_on_the_state_channel_give_hover_and_are_counted(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.5, "pose": ON_PATH},
+                                   {"kind": "garbage", "duration": 0.6, "rate": 200},
+                                   {"kind": "states", "duration": 0.5, "pose": ON_PATH}]})
+    assert res["rc"] == 0, res["stderr"]
+    bad = in_phase(res, 1, skip=2 * PERIOD)
+    assert bad and all(c["status"] == 2 and is_hover(c) for c in bad)
+    assert all(c["status"] == 0 for c in in_phase(res, 2, skip=2 * PERIOD))
+    assert res["stats"]["states_undecodable"] == res["sent"]["garbage"]
+    assert res["stats"]["loop_heap_allocations"] == 0
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_signal_publishes_hover_prints_stats_and_exits_0(lcm_scenario, sig):
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": sig,
+                        "phases": [{"kind": "states", "duration": 0.8, "pose": ON_PATH}]})
+    assert res["rc"] == 0
+    last = res["commands"][-1]
+    assert last["status"] == 5 and is_hover(last)
+    out = res["stdout"]
+    assert f"stopped ({sig})" in out
+    for needle in ("Hz (target 50.000 Hz;", "jitter", "p50", "p99", "max", "overruns", "received", "lost",
+                   "commands:", "heap allocations inside the loop: 0"):
+        assert needle in out, needle
+    st = res["stats"]
+    assert st["stopped_by"] == sig
+    assert st["commands_sent"] == len(res["commands"])  # every command reached the listener, none extra
+    assert st["states_received"] == res["sent"]["states"]
+    assert st["states_lost"] == 0
+
+
+def test_rate_is_held_at_1khz(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", "1000", "--duration", "2"],
+                        "phases": [{"kind": "states", "duration": 2.3, "rate": 200, "pose": ON_PATH}]})
+    assert res["rc"] == 0
+    st = res["stats"]
+    assert st["cycles"] == 2000
+    assert abs(st["rate_hz"] - 1000.0) / 1000.0 < 0.01  # < 1 % of the 1 ms deadlines missed
+    assert st["loop_heap_allocations"] == 0
+
+
+def test_publishes_status_and_the_path_it_follows(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE), "--status-rate", "5"], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 1.0, "pose": ON_PATH}]})
+    assert len(res["statuses"]) >= 4
+    assert res["statuses"][-1]["states_received"] > 50
+    p = res["paths"][0]
+    assert p["closed"] and p["n"] > 700
+    assert p["x"][0] == pytest.approx(8.0, abs=1e-6) and p["z"][0] == pytest.approx(1.0)
+
+
+def test_path_from_a_csv_file(lcm_scenario, tmp_path):
+    f = tmp_path / "line.csv"
+    f.write_text("# a straight line\nx,y,z\n0,0,2\n10,0,2\n")
+    res = lcm_scenario({"args": ["--path", str(f), "--rate", str(RATE), "--status-rate", "5"], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.6, "pose": (3.0, 0.5, 2.0, 0.0)}]})
+    cmds = in_phase(res, 0, skip=0.1)
+    assert cmds and all(c["status"] == 0 for c in cmds)
+    assert cmds[-1]["ref"][0] == pytest.approx(3.0, abs=0.06)
+    assert cmds[-1]["ref"][1] == pytest.approx(0.0, abs=1e-9)
+    assert cmds[-1]["err"][1] == pytest.approx(-0.5, abs=1e-9)
+    assert not res["paths"][0]["closed"]
+
+
+def test_path_from_a_path_message(lcm_scenario):
+    pts = [[0.0, 0.0, 1.5], [0.0, 20.0, 1.5]]
+    res = lcm_scenario({"args": ["--path-channel", "QUADPATH_REF", "--rate", str(RATE), "--path-wait", "5",
+                                 "--status-rate", "5"],
+                        "signal": "SIGINT", "startup": 0.3,
+                        "phases": [{"kind": "path", "points": pts, "duration": 1.0, "rate": 50,
+                                    "then_states": (0.4, 5.0, 1.5, 1.5707963)}]})
+    assert res["rc"] == 0, res["stderr"]
+    cmds = [c for c in res["commands"] if c["status"] == 0]
+    assert cmds, res["stderr"]
+    assert cmds[-1]["ref"][0] == pytest.approx(0.0, abs=1e-9)
+    assert cmds[-1]["ref"][1] == pytest.approx(5.0, abs=0.06)
+    assert res["paths"][0]["y"][0] == pytest.approx(0.0) and res["paths"][0]["name"] == "lcm:QUADPATH_REF"
+
+
+def test_no_path_message_is_an_error_naming_the_channel(lcm_scenario):
+    res = lcm_scenario({"args": ["--path-channel", "NOPE", "--path-wait", "0.5"], "stats": False,
+                        "phases": [{"kind": "silence", "duration": 1.0}]})
+    assert res["rc"] == 2
+    assert "NOPE" in res["stderr"]
+    assert "QUADPATH_COMMAND" not in res["channels_seen"]
+
+
+def test_config_file_and_flags_on_top(lcm_scenario, tmp_path):
+    cfg = tmp_path / "node.conf"
+    cfg.write_text("# quadpath-node settings\nrate = 20\ncommand-channel = CMD_FROM_CONFIG\nvmax = 1.0\n"
+                   "speed-mode = constant\n")
+    res = lcm_scenario({"args": ["--config", str(cfg), "--rate", "25"], "signal": "SIGINT",
+                        "channels": {"command": "CMD_FROM_CONFIG"},
+                        "phases": [{"kind": "states", "duration": 1.0, "pose": ON_PATH}]})
+    assert res["rc"] == 0
+    assert "QUADPATH_COMMAND" not in res["channels_seen"]
+    cmds = [c for c in res["commands"] if c["status"] == 0]
+    assert 20 <= len(cmds) <= 28  # 25 Hz (the flag beats the file's 20) for about 1 s
+    assert all(c["vd"] == pytest.approx(1.0) for c in cmds)  # constant V_d = vmax from the file
+
+
+def test_bad_config_line_names_file_and_line(tmp_path):
+    cfg = tmp_path / "bad.conf"
+    cfg.write_text("rate = 50\nwarp = 9\n")
+    r = node("--config", str(cfg))
+    assert r.returncode == 2
+    assert str(cfg) in r.stderr and "line 2" in r.stderr and "warp" in r.stderr
+
+
+def test_lcm_url_flag_beats_the_environment(lcm_scenario):
+    other = "udpm://239.255.76.68:7668?ttl=0"
+    res = lcm_scenario({"args": ["--lcm-url", other, "--rate", str(RATE)], "signal": "SIGINT", "listen_url": other,
+                        "phases": [{"kind": "silence", "duration": 0.5}]})
+    assert len(res["commands"]) >= 15  # heard on the flag's URL, not on $LCM_DEFAULT_URL
+
+
+def test_lcm_default_url_from_the_environment(lcm_scenario):
+    other = "udpm://239.255.76.69:7669?ttl=0"
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "silence", "duration": 0.5}]}, url=other)
+    assert len(res["commands"]) >= 15
+
+
+def test_realtime_request_runs_and_warns_clearly_when_refused(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE), "--realtime"], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.5, "pose": ON_PATH}]})
+    assert res["rc"] == 0
+    warnings = [ln for ln in res["stderr"].splitlines() if "warning" in ln]
+    assert all(("SCHED_FIFO" in w) or ("mlockall" in w) for w in warnings)
+    assert len([c for c in res["commands"] if c["status"] == 0]) > 15
