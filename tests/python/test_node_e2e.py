@@ -1,0 +1,92 @@
+"""End to end (issue 4): quadpath-sim-vehicle + quadpath-node over real LCM in a private network namespace,
+a short flight on the paper's ellipse, recorded by lcm-logger (LCM log) and quadpath-record (MCAP); the
+recording alone must show convergence to the path, commands at the target rate within 1 %, no NaN, and
+hover commands after the state stream is cut."""
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+from mcap.reader import make_reader
+
+from lcm_fixtures import private_netns  # noqa: F401 (fixture)
+from quadpath.fly import analyze_flight  # noqa: F401 (the analysis under test lives there)
+from quadpath.record import iter_log
+
+FLIGHT_S = 14.0
+RATE_HZ = 50.0
+#: Converged RMSE bound [m]: well under the paper's own 0.30 m on this ellipse (Table II), where a
+#: simulated vehicle without wind or noise should be; the RMSE including the approach gets the paper's figure.
+RMSE_CONVERGED_BOUND = 0.10
+RMSE_FLIGHT_BOUND = 0.30
+
+
+@pytest.fixture(scope="module")
+def flight(private_netns, tmp_path_factory):
+    out = tmp_path_factory.mktemp("e2e") / "flight"
+    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", str(FLIGHT_S), "--rate", str(RATE_HZ),
+                        "--out", str(out), "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode in (0, 1), r.stderr
+    return json.loads(r.stdout), out, r.returncode
+
+
+def test_every_flight_check_passes(flight):
+    summary, _, rc = flight
+    assert summary["checks"] and all(summary["checks"].values()), summary["checks"]
+    assert rc == 0
+
+
+def test_vehicle_converges_to_the_ellipse(flight):
+    fl = flight[0]["flight"]
+    assert fl["rmse_converged_m"] < RMSE_CONVERGED_BOUND
+    assert fl["rmse_m"] < RMSE_FLIGHT_BOUND
+    assert fl["travelled_m"] > 0.8 * FLIGHT_S * 1.0  # it really went round (V_d between 0.67 and 2 m/s)
+
+
+def test_commands_at_the_target_rate_within_1_percent(flight):
+    fl, node = flight[0]["flight"], flight[0]["node"]
+    assert abs(fl["command_rate_hz"] - RATE_HZ) / RATE_HZ < 0.01  # from the recording's receive times
+    assert abs(node["rate_hz"] - RATE_HZ) / RATE_HZ < 0.01        # from the node's own deadlines
+    assert fl["commands_lost"] == 0
+
+
+def test_no_nan_anywhere(flight):
+    fl = flight[0]["flight"]
+    assert fl["nan_in_commands"] == 0 and fl["nan_in_states"] == 0 and fl["undecodable_messages"] == 0
+
+
+def test_hover_after_the_state_stream_is_cut(flight):
+    fl = flight[0]["flight"]
+    assert fl["hover_after_cut"]
+    assert fl["hover_commands_after_cut"] >= 20
+    assert fl["first_hover_after_cut_s"] < 0.2 + 0.1  # state timeout + slack
+
+
+def test_energy_comes_from_the_battery_model(flight):
+    fl = flight[0]["flight"]
+    assert 0.0 < fl["consumed_soc_percent"] < 5.0
+    assert 45.0 < fl["mean_power_w"] < 70.0
+
+
+def test_both_recordings_hold_the_flight(flight):
+    summary, out, _ = flight
+    mcap_counts, lcm_counts = {}, {}
+    for m in iter_log(summary["files"]["mcap"]):
+        mcap_counts[m.channel] = mcap_counts.get(m.channel, 0) + 1
+    for m in iter_log(summary["files"]["lcmlog"]):
+        lcm_counts[m.channel] = lcm_counts.get(m.channel, 0) + 1
+    for ch in ("QUADPATH_STATE", "QUADPATH_COMMAND", "QUADPATH_BATTERY", "QUADPATH_PATH", "QUADPATH_STATUS"):
+        assert mcap_counts.get(ch, 0) > 0 and lcm_counts.get(ch, 0) > 0, ch
+    # Both recorders heard the same traffic: they differ only by when each started and stopped.
+    assert abs(mcap_counts["QUADPATH_COMMAND"] - lcm_counts["QUADPATH_COMMAND"]) <= 0.02 * lcm_counts["QUADPATH_COMMAND"]
+    with open(summary["files"]["mcap"], "rb") as f:
+        schemas = {s.name for s in make_reader(f).get_summary().schemas.values()}
+    assert {"quadpath_msgs.vehicle_state_t", "quadpath_msgs.velocity_command_t"} <= schemas
+
+
+def test_refuses_to_overwrite_an_existing_flight(flight):
+    _, out, _ = flight
+    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", "1", "--out", str(out)],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "refusing to overwrite" in r.stderr

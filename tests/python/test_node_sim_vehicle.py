@@ -1,0 +1,98 @@
+"""quadpath-sim-vehicle: the simulator's vehicle and battery over real LCM, in real time."""
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from lcm_fixtures import private_netns  # noqa: F401 (fixture)
+from quadpath.apps import find_executable
+
+SCRIPT = r'''
+import json, subprocess, sys, time, lcm
+from quadpath.apps import find_executable
+from quadpath.msgs import vehicle_state_t, velocity_command_t, battery_state_t
+lc = lcm.LCM()
+states, batt = [], []
+t0 = time.monotonic()
+lc.subscribe("QUADPATH_STATE", lambda c, d: states.append((time.monotonic() - t0, vehicle_state_t.decode(d))))
+lc.subscribe("QUADPATH_BATTERY", lambda c, d: batt.append(battery_state_t.decode(d)))
+sim = subprocess.Popen([find_executable("quadpath-sim-vehicle"), "--start", "1,2,1.5,0", "--duration", "3.5",
+                        "--stats-json", sys.argv[1]], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def pump(seconds, cmd=None):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if cmd is not None:
+            c = velocity_command_t(); c.velocity_body = cmd; lc.publish("QUADPATH_COMMAND", c.encode())
+        lc.handle_timeout(20)
+pump(1.2)                                      # no command: hover
+t_cmd = time.monotonic() - t0
+pump(1.5, [1.0, 0.0, 0.0, 0.0])                # 1 m/s forward
+t_stop = time.monotonic() - t0
+bad = velocity_command_t(); bad.velocity_body = [float("nan"), 0, 0, 0]
+lc.publish("QUADPATH_COMMAND", bad.encode())
+out, err = sim.communicate(timeout=10)
+print(json.dumps({"rc": sim.returncode, "stdout": out, "stderr": err, "t_cmd": t_cmd, "t_stop": t_stop,
+    "states": [[t, *s.position, s.yaw, *s.velocity_body, s.seq, s.source] for t, s in states],
+    "battery": [[b.soc, b.voltage, b.current, b.power, b.energy_wh] for b in batt]}))
+'''
+
+
+@pytest.fixture(scope="module")
+def run(private_netns, tmp_path_factory):
+    from quadpath.netns import netns_command
+
+    stats = tmp_path_factory.mktemp("sim") / "stats.json"
+    r = subprocess.run(netns_command([sys.executable, "-c", SCRIPT, str(stats)]), capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res["stats"] = json.loads(stats.read_text())
+    return res
+
+
+def test_hovers_in_place_without_commands(run):
+    hover = [s for s in run["states"] if s[0] < run["t_cmd"]]
+    assert len(hover) > 50
+    for s in hover:
+        assert s[1:4] == pytest.approx([1.0, 2.0, 1.5], abs=1e-3)
+
+
+def test_flies_forward_under_a_velocity_command(run):
+    moving = [s for s in run["states"] if run["t_cmd"] + 1.0 < s[0] < run["t_stop"]]
+    assert moving
+    last = moving[-1]
+    assert last[1] > 1.5                      # moved along +x (yaw 0)
+    assert abs(last[2] - 2.0) < 0.1
+    assert last[5] == pytest.approx(1.0, abs=0.25)  # body v_ax approaching the command
+
+
+def test_states_are_sequenced_in_real_time(run):
+    seqs = [s[8] for s in run["states"]]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+    assert run["states"][0][9] == "quadpath-sim-vehicle"
+    st = run["stats"]
+    assert st["ticks"] == 350 and st["simulated_s"] == pytest.approx(3.5)
+
+
+def test_battery_discharges_at_about_the_hover_power(run):
+    b = run["battery"]
+    assert len(b) >= 20  # 10 Hz over the 2.7 s listened to
+    assert b[-1][0] < b[0][0] <= 100.0          # SOC [%] falls
+    assert 45.0 < b[5][3] < 65.0                 # ~55 W in hover (models.md section 3)
+    assert 10.0 < b[-1][1] < 12.8                # a 3S pack's terminal voltage
+    assert b[-1][4] > 0.0
+
+
+def test_nan_command_is_rejected_and_counted(run):
+    assert run["stats"]["commands_rejected"] == 1
+    assert run["rc"] == 0
+
+
+@pytest.mark.parametrize("args, names", [(["--rate", "x"], "--rate"), (["--vehicle", "blimp"], "blimp"),
+                                         (["--start", "1,2"], "--start"), (["--nope"], "--nope")])
+def test_bad_flags_exit_2_naming_the_problem(args, names):
+    r = subprocess.run([find_executable("quadpath-sim-vehicle"), *args], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 2
+    assert len(r.stderr.strip().splitlines()) == 1 and names in r.stderr

@@ -1,0 +1,126 @@
+"""Recording: LCM-in-MCAP per log-formats.md, LCM eventlogs, conversion, the quadpath-record CLI."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import lcm
+import pytest
+from mcap.reader import make_reader
+
+from lcm_fixtures import private_netns  # noqa: F401 (fixture)
+from quadpath import msgs
+from quadpath.record import McapLcmWriter, RecordError, convert_lcm_log, detect_format, iter_log, main
+
+SAMPLE_LCMLOG = "/work/shared/samples/lcm/example.lcmlog"
+
+
+def a_state(seq):
+    s = msgs.vehicle_state_t()
+    s.utime, s.seq, s.position, s.source = 1_700_000_000_000_000 + seq * 10_000, seq, [seq * 0.1, 0.0, 1.0], "t"
+    return s.encode()
+
+
+def test_mcap_follows_the_lcm_in_mcap_convention(tmp_path):
+    out = tmp_path / "f.mcap"
+    with McapLcmWriter(out) as w:
+        for i in range(5):
+            w.write("QUADPATH_STATE", a_state(i), 1_000 + i)
+        w.write("QUADPATH_COMMAND", msgs.velocity_command_t().encode(), 2_000)
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        got = list(reader.iter_messages())
+    assert len(got) == 6
+    schema, channel, message = got[0]
+    assert channel.topic == "QUADPATH_STATE" and channel.message_encoding == "lcm"
+    assert schema.encoding == "lcm" and schema.name == "quadpath_msgs.vehicle_state_t"
+    assert schema.data.decode() == msgs.type_source(msgs.vehicle_state_t)
+    assert message.data[:8] == msgs.vehicle_state_t._get_packed_fingerprint()
+    assert message.log_time == 1_000
+    assert message.publish_time == 1_700_000_000_000_000 * 1000  # the message's own utime
+    assert msgs.vehicle_state_t.decode(message.data).seq == 0
+
+
+def test_unknown_types_are_kept_without_schema_with_their_fingerprint(tmp_path):
+    out = tmp_path / "u.mcap"
+    payload = bytes.fromhex("0123456789abcdef") + b"payload"
+    with McapLcmWriter(out) as w:
+        w.write("OTHER", payload, 5)
+    with open(out, "rb") as f:
+        (schema, channel, message), = list(make_reader(f).iter_messages())
+    assert schema is None and channel.schema_id == 0
+    assert channel.metadata["lcm_fingerprint"] == "0123456789abcdef"
+    assert message.data == payload
+
+
+def test_never_overwrites(tmp_path):
+    out = tmp_path / "keep.mcap"
+    out.write_bytes(b"user data")
+    with pytest.raises(RecordError, match="refusing to overwrite"):
+        McapLcmWriter(out)
+    assert out.read_bytes() == b"user data"
+    assert main([str(out), "--duration", "0.1"]) == 2
+    assert out.read_bytes() == b"user data"
+
+
+def test_convert_lcm_eventlog_keeps_every_event(tmp_path):
+    src = tmp_path / "flight.lcmlog"
+    log = lcm.EventLog(str(src), "w", overwrite=True)
+    for i in range(20):
+        log.write_event(1_700_000_000_000_000 + i, "QUADPATH_STATE", a_state(i))
+    log.close()
+    dst = tmp_path / "flight.mcap"
+    counts = convert_lcm_log(src, dst)
+    assert counts == {"QUADPATH_STATE": 20}
+    a = [(m.channel, m.data, m.log_time_ns) for m in iter_log(src)]
+    b = [(m.channel, m.data, m.log_time_ns) for m in iter_log(dst)]
+    assert a == b
+
+
+@pytest.mark.skipif(not os.path.exists(SAMPLE_LCMLOG), reason="shared samples not present")
+def test_third_party_lcm_log_converts_with_its_unknown_type(tmp_path):
+    dst = tmp_path / "example.mcap"
+    assert main(["--convert", SAMPLE_LCMLOG, str(dst)]) == 0
+    with open(dst, "rb") as f:
+        got = list(make_reader(f).iter_messages())
+    assert len(got) == 10
+    assert {c.topic for _, c, _ in got} == {"JOINT_TEST"}
+    assert got[0][1].metadata["lcm_fingerprint"] == "3e377b4cebc593a4"
+
+
+def test_format_is_detected_by_content_not_name(tmp_path):
+    src = tmp_path / "looks.mcap"  # an LCM log with the wrong extension
+    log = lcm.EventLog(str(src), "w", overwrite=True)
+    log.write_event(1, "X", a_state(0))
+    log.close()
+    assert detect_format(src) == "lcm"
+    bad = tmp_path / "junk.mcap"
+    bad.write_bytes(b"not a log at all")
+    with pytest.raises(RecordError, match="neither MCAP nor an LCM eventlog"):
+        detect_format(bad)
+
+
+def test_live_recording_of_real_lcm_traffic(private_netns, tmp_path):
+    from quadpath.netns import netns_command
+
+    mcap_out, log_out = tmp_path / "live.mcap", tmp_path / "live.lcmlog"
+    ready = tmp_path / "ready"
+    publisher = (
+        "import lcm, os, time, sys\n"
+        "from quadpath import msgs\n"
+        f"while not os.path.exists({str(ready)!r}): time.sleep(0.01)\n"
+        "lc = lcm.LCM()\n"
+        "for i in range(50):\n"
+        "    s = msgs.vehicle_state_t(); s.seq = i; s.utime = int(time.time() * 1e6)\n"
+        "    lc.publish('QUADPATH_STATE', s.encode()); time.sleep(0.005)\n"
+        "lc.publish('NOT_RECORDED', b'x' * 9)\n"
+    )
+    script = (f"{sys.executable} -m quadpath.record {mcap_out} --lcm-log {log_out} --channels 'QUADPATH_.*' "
+              f"--ready-file {ready} & rec=$!; {sys.executable} -c \"$1\"; sleep 0.3; kill -INT $rec; wait $rec")
+    r = subprocess.run(netns_command(["sh", "-c", script, "sh", publisher]), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "50 messages written" in r.stdout
+    for path in (mcap_out, log_out):
+        got = [m.decode().seq for m in iter_log(path)]
+        assert got == list(range(50))
