@@ -160,9 +160,11 @@ class Node {
       if (!stop && (fds[0].revents & POLLIN)) {
         uint64_t expirations = 0;
         if (read(timer_fd, &expirations, sizeof(expirations)) == sizeof(expirations) && expirations > 0) {
+          // Lateness is measured from the oldest deadline this wake-up serves: after a missed deadline it
+          // exceeds the period. Missed deadlines are counted and skipped, never made up in a burst.
+          const int64_t deadline = start_ns_ + expirations_ * period_ns_;
           expirations_ += static_cast<int64_t>(expirations);
           overruns_ += static_cast<int64_t>(expirations) - 1;
-          const int64_t deadline = start_ns_ + (expirations_ - 1) * period_ns_;
           cycle(deadline);
           if (max_cycles > 0 && cycles_ >= max_cycles) stop = true;
         }
@@ -221,6 +223,10 @@ class Node {
     have_state_ = true;
     input_bad_ = false;
     fresh_ = true;
+    if (o_.trigger_on_state) {
+      (void)control_and_publish(now);
+      compute_.add(static_cast<double>(monotonic_ns() - now) * 1e-3);
+    }
   }
 
   /// The generated decoder throws std::length_error (allocating its message) on a string length <= 0 instead
@@ -233,23 +239,18 @@ class Node {
     return len >= 1 && len <= size - source_length_offset_ - 4;
   }
 
-  void cycle(int64_t deadline) noexcept {
-    const int64_t wake = monotonic_ns();
-    if (cycles_ == 0) first_wake_ns_ = wake;
-    last_wake_ns_ = wake;
-    ++cycles_;
-    jitter_.add(static_cast<double>(wake - deadline) * 1e-3);
+  /// What the newest input allows at time `now`: tracking, or one of the hover statuses.
+  [[nodiscard]] int8_t input_status(int64_t now) const noexcept {
+    if (input_bad_) return kInvalidState;
+    if (!have_state_) return kNoState;
+    if (now - latest_rx_ns_ > timeout_ns_) return kStaleState;
+    return kTracking;
+  }
 
-    int8_t status = kTracking;
-    if (!have_state_ && !input_bad_) {
-      status = kNoState;
-    } else if (input_bad_) {
-      status = kInvalidState;
-    } else if (wake - latest_rx_ns_ > timeout_ns_) {
-      status = kStaleState;
-    }
-    last_state_age_s_ = have_state_ ? static_cast<double>(wake - latest_rx_ns_) * 1e-9 : -1.0;
-
+  /// Runs the controller on the newest state (or hovers) and publishes the command; returns the status.
+  int8_t control_and_publish(int64_t now) noexcept {
+    int8_t status = input_status(now);
+    last_state_age_s_ = have_state_ ? static_cast<double>(now - latest_rx_ns_) * 1e-9 : -1.0;
     if (status == kTracking) {
       const Vector4d x(latest_.position[0], latest_.position[1], latest_.position[2], latest_.yaw);
       const int64_t t0 = monotonic_ns();
@@ -265,13 +266,28 @@ class Node {
     } else {
       publish_hover(status);
     }
-    const int64_t sent = monotonic_ns();
-    compute_.add(static_cast<double>(sent - wake) * 1e-3);
     if (fresh_ && status <= kEndReached) {
-      state_to_command_.add(static_cast<double>(sent - latest_rx_ns_) * 1e-3);
+      state_to_command_.add(static_cast<double>(monotonic_ns() - latest_rx_ns_) * 1e-3);
       fresh_ = false;
     }
     last_status_ = status;
+    return status;
+  }
+
+  void cycle(int64_t deadline) noexcept {
+    const int64_t wake = monotonic_ns();
+    if (cycles_ == 0) first_wake_ns_ = wake;
+    last_wake_ns_ = wake;
+    ++cycles_;
+    jitter_.add(static_cast<double>(wake - deadline) * 1e-3);
+    int8_t status = last_status_;
+    if (!o_.trigger_on_state) {
+      status = control_and_publish(wake);
+      compute_.add(static_cast<double>(monotonic_ns() - wake) * 1e-3);
+    } else if (input_status(wake) != kTracking) {
+      // Triggered by states: the timer is the watchdog, publishing hover at the rate while input is missing.
+      status = control_and_publish(wake);
+    }
     if (cycles_ % status_every_ == 0) {
       publish_status(status);
       if (!o_.path_out_channel.empty()) lcm_publish(lcm_, o_.path_out_channel.c_str(), path_buf_.data(), path_len_);

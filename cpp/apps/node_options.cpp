@@ -69,6 +69,11 @@ std::map<std::string, Option> option_table(NodeOptions& o) {
                          }};
   t["fixed-yaw"] = num(c.fixed_yaw, "fixed-yaw");
   t["rate"] = num(o.rate_hz, "rate");
+  t["trigger"] = Option{true, [&o](const std::string& v) {
+                          if (v == "timer") o.trigger_on_state = false;
+                          else if (v == "state") o.trigger_on_state = true;
+                          else throw UsageError("--trigger: expected timer or state, got '" + v + "'");
+                        }};
   t["state-timeout"] = num(o.state_timeout_s, "state-timeout");
   t["duration"] = num(o.duration_s, "duration");
   t["status-rate"] = num(o.status_rate_hz, "status-rate");
@@ -152,6 +157,8 @@ std::string node_help() {
        "  --yaw-mode MODE        tangent, fixed or waypoint (default tangent); --fixed-yaw RAD\n"
        "loop:\n"
        "  --rate HZ              command rate (default 50)\n"
+       "  --trigger MODE         timer: a command every 1/rate on absolute deadlines (default); state: a command\n"
+       "                         the moment each valid state arrives, the timer publishing hover while input is missing\n"
        "  --state-timeout S      state older than this -> hover command (default 0.2)\n"
        "  --duration S           stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
        "  --status-rate HZ       controller_status_t and path_t rate (default 1)\n"

@@ -17,6 +17,7 @@ struct NodeOptions {
   int closed_csv{-1};                            ///< --closed (1) / --open (0) for a CSV path; -1: its '# closed' comment.
   ControllerConfig controller{};                 ///< gains, profile, yaw mode.
   double rate_hz{50.0};                          ///< --rate: command rate [Hz].
+  bool trigger_on_state{false};                  ///< --trigger state: a command per received state (lowest latency); the timer only watches.
   double state_timeout_s{0.2};                   ///< --state-timeout: older state -> hover [s].
   double duration_s{0.0};                        ///< --duration: stop after this long (0 = until a signal) [s].
   double status_rate_hz{1.0};                    ///< --status-rate: controller_status_t rate [Hz].

@@ -45,7 +45,10 @@ def netns_command(args: list[str], url: str = LOOPBACK_URL) -> list[str]:
     ip = _tool("ip", "iproute2")
     script = (f'{ip} link set lo up && {ip} route add 224.0.0.0/4 dev lo && '
               f'export {_ENV_FLAG}=1 LCM_DEFAULT_URL="$0" && exec "$@"')
-    return [unshare, "-rn", "sh", "-c", script, url, *args]
+    # As root, a network namespace alone (-n) keeps real-time scheduling possible (SCHED_FIFO needs
+    # CAP_SYS_NICE in the initial user namespace); otherwise a user namespace too (-r), unprivileged.
+    flags = "-n" if os.geteuid() == 0 else "-rn"
+    return [unshare, flags, "sh", "-c", script, url, *args]
 
 
 def check_private_netns() -> None:
