@@ -85,3 +85,13 @@ if(SKBUILD)
 else()
   install(TARGETS ${QUADPATH_APP_TARGETS} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT apps)
 endif()
+
+# ---- tests of the apps' helpers (the core's tests are globbed from tests/cpp/ by the top level) ----
+if(QUADPATH_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  file(GLOB QUADPATH_APPS_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/apps/*.cpp)
+  add_executable(quadpath_apps_tests ${QUADPATH_APPS_TEST_SOURCES})
+  target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_warnings GTest::gtest GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(quadpath_apps_tests DISCOVERY_TIMEOUT 60)
+endif()

@@ -5,12 +5,19 @@
 
 namespace quadpath::apps {
 
-DurationHistogram::DurationHistogram(int range_us) : bins_(static_cast<std::size_t>(std::max(range_us, 1)) + 1, 0) {}
+DurationHistogram::DurationHistogram() : bins_(static_cast<std::size_t>(kFineBins + kCoarseBins + 1), 0) {}
 
 void DurationHistogram::add(double us) noexcept {
   if (!(us > 0.0)) us = 0.0;  // also maps NaN to 0
-  const auto last = static_cast<double>(bins_.size() - 1);
-  const std::size_t bin = us >= last ? bins_.size() - 1 : static_cast<std::size_t>(us);
+  std::size_t bin;
+  if (us < 1000.0) {
+    bin = std::min(static_cast<std::size_t>(us * 10.0), static_cast<std::size_t>(kFineBins - 1));
+  } else if (us < 100000.0) {
+    bin = static_cast<std::size_t>(kFineBins) +
+          std::min(static_cast<std::size_t>((us - 1000.0) / 10.0), static_cast<std::size_t>(kCoarseBins - 1));
+  } else {
+    bin = bins_.size() - 1;
+  }
   ++bins_[bin];
   ++count_;
   sum_ += us;
@@ -20,13 +27,16 @@ void DurationHistogram::add(double us) noexcept {
 double DurationHistogram::percentile(double q) const noexcept {
   if (count_ == 0) return 0.0;
   q = std::clamp(q, 0.0, 1.0);
-  const auto rank = static_cast<int64_t>(std::ceil(q * static_cast<double>(count_)));
+  const int64_t rank = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(q * static_cast<double>(count_))));
   int64_t seen = 0;
   for (std::size_t i = 0; i < bins_.size(); ++i) {
     seen += bins_[i];
-    if (seen >= std::max<int64_t>(rank, 1)) {
+    if (seen >= rank) {
       if (i == bins_.size() - 1) return max_;
-      return std::min(static_cast<double>(i + 1), max_);
+      const double upper = i < static_cast<std::size_t>(kFineBins)
+                               ? static_cast<double>(i + 1) * 0.1
+                               : 1000.0 + static_cast<double>(i - static_cast<std::size_t>(kFineBins) + 1) * 10.0;
+      return std::min(upper, max_);
     }
   }
   return max_;

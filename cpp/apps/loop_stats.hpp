@@ -5,22 +5,23 @@
 
 namespace quadpath::apps {
 
-/// Histogram of durations with 1 us bins up to a range, plus an overflow bin and the exact maximum.
-/// Built once (allocates); add() never allocates and costs O(1).
+/// Histogram of durations: 0.1 us bins below 1 ms, 10 us bins from 1 ms to 100 ms, an overflow bin, and
+/// the exact maximum. Built once (allocates); add() never allocates and costs O(1).
 class DurationHistogram {
  public:
-  /// `range_us` [us]: values above it land in the overflow bin (percentiles there report the maximum).
-  explicit DurationHistogram(int range_us = 20000);
+  DurationHistogram();
   /// Adds one duration [us]; negative values count as 0.
   void add(double us) noexcept;
-  /// The q-quantile (q in [0, 1]) as the upper edge of its 1 us bin [us]; 0 when empty.
+  /// The q-quantile (q in [0, 1]) as the upper edge of its bin (never above the maximum) [us]; 0 when empty.
   [[nodiscard]] double percentile(double q) const noexcept;
   [[nodiscard]] double max() const noexcept { return max_; }
   [[nodiscard]] double mean() const noexcept { return count_ > 0 ? sum_ / static_cast<double>(count_) : 0.0; }
   [[nodiscard]] int64_t count() const noexcept { return count_; }
 
  private:
-  std::vector<int64_t> bins_;  // bins_[i] counts [i, i+1) us; the last bin is the overflow
+  static constexpr int kFineBins = 10000;    // [0, 1000) us in 0.1 us steps
+  static constexpr int kCoarseBins = 9900;   // [1000, 100000) us in 10 us steps
+  std::vector<int64_t> bins_;  // fine, coarse, then one overflow bin
   int64_t count_{0};
   double sum_{0.0};
   double max_{0.0};

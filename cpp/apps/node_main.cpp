@@ -95,7 +95,8 @@ class Node {
         lcm_(lcm),
         period_ns_(static_cast<int64_t>(std::llround(1e9 / options.rate_hz))),
         timeout_ns_(static_cast<int64_t>(std::llround(options.state_timeout_s * 1e9))),
-        status_every_(std::max<int64_t>(1, std::llround(options.rate_hz / options.status_rate_hz))) {
+        status_every_(std::max<int64_t>(1, std::llround(options.rate_hz / options.status_rate_hz))),
+        spin_ns_(static_cast<int64_t>(std::llround(options.spin_us * 1e3))) {
     latest_.source.reserve(kSourceCapacity);
     source_length_offset_ = quadpath_msgs::vehicle_state_t().getEncodedSize() - 5;
     incoming_.source.reserve(kSourceCapacity);
@@ -134,9 +135,12 @@ class Node {
     set_fine_timer_slack();
 
     start_ns_ = monotonic_ns() + period_ns_;  // first deadline one period from now
+    // With --spin-us the timer fires that much before each deadline and the loop spins the rest of the
+    // way: the kernel's wake-up latency is hidden at the cost of CPU time.
+    const int64_t timer_start = start_ns_ - spin_ns_;
     itimerspec spec{};
-    spec.it_value.tv_sec = start_ns_ / 1000000000LL;
-    spec.it_value.tv_nsec = start_ns_ % 1000000000LL;
+    spec.it_value.tv_sec = timer_start / 1000000000LL;
+    spec.it_value.tv_nsec = timer_start % 1000000000LL;
     spec.it_interval.tv_sec = period_ns_ / 1000000000LL;
     spec.it_interval.tv_nsec = period_ns_ % 1000000000LL;
     timerfd_settime(timer_fd, TFD_TIMER_ABSTIME, &spec, nullptr);
@@ -249,6 +253,7 @@ class Node {
 
   /// Runs the controller on the newest state (or hovers) and publishes the command; returns the status.
   int8_t control_and_publish(int64_t now) noexcept {
+    work_start_ns_ = now;
     int8_t status = input_status(now);
     last_state_age_s_ = have_state_ ? static_cast<double>(now - latest_rx_ns_) * 1e-9 : -1.0;
     if (status == kTracking) {
@@ -275,6 +280,10 @@ class Node {
   }
 
   void cycle(int64_t deadline) noexcept {
+    if (spin_ns_ > 0) {
+      while (monotonic_ns() < deadline) {
+      }
+    }
     const int64_t wake = monotonic_ns();
     if (cycles_ == 0) first_wake_ns_ = wake;
     last_wake_ns_ = wake;
@@ -329,6 +338,10 @@ class Node {
   void publish_command() noexcept {
     ++command_.seq;
     const int len = command_.encode(command_buf_.data(), 0, static_cast<int>(command_buf_.size()));
+    if (work_start_ns_ > 0) {
+      work_.add(static_cast<double>(monotonic_ns() - work_start_ns_) * 1e-3);
+      work_start_ns_ = 0;
+    }
     if (len > 0) lcm_publish(lcm_, o_.command_channel.c_str(), command_buf_.data(), static_cast<unsigned>(len));
     ++commands_sent_;
   }
@@ -371,9 +384,9 @@ class Node {
     std::printf(
         "quadpath-node: stopped (%s) after %.3f s\n"
         "  loop: %lld cycles at %.3f Hz (target %.3f Hz; %.3f Hz by wake-up times), overruns %lld\n"
-        "  jitter (wake-up after deadline): p50 %.0f us, p99 %.0f us, max %.1f us\n"
-        "  compute (wake-up to command sent): p50 %.0f us, p99 %.0f us, max %.1f us; controller update p50 %.0f us, p99 %.0f us\n"
-        "  state-to-command (state received to command sent): p50 %.0f us, p99 %.0f us, max %.1f us\n"
+        "  jitter (wake-up after deadline): p50 %.1f us, p99 %.1f us, max %.1f us\n"
+        "  compute (wake-up to command sent): p50 %.1f us, p99 %.1f us, max %.1f us; controller update p50 %.1f us, p99 %.1f us\n"
+        "  state-to-command (state received to command sent): p50 %.1f us, p99 %.1f us, max %.1f us\n"
         "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld lost (seq gaps)\n"
         "  commands: %lld sent, %lld hover\n"
         "  heap allocations inside the loop: %lld\n",
@@ -401,6 +414,8 @@ class Node {
          << ", \"max\": " << jitter_.max() << ", \"mean\": " << jitter_.mean() << "},\n"
          << "  \"compute_us\": {\"p50\": " << compute_.percentile(0.5) << ", \"p99\": " << compute_.percentile(0.99)
          << ", \"max\": " << compute_.max() << ", \"mean\": " << compute_.mean() << "},\n"
+         << "  \"work_us\": {\"p50\": " << work_.percentile(0.5) << ", \"p99\": " << work_.percentile(0.99)
+         << ", \"max\": " << work_.max() << "},\n"
          << "  \"update_us\": {\"p50\": " << update_.percentile(0.5) << ", \"p99\": " << update_.percentile(0.99)
          << ", \"max\": " << update_.max() << ", \"mean\": " << update_.mean() << "},\n"
          << "  \"state_to_command_us\": {\"p50\": " << state_to_command_.percentile(0.5)
@@ -425,6 +440,7 @@ class Node {
   int64_t period_ns_;
   int64_t timeout_ns_;
   int64_t status_every_;
+  int64_t spin_ns_;
   int64_t start_ns_{0};
   int64_t stop_ns_{0};
   int64_t first_wake_ns_{0};
@@ -452,6 +468,8 @@ class Node {
   DurationHistogram jitter_{};
   DurationHistogram compute_{};
   DurationHistogram update_{};
+  DurationHistogram work_{};  // wake-up (or state arrival) to command encoded: everything but lcm_publish
+  int64_t work_start_ns_{0};
   DurationHistogram state_to_command_{};
   int64_t cycles_{0};
   int64_t expirations_{0};

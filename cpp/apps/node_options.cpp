@@ -82,6 +82,7 @@ std::map<std::string, Option> option_table(NodeOptions& o) {
   t["status-channel"] = str(o.status_channel);
   t["path-out-channel"] = str(o.path_out_channel);
   t["realtime"] = flag(o.realtime, "realtime");
+  t["spin-us"] = num(o.spin_us, "spin-us");
   t["rt-priority"] = Option{true, [&o](const std::string& v) { o.rt_priority = static_cast<int>(parse_int(v, "--rt-priority")); }};
   t["cpu"] = Option{true, [&o](const std::string& v) { o.cpu = static_cast<int>(parse_int(v, "--cpu")); }};
   t["stats-json"] = str(o.stats_json);
@@ -132,6 +133,9 @@ void validate(const NodeOptions& o) {
   if (!(o.path_wait_s > 0.0)) throw UsageError("--path-wait must be > 0 s, got " + std::to_string(o.path_wait_s));
   if (o.state_channel.empty()) throw UsageError("--state-channel must not be empty");
   if (o.command_channel.empty()) throw UsageError("--command-channel must not be empty");
+  if (!(o.spin_us >= 0.0 && o.spin_us * 1e-6 < 0.5 / o.rate_hz)) {
+    throw UsageError("--spin-us must be in [0, half the period) us, got " + std::to_string(o.spin_us));
+  }
   if (o.rt_priority < 1 || o.rt_priority > 99) throw UsageError("--rt-priority must be in [1, 99], got " + std::to_string(o.rt_priority));
 }
 
@@ -164,6 +168,8 @@ std::string node_help() {
        "  --status-rate HZ       controller_status_t and path_t rate (default 1)\n"
        "  --realtime             SCHED_FIFO (--rt-priority, default 80) and mlockall when permitted\n"
        "  --cpu N                pin to CPU N\n"
+       "  --spin-us US           wake US microseconds early and spin to each deadline (hides the kernel's\n"
+       "                         wake-up latency; costs CPU; default 0)\n"
        "LCM:\n"
        "  --lcm-url URL          default $LCM_DEFAULT_URL, else liblcm's default\n"
        "  --state-channel CH --command-channel CH --status-channel CH --path-out-channel CH\n"

@@ -25,6 +25,7 @@ struct NodeOptions {
   std::string command_channel{"QUADPATH_COMMAND"};  ///< --command-channel.
   std::string status_channel{"QUADPATH_STATUS"};    ///< --status-channel ("" disables).
   std::string path_out_channel{"QUADPATH_PATH"};    ///< --path-out-channel: the path in use, at the status rate ("" disables).
+  double spin_us{0.0};                           ///< --spin-us: wake this early and spin to the deadline [us].
   bool realtime{false};                          ///< --realtime: SCHED_FIFO + mlockall when permitted.
   int rt_priority{80};                           ///< --rt-priority.
   int cpu{-1};                                   ///< --cpu: pin to this CPU (-1 = no pinning).
