@@ -88,6 +88,7 @@ endif()
 
 # ---- tests of the apps' helpers (the core's tests are globbed from tests/cpp/ by the top level) ----
 if(QUADPATH_BUILD_TESTS)
+  enable_testing()
   find_package(GTest REQUIRED)
   file(GLOB QUADPATH_APPS_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/apps/*.cpp)
   add_executable(quadpath_apps_tests ${QUADPATH_APPS_TEST_SOURCES})

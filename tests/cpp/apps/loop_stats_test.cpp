@@ -8,6 +8,12 @@ using quadpath::apps::DurationHistogram;
 namespace {
 constexpr double kFine = 0.1;   // bin width below 1 ms [us]
 constexpr double kCoarse = 10;  // bin width from 1 ms to 100 ms [us]
+constexpr double kRound = 1e-9;
+// A percentile is reported as the upper edge of its bin: within [true value, true value + one bin].
+::testing::AssertionResult InBin(double reported, double truth, double bin) {
+  if (reported >= truth - kRound && reported <= truth + bin + kRound) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << reported << " not in [" << truth << ", " << truth + bin << "]";
+}
 }  // namespace
 
 TEST(DurationHistogram, EmptyReportsZero) {
@@ -20,8 +26,8 @@ TEST(DurationHistogram, EmptyReportsZero) {
 TEST(DurationHistogram, PercentilesOfAUniformSampleAreWithinOneBin) {
   DurationHistogram h;
   for (int i = 1; i <= 1000; ++i) h.add(i * 0.5);  // 0.5 .. 500 us
-  EXPECT_NEAR(h.percentile(0.50), 250.0, kFine);
-  EXPECT_NEAR(h.percentile(0.99), 495.0, kFine);
+  EXPECT_TRUE(InBin(h.percentile(0.50), 250.0, kFine));
+  EXPECT_TRUE(InBin(h.percentile(0.99), 495.0, kFine));
   EXPECT_DOUBLE_EQ(h.max(), 500.0);
   EXPECT_NEAR(h.mean(), 250.25, 1e-9);
 }
@@ -31,8 +37,8 @@ TEST(DurationHistogram, CoarseRangeAndOverflowKeepTheExactMaximum) {
   for (int i = 0; i < 98; ++i) h.add(10.0);
   h.add(5000.0);
   h.add(250000.0);  // beyond 100 ms: overflow
-  EXPECT_NEAR(h.percentile(0.5), 10.0, kFine);
-  EXPECT_NEAR(h.percentile(0.99), 5000.0, kCoarse);
+  EXPECT_TRUE(InBin(h.percentile(0.5), 10.0, kFine));
+  EXPECT_TRUE(InBin(h.percentile(0.99), 5000.0, kCoarse));
   EXPECT_DOUBLE_EQ(h.percentile(1.0), 250000.0);
   EXPECT_DOUBLE_EQ(h.max(), 250000.0);
 }
