@@ -4,7 +4,8 @@
 // One thread, one poll() over {timerfd, LCM fd, signalfd}: LCM messages are handled the moment they are
 // readable (so a state's arrival time is exact and the loop never blocks on a receive), the cycle runs when
 // the timer expires, SIGINT/SIGTERM arrive as events. Everything the loop touches is allocated before it
-// starts; the process counts its C++ heap allocations and reports those made inside the loop.
+// starts; the loop thread's heap allocations (malloc interposed: liblcm's and GLib's count too) are counted
+// and reported.
 #include <poll.h>
 #include <signal.h>
 #include <sys/signalfd.h>
@@ -37,6 +38,7 @@
 
 namespace quadpath::apps {
 extern std::atomic<int64_t> g_heap_allocations;
+extern thread_local bool g_count_allocations;
 }
 
 namespace {
@@ -147,7 +149,9 @@ class Node {
     const int64_t max_cycles = o_.duration_s > 0.0 ? std::llround(o_.duration_s * o_.rate_hz) : -1;
 
     std::array<pollfd, 3> fds{{{timer_fd, POLLIN, 0}, {lcm_fd, POLLIN, 0}, {sig_fd, POLLIN, 0}}};
+    warm_up_lcm();
     const int64_t allocations_before = g_heap_allocations.load();
+    g_count_allocations = true;  // from here on every malloc of this thread (liblcm's too) is counted
     bool stop = false;
     while (!stop) {
       const int n = poll(fds.data(), fds.size(), -1);
@@ -174,6 +178,7 @@ class Node {
         }
       }
     }
+    g_count_allocations = false;
     loop_allocations_ = g_heap_allocations.load() - allocations_before;
     stop_ns_ = monotonic_ns();
     publish_hover(kStopping);
@@ -186,6 +191,20 @@ class Node {
   }
 
  private:
+  /// liblcm 1.3's lcm_handle() takes a GLib GStaticRecMutex that allocates itself on first use: handle one
+  /// message on a private channel before the loop so that allocation happens here, not in the loop.
+  void warm_up_lcm() {
+    const std::string channel = "QUADPATH_NODE_WARMUP_" + std::to_string(getpid());
+    bool got = false;
+    auto handler = [](const lcm_recv_buf_t*, const char*, void* user) { *static_cast<bool*>(user) = true; };
+    lcm_subscription_t* sub = lcm_subscribe(lcm_, channel.c_str(), handler, &got);
+    const uint8_t byte = 0;
+    lcm_publish(lcm_, channel.c_str(), &byte, 1);
+    const int64_t until = monotonic_ns() + 500000000LL;
+    while (!got && monotonic_ns() < until) lcm_handle_timeout(lcm_, 50);
+    lcm_unsubscribe(lcm_, sub);
+  }
+
   static void on_state(const lcm_recv_buf_t* rbuf, const char*, void* user) {
     static_cast<Node*>(user)->handle_state(rbuf->data, static_cast<int>(rbuf->data_size));
   }
@@ -389,7 +408,7 @@ class Node {
         "  state-to-command (state received to command sent): p50 %.1f us, p99 %.1f us, max %.1f us\n"
         "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld lost (seq gaps)\n"
         "  commands: %lld sent, %lld hover\n"
-        "  heap allocations inside the loop: %lld\n",
+        "  heap allocations inside the loop (malloc/new of the loop thread, liblcm included): %lld\n",
         stop_signal_ == SIGINT ? "SIGINT" : stop_signal_ == SIGTERM ? "SIGTERM" : "duration", elapsed,
         static_cast<long long>(cycles_), rate, o_.rate_hz, wake_rate(), static_cast<long long>(overruns_), jitter_.percentile(0.5),
         jitter_.percentile(0.99), jitter_.max(), compute_.percentile(0.5), compute_.percentile(0.99), compute_.max(),

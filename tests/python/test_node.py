@@ -145,7 +145,7 @@ def test_signal_publishes_hover_prints_stats_and_exits_0(lcm_scenario, sig):
     out = res["stdout"]
     assert f"stopped ({sig})" in out
     for needle in ("Hz (target 50.000 Hz;", "jitter", "p50", "p99", "max", "overruns", "received", "lost",
-                   "commands:", "heap allocations inside the loop: 0"):
+                   "commands:", "liblcm included): 0"):
         assert needle in out, needle
     st = res["stats"]
     assert st["stopped_by"] == sig
