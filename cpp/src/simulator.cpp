@@ -47,9 +47,12 @@ SimulatedVehicleStatus SimulatedVehicle::step(double dt) noexcept {
   }
   const VehicleState& vs = vehicle_.state();
   // Resting on the ground with the motors idle draws the avionics load only.
-  const double p = vs.on_ground && vs.thrust <= 0.0
-                       ? config_.power.avionics_power
-                       : power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
+  double p = config_.power.avionics_power;
+  if (!(vs.on_ground && vs.thrust <= 0.0)) {
+    const PowerBreakdown b = power_.evaluate(vs.thrust, vs.thrust_direction_world, vs.airspeed_world, induced_velocity_);
+    p = b.electrical;
+    induced_velocity_ = b.induced_velocity;
+  }
   power_w_ = p;
   s.battery = battery_.step_power(p, dt);
   return s;
@@ -65,6 +68,7 @@ void SimulatedVehicle::reset(const Vector4d& pose) noexcept {
   battery_.reset();
   adaptation_->reset();
   attitude_command_ = AttitudeCommand{};
+  induced_velocity_ = -1.0;
   const VehicleState& vs = vehicle_.state();
   power_w_ = power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
 }
@@ -81,6 +85,9 @@ void SimulationConfig::validate() const {
     bad_field("max_tracking_error", "> 0 [m] (inf = no limit)", max_tracking_error);
   }
   if (!std::isfinite(error_check_delay) || error_check_delay < 0.0) bad_field("error_check_delay", "finite and >= 0 [s]", error_check_delay);
+  if (!std::isfinite(command_delay) || command_delay < 0.0 || command_delay > 10.0) {
+    bad_field("command_delay", "finite and in [0, 10] [s]", command_delay);
+  }
   if (!initial_pose.allFinite()) bad_field("initial_pose", "finite", initial_pose.sum());
   if (record_every < 1) bad_field("record_every", ">= 1", record_every);
 }
@@ -127,6 +134,9 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   long error_count = 0;
   StopReason reason = StopReason::Duration;
   ControllerOutput out;
+  // Ring buffer of the commands in flight (the link's dead time), allocated before the loop; hover at start.
+  const int delay_steps = static_cast<int>(std::lround(config.command_delay / dt_control));
+  std::vector<Vector4d> in_flight(static_cast<size_t>(delay_steps) + 1, Vector4d::Zero());
 
   auto record_row = [&](const ControllerOutput& o) {
     if (rows >= max_rows) return;
@@ -188,7 +198,8 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
       record_row(out);
       break;
     }
-    vehicle.set_velocity_command(out.command_body, dt_control);
+    in_flight[static_cast<size_t>(k % (delay_steps + 1))] = out.command_body;
+    vehicle.set_velocity_command(in_flight[static_cast<size_t>((k + 1) % (delay_steps + 1))], dt_control);
     if (k % config.record_every == 0) record_row(out);
     sum_sq += out.distance * out.distance;
     max_error = std::max(max_error, out.distance);

@@ -25,6 +25,7 @@ void require_non_negative(const char* field, double v) {
 }
 
 double wrap(double a) noexcept {
+  if (a > -kPi && a <= kPi) return a;
   a = std::fmod(a + kPi, 2.0 * kPi);
   if (a <= 0.0) a += 2.0 * kPi;
   return a - kPi;
@@ -32,9 +33,9 @@ double wrap(double a) noexcept {
 
 double clamp_abs(double v, double limit) noexcept { return std::clamp(v, -limit, limit); }
 
-/// First-order step of x toward target with time constant tau over dt, the change limited to rate * dt.
-double first_order(double x, double target, double tau, double dt, double rate) noexcept {
-  double delta = (target - x) * (1.0 - std::exp(-dt / tau));
+/// First-order step of x toward target (factor = 1 - exp(-dt / tau)), the change limited to rate * dt.
+double first_order(double x, double target, double factor, double dt, double rate) noexcept {
+  double delta = (target - x) * factor;
   if (rate > 0.0) delta = clamp_abs(delta, rate * dt);
   return x + delta;
 }
@@ -68,8 +69,35 @@ VehicleParams vehicle_preset(const std::string& name) {
   throw std::invalid_argument("vehicle preset: unknown name '" + name + "' (known: ardrone2)");
 }
 
+void Vehicle::SinCos::set(double a) noexcept {
+  angle = a;
+  s = std::sin(a);
+  c = std::cos(a);
+  updates = 0;
+}
+
+void Vehicle::SinCos::update(double a) noexcept {
+  const double d = a - angle;
+  if (d == 0.0) return;
+  if (std::abs(d) > 5e-3 || ++updates >= 256) {
+    set(a);
+    return;
+  }
+  // Taylor series of sin d and cos d to d^7 / d^6 (Horner, constant multipliers): truncation < 1e-20 for
+  // |d| <= 5 mrad.
+  const double d2 = d * d;
+  const double sd = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
+  const double cd = 1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
+  const double s_new = s * cd + c * sd;
+  c = c * cd - s * sd;
+  s = s_new;
+  angle = a;
+}
+
 Vehicle::Vehicle(const VehicleParams& params, const VehicleState& initial) : params_(params), rng_(params.seed) {
   params_.validate();
+  inv_mass_ = 1.0 / params_.mass;
+  body_drag_per_mass_ = 0.5 * params_.air_density * params_.body_drag_area / params_.mass;
   reset(initial);
 }
 
@@ -79,9 +107,12 @@ void Vehicle::reset(const VehicleState& initial) noexcept {
   if (state_.thrust == 0.0 && state_.position_world.z() > 0.0) {
     state_.thrust = params_.mass * params_.gravity / (std::cos(state_.roll) * std::cos(state_.pitch));
   }
-  const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
-  const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
-  const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
+  roll_sc_.set(state_.roll);
+  pitch_sc_.set(state_.pitch);
+  yaw_sc_.set(state_.yaw);
+  const double sr = roll_sc_.s, cr = roll_sc_.c;
+  const double sp = pitch_sc_.s, cp = pitch_sc_.c;
+  const double sy = yaw_sc_.s, cy = yaw_sc_.c;
   state_.thrust_direction_world = Vector3d(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
   state_.airspeed_world = state_.velocity_world - params_.wind_world;
   state_.on_ground = state_.position_world.z() <= 0.0 && state_.thrust < params_.mass * params_.gravity;
@@ -105,7 +136,7 @@ Vector4d Vehicle::pose() const noexcept {
 }
 
 Vector4d Vehicle::velocity_body() const noexcept {
-  const double c = std::cos(state_.yaw), s = std::sin(state_.yaw);
+  const double c = yaw_sc_.c, s = yaw_sc_.s;
   const Vector3d& v = state_.velocity_world;
   Vector4d u;
   u << c * v.x() + s * v.y(), -s * v.x() + c * v.y(), v.z(), state_.yaw_rate;
@@ -139,16 +170,24 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   const double vz_c = clamp_abs(command.vertical_speed, p.max_vertical_speed);
   const double r_c = clamp_abs(command.yaw_rate, p.max_yaw_rate);
 
+  if (dt != cached_dt_) {
+    attitude_factor_ = 1.0 - std::exp(-dt / p.attitude_time_constant);
+    yaw_factor_ = 1.0 - std::exp(-dt / p.yaw_time_constant);
+    cached_dt_ = dt;
+  }
   // Onboard loops: attitude and yaw rate as first-order responses.
-  state_.roll = first_order(state_.roll, roll_c, p.attitude_time_constant, dt, p.max_tilt_rate);
-  state_.pitch = first_order(state_.pitch, pitch_c, p.attitude_time_constant, dt, p.max_tilt_rate);
+  state_.roll = first_order(state_.roll, roll_c, attitude_factor_, dt, p.max_tilt_rate);
+  state_.pitch = first_order(state_.pitch, pitch_c, attitude_factor_, dt, p.max_tilt_rate);
   const double r_prev = state_.yaw_rate;
-  state_.yaw_rate = first_order(state_.yaw_rate, r_c, p.yaw_time_constant, dt, 0.0);
+  state_.yaw_rate = first_order(state_.yaw_rate, r_c, yaw_factor_, dt, 0.0);
   state_.yaw = wrap(state_.yaw + 0.5 * (r_prev + state_.yaw_rate) * dt);
 
-  const double sr = std::sin(state_.roll), cr = std::cos(state_.roll);
-  const double sp = std::sin(state_.pitch), cp = std::cos(state_.pitch);
-  const double sy = std::sin(state_.yaw), cy = std::cos(state_.yaw);
+  roll_sc_.update(state_.roll);
+  pitch_sc_.update(state_.pitch);
+  yaw_sc_.update(state_.yaw);
+  const double sr = roll_sc_.s, cr = roll_sc_.c;
+  const double sp = pitch_sc_.s, cp = pitch_sc_.c;
+  const double sy = yaw_sc_.s, cy = yaw_sc_.c;
   const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
 
   // Vertical-speed loop: the thrust follows the tilt so that its vertical component gives the commanded
@@ -161,11 +200,11 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   state_.thrust_direction_world = n;
 
   const Vector3d v_air = state_.velocity_world - p.wind_world;
-  Vector3d accel = (thrust / p.mass) * n;
+  Vector3d accel = (thrust * inv_mass_) * n;
   accel.z() -= p.gravity;
   accel.x() -= p.rotor_drag * v_air.x();
   accel.y() -= p.rotor_drag * v_air.y();
-  accel -= (0.5 * p.air_density * p.body_drag_area * v_air.norm() / p.mass) * v_air;
+  accel -= (body_drag_per_mass_ * v_air.norm()) * v_air;
 
   // Semi-implicit Euler: velocity first, then position with the new velocity.
   state_.velocity_world += accel * dt;
