@@ -406,7 +406,7 @@ class Node {
         "  jitter (wake-up after deadline): p50 %.1f us, p99 %.1f us, max %.1f us\n"
         "  compute (wake-up to command sent): p50 %.1f us, p99 %.1f us, max %.1f us; controller update p50 %.1f us, p99 %.1f us\n"
         "  state-to-command (state received to command sent): p50 %.1f us, p99 %.1f us, max %.1f us\n"
-        "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld lost (seq gaps)\n"
+        "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld dropped (gaps in seq)\n"
         "  commands: %lld sent, %lld hover\n"
         "  heap allocations inside the loop (malloc/new of the loop thread, liblcm included): %lld\n",
         stop_signal_ == SIGINT ? "SIGINT" : stop_signal_ == SIGTERM ? "SIGTERM" : "duration", elapsed,

@@ -331,6 +331,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--settle", type=float, default=5.0, help="seconds excluded from the converged RMSE (default 5)")
     p.add_argument("--start", help="initial hover pose X,Y,Z,YAW (default 0.5 m beside the path's start)")
     p.add_argument("--out", help="output directory (default ./quadpath-flight-<time>); never overwritten")
+    p.add_argument("--realtime", action="store_true",
+                   help="run the node with SCHED_FIFO + mlockall when permitted (it warns when not)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("node_args", nargs=argparse.REMAINDER, help="after --: extra quadpath-node options")
     a = p.parse_args(argv)
@@ -357,6 +359,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"quadpath-fly: error: {exc}", file=sys.stderr)
         return 3
     node_args = a.node_args[1:] if a.node_args[:1] == ["--"] else a.node_args
+    if a.realtime:
+        node_args = ["--realtime", *node_args]
     try:
         s = fly(a.path, a.duration, a.rate, a.state_rate, out, a.hold, a.state_timeout, start, a.settle, node_args,
                 log=(lambda *x: print(*x, file=sys.stderr)) if a.json else print)

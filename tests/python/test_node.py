@@ -144,7 +144,7 @@ def test_signal_publishes_hover_prints_stats_and_exits_0(lcm_scenario, sig):
     assert last["status"] == 5 and is_hover(last)
     out = res["stdout"]
     assert f"stopped ({sig})" in out
-    for needle in ("Hz (target 50.000 Hz;", "jitter", "p50", "p99", "max", "overruns", "received", "lost",
+    for needle in ("Hz (target 50.000 Hz;", "jitter", "p50", "p99", "max", "overruns", "received", "dropped",
                    "commands:", "liblcm included): 0"):
         assert needle in out, needle
     st = res["stats"]
