@@ -141,13 +141,15 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     intervals = np.diff(tc) * 1e-6 if len(tc) > 2 else np.array([float("nan")])
     seqs = np.array([c.seq for _, c in commands], dtype=np.int64)
     lost_commands = int(seqs[-1] - seqs[0] + 1 - len(seqs)) if len(seqs) else 0
-    # After the cut the newest state ages past the timeout: from then on every command must be a hover.
-    hover_from = cut_time_ns + int((state_timeout_s + 3.0 / target_rate_hz) * 1e9)
+    # The stream ends with the last state recorded (the vehicle process may send one after the signal); its
+    # age passes the timeout after state_timeout_s: from then on every command must be a hover.
+    last_state_ns = int(t_s[-1])
+    hover_from = last_state_ns + int((state_timeout_s + 3.0 / target_rate_hz) * 1e9)
     after = t_c >= hover_from
     after_stream = after & (status != 5)  # the final "stopping" hover is a hover too, reported apart
     hover_ok = bool(after_stream.any() and np.all(status[after_stream] == 3)
                     and np.all(vel[after_stream] == 0.0))
-    first_hover_ns = next((t for t, c in commands if t >= cut_time_ns and c.status == 3), None)
+    first_hover_ns = next((t for t, c in commands if t >= last_state_ns and c.status == 3), None)
 
     soc = [b.soc for _, b in batteries if _ < cut_time_ns]
     energy = [b.energy_wh for _, b in batteries if _ < cut_time_ns]
@@ -179,7 +181,7 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
         "status_counts": {msgs.STATUS.get(int(s), str(s)): int(n) for s, n in zip(statuses, counts)},
         "hover_after_cut": hover_ok,
         "hover_commands_after_cut": int(after_stream.sum()),
-        "first_hover_after_cut_s": (first_hover_ns - cut_time_ns) * 1e-9 if first_hover_ns else None,
+        "first_hover_after_cut_s": (first_hover_ns - last_state_ns) * 1e-9 if first_hover_ns else None,
         "soc_start_percent": soc[0] if soc else None,
         "soc_end_percent": soc[-1] if soc else None,
         "consumed_soc_percent": (soc[0] - soc[-1]) if soc else None,
@@ -309,7 +311,7 @@ def format_summary(s: dict) -> str:
         f"{fl['command_interval_ms']['p50']:.2f} ms, p99 {fl['command_interval_ms']['p99']:.2f} ms",
         f"  node loop: {nd['rate_hz']:.3f} Hz, jitter p50 {nd['jitter_us']['p50']:.0f} us, p99 {nd['jitter_us']['p99']:.0f} us, "
         f"max {nd['jitter_us']['max']:.0f} us, {nd['overruns']} overruns, {nd['loop_heap_allocations']} heap allocations",
-        f"  after the cut: first hover command {fl['first_hover_after_cut_s']:.3f} s later, "
+        f"  after the cut: first hover command {fl['first_hover_after_cut_s']:.3f} s after the last state, "
         f"{fl['hover_commands_after_cut']} hover commands" if fl["first_hover_after_cut_s"] is not None
         else "  after the cut: no hover command seen",
         f"  statuses: " + ", ".join(f"{k} {v}" for k, v in fl["status_counts"].items()),
