@@ -45,10 +45,24 @@ def netns_command(args: list[str], url: str = LOOPBACK_URL) -> list[str]:
     ip = _tool("ip", "iproute2")
     script = (f'{ip} link set lo up && {ip} route add 224.0.0.0/4 dev lo && '
               f'export {_ENV_FLAG}=1 LCM_DEFAULT_URL="$0" && exec "$@"')
-    # As root, a network namespace alone (-n) keeps real-time scheduling possible (SCHED_FIFO needs
-    # CAP_SYS_NICE in the initial user namespace); otherwise a user namespace too (-r), unprivileged.
-    flags = "-n" if os.geteuid() == 0 else "-rn"
-    return [unshare, flags, "sh", "-c", script, url, *args]
+    return [unshare, _unshare_flags(unshare), "sh", "-c", script, url, *args]
+
+
+_FLAGS: list[str] = []
+
+
+def _unshare_flags(unshare: str) -> str:
+    # A network namespace alone (-n, needs CAP_SYS_ADMIN, e.g. root) keeps real-time scheduling possible
+    # (SCHED_FIFO needs CAP_SYS_NICE in the initial user namespace); otherwise add a user namespace (-r),
+    # which works unprivileged where user namespaces are enabled.
+    if not _FLAGS:
+        for flags in (["-n"] if os.geteuid() == 0 else []) + ["-rn"]:
+            if subprocess.run([unshare, flags, "true"], capture_output=True).returncode == 0:
+                _FLAGS.append(flags)
+                break
+        else:
+            _FLAGS.append("-rn")  # fails later with the kernel's own message
+    return _FLAGS[0]
 
 
 def check_private_netns() -> None:
