@@ -2,12 +2,12 @@
 (bench_loop_python.py), measured in the same run, at 100 Hz and 1 kHz, over real LCM (UDP multicast on
 loopback) in a private network namespace.
 
-For each rate and loop, two runs with a state stream at the loop's rate from this harness:
+For each rate and loop, two runs with a state stream at the loop's rate from quadpath-loop-probe:
 - timer (the node's default): a command every period on absolute deadlines. Jitter = wake-up lateness
   after the deadline (the loop's own measurement); compute = wake-up to command sent.
 - state (--trigger state): a command the moment each state arrives. Latency = state received by the loop
-  to command sent (the loop's own clock), and round trip = state published by this harness to command
-  received back by it (CLOCK_MONOTONIC on both ends; includes LCM transport both ways and the harness).
+  to command sent (the loop's own clock), and round trip = state published by quadpath-loop-probe (C++)
+  to its command received back by the probe (CLOCK_MONOTONIC; LCM transport both ways included).
 In timer mode a state waits for the next deadline (0 to one period: the phase), so its state-to-command
 time is reported too but is dominated by the period, not by the loop.
 
@@ -19,79 +19,42 @@ Prints medians, p99 and max in microseconds and the Python / C++ ratios. Targets
 import argparse
 import json
 import os
-import select
 import subprocess
 import sys
 import tempfile
 import time
 
-import lcm
-import numpy as np
 
 from quadpath.apps import find_executable
-from quadpath.msgs import vehicle_state_t, velocity_command_t
 from quadpath.netns import reexec_in_private_netns
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def harness(loop_cmd, rate, duration, stats_file):
-    """Starts a loop, publishes states at `rate` on absolute deadlines for `duration`, records commands."""
-    lc = lcm.LCM()
-    sent = {}
-    rtt, arrivals = [], []
-
-    def on_cmd(ch, data):
-        now = time.monotonic_ns()
-        c = velocity_command_t.decode(data)
-        arrivals.append(now)
-        t = sent.get(c.state_seq)
-        if t is not None and c.status == 0:
-            rtt.append(now - t)
-
-    lc.subscribe("QUADPATH_COMMAND", on_cmd)
-    proc = subprocess.Popen(loop_cmd + ["--stats-json", stats_file], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
-    time.sleep(0.5)
-    period = int(1e9 / rate)
-    s = vehicle_state_t()
-    s.position, s.yaw, s.source = [8.05, 0.0, 1.0], 1.5707963, "bench"
-    fd = lc.fileno()
-    t0 = time.monotonic_ns()
-    k = 0
-    end = t0 + int((duration + 0.5) * 1e9)
-    while proc.poll() is None and time.monotonic_ns() < end:
-        deadline = t0 + k * period
-        now = time.monotonic_ns()
-        if now >= deadline:
-            s.seq, s.utime = k, time.time_ns() // 1000
-            sent[k] = time.monotonic_ns()
-            lc.publish("QUADPATH_STATE", s.encode())
-            k += 1
-            continue
-        r, _, _ = select.select([fd], [], [], (deadline - now) * 1e-9)
-        if r:
-            lc.handle()
+def harness(loop_cmd, rate, duration, stats_file, realtime=False):
+    """Starts a loop, then quadpath-loop-probe (C++: states at `rate` on absolute deadlines, every command
+    timed) for `duration` seconds; returns the loop's own statistics plus the probe's."""
+    probe_json = stats_file + ".probe.json"
+    proc = subprocess.Popen(loop_cmd + ["--duration", str(duration + 1.5), "--stats-json", stats_file],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    probe = subprocess.run([find_executable("quadpath-loop-probe"), "--rate", str(rate), "--duration", str(duration),
+                            "--warmup", "0.5", "--json", probe_json] + (["--realtime"] if realtime else []), capture_output=True, text=True, timeout=60)
+    if probe.returncode != 0:
+        raise RuntimeError(f"quadpath-loop-probe failed: {probe.stderr}")
     try:
-        _, err = proc.communicate(timeout=10)
+        _, err = proc.communicate(timeout=30)
     except subprocess.TimeoutExpired:
         proc.kill()
         _, err = proc.communicate()
     with open(stats_file) as f:
         stats = json.load(f)
-    stats["round_trip_us"] = summary(np.asarray(rtt) * 1e-3)
-    iv = np.diff(np.asarray(arrivals)) * 1e-3
-    stats["command_interval_us"] = summary(iv)
+    with open(probe_json) as f:
+        pr = json.load(f)
+    stats["round_trip_us"] = pr["round_trip_us"]
+    stats["command_interval_us"] = pr["command_interval_us"]
     stats["stderr"] = err.strip()
     return stats
-
-
-def summary(v):
-    v = np.asarray(v, dtype=float)
-    if v.size == 0:
-        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan"), "count": 0}
-    return {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)), "max": float(v.max()),
-            "count": int(v.size)}
 
 
 def run(duration, realtime, spin_us):
@@ -103,8 +66,8 @@ def run(duration, realtime, spin_us):
     for rate in (100.0, 1000.0):
         for name, base in (("cpp", [node, "--quiet", "--status-rate", "1"]), ("python", py)):
             for trigger in ("timer", "state"):
-                cmd = base + ["--rate", str(rate), "--duration", str(duration), "--trigger", trigger] + rt
-                stats = harness(cmd, rate, duration, os.path.join(tmp, f"{name}-{rate:g}-{trigger}.json"))
+                cmd = base + ["--rate", str(rate), "--trigger", trigger] + rt
+                stats = harness(cmd, rate, duration, os.path.join(tmp, f"{name}-{rate:g}-{trigger}.json"), realtime)
                 results[(rate, name, trigger)] = stats
     return results
 
@@ -127,7 +90,7 @@ def main():
     reexec_in_private_netns()
     r = run(a.duration, a.realtime, a.spin_us)
     warn = {s.get("stderr", "") for s in r.values()} | {w for s in r.values() for w in s.get("warnings", [])}
-    print(f"quadpath onboard loop vs the same loop in Python (lcm {lcm.__version__ if hasattr(lcm, '__version__') else ''}),"
+    print("quadpath onboard loop vs the same loop in Python (lcm package),"
           f" {a.duration:g} s per run, {'SCHED_FIFO requested' if a.realtime else 'normal scheduling'}, "
           f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
     print("all figures in microseconds: p50 / p99 / max")
@@ -142,7 +105,7 @@ def main():
             ("timer: work (wake-up to encoded, no send)", c["work_us"], p["work_us"]),
             ("timer: state-to-command incl. phase wait", c["state_to_command_us"], p["state_to_command_us"]),
             ("state: latency (state received to sent)", cs["state_to_command_us"], ps["state_to_command_us"]),
-            ("state: round trip (harness to harness)", cs["round_trip_us"], ps["round_trip_us"]),
+            ("state: round trip (probe to probe)", cs["round_trip_us"], ps["round_trip_us"]),
         ]
         for label, x, y in rows:
             print(f"{label:44s}{fmt(x)}   {fmt(y)}   {ratio(y['p50'], x['p50']):5.1f}x / {ratio(y['p99'], x['p99']):5.1f}x")

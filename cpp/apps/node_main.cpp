@@ -583,6 +583,15 @@ int main(int argc, char** argv) {
     }
   }
 
+  // Scheduling before liblcm starts its receive thread, which then inherits it.
+  if (options.cpu >= 0) {
+    const std::string w = pin_to_cpu(options.cpu);
+    if (!w.empty()) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
+  }
+  if (options.realtime) {
+    for (const auto& w : try_realtime(options.rt_priority)) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
+  }
+
   const std::string url = resolve_lcm_url(options.lcm_url);
   lcm_t* lcm = lcm_create(url.empty() ? nullptr : url.c_str());
   if (lcm == nullptr) {
@@ -596,13 +605,6 @@ int main(int argc, char** argv) {
       options.path_spec = "lcm:" + options.path_channel;
     }
     Node node(options, std::move(*path), lcm);
-    if (options.cpu >= 0) {
-      const std::string w = pin_to_cpu(options.cpu);
-      if (!w.empty()) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
-    }
-    if (options.realtime) {
-      for (const auto& w : try_realtime(options.rt_priority)) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
-    }
     if (!options.quiet) {
       std::fprintf(stderr, "quadpath-node: path %s, %.1f Hz, state '%s' -> command '%s', LCM %s\n", options.path_spec.c_str(),
                    options.rate_hz, options.state_channel.c_str(), options.command_channel.c_str(),
