@@ -276,3 +276,21 @@ def test_trigger_on_state_answers_every_state_and_still_watches(lcm_scenario):
 def test_bad_trigger_is_rejected():
     r = node("--trigger", "sometimes")
     assert r.returncode == 2 and "--trigger" in r.stderr
+
+
+def test_loop_probe_times_every_answer_of_a_state_triggered_node(private_netns, tmp_path):  # noqa: F811
+    from quadpath.netns import netns_command
+
+    out = tmp_path / "probe.json"
+    script = (f"{find_executable('quadpath-node')} --trigger state --duration 2.5 --quiet >/dev/null & "
+              f"sleep 0.3; {find_executable('quadpath-loop-probe')} --rate 100 --duration 1 --warmup 0.5 "
+              f"--json {out} >/dev/null; wait")
+    r = subprocess.run(netns_command(["sh", "-c", script]), capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    import json
+
+    p = json.loads(out.read_text())
+    assert p["states_sent"] >= 150                  # 0.5 s warm-up + 1 s at 100 Hz
+    assert p["matched"] >= 95                        # ~100 timed states, each answered once
+    assert p["round_trip_us"]["count"] == p["matched"]
+    assert 0 < p["round_trip_us"]["p50"] < 100000    # an answer, not a timeout
