@@ -9,7 +9,7 @@ export PATH="$ROOT/.venv/bin:$PATH"
 JOBS="${JOBS:-2}"
 
 echo "== C++ build and tests =="
-cmake -S . -B build/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release -DQUADPATH_BUILD_TESTS=ON -DQUADPATH_WERROR=ON \
+cmake -S . -B build/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release -DQUADPATH_BUILD_TESTS=ON -DQUADPATH_BUILD_APPS=ON -DQUADPATH_WERROR=ON \
   -DPython_EXECUTABLE="$ROOT/.venv/bin/python" >/dev/null
 cmake --build build/cpp -j"$JOBS"
 ctest --test-dir build/cpp --output-on-failure -j"$JOBS"
