@@ -103,22 +103,39 @@ def _params(value, cls, preset_fn, name: str):
     raise ValueError(f"{name}: expected a preset name, a dict or {cls.__name__}, got {value!r}")
 
 
+def _copy_struct(obj):
+    """A copy of a bound plain-value struct (SimulatedVehicleConfig, ControllerConfig, ...): every read-write field
+    is assigned onto a default-constructed instance; nested structs are copied by value by the binding's setter."""
+    cls = type(obj)
+    out = cls()
+    for name in dir(cls):
+        attr = getattr(cls, name, None)
+        if not name.startswith("_") and isinstance(attr, property) and attr.fset is not None:
+            setattr(out, name, getattr(obj, name))
+    return out
+
+
 def make_vehicle_config(vehicle: Union[str, VehicleParams, SimulatedVehicleConfig, dict] = "ardrone2",
-                        battery: Union[str, BatteryParams, dict] = "3s1050",
+                        battery: Union[str, BatteryParams, dict, None] = None,
                         power: Union[str, PowerParams, dict, None] = None,
                         adaptation: Union[PidAdaptationParams, dict, None] = None) -> SimulatedVehicleConfig:
-    """Assembles a SimulatedVehicleConfig from presets / parameter objects / dicts of fields.
-    ``power`` defaults to the preset named like the vehicle (when it is a name) else 'ardrone2'."""
+    """Assembles a new SimulatedVehicleConfig from presets / parameter objects / dicts of fields.
+    A full SimulatedVehicleConfig is copied (never modified) and keeps its own battery, power and adaptation unless
+    ``battery`` / ``power`` / ``adaptation`` are given. Otherwise ``battery`` defaults to '3s1050' (the paper's
+    pack) and ``power`` to the preset named like the vehicle (when it is a name) else 'ardrone2'."""
     if isinstance(vehicle, SimulatedVehicleConfig):
-        cfg = vehicle
+        cfg = _copy_struct(vehicle)
     else:
         cfg = SimulatedVehicleConfig()
         cfg.vehicle = _params(vehicle, VehicleParams, _core.vehicle_preset, "vehicle")
         if power is None:
             power = vehicle if isinstance(vehicle, str) else "ardrone2"
+        if battery is None:
+            battery = "3s1050"
         # The adaptation's tilt clamp follows the vehicle's unless given.
         cfg.adaptation = PidAdaptationParams(max_tilt=cfg.vehicle.max_tilt)
-    cfg.battery = _params(battery, BatteryParams, _core.battery_preset, "battery")
+    if battery is not None:
+        cfg.battery = _params(battery, BatteryParams, _core.battery_preset, "battery")
     if power is not None:
         cfg.power = _params(power, PowerParams, _core.power_preset, "power")
     if adaptation is not None:
@@ -131,7 +148,7 @@ def make_vehicle_config(vehicle: Union[str, VehicleParams, SimulatedVehicleConfi
     return cfg
 
 
-def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", battery="3s1050", power=None,
+def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", battery=None, power=None,
              adaptation=None, duration: Optional[float] = None, distance: Optional[float] = None,
              gains: Optional[ControllerGains] = None, controller: Optional[ControllerConfig] = None,
              controller_rate: float = 50.0, dynamics_rate: float = 1000.0, command_delay: float = 0.0,
@@ -140,7 +157,10 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     """Flies ``path`` in closed loop and returns a FlightResult.
 
     profile: None = the curvature profile of eq. (22) (V_max = ``vmax`` or 2 m/s, k_sc = 2, k_c = 0.8), a number
-    = constant V_d [m/s], or SpeedProfileParams. Stop after ``duration`` [s] (default 60 s, or 3600 s when only
+    = constant V_d [m/s], or SpeedProfileParams. With ``controller=`` (a ControllerConfig) its own profile and gains
+    are flown unless ``profile`` / ``vmax`` / ``gains`` are given (``vmax`` alone replaces its profile's V_max); the
+    caller's ControllerConfig is never modified. ``vehicle`` = a preset name, VehicleParams, dict or a full
+    SimulatedVehicleConfig (which keeps its own battery unless ``battery`` is given; default '3s1050'). Stop after ``duration`` [s] (default 60 s, or 3600 s when only
     ``distance`` is given) or when the travelled distance reaches ``distance`` [m]; also when the distance to the
     path exceeds ``max_tracking_error`` [m] (the paper's forced landing; ``math.inf`` disables) or the battery is
     empty. ``command_delay`` [s] models the PC -> vehicle link. ``initial_pose`` = [x, y, z, psi] (default: hover on
@@ -148,13 +168,20 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     """
     if not isinstance(path, Path):
         raise ValueError(f"path: expected a quadpath.Path, got {type(path).__name__}")
-    prof = make_profile(profile, vmax)
     if controller is None:
-        controller = ControllerConfig(gains=gains if gains is not None else ControllerGains(), profile=prof)
+        controller = ControllerConfig(gains=gains if gains is not None else ControllerGains(),
+                                      profile=make_profile(profile, vmax))
     else:
-        controller.profile = prof
+        controller = _copy_struct(controller)  # the caller's config stays as it was
+        if profile is not None:
+            controller.profile = make_profile(profile, vmax)
+        elif vmax is not None:
+            own = _copy_struct(controller.profile)
+            own.vmax = float(vmax)
+            controller.profile = own
         if gains is not None:
             controller.gains = gains
+    prof = _copy_struct(controller.profile)
     if duration is None:
         duration = 60.0 if distance is None else 3600.0
     cfg = SimulationConfig(

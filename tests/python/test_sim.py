@@ -116,3 +116,42 @@ def test_open_path_ends_when_the_vehicle_stops_at_its_end():
     assert r.stop_reason == "EndOfPath" and not r.failed
     assert r.metrics["time"] < 30.0
     assert r.record["x"].iloc[-1] == pytest.approx(10.0, abs=0.3)
+
+
+def test_full_vehicle_config_keeps_its_own_battery_and_is_not_mutated(ellipse):
+    cfg = q.sim.make_vehicle_config("ardrone2", battery={"capacity": 0.5})
+    r = q.simulate(ellipse, 1.0, duration=10.0, vehicle=cfg)
+    assert r.vehicle.battery.capacity == 0.5
+    # SOC is counted against the config's own 500 mAh pack, not the 1050 mAh default.
+    assert r.metrics["consumed_soc_percent"] == pytest.approx(r.metrics["consumed_charge_mah"] / 5.0, rel=1e-6)
+    # An explicit battery= overrides it, on a copy: the caller's config keeps its 0.5 Ah.
+    r2 = q.simulate(ellipse, 1.0, duration=10.0, vehicle=cfg, battery="3s1050")
+    assert r2.vehicle.battery.capacity == pytest.approx(1.05)
+    assert cfg.battery.capacity == 0.5
+    assert r.vehicle is not cfg and r2.vehicle is not cfg
+
+
+def test_make_vehicle_config_copies_a_full_config():
+    cfg = q.sim.make_vehicle_config("ardrone2", battery={"capacity": 0.5})
+    out = q.sim.make_vehicle_config(cfg, battery="3s1050", power={"avionics_power": 1.0})
+    assert out.battery.capacity == pytest.approx(1.05) and out.power.avionics_power == 1.0
+    assert cfg.battery.capacity == 0.5 and cfg.power.avionics_power != 1.0
+    same = q.sim.make_vehicle_config(cfg)
+    assert same.battery.capacity == 0.5 and same.vehicle.mass == cfg.vehicle.mass
+    same.vehicle.mass = 9.0
+    assert cfg.vehicle.mass != 9.0
+
+
+def test_controller_config_keeps_its_profile_and_is_not_mutated(ellipse):
+    ctrl = q.ControllerConfig(profile=q.SpeedProfileParams.constant(0.5))
+    r = q.simulate(ellipse, controller=ctrl, duration=5.0)
+    assert r.profile.mode == q.SpeedMode.Constant and r.profile.vmax == pytest.approx(0.5)
+    assert r.record["desired_speed"].to_numpy() == pytest.approx(0.5)
+    # profile= / vmax= / gains= override, on a copy.
+    gains = q.ControllerGains(np.full(4, 0.5), np.full(4, 1.0))
+    r2 = q.simulate(ellipse, None, vmax=1.5, controller=ctrl, gains=gains, duration=5.0)
+    assert r2.profile.mode == q.SpeedMode.Constant and r2.profile.vmax == pytest.approx(1.5)
+    r3 = q.simulate(ellipse, 1.2, controller=ctrl, duration=5.0)
+    assert r3.profile.vmax == pytest.approx(1.2)
+    assert ctrl.profile.mode == q.SpeedMode.Constant and ctrl.profile.vmax == pytest.approx(0.5)
+    np.testing.assert_array_equal(ctrl.gains.k, q.ControllerGains().k)
