@@ -235,7 +235,7 @@ def battery_discharge(time, current=None, power=None, battery: Union[str, Batter
     Exactly one of ``current`` and ``power`` must be given."""
     if (current is None) == (power is None):
         raise ValueError("battery_discharge: give exactly one of current= or power=")
-    params = _params(battery, BatteryParams, _core.battery_preset, "battery")
+    params = _copy_struct(_params(battery, BatteryParams, _core.battery_preset, "battery"))  # caller's stays as is
     if initial_soc is not None:
         params.initial_soc = float(initial_soc)
     b = Battery(params)

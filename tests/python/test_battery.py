@@ -96,3 +96,11 @@ def test_ardrone2_hovers_at_about_55_watts_and_power_from_speed():
         q.power_from_speed([1.0, math.nan])
     with pytest.raises(ValueError, match="motor_efficiency"):
         q.PowerModel(q.PowerParams(motor_efficiency=0.0))
+
+
+def test_battery_discharge_does_not_modify_the_callers_params():
+    import quadpath as q
+    params = q.BatteryParams()
+    frame = q.sim.battery_discharge([0.0, 1.0], current=[1.0, 1.0], battery=params, initial_soc=0.5)
+    assert frame["soc"].iloc[0] == 0.5
+    assert params.initial_soc == 1.0
