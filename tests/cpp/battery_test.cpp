@@ -99,17 +99,46 @@ TEST(Battery, RefusesALoadItCannotCarryAndKeepsItsState) {
   EXPECT_EQ(b.step_power(0.99 * pmax, 0.01), BatteryStatus::Empty);  // deliverable, but the voltage is below cut-off
 }
 
-TEST(Battery, ReportsEmptyAtTheCutOffOrZeroSoc) {
-  Battery b;
-  BatteryStatus s = BatteryStatus::Ok;
-  int steps = 0;
-  while (s == BatteryStatus::Ok && steps < 100000) {
+/// Discharges at 55 W until the status leaves Ok; returns the state of the last Ok step.
+BatteryState discharge_until_not_ok(Battery& b, BatteryStatus& s) {
+  BatteryState last_ok = b.state();
+  s = BatteryStatus::Ok;
+  for (int steps = 0; s == BatteryStatus::Ok && steps < 100000; ++steps) {
+    last_ok = b.state();
     s = b.step_power(55.0, 0.1);
-    ++steps;
   }
+  return last_ok;
+}
+
+TEST(Battery, ReportsEmptyAtTheCutOffOrZeroSoc) {
+  // Empty = SOC 0 or terminal voltage below N_s x cutoff_cell_voltage, reported on the step that crosses it.
+  double soc_at_empty_3v = 0.0;
+  for (const double cutoff : {3.0, 3.5}) {
+    BatteryParams p;
+    p.cutoff_cell_voltage = cutoff;
+    Battery b(p);
+    const double v_cut = 3.0 * cutoff;  // 9.0 V / 10.5 V for the 3S pack
+    BatteryStatus s{};
+    const BatteryState last_ok = discharge_until_not_ok(b, s);
+    ASSERT_EQ(s, BatteryStatus::Empty) << "cutoff " << cutoff;
+    // Not early: the Empty step is below the cut-off (or at SOC 0) ...
+    EXPECT_TRUE(b.state().voltage < v_cut || b.state().soc <= 0.0)
+        << "cutoff " << cutoff << ": voltage " << b.state().voltage << ", soc " << b.state().soc;
+    // ... nor late: the step before it was still above, with charge left.
+    EXPECT_GE(last_ok.voltage, v_cut) << "cutoff " << cutoff;
+    EXPECT_GT(last_ok.soc, 0.0);
+    if (cutoff == 3.0) soc_at_empty_3v = b.state().soc;
+    else EXPECT_GT(b.state().soc, soc_at_empty_3v + 0.05);  // a higher cut-off stops with more charge left
+  }
+  EXPECT_LT(soc_at_empty_3v, 0.15);
+  // Without a voltage cut-off the pack runs to SOC 0.
+  BatteryParams p;
+  p.cutoff_cell_voltage = 0.0;
+  Battery b(p);
+  BatteryStatus s{};
+  (void)discharge_until_not_ok(b, s);
   EXPECT_EQ(s, BatteryStatus::Empty);
-  EXPECT_LT(b.state().voltage, 9.0 + 1e-9 + 1.0);
-  EXPECT_LT(b.state().soc, 0.15);
+  EXPECT_EQ(b.state().soc, 0.0);
 }
 
 TEST(Battery, RejectsInvalidLoads) {
