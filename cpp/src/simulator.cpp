@@ -17,6 +17,26 @@ std::unique_ptr<AdaptationStage> default_adaptation(const SimulatedVehicleConfig
   return std::make_unique<PidVelocityAdaptation>(config.adaptation);
 }
 
+// In the build tree's test build (EIGEN_RUNTIME_NO_MALLOC with asserts on, see CMakeLists.txt) Eigen asserts on
+// any dynamic allocation while this guard lives: the flight loop proves itself allocation-free. Elsewhere (the
+// Release wheel: NDEBUG) it does nothing, so concurrent flights never share the flag.
+class NoEigenMallocScope {
+ public:
+#if defined(EIGEN_RUNTIME_NO_MALLOC) && !defined(NDEBUG)
+  NoEigenMallocScope() noexcept : previous_(Eigen::internal::is_malloc_allowed()) {
+    Eigen::internal::set_is_malloc_allowed(false);
+  }
+  ~NoEigenMallocScope() { Eigen::internal::set_is_malloc_allowed(previous_); }
+
+ private:
+  bool previous_;
+#else
+  NoEigenMallocScope() noexcept = default;
+#endif
+  NoEigenMallocScope(const NoEigenMallocScope&) = delete;
+  NoEigenMallocScope& operator=(const NoEigenMallocScope&) = delete;
+};
+
 }  // namespace
 
 // ---- SimulatedVehicle ----
@@ -191,57 +211,60 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   };
 
   bool stop = false;
-  for (long k = 0; !stop; ++k) {
-    const Status st = controller.update(vehicle.vehicle().pose(), out);
-    if (st == Status::InvalidState) {
-      reason = StopReason::InvalidState;
-      record_row(out);
-      break;
-    }
-    in_flight[static_cast<size_t>(k % (delay_steps + 1))] = out.command_body;
-    vehicle.set_velocity_command(in_flight[static_cast<size_t>((k + 1) % (delay_steps + 1))], dt_control);
-    if (k % config.record_every == 0) record_row(out);
-    sum_sq += out.distance * out.distance;
-    max_error = std::max(max_error, out.distance);
-    ++error_count;
-    const double t = vehicle.vehicle().state().time;
-    if (t >= config.error_check_delay && out.distance > config.max_tracking_error) {
-      reason = StopReason::TrackingError;
-      break;
-    }
-    if (st == Status::EndReached && vehicle.vehicle().state().velocity_world.norm() < 0.05) {
-      reason = StopReason::EndOfPath;
-      break;
-    }
-    if (k >= control_steps) {
-      reason = StopReason::Duration;
-      break;
-    }
-    for (int i = 0; i < substeps; ++i) {
-      const SimulatedVehicleStatus s = vehicle.step(dt);
-      travelled += vehicle.vehicle().state().velocity_world.norm() * dt;
-      if (!vehicle.vehicle().state().position_world.allFinite()) {
+  {
+    const NoEigenMallocScope no_malloc;  // the loop allocates nothing (checked in the test build)
+    for (long k = 0; !stop; ++k) {
+      const Status st = controller.update(vehicle.vehicle().pose(), out);
+      if (st == Status::InvalidState) {
         reason = StopReason::InvalidState;
-        stop = true;
-      } else if (s.battery == BatteryStatus::Overload) {
-        reason = StopReason::BatteryOverload;
-        stop = true;
-      } else if (s.battery == BatteryStatus::Empty && config.stop_when_battery_empty) {
-        reason = StopReason::BatteryEmpty;
-        stop = true;
-      } else if (travelled >= config.max_distance) {
-        reason = StopReason::Distance;
-        stop = true;
+        record_row(out);
+        break;
       }
-      if (stop) break;
-    }
-    if (stop) {
-      // Final row: the state where the flight ended, with the last command.
-      (void)controller.update(vehicle.vehicle().pose(), out);
-      record_row(out);
+      in_flight[static_cast<size_t>(k % (delay_steps + 1))] = out.command_body;
+      vehicle.set_velocity_command(in_flight[static_cast<size_t>((k + 1) % (delay_steps + 1))], dt_control);
+      if (k % config.record_every == 0) record_row(out);
       sum_sq += out.distance * out.distance;
       max_error = std::max(max_error, out.distance);
       ++error_count;
+      const double t = vehicle.vehicle().state().time;
+      if (t >= config.error_check_delay && out.distance > config.max_tracking_error) {
+        reason = StopReason::TrackingError;
+        break;
+      }
+      if (st == Status::EndReached && vehicle.vehicle().state().velocity_world.norm() < 0.05) {
+        reason = StopReason::EndOfPath;
+        break;
+      }
+      if (k >= control_steps) {
+        reason = StopReason::Duration;
+        break;
+      }
+      for (int i = 0; i < substeps; ++i) {
+        const SimulatedVehicleStatus s = vehicle.step(dt);
+        travelled += vehicle.vehicle().state().velocity_world.norm() * dt;
+        if (!vehicle.vehicle().state().position_world.allFinite()) {
+          reason = StopReason::InvalidState;
+          stop = true;
+        } else if (s.battery == BatteryStatus::Overload) {
+          reason = StopReason::BatteryOverload;
+          stop = true;
+        } else if (s.battery == BatteryStatus::Empty && config.stop_when_battery_empty) {
+          reason = StopReason::BatteryEmpty;
+          stop = true;
+        } else if (travelled >= config.max_distance) {
+          reason = StopReason::Distance;
+          stop = true;
+        }
+        if (stop) break;
+      }
+      if (stop) {
+        // Final row: the state where the flight ended, with the last command.
+        (void)controller.update(vehicle.vehicle().pose(), out);
+        record_row(out);
+        sum_sq += out.distance * out.distance;
+        max_error = std::max(max_error, out.distance);
+        ++error_count;
+      }
     }
   }
   rec.conservativeResize(rows, kRecordColumns);

@@ -7,6 +7,11 @@
 
 #include <gtest/gtest.h>
 
+#if __has_include("alloc_counter.hpp")
+#include "alloc_counter.hpp"
+#define QUADPATH_HAVE_ALLOC_COUNTER 1
+#endif
+
 namespace quadpath {
 namespace {
 
@@ -82,6 +87,22 @@ TEST(PidVelocityAdaptation, ResetClearsTheIntegrators) {
   EXPECT_EQ(a.integral_x(), 0.0);
   EXPECT_EQ(a.integral_y(), 0.0);
 }
+
+#ifdef QUADPATH_HAVE_ALLOC_COUNTER
+TEST(PidVelocityAdaptation, UpdateAllocatesNothing) {
+  PidVelocityAdaptation a;
+  double sum = 0.0;
+  const std::size_t before = test::allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int i = 0; i < 5000; ++i) {
+    const AttitudeCommand c = a.update(Vector4d(1.0, -0.5, 0.1, 0.2), Vector4d(0.001 * i, 0.0, 0.0, 0.0), kDtControl);
+    sum += c.pitch + c.roll;
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(test::allocation_count(), before);
+  EXPECT_TRUE(std::isfinite(sum));
+}
+#endif
 
 TEST(PidVelocityAdaptation, InvalidParametersNameTheField) {
   PidAdaptationParams p;

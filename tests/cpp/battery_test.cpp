@@ -5,7 +5,13 @@
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/Core>
 #include <gtest/gtest.h>
+
+#if __has_include("alloc_counter.hpp")
+#include "alloc_counter.hpp"
+#define QUADPATH_HAVE_ALLOC_COUNTER 1
+#endif
 
 namespace quadpath {
 namespace {
@@ -158,6 +164,21 @@ TEST(Battery, ResetRestoresTheStartState) {
   EXPECT_DOUBLE_EQ(b.state().rc_voltage[0], 0.0);
   EXPECT_THROW(b.reset(1.5), std::invalid_argument);
 }
+
+#ifdef QUADPATH_HAVE_ALLOC_COUNTER
+TEST(Battery, StepsAllocateNothing) {
+  Battery b;
+  const std::size_t before = test::allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int i = 0; i < 5000; ++i) {
+    (void)b.step_power(55.0 + 0.01 * (i % 100), 0.01);
+    (void)b.step_current(1.0, 0.001);
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(test::allocation_count(), before);
+  EXPECT_LT(b.state().soc, 1.0);
+}
+#endif
 
 TEST(Battery, InvalidParametersNameTheField) {
   BatteryParams p;

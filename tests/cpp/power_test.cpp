@@ -7,6 +7,11 @@
 
 #include <gtest/gtest.h>
 
+#if __has_include("alloc_counter.hpp")
+#include "alloc_counter.hpp"
+#define QUADPATH_HAVE_ALLOC_COUNTER 1
+#endif
+
 namespace quadpath {
 namespace {
 
@@ -92,6 +97,24 @@ TEST(PowerModel, NonFiniteOrNegativeThrustGivesNaN) {
   EXPECT_NEAR(m.evaluate(0.0, 0.0, 0.0).electrical,
               m.params().profile_power_hover / (0.6 * 0.9) + m.params().avionics_power, kTol);
 }
+
+#ifdef QUADPATH_HAVE_ALLOC_COUNTER
+TEST(PowerModel, EvaluateAllocatesNothing) {
+  const PowerModel m;
+  double sum = 0.0, vi = -1.0;
+  const std::size_t before = test::allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int i = 0; i < 5000; ++i) {
+    const double speed = 0.001 * i;
+    const PowerBreakdown b = m.evaluate(3.8, Vector3d(0.05, 0.0, 1.0).normalized(), Vector3d(speed, 0.0, 0.0), vi);
+    vi = b.induced_velocity;
+    sum += b.electrical;
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(test::allocation_count(), before);
+  EXPECT_TRUE(std::isfinite(sum));
+}
+#endif
 
 TEST(PowerModel, InvalidParametersNameTheField) {
   PowerParams p;

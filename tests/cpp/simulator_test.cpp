@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -172,7 +173,9 @@ TEST(SimulatedVehicle, StepAllocatesNothing) {
   v.reset(Vector4d(0.0, 0.0, 1.0, 0.0));
   (void)v.step(Vector4d(1.0, 0.5, 0.0, 0.1), 1e-3);
   const std::size_t before = test::allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);  // Eigen allocates through malloc, not operator new
   for (int i = 0; i < 5000; ++i) (void)v.step(Vector4d(1.0, 0.5, 0.1, 0.1), 1e-3);
+  Eigen::internal::set_is_malloc_allowed(true);
   EXPECT_EQ(test::allocation_count(), before);
 }
 
@@ -193,6 +196,59 @@ TEST(Simulate, AllocationsDoNotGrowWithTheFlightLength) {
   EXPECT_EQ(count(10.0), count(60.0));
 }
 #endif
+
+/// Adaptation stage that looks at Eigen's malloc flag from inside the flight loop (and optionally allocates).
+class ProbeAdaptation final : public AdaptationStage {
+ public:
+  explicit ProbeAdaptation(bool allocate) : allocate_(allocate) {}
+  AttitudeCommand update(const Vector4d& command_body, const Vector4d& measured_body, double dt) noexcept override {
+    ++calls;
+    if (Eigen::internal::is_malloc_allowed()) ++calls_with_malloc_allowed;
+    AttitudeCommand c = inner_.update(command_body, measured_body, dt);
+    if (allocate_) {
+      Eigen::VectorXd scratch = Eigen::VectorXd::Constant(64, 1e-9);  // a dynamic Eigen allocation
+      c.pitch += scratch.sum();
+    }
+    return c;
+  }
+  void reset() noexcept override { inner_.reset(); }
+  long calls{0};
+  long calls_with_malloc_allowed{0};
+
+ private:
+  PidVelocityAdaptation inner_{};
+  bool allocate_;
+};
+
+TEST(Simulate, TheFlightLoopRunsWithEigenMallocForbidden) {
+  // The record is allocated before the loop; inside it Eigen's malloc check is armed (test build), and it is
+  // restored afterwards.
+  auto probe = std::make_unique<ProbeAdaptation>(false);
+  ProbeAdaptation* p = probe.get();
+  SimulatedVehicle v(SimulatedVehicleConfig{}, std::move(probe));
+  PathFollowingController c = constant_speed(ellipse(), 1.5);
+  SimulationConfig cfg;
+  cfg.duration = 5.0;
+  cfg.command_delay = 0.1;
+  ASSERT_TRUE(Eigen::internal::is_malloc_allowed());
+  const SimulationResult r = simulate(c, v, cfg);
+  EXPECT_EQ(r.metrics.stop_reason, StopReason::Duration);
+  EXPECT_GT(p->calls, 200);
+  EXPECT_EQ(p->calls_with_malloc_allowed, 0);
+  EXPECT_TRUE(Eigen::internal::is_malloc_allowed());
+}
+
+TEST(Simulate, AnEigenAllocationInsideTheFlightLoopAborts) {
+  EXPECT_DEATH(
+      {
+        SimulatedVehicle v(SimulatedVehicleConfig{}, std::make_unique<ProbeAdaptation>(true));
+        PathFollowingController c = constant_speed(ellipse(), 1.5);
+        SimulationConfig cfg;
+        cfg.duration = 1.0;
+        (void)simulate(c, v, cfg);
+      },
+      "heap allocation is forbidden");
+}
 
 }  // namespace
 }  // namespace quadpath

@@ -7,6 +7,11 @@
 
 #include <gtest/gtest.h>
 
+#if __has_include("alloc_counter.hpp")
+#include "alloc_counter.hpp"
+#define QUADPATH_HAVE_ALLOC_COUNTER 1
+#endif
+
 namespace quadpath {
 namespace {
 
@@ -212,6 +217,26 @@ TEST(Vehicle, RestsOnTheGround) {
   EXPECT_EQ(v.state().position_world.z(), 0.0);
   EXPECT_TRUE(v.state().on_ground);
 }
+
+#ifdef QUADPATH_HAVE_ALLOC_COUNTER
+TEST(Vehicle, StepAllocatesNothing) {
+  VehicleParams p;
+  p.velocity_noise_std = 0.05;
+  p.wind_world = Vector3d(0.5, -0.2, 0.0);
+  Vehicle v = hovering(p);
+  AttitudeCommand c;
+  c.pitch = 0.1;
+  c.roll = -0.05;
+  c.vertical_speed = 0.2;
+  c.yaw_rate = 0.3;
+  const std::size_t before = test::allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);  // Eigen allocates through malloc, not operator new
+  for (int i = 0; i < 5000; ++i) (void)v.step(c, kDt);  // > 256 steps: the exact trig recompute too
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(test::allocation_count(), before);
+  EXPECT_TRUE(v.state().position_world.allFinite());
+}
+#endif
 
 TEST(Vehicle, InvalidParametersNameTheField) {
   VehicleParams p;
