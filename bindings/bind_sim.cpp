@@ -453,9 +453,11 @@ void bind_sim(py::module_& m) {
       .def_readonly("consumed_charge", &FlightMetrics::consumed_charge, "[mAh]")
       .def_readonly("final_soc", &FlightMetrics::final_soc, "[0-1]")
       .def_readonly("mean_power", &FlightMetrics::mean_power, "[W]")
+      .def_readonly("controller_rate", &FlightMetrics::controller_rate,
+                    "Controller rate flown [Hz]: dynamics_rate / round(dynamics_rate / requested rate)")
       .def_readonly("stop_reason", &FlightMetrics::stop_reason);
   def_fields_repr(fm, "FlightMetrics", {"time", "distance", "mean_speed", "rmse", "max_error", "consumed_soc",
-                                        "consumed_energy", "consumed_charge", "stop_reason"});
+                                        "consumed_energy", "consumed_charge", "controller_rate", "stop_reason"});
 
   m.attr("RECORD_COLUMNS") = [] {
     py::list l;

@@ -281,6 +281,7 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   m.consumed_charge = b.consumed_charge;
   m.final_soc = b.soc;
   m.mean_power = m.time > 0.0 ? b.consumed_energy * 3600.0 / m.time : 0.0;
+  m.controller_rate = 1.0 / dt_control;
   m.stop_reason = reason;
   return result;
 }

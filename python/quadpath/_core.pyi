@@ -416,6 +416,7 @@ class FlightMetrics:
     consumed_charge: float
     final_soc: float
     mean_power: float
+    controller_rate: float
     stop_reason: StopReason
 
 RECORD_COLUMNS: tuple[str, ...]

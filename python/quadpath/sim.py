@@ -45,9 +45,10 @@ ProfileLike = Union[SpeedProfileParams, float, int, None]
 class FlightResult:
     """A simulated flight: the record (one row per controller step) and its metrics.
 
-    ``metrics`` keys: time [s], distance (TD) [m], mean_speed [m/s], rmse [m], max_error [m],
-    consumed_soc_percent [%], consumed_energy_wh [Wh], consumed_charge_mah [mAh], final_soc_percent [%],
-    mean_power_w [W], stop_reason (str), failed (bool: stopped by the tracking-error limit, the paper's forced
+    ``metrics`` keys: time [s], distance (TD) [m], mean_speed [m/s], rmse and max_error [m] (over every controller
+    step, whatever ``record_every``), consumed_soc_percent [%], consumed_energy_wh [Wh], consumed_charge_mah [mAh],
+    final_soc_percent [%], mean_power_w [W], controller_rate_hz (the rate flown: ``dynamics_rate / n`` with whole
+    n = round(dynamics_rate / controller_rate), e.g. 30 Hz at 1 kHz -> 30.3 Hz), stop_reason (str), failed (bool: stopped by the tracking-error limit, the paper's forced
     landing, or by the battery), wall_time_s and real_time_factor (how long the C++ run took here).
     """
 
@@ -163,7 +164,8 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     SimulatedVehicleConfig (which keeps its own battery unless ``battery`` is given; default '3s1050'). Stop after ``duration`` [s] (default 60 s, or 3600 s when only
     ``distance`` is given) or when the travelled distance reaches ``distance`` [m]; also when the distance to the
     path exceeds ``max_tracking_error`` [m] (the paper's forced landing; ``math.inf`` disables) or the battery is
-    empty. ``command_delay`` [s] models the PC -> vehicle link. ``initial_pose`` = [x, y, z, psi] (default: hover on
+    empty. ``controller_rate`` [Hz] is rounded to ``dynamics_rate / n`` for a whole n (30 Hz at 1 kHz flies at
+    30.3 Hz); the rate flown is ``metrics["controller_rate_hz"]``. ``command_delay`` [s] models the PC -> vehicle link. ``initial_pose`` = [x, y, z, psi] (default: hover on
     the path's first point). Bad input raises ValueError naming the field.
     """
     if not isinstance(path, Path):
@@ -218,6 +220,7 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
         "consumed_charge_mah": m.consumed_charge,
         "final_soc_percent": 100.0 * m.final_soc,
         "mean_power_w": m.mean_power,
+        "controller_rate_hz": m.controller_rate,
         "stop_reason": stop,
         "failed": stop in ("TrackingError", "BatteryEmpty", "BatteryOverload", "InvalidState"),
         "wall_time_s": wall,

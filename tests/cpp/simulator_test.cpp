@@ -86,6 +86,36 @@ TEST(Simulate, FollowsTheEllipseForAFixedTime) {
   EXPECT_TRUE(r.record.allFinite());
 }
 
+TEST(Simulate, ReportsTheControllerRateItFlew) {
+  // 30 Hz does not divide 1 kHz: the controller runs every round(1000 / 30) = 33 dynamics steps, at 30.30 Hz.
+  PathFollowingController c = constant_speed(ellipse(), 1.0);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 5.0;
+  cfg.controller_rate = 30.0;
+  const SimulationResult r = simulate(c, v, cfg);
+  EXPECT_NEAR(r.metrics.controller_rate, 1000.0 / 33.0, 1e-9);
+  const auto t = r.record.col(static_cast<int>(RecordColumn::Time));
+  EXPECT_NEAR(t(1) - t(0), 0.033, 1e-12);
+  cfg.controller_rate = 50.0;
+  EXPECT_NEAR(simulate(c, v, cfg).metrics.controller_rate, 50.0, 1e-9);
+}
+
+TEST(Simulate, RmseCoversEveryControllerStepWhateverIsRecorded) {
+  PathFollowingController c = constant_speed(hyperellipse(), 2.0);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 20.0;
+  const SimulationResult all = simulate(c, v, cfg);
+  cfg.record_every = 7;
+  const SimulationResult sparse = simulate(c, v, cfg);
+  EXPECT_EQ(sparse.record.rows(), 20 * 50 / 7 + 1);
+  EXPECT_DOUBLE_EQ(sparse.metrics.rmse, all.metrics.rmse);
+  EXPECT_DOUBLE_EQ(sparse.metrics.max_error, all.metrics.max_error);
+  const auto d = all.record.col(static_cast<int>(RecordColumn::PathDistance));
+  EXPECT_NEAR(all.metrics.rmse, std::sqrt(d.squaredNorm() / static_cast<double>(d.size())), 1e-12);
+}
+
 TEST(Simulate, StopsAtTheTravelledDistance) {
   PathFollowingController c = constant_speed(ellipse(), 2.0);
   SimulatedVehicle v;

@@ -155,3 +155,18 @@ def test_controller_config_keeps_its_profile_and_is_not_mutated(ellipse):
     assert r3.profile.vmax == pytest.approx(1.2)
     assert ctrl.profile.mode == q.SpeedMode.Constant and ctrl.profile.vmax == pytest.approx(0.5)
     np.testing.assert_array_equal(ctrl.gains.k, q.ControllerGains().k)
+
+
+def test_metrics_report_the_controller_rate_flown(ellipse):
+    r = q.simulate(ellipse, 1.0, duration=2.0, controller_rate=30.0)  # 1 kHz / 33 substeps
+    assert r.metrics["controller_rate_hz"] == pytest.approx(1000.0 / 33.0)
+    assert float(np.diff(r.record["time"].to_numpy())[0]) == pytest.approx(0.033)
+    assert r.config.controller_rate == 30.0  # the request, as given
+    assert q.simulate(ellipse, 1.0, duration=2.0).metrics["controller_rate_hz"] == pytest.approx(50.0)
+
+
+def test_rmse_covers_every_controller_step_whatever_is_recorded(ellipse):
+    a = q.simulate(ellipse, 1.5, duration=10.0)
+    b = q.simulate(ellipse, 1.5, duration=10.0, record_every=10)
+    assert len(b.record) == 51
+    assert b.metrics["rmse"] == a.metrics["rmse"]

@@ -88,7 +88,10 @@ enum class StopReason {
 /// Settings of a closed-loop run.
 struct SimulationConfig {
   double dynamics_rate{1000.0};   ///< Vehicle / power / battery integration rate [Hz] (>= 500; 1 kHz is issue #3's requirement).
-  double controller_rate{50.0};   ///< Controller + adaptation rate [Hz]; estimate of the paper's WiFi loop (30-100 Hz).
+  /// Controller + adaptation rate [Hz]; estimate of the paper's WiFi loop (30-100 Hz). The controller runs every
+  /// n = round(dynamics_rate / controller_rate) dynamics steps, so the rate flown is dynamics_rate / n (30 Hz at
+  /// 1 kHz -> n = 33 -> 30.30 Hz); it is reported in FlightMetrics::controller_rate.
+  double controller_rate{50.0};
   /// Dead time between the controller's output and its application by the vehicle [s], rounded to whole
   /// controller periods (the paper's PC -> WiFi -> AR.Drone link, Fig. 3); 0 = none. Estimate when used.
   double command_delay{0.0};
@@ -130,13 +133,16 @@ struct FlightMetrics {
   double time{0.0};             ///< Flight time [s].
   double distance{0.0};         ///< Travelled distance TD, integral of |ground velocity| [m].
   double mean_speed{0.0};       ///< TD / time [m/s].
-  double rmse{0.0};             ///< RMS distance to the path over the recorded rows [m].
-  double max_error{0.0};        ///< Largest distance to the path [m].
+  /// RMS distance to the path [m] over every controller step (all of them, whatever record_every) plus the
+  /// final state when a stop condition ends the flight between two controller steps.
+  double rmse{0.0};
+  double max_error{0.0};        ///< Largest distance to the path over the same samples as rmse [m].
   double consumed_soc{0.0};     ///< Consumed SOC [0-1] (x100 = the paper's "consumed energy [%]").
   double consumed_energy{0.0};  ///< Delivered energy [Wh].
   double consumed_charge{0.0};  ///< Delivered charge [mAh].
   double final_soc{0.0};        ///< SOC at the end [0-1].
   double mean_power{0.0};       ///< Mean electrical power [W].
+  double controller_rate{0.0};  ///< Controller rate actually flown, dynamics_rate / n (see SimulationConfig) [Hz].
   StopReason stop_reason{StopReason::Duration};
 };
 
