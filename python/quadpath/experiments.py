@@ -49,7 +49,10 @@ class ExperimentSetup:
     controller_rate: float = 30.0    # [Hz] estimate: MATLAB loop over WiFi (navdata 15-200 Hz, models.md section 2)
     command_delay: float = 0.1       # [s] estimate: PC -> WiFi -> AR.Drone dead time
     dynamics_rate: float = 1000.0    # [Hz]
-    max_tracking_error: float = 0.75  # [m] estimate: "forced landing"; paper RMSE <= 0.31 m flew, 1.25 m failed
+    # [m] "forced landing" when the distance to the path exceeds this. Estimate, tuned (the paper gives no abort
+    # threshold, only RMSEs, which are averages, not a distance at which to stop); Table III's 3 m/s failure verdict
+    # depends on it, and table3() prints the range of limits for which the verdict holds.
+    max_tracking_error: float = 0.75
     vehicle: str = "ardrone2"        # models.md section 2
     battery: str = "3s1050"          # the paper's 3S 1050 mAh pack, models.md section 4
     vmax_ellipse: float = 2.0        # models.md section 1
@@ -204,22 +207,41 @@ def table3(setup: ExperimentSetup = ExperimentSetup(), duration: float = 180.0, 
     fast = flights.get("3")
     trends = [{"claim": "at equal RMSE the profile covers more distance (paper +12.5 %)", "ok": gain > 0.0,
                "sim": f"{gain:+.1f} %", "paper": "+12.4 % (382 vs 340 m)"}]
+    limit = setup.max_tracking_error
     if fast is not None:
-        trends.append({"claim": "constant 3 m/s fails: error above the limit (forced landing)",
+        trends.append({"claim": f"constant 3 m/s fails: distance to the path above the {limit:g} m forced-landing "
+                                "limit (the limit is an estimate, not the paper's; this verdict depends on it)",
                        "ok": fast.metrics["stop_reason"] == "TrackingError",
                        "sim": f"{fast.metrics['stop_reason']} at {fast.metrics['time']:.1f} s, "
                               f"max error {fast.metrics['max_error']:.2f} m", "paper": "forced landing, RMSE 1.25 m"})
-    if fast is not None:
         free = setup.fly(path, 3.0, duration=t, max_tracking_error=math.inf)
         flights["3_unlimited"] = free
-        trends.append({"claim": "3 m/s without the limit: tracking error (paper's failed run: RMSE 1.25 m)",
+        fm = free.metrics
+        trends.append({"claim": "3 m/s with no limit, the figures to set beside the paper's failed run",
                        "ok": True, "info": True,
-                       "sim": f"RMSE {free.metrics['rmse']:.2f} m, max {free.metrics['max_error']:.2f} m over "
-                              f"{free.metrics['time']:.0f} s", "paper": "RMSE 1.25 m"})
+                       "sim": f"RMSE {fm['rmse']:.2f} m (paper 1.25 m), max error {fm['max_error']:.2f} m, "
+                              f"{fm['stop_reason']} after {fm['time']:.0f} s",
+                       "paper": "RMSE 1.25 m, forced landing"})
+        # The verdict "3 m/s fails, every other flight flies" holds for limits in [lo, hi): above the largest
+        # distance to the path of the other flights, below the largest one of the unlimited 3 m/s flight.
+        others = [r for k, r in flights.items() if k not in ("3", "3_unlimited")]
+        lo = max(r.metrics["max_error"] for r in others)
+        hi = fm["max_error"]
+        if lo < hi:
+            window = (f"holds only for a limit in [{lo:.2f}, {hi:.2f}) m: at {hi:.2f} m or more (e.g. the paper's "
+                      f"1.25 m, which is an RMSE, not a distance limit) 3 m/s would fly the whole {t:g} s here, "
+                      f"below {lo:.2f} m another flight would fail too")
+        else:
+            window = (f"holds for no limit: 3 m/s never gets farther from the path ({hi:.2f} m) than another flight "
+                      f"({lo:.2f} m)")
+        trends.append({"claim": "the forced-landing verdict depends on the limit", "ok": True, "info": True,
+                       "sim": f"limit {limit:g} m; the verdict {window}",
+                       "paper": "no limit given (RMSE 1.25 m reported)", "limit_window": (lo, hi)})
     trends.append({"claim": "the profile does not fail", "ok": not prof.failed,
                    "sim": prof.metrics["stop_reason"], "paper": "382 m flown"})
     notes = [f"fixed time {t:g} s" + (" (shortened)" if setup.time_scale != 1.0 else ""),
-             f"forced landing = distance to the path above {setup.max_tracking_error:g} m",
+             f"forced landing = distance to the path above {setup.max_tracking_error:g} m (an estimate tuned for this"
+             " simulation; the paper reports RMSEs only)",
              f"equal-RMSE constant speed found by bisection: {v_eq:.3f} m/s (paper compared with 2 m/s)",
              _rate_note(rows, [(33.5, 180.0), (34.5, 180.0), (33.0, 180.0)])]
     return TableResult("table3", f"TABLE III - hyperelliptical path and {t:g} s of navigation", rows,

@@ -68,3 +68,19 @@ def test_cli_json_and_errors(capsys):
     assert "unknown table" in capsys.readouterr().err
     assert ex.main(["table1", "--command-delay", "-1", "--no-plots"]) == 2
     assert "command_delay" in capsys.readouterr().err
+
+
+def test_table3_says_the_forced_landing_depends_on_the_limit():
+    r = ex.table3(QUICK, speeds=(2.0, 3.0))
+    free = r.flights["3_unlimited"]
+    assert free.config.max_tracking_error == float("inf")
+    dep = next(t for t in r.trends if t["claim"] == "the forced-landing verdict depends on the limit")
+    lo, hi = dep["limit_window"]
+    assert hi == free.metrics["max_error"]
+    assert lo == max(r.flights[k].metrics["max_error"] for k in ("2", "profile", "equal_rmse"))
+    assert lo < QUICK.max_tracking_error < hi
+    text = ex.format_table(r)
+    assert "this verdict depends on it" in text
+    assert f"holds only for a limit in [{lo:.2f}, {hi:.2f}) m" in text
+    # The no-limit RMSE and max error are printed beside the paper's 1.25 m.
+    assert f"RMSE {free.metrics['rmse']:.2f} m (paper 1.25 m), max error {free.metrics['max_error']:.2f} m" in text

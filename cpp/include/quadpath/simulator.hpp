@@ -97,8 +97,12 @@ struct SimulationConfig {
   double command_delay{0.0};
   double duration{60.0};          ///< Maximum simulated time [s]; a default, not the paper's (Tables II/III: 80 s / 180 s).
   double max_distance{std::numeric_limits<double>::infinity()};  ///< Stop at this travelled distance [m] (Tables I/IV: 500 m).
-  /// Forced landing above this distance to the path [m]; inf disables. Estimate: between the paper's successful
-  /// flights (RMSE <= 0.31 m) and its failed one (RMSE 1.25 m, Table III, models.md section 1).
+  /// Forced landing when the distance to the path exceeds this [m]; inf disables. Estimate, tuned: the paper gives
+  /// no abort threshold, only RMSEs (<= 0.31 m for the flights it completed, 1.25 m for the failed 3 m/s run,
+  /// Table III, models.md section 1), and an RMSE is an average over a flight, not a distance at which to stop it,
+  /// so those figures do not bound this limit. 0.75 m makes the simulated constant 3 m/s hyperellipse flight stop
+  /// and the other Table III flights complete: that verdict depends on this value (quadpath-experiments table3
+  /// prints the range of limits for which it holds).
   double max_tracking_error{0.75};
   double error_check_delay{0.0};  ///< The tracking-error stop is armed after this time [s].
   bool stop_when_battery_empty{true};  ///< Stop on BatteryStatus::Empty.
