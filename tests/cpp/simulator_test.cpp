@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -83,6 +84,36 @@ TEST(Simulate, FollowsTheEllipseForAFixedTime) {
   EXPECT_NEAR(col(RecordColumn::Soc)(r.record.rows() - 1), r.metrics.final_soc, 1e-9);
   EXPECT_NEAR(col(RecordColumn::Travelled)(r.record.rows() - 1), r.metrics.distance, 0.05);
   EXPECT_TRUE(r.record.allFinite());
+}
+
+TEST(Simulate, ReportsTheControllerRateItFlew) {
+  // 30 Hz does not divide 1 kHz: the controller runs every round(1000 / 30) = 33 dynamics steps, at 30.30 Hz.
+  PathFollowingController c = constant_speed(ellipse(), 1.0);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 5.0;
+  cfg.controller_rate = 30.0;
+  const SimulationResult r = simulate(c, v, cfg);
+  EXPECT_NEAR(r.metrics.controller_rate, 1000.0 / 33.0, 1e-9);
+  const auto t = r.record.col(static_cast<int>(RecordColumn::Time));
+  EXPECT_NEAR(t(1) - t(0), 0.033, 1e-12);
+  cfg.controller_rate = 50.0;
+  EXPECT_NEAR(simulate(c, v, cfg).metrics.controller_rate, 50.0, 1e-9);
+}
+
+TEST(Simulate, RmseCoversEveryControllerStepWhateverIsRecorded) {
+  PathFollowingController c = constant_speed(hyperellipse(), 2.0);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 20.0;
+  const SimulationResult all = simulate(c, v, cfg);
+  cfg.record_every = 7;
+  const SimulationResult sparse = simulate(c, v, cfg);
+  EXPECT_EQ(sparse.record.rows(), 20 * 50 / 7 + 1);
+  EXPECT_DOUBLE_EQ(sparse.metrics.rmse, all.metrics.rmse);
+  EXPECT_DOUBLE_EQ(sparse.metrics.max_error, all.metrics.max_error);
+  const auto d = all.record.col(static_cast<int>(RecordColumn::PathDistance));
+  EXPECT_NEAR(all.metrics.rmse, std::sqrt(d.squaredNorm() / static_cast<double>(d.size())), 1e-12);
 }
 
 TEST(Simulate, StopsAtTheTravelledDistance) {
@@ -172,7 +203,9 @@ TEST(SimulatedVehicle, StepAllocatesNothing) {
   v.reset(Vector4d(0.0, 0.0, 1.0, 0.0));
   (void)v.step(Vector4d(1.0, 0.5, 0.0, 0.1), 1e-3);
   const std::size_t before = test::allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);  // Eigen allocates through malloc, not operator new
   for (int i = 0; i < 5000; ++i) (void)v.step(Vector4d(1.0, 0.5, 0.1, 0.1), 1e-3);
+  Eigen::internal::set_is_malloc_allowed(true);
   EXPECT_EQ(test::allocation_count(), before);
 }
 
@@ -193,6 +226,59 @@ TEST(Simulate, AllocationsDoNotGrowWithTheFlightLength) {
   EXPECT_EQ(count(10.0), count(60.0));
 }
 #endif
+
+/// Adaptation stage that looks at Eigen's malloc flag from inside the flight loop (and optionally allocates).
+class ProbeAdaptation final : public AdaptationStage {
+ public:
+  explicit ProbeAdaptation(bool allocate) : allocate_(allocate) {}
+  AttitudeCommand update(const Vector4d& command_body, const Vector4d& measured_body, double dt) noexcept override {
+    ++calls;
+    if (Eigen::internal::is_malloc_allowed()) ++calls_with_malloc_allowed;
+    AttitudeCommand c = inner_.update(command_body, measured_body, dt);
+    if (allocate_) {
+      Eigen::VectorXd scratch = Eigen::VectorXd::Constant(64, 1e-9);  // a dynamic Eigen allocation
+      c.pitch += scratch.sum();
+    }
+    return c;
+  }
+  void reset() noexcept override { inner_.reset(); }
+  long calls{0};
+  long calls_with_malloc_allowed{0};
+
+ private:
+  PidVelocityAdaptation inner_{};
+  bool allocate_;
+};
+
+TEST(Simulate, TheFlightLoopRunsWithEigenMallocForbidden) {
+  // The record is allocated before the loop; inside it Eigen's malloc check is armed (test build), and it is
+  // restored afterwards.
+  auto probe = std::make_unique<ProbeAdaptation>(false);
+  ProbeAdaptation* p = probe.get();
+  SimulatedVehicle v(SimulatedVehicleConfig{}, std::move(probe));
+  PathFollowingController c = constant_speed(ellipse(), 1.5);
+  SimulationConfig cfg;
+  cfg.duration = 5.0;
+  cfg.command_delay = 0.1;
+  ASSERT_TRUE(Eigen::internal::is_malloc_allowed());
+  const SimulationResult r = simulate(c, v, cfg);
+  EXPECT_EQ(r.metrics.stop_reason, StopReason::Duration);
+  EXPECT_GT(p->calls, 200);
+  EXPECT_EQ(p->calls_with_malloc_allowed, 0);
+  EXPECT_TRUE(Eigen::internal::is_malloc_allowed());
+}
+
+TEST(Simulate, AnEigenAllocationInsideTheFlightLoopAborts) {
+  EXPECT_DEATH(
+      {
+        SimulatedVehicle v(SimulatedVehicleConfig{}, std::make_unique<ProbeAdaptation>(true));
+        PathFollowingController c = constant_speed(ellipse(), 1.5);
+        SimulationConfig cfg;
+        cfg.duration = 1.0;
+        (void)simulate(c, v, cfg);
+      },
+      "heap allocation is forbidden");
+}
 
 }  // namespace
 }  // namespace quadpath

@@ -88,14 +88,21 @@ enum class StopReason {
 /// Settings of a closed-loop run.
 struct SimulationConfig {
   double dynamics_rate{1000.0};   ///< Vehicle / power / battery integration rate [Hz] (>= 500; 1 kHz is issue #3's requirement).
-  double controller_rate{50.0};   ///< Controller + adaptation rate [Hz]; estimate of the paper's WiFi loop (30-100 Hz).
+  /// Controller + adaptation rate [Hz]; estimate of the paper's WiFi loop (30-100 Hz). The controller runs every
+  /// n = round(dynamics_rate / controller_rate) dynamics steps, so the rate flown is dynamics_rate / n (30 Hz at
+  /// 1 kHz -> n = 33 -> 30.30 Hz); it is reported in FlightMetrics::controller_rate.
+  double controller_rate{50.0};
   /// Dead time between the controller's output and its application by the vehicle [s], rounded to whole
   /// controller periods (the paper's PC -> WiFi -> AR.Drone link, Fig. 3); 0 = none. Estimate when used.
   double command_delay{0.0};
   double duration{60.0};          ///< Maximum simulated time [s]; a default, not the paper's (Tables II/III: 80 s / 180 s).
   double max_distance{std::numeric_limits<double>::infinity()};  ///< Stop at this travelled distance [m] (Tables I/IV: 500 m).
-  /// Forced landing above this distance to the path [m]; inf disables. Estimate: between the paper's successful
-  /// flights (RMSE <= 0.31 m) and its failed one (RMSE 1.25 m, Table III, models.md section 1).
+  /// Forced landing when the distance to the path exceeds this [m]; inf disables. Estimate, tuned: the paper gives
+  /// no abort threshold, only RMSEs (<= 0.31 m for the flights it completed, 1.25 m for the failed 3 m/s run,
+  /// Table III, models.md section 1), and an RMSE is an average over a flight, not a distance at which to stop it,
+  /// so those figures do not bound this limit. 0.75 m makes the simulated constant 3 m/s hyperellipse flight stop
+  /// and the other Table III flights complete: that verdict depends on this value (quadpath-experiments table3
+  /// prints the range of limits for which it holds).
   double max_tracking_error{0.75};
   double error_check_delay{0.0};  ///< The tracking-error stop is armed after this time [s].
   bool stop_when_battery_empty{true};  ///< Stop on BatteryStatus::Empty.
@@ -130,13 +137,16 @@ struct FlightMetrics {
   double time{0.0};             ///< Flight time [s].
   double distance{0.0};         ///< Travelled distance TD, integral of |ground velocity| [m].
   double mean_speed{0.0};       ///< TD / time [m/s].
-  double rmse{0.0};             ///< RMS distance to the path over the recorded rows [m].
-  double max_error{0.0};        ///< Largest distance to the path [m].
+  /// RMS distance to the path [m] over every controller step (all of them, whatever record_every) plus the
+  /// final state when a stop condition ends the flight between two controller steps.
+  double rmse{0.0};
+  double max_error{0.0};        ///< Largest distance to the path over the same samples as rmse [m].
   double consumed_soc{0.0};     ///< Consumed SOC [0-1] (x100 = the paper's "consumed energy [%]").
   double consumed_energy{0.0};  ///< Delivered energy [Wh].
   double consumed_charge{0.0};  ///< Delivered charge [mAh].
   double final_soc{0.0};        ///< SOC at the end [0-1].
   double mean_power{0.0};       ///< Mean electrical power [W].
+  double controller_rate{0.0};  ///< Controller rate actually flown, dynamics_rate / n (see SimulationConfig) [Hz].
   StopReason stop_reason{StopReason::Duration};
 };
 
