@@ -64,7 +64,7 @@ def main():
         c = velocity_command_t.decode(data)
         commands.append({"t": time.monotonic() - t0, "phase": phase[0], "status": c.status, "v": list(c.velocity_body),
                          "vd": c.desired_speed, "ref": list(c.reference), "err": list(c.error), "seq": c.seq,
-                         "state_seq": c.state_seq, "state_utime": c.state_utime, "progress": c.progress})
+                         "utime": c.utime, "state_seq": c.state_seq, "state_utime": c.state_utime, "progress": c.progress})
 
     def on_status(ch, data):
         s = controller_status_t.decode(data)
@@ -96,9 +96,11 @@ def main():
     sent = {"states": 0, "nan": 0, "garbage": 0, "paths": 0}
     seq = 0
     phase_times = []
+    phase_walls = []  # per phase: [wall start, wall end] [us], first and last state seq sent (None if none)
     for i, ph in enumerate(spec.get("phases", [])):
         phase[0] = i
         phase_times.append(time.monotonic() - t0)
+        phase_walls.append({"start_us": int(time.time() * 1e6), "first_seq": None, "last_seq": None})
         end = time.monotonic() + ph["duration"]
         rate = ph.get("rate", 100.0)
         k = 0
@@ -107,6 +109,10 @@ def main():
             kind = ph["kind"]
             if kind in ("states", "nan"):
                 pub.publish(state_ch, state_msg(seq, ph.get("pose", (8.1, 0.0, 1.0, math.pi / 2)), nan=kind == "nan"))
+                if kind == "states":
+                    if phase_walls[-1]["first_seq"] is None:
+                        phase_walls[-1]["first_seq"] = seq
+                    phase_walls[-1]["last_seq"] = seq
                 seq += 1
                 sent["states" if kind == "states" else "nan"] += 1
             elif kind == "garbage":
@@ -134,6 +140,7 @@ def main():
                 if left <= 0:
                     break
                 lc.handle_timeout(max(1, int(left * 1000)))
+        phase_walls[-1]["end_us"] = int(time.time() * 1e6)
     phase[0] = len(spec.get("phases", []))
     if spec.get("signal") and node.poll() is None:
         node.send_signal(getattr(signal, spec["signal"]))
@@ -146,7 +153,7 @@ def main():
     while time.monotonic() < end:
         lc.handle_timeout(20)
     result = {"rc": node.returncode, "stdout": out, "stderr": err, "commands": commands, "statuses": statuses,
-              "paths": paths, "sent": sent, "phase_times": phase_times, "channels_seen": sorted(set(others)),
+              "paths": paths, "sent": sent, "phase_times": phase_times, "phases": phase_walls, "channels_seen": sorted(set(others)),
               "messages_seen": len(others)}
     if os.path.exists(stats):
         with open(stats) as f:

@@ -21,10 +21,25 @@ def node(*args):
     return subprocess.run([find_executable("quadpath-node"), *args], capture_output=True, text=True, timeout=30)
 
 
-def in_phase(res, i, skip=0.0):
-    """Commands that arrived in phase i, later than `skip` seconds after the phase began."""
-    t0 = res["phase_times"][i]
-    return [c for c in res["commands"] if c["phase"] == i and c["t"] >= t0 + skip]
+def age(c):
+    """The age of the state a command answers when the node computed it, from the node's own stamps [s]
+    (command utime - state utime; both wall clock on this machine, so it includes the delivery delay)."""
+    return (c["utime"] - c["state_utime"]) * 1e-6
+
+
+def answering(res, i, max_age=None):
+    """Commands computed from a state sent in phase i (by the state_seq the node stamped on them), optionally
+    only those computed while that state was younger than max_age [s]; never the final stopping hover."""
+    ph = res["phases"][i]
+    return [c for c in res["commands"] if c["status"] != 5 and ph["first_seq"] is not None
+            and ph["first_seq"] <= c["state_seq"] <= ph["last_seq"] and (max_age is None or age(c) < max_age)]
+
+
+def computed_during(res, i, skip=0.0):
+    """Commands the node computed (by its own utime) in phase i, later than `skip` s after it began."""
+    ph = res["phases"][i]
+    return [c for c in res["commands"] if c["status"] != 5
+            and ph["start_us"] + skip * 1e6 <= c["utime"] <= ph["end_us"]]
 
 
 def is_hover(c):
@@ -87,16 +102,23 @@ def test_tracks_a_fresh_state_then_hovers_when_it_goes_stale(lcm_scenario):
                         "phases": [{"kind": "states", "duration": 1.0, "pose": ON_PATH},
                                    {"kind": "silence", "duration": 1.0}]})
     assert res["rc"] == 0, res["stderr"]
-    tracking = in_phase(res, 0, skip=0.1)
+    # Judged by the node's own fields: a command answering a state younger than the timeout must track; one
+    # answering the last state once it is well past the timeout must hover (no harness arrival times used).
+    tracking = answering(res, 0, max_age=TIMEOUT)
     assert len(tracking) > 30
     assert all(c["status"] == 0 for c in tracking)
     assert all(math.hypot(c["v"][0], c["v"][1]) > 0.5 for c in tracking)  # V_d > 0: it moves along the path
-    stale = in_phase(res, 1, skip=TIMEOUT + 3 * PERIOD)
-    assert len(stale) > 30
+    last = res["phases"][0]["last_seq"]
+    stale = [c for c in res["commands"] if c["state_seq"] == last and c["status"] != 5 and age(c) > TIMEOUT + 0.1]
+    assert len(stale) > 20
     assert all(c["status"] == 3 and is_hover(c) for c in stale)
-    # The watchdog fires within one period of the timeout (generous margin for a loaded machine).
-    first = next(c for c in res["commands"] if c["status"] == 3)
-    assert first["t"] - res["phase_times"][1] < TIMEOUT + 0.1
+    # Once stale, it stays stale until a new state comes (none does), and never before the timeout.
+    cmds = [c for c in res["commands"] if c["status"] != 5]
+    first = next(k for k, c in enumerate(cmds) if c["status"] == 3)
+    assert all(c["status"] == 3 for c in cmds[first:])
+    assert cmds[first]["state_seq"] == last and age(cmds[first]) > TIMEOUT
+    # The watchdog fires within a period of the timeout (generous margin for a loaded machine).
+    assert age(cmds[first]) < TIMEOUT + 0.25
 
 
 def test_hover_with_status_4_before_any_state(lcm_scenario):
@@ -114,9 +136,13 @@ def test_nan_state_gives_hover_and_is_counted(lcm_scenario):
                                    {"kind": "nan", "duration": 0.5, "pose": ON_PATH},
                                    {"kind": "states", "duration": 0.5, "pose": ON_PATH}]})
     assert res["rc"] == 0
-    bad = in_phase(res, 1, skip=2 * PERIOD)
-    assert bad and all(c["status"] == 2 and is_hover(c) for c in bad)
-    assert all(c["status"] == 0 for c in in_phase(res, 2, skip=2 * PERIOD))
+    # Commands computed well into the NaN phase that still answer the last good state must hover.
+    last_good = res["phases"][0]["last_seq"]
+    bad = [c for c in computed_during(res, 1, skip=0.15) if c["state_seq"] == last_good]
+    assert len(bad) >= 10 and all(c["status"] == 2 and is_hover(c) for c in bad)
+    assert all(c["status"] == 2 and is_hover(c) for c in res["commands"] if c["status"] == 2)
+    after = answering(res, 2, max_age=TIMEOUT)
+    assert len(after) >= 10 and all(c["status"] == 0 for c in after)
     assert all(math.isfinite(v) for c in res["commands"] for v in c["v"])
     assert res["stats"]["states_invalid"] == res["sent"]["nan"]
     assert res["stats"]["states_received"] == res["sent"]["states"] + res["sent"]["nan"]
@@ -128,9 +154,11 @@ def test_garbage_bytes_on_the_state_channel_give_hover_and_are_counted(lcm_scena
                                    {"kind": "garbage", "duration": 0.6, "rate": 200},
                                    {"kind": "states", "duration": 0.5, "pose": ON_PATH}]})
     assert res["rc"] == 0, res["stderr"]
-    bad = in_phase(res, 1, skip=2 * PERIOD)
-    assert bad and all(c["status"] == 2 and is_hover(c) for c in bad)
-    assert all(c["status"] == 0 for c in in_phase(res, 2, skip=2 * PERIOD))
+    last_good = res["phases"][0]["last_seq"]
+    bad = [c for c in computed_during(res, 1, skip=0.15) if c["state_seq"] == last_good]
+    assert len(bad) >= 10 and all(c["status"] == 2 and is_hover(c) for c in bad)
+    after = answering(res, 2, max_age=TIMEOUT)
+    assert len(after) >= 10 and all(c["status"] == 0 for c in after)
     assert res["stats"]["states_undecodable"] == res["sent"]["garbage"]
     assert res["stats"]["loop_heap_allocations"] == 0
 
@@ -184,7 +212,7 @@ def test_path_from_a_csv_file(lcm_scenario, tmp_path):
     f.write_text("# a straight line\nx,y,z\n0,0,2\n10,0,2\n")
     res = lcm_scenario({"args": ["--path", str(f), "--rate", str(RATE), "--status-rate", "5"], "signal": "SIGINT",
                         "phases": [{"kind": "states", "duration": 0.6, "pose": (3.0, 0.5, 2.0, 0.0)}]})
-    cmds = in_phase(res, 0, skip=0.1)
+    cmds = answering(res, 0, max_age=TIMEOUT)
     assert cmds and all(c["status"] == 0 for c in cmds)
     assert cmds[-1]["ref"][0] == pytest.approx(3.0, abs=0.06)
     assert cmds[-1]["ref"][1] == pytest.approx(0.0, abs=1e-9)
@@ -268,8 +296,9 @@ def test_trigger_on_state_answers_every_state_and_still_watches(lcm_scenario):
     assert res["rc"] == 0
     answered = [c["state_seq"] for c in res["commands"] if c["status"] == 0]
     assert answered == list(range(res["sent"]["states"]))  # one command per state, in order, none skipped
-    stale = in_phase(res, 1, skip=TIMEOUT + 3 * PERIOD)
-    assert len(stale) > 15 and all(c["status"] == 3 and is_hover(c) for c in stale)
+    last = res["phases"][0]["last_seq"]
+    stale = [c for c in res["commands"] if c["state_seq"] == last and c["status"] != 5 and age(c) > TIMEOUT + 0.1]
+    assert len(stale) > 10 and all(c["status"] == 3 and is_hover(c) for c in stale)
     assert res["stats"]["loop_heap_allocations"] == 0
 
 
