@@ -9,7 +9,10 @@ import pytest
 from lcm_fixtures import private_netns  # noqa: F401 (fixture)
 from quadpath.apps import find_executable
 
+SIM_S = 5.0  # the vehicle's --duration [s]: 2.7 s of script after its first state, plenty of slack
+
 SCRIPT = r'''
+SIM_S = %r
 import json, subprocess, sys, time, lcm
 from quadpath.apps import find_executable
 from quadpath.msgs import vehicle_state_t, velocity_command_t, battery_state_t
@@ -18,7 +21,7 @@ states, batt = [], []
 t0 = time.monotonic()
 lc.subscribe("QUADPATH_STATE", lambda c, d: states.append((time.monotonic() - t0, vehicle_state_t.decode(d))))
 lc.subscribe("QUADPATH_BATTERY", lambda c, d: batt.append(battery_state_t.decode(d)))
-sim = subprocess.Popen([find_executable("quadpath-sim-vehicle"), "--start", "1,2,1.5,0", "--duration", "3.5",
+sim = subprocess.Popen([find_executable("quadpath-sim-vehicle"), "--start", "1,2,1.5,0", "--duration", str(SIM_S),
                         "--stats-json", sys.argv[1]], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 def pump(seconds, cmd=None):
     end = time.monotonic() + seconds
@@ -26,17 +29,27 @@ def pump(seconds, cmd=None):
         if cmd is not None:
             c = velocity_command_t(); c.velocity_body = cmd; lc.publish("QUADPATH_COMMAND", c.encode())
         lc.handle_timeout(20)
+# The clock starts at the first state heard, so the start-up time of the vehicle eats into nothing.
+deadline = time.monotonic() + 15.0
+while not states and time.monotonic() < deadline and sim.poll() is None:
+    lc.handle_timeout(20)
+if not states:
+    sim.kill()
+    sys.exit("no state from quadpath-sim-vehicle within 15 s: " + sim.communicate()[1])
 pump(1.2)                                      # no command: hover
 t_cmd = time.monotonic() - t0
 pump(1.5, [1.0, 0.0, 0.0, 0.0])                # 1 m/s forward
 t_stop = time.monotonic() - t0
 bad = velocity_command_t(); bad.velocity_body = [float("nan"), 0, 0, 0]
 lc.publish("QUADPATH_COMMAND", bad.encode())
+deadline = time.monotonic() + 15.0
+while sim.poll() is None and time.monotonic() < deadline:  # keep listening until the vehicle stops
+    lc.handle_timeout(20)
 out, err = sim.communicate(timeout=10)
 print(json.dumps({"rc": sim.returncode, "stdout": out, "stderr": err, "t_cmd": t_cmd, "t_stop": t_stop,
     "states": [[t, *s.position, s.yaw, *s.velocity_body, s.seq, s.source] for t, s in states],
     "battery": [[b.soc, b.voltage, b.current, b.power, b.energy_wh] for b in batt]}))
-'''
+''' % SIM_S
 
 
 @pytest.fixture(scope="module")
@@ -73,12 +86,12 @@ def test_states_are_sequenced_in_real_time(run):
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
     assert run["states"][0][9] == "quadpath-sim-vehicle"
     st = run["stats"]
-    assert st["ticks"] == 350 and st["simulated_s"] == pytest.approx(3.5)
+    assert st["ticks"] == round(SIM_S * 100) and st["simulated_s"] == pytest.approx(SIM_S)
 
 
 def test_battery_discharges_at_about_the_hover_power(run):
     b = run["battery"]
-    assert len(b) >= 20  # 10 Hz over the 2.7 s listened to
+    assert len(b) >= 30  # 10 Hz over the 5 s run, all of it listened to
     assert b[-1][0] < b[0][0] <= 100.0          # SOC [%] falls
     assert 45.0 < b[5][3] < 65.0                 # ~55 W in hover (models.md section 3)
     assert 10.0 < b[-1][1] < 12.8                # a 3S pack's terminal voltage
