@@ -9,14 +9,22 @@ import pytest
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+def ci_requires_everything() -> bool:
+    """True under CI (CI=true/1/yes), where a missing prerequisite fails a test instead of skipping it."""
+    return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+
 @pytest.fixture(scope="session")
 def private_netns():
-    """Skips when this machine cannot make a private network namespace (says so; never fakes it)."""
+    """Skips when this machine cannot make a private network namespace (says so; never fakes it). Under CI
+    (CI=true) it fails instead: CI must run every multi-process LCM test, never skip them silently."""
     from quadpath.netns import NetnsError, check_private_netns
 
     try:
         check_private_netns()
     except NetnsError as exc:
+        if ci_requires_everything():
+            pytest.fail(f"CI=true but no private network namespace, so the multi-process LCM tests cannot run: {exc}")
         pytest.skip(f"no private network namespace: {exc}")
     return True
 

@@ -9,11 +9,13 @@ import lcm
 import pytest
 from mcap.reader import make_reader
 
-from lcm_fixtures import private_netns  # noqa: F401 (fixture)
+from lcm_fixtures import ci_requires_everything, private_netns  # noqa: F401 (fixture)
 from quadpath import msgs
 from quadpath.record import McapLcmWriter, RecordError, convert_lcm_log, detect_format, iter_log, main
 
-SAMPLE_LCMLOG = "/work/shared/samples/lcm/example.lcmlog"
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+#: The team's shared samples live beside the clone (<repo>/../shared), wherever it is cloned.
+SAMPLE_LCMLOG = os.path.join(os.path.dirname(REPO), "shared", "samples", "lcm", "example.lcmlog")
 
 
 def a_state(seq):
@@ -78,8 +80,12 @@ def test_convert_lcm_eventlog_keeps_every_event(tmp_path):
     assert a == b
 
 
-@pytest.mark.skipif(not os.path.exists(SAMPLE_LCMLOG), reason="shared samples not present")
 def test_third_party_lcm_log_converts_with_its_unknown_type(tmp_path):
+    if not os.path.exists(SAMPLE_LCMLOG):
+        reason = f"shared sample {SAMPLE_LCMLOG} not present"
+        if ci_requires_everything():
+            pytest.fail(f"CI=true: {reason}")
+        pytest.skip(reason)
     dst = tmp_path / "example.mcap"
     assert main(["--convert", SAMPLE_LCMLOG, str(dst)]) == 0
     with open(dst, "rb") as f:
