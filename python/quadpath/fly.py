@@ -32,6 +32,8 @@ from .errors import QuadpathError
 
 #: A check's tolerance on the command rate (issue 4: "commands at the target rate within 1 %").
 RATE_TOLERANCE = 0.01
+#: The flight check: converged RMSE [m] under the paper's own figure on the ellipse (Table II, 0.30 m).
+CONVERGED_RMSE_BOUND_M = 0.30
 
 
 class FlightError(QuadpathError, RuntimeError):
@@ -135,22 +137,25 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     t_c = np.array([t for t, _ in commands], dtype=np.int64)
     vel = np.array([c.velocity_body for _, c in commands], dtype=float)
     status = np.array([c.status for _, c in commands], dtype=int)
+    # every number a command carries: velocity, V_d, error, reference, progress
+    cmd_numbers = np.array([[*c.velocity_body, c.desired_speed, *c.error, *c.reference, c.progress]
+                            for _, c in commands], dtype=float)
     cmd_before = t_c < cut_time_ns
     tc = t_c[cmd_before]
     rate = (len(tc) - 1) / ((tc[-1] - tc[0]) * 1e-9) if len(tc) > 2 else float("nan")
     intervals = np.diff(tc) * 1e-6 if len(tc) > 2 else np.array([float("nan")])
     seqs = np.array([c.seq for _, c in commands], dtype=np.int64)
     lost_commands = int(seqs[-1] - seqs[0] + 1 - len(seqs)) if len(seqs) else 0
-    # The stream ends with the last state recorded (the vehicle process may send one after the signal); its
-    # age passes the timeout after state_timeout_s: from then on every command must be a hover.
-    last_state_ns = int(t_s[-1])
-    hover_from = last_state_ns + int((state_timeout_s + 3.0 / target_rate_hz) * 1e9)
-    after = t_c >= hover_from
-    after_stream = after & (status != 5)  # the final "stopping" hover is a hover too, reported apart
+    # Hover after the cut, judged from the node's own stamps (no recorder receive times): a command computed
+    # from a state older than the timeout (command utime - state utime, both the machine's wall clock, so the
+    # delivery delay only adds to it) plus a period and a generous 0.1 s for that delay must be a hover with
+    # status 3. The final "stopping" hover (status 5) is a hover too, reported apart.
+    age_s = np.array([(c.utime - c.state_utime) * 1e-6 if c.state_seq >= 0 else -1.0 for _, c in commands])
+    after_stream = (age_s > state_timeout_s + 1.0 / target_rate_hz + 0.1) & (status != 5)
     hover_ok = bool(after_stream.any() and np.all(status[after_stream] == 3)
                     and np.all(vel[after_stream] == 0.0))
-    first_hover_ns = next((t for t, c in commands if t >= last_state_ns and c.status == 3), None)
-
+    last_seq = int(states[-1][1].seq)
+    first_hover = next((c for _, c in commands if c.status == 3 and c.state_seq == last_seq), None)
     soc = [b.soc for _, b in batteries if _ < cut_time_ns]
     energy = [b.energy_wh for _, b in batteries if _ < cut_time_ns]
     power = [b.power for _, b in batteries if _ < cut_time_ns]
@@ -176,12 +181,13 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
                                 "p99": float(np.nanpercentile(intervals, 99)),
                                 "max": float(np.nanmax(intervals))},
         "commands_lost": lost_commands,
-        "nan_in_commands": int(np.sum(~np.isfinite(vel))),
+        "nan_in_commands": int(np.sum(~np.isfinite(cmd_numbers))),
         "nan_in_states": int(np.sum(~state_finite)),
         "status_counts": {msgs.STATUS.get(int(s), str(s)): int(n) for s, n in zip(statuses, counts)},
         "hover_after_cut": hover_ok,
         "hover_commands_after_cut": int(after_stream.sum()),
-        "first_hover_after_cut_s": (first_hover_ns - last_state_ns) * 1e-9 if first_hover_ns else None,
+        # age of the last state when the node first said "stale" [s] (the node's stamps)
+        "first_hover_after_cut_s": (first_hover.utime - first_hover.state_utime) * 1e-6 if first_hover else None,
         "soc_start_percent": soc[0] if soc else None,
         "soc_end_percent": soc[-1] if soc else None,
         "consumed_soc_percent": (soc[0] - soc[-1]) if soc else None,
@@ -200,6 +206,25 @@ def _count_lcm_log(path: str) -> dict:
     return counts
 
 
+def _make_fresh_dir(out_dir: str) -> None:
+    """Creates out_dir exclusively (no check-then-create race): an existing empty directory is taken over
+    (rmdir succeeds only when it is empty), anything else existing there is refused, never overwritten."""
+    parent = os.path.dirname(os.path.abspath(out_dir))
+    os.makedirs(parent, exist_ok=True)
+    try:
+        os.mkdir(out_dir)
+        return
+    except FileExistsError:
+        pass
+    if not os.path.isdir(out_dir) or os.path.islink(out_dir):
+        raise FileExistsError(f"output path {out_dir!r} exists and is not a directory: refusing to overwrite it")
+    try:
+        os.rmdir(out_dir)
+    except OSError:
+        raise FileExistsError(f"output directory {out_dir!r} exists and is not empty: refusing to overwrite it") from None
+    os.mkdir(out_dir)
+
+
 def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state_rate: float = 100.0,
         out_dir: str = "quadpath-flight", hold_after_cut: float = 1.0, state_timeout: float = 0.2,
         start: Optional[list] = None, settle: float = 5.0, node_args: Optional[list] = None,
@@ -209,12 +234,10 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
 
     node_exe = find_executable("quadpath-node")
     sim_exe = find_executable("quadpath-sim-vehicle")
-    if os.path.exists(out_dir) and os.listdir(out_dir):
-        raise FileExistsError(f"output directory {out_dir!r} exists and is not empty: refusing to overwrite it")
     if use_netns and not in_private_netns():
         raise NetnsError("fly() must run inside a private network namespace (see quadpath.netns)")
     url = os.environ.get("LCM_DEFAULT_URL") or LOOPBACK_URL
-    os.makedirs(out_dir, exist_ok=True)
+    _make_fresh_dir(out_dir)
     files = {k: os.path.join(out_dir, v) for k, v in {
         "mcap": "flight.mcap", "lcmlog": "flight.lcmlog", "node_stats": "node_stats.json",
         "sim_stats": "sim_vehicle_stats.json", "node_log": "node.log", "sim_log": "sim_vehicle.log",
@@ -286,6 +309,8 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         "command rate within 1 % of target": fl["command_rate_error"] <= RATE_TOLERANCE,
         "no NaN in commands or states": fl["nan_in_commands"] == 0 and fl["nan_in_states"] == 0,
         "hover commands after the state stream was cut": fl["hover_after_cut"],
+        f"converged to the path (RMSE after {settle:g} s < {CONVERGED_RMSE_BOUND_M:.2f} m)":
+            bool(fl["rmse_converged_m"] < CONVERGED_RMSE_BOUND_M),
         "node loop allocated nothing": summary["node"]["loop_heap_allocations"] == 0,
         "lcm-logger wrote the flight": bool(summary.get("lcmlog_counts", {}).get("QUADPATH_COMMAND")),
     }
@@ -349,7 +374,11 @@ def main(argv: list[str] | None = None) -> int:
         if len(start) != 4 or not all(math.isfinite(v) for v in start):
             p.error(f"--start: expected X,Y,Z,YAW, got {a.start!r}")
     out = a.out or time.strftime("quadpath-flight-%Y%m%d-%H%M%S")
-    if os.path.exists(out) and os.listdir(out):
+    if os.path.lexists(out) and not os.path.isdir(out):
+        print(f"quadpath-fly: error: output path {out!r} exists and is not a directory: refusing to overwrite it",
+              file=sys.stderr)
+        return 2
+    if os.path.isdir(out) and os.listdir(out):
         print(f"quadpath-fly: error: output directory {out!r} exists and is not empty: refusing to overwrite it",
               file=sys.stderr)
         return 2

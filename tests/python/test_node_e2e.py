@@ -60,7 +60,9 @@ def test_hover_after_the_state_stream_is_cut(flight):
     fl = flight[0]["flight"]
     assert fl["hover_after_cut"]
     assert fl["hover_commands_after_cut"] >= 20
-    assert fl["first_hover_after_cut_s"] < 0.2 + 0.1  # state timeout + slack
+    # Age of the last state (the node's own stamps) when the first stale command was computed: past the
+    # 0.2 s timeout, and within a period of it plus a generous margin for a loaded machine.
+    assert 0.2 < fl["first_hover_after_cut_s"] < 0.2 + 0.3
 
 
 def test_energy_comes_from_the_battery_model(flight):
@@ -83,6 +85,16 @@ def test_both_recordings_hold_the_flight(flight):
     with open(summary["files"]["mcap"], "rb") as f:
         schemas = {s.name for s in make_reader(f).get_summary().schemas.values()}
     assert {"quadpath_msgs.vehicle_state_t", "quadpath_msgs.velocity_command_t"} <= schemas
+
+
+def test_out_naming_an_existing_file_is_a_one_line_error(tmp_path):
+    f = tmp_path / "precious.txt"
+    f.write_text("keep me")
+    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", "1", "--out", str(f)],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and str(f) in r.stderr and "Traceback" not in r.stderr
+    assert f.read_text() == "keep me"
 
 
 def test_refuses_to_overwrite_an_existing_flight(flight):
