@@ -59,6 +59,14 @@ enum CommandStatus : int8_t {
 constexpr int kMaxHandlesPerWake = 64;  // bounds the work a message flood can put between two cycles
 constexpr std::size_t kSourceCapacity = 256;
 
+bool all_finite(const quadpath_msgs::velocity_command_t& c) noexcept {
+  bool ok = std::isfinite(c.desired_speed) && std::isfinite(c.progress);
+  for (int i = 0; i < 4; ++i) {
+    ok = ok && std::isfinite(c.velocity_body[i]) && std::isfinite(c.error[i]) && std::isfinite(c.reference[i]);
+  }
+  return ok;
+}
+
 bool all_finite(const quadpath_msgs::vehicle_state_t& s) noexcept {
   bool ok = std::isfinite(s.yaw) && std::isfinite(s.yaw_rate);
   for (int i = 0; i < 3; ++i) {
@@ -91,10 +99,11 @@ quadpath_msgs::path_t path_message(const Path& path, const std::string& name) {
 
 class Node {
  public:
-  Node(const NodeOptions& options, Path path, lcm_t* lcm)
+  Node(const NodeOptions& options, Path path, lcm_t* lcm, int sig_fd)
       : o_(options),
         controller_(std::move(path), options.controller),
         lcm_(lcm),
+        sig_fd_(sig_fd),
         period_ns_(static_cast<int64_t>(std::llround(1e9 / options.rate_hz))),
         timeout_ns_(static_cast<int64_t>(std::llround(options.state_timeout_s * 1e9))),
         status_every_(std::max<int64_t>(1, std::llround(options.rate_hz / options.status_rate_hz))),
@@ -121,20 +130,21 @@ class Node {
       std::fprintf(stderr, "quadpath-node: error: cannot subscribe to '%s'\n", o_.state_channel.c_str());
       return 3;
     }
+    if (!o_.path_request_channel.empty()) {
+      request_subscription_ = lcm_subscribe(lcm_, o_.path_request_channel.c_str(), &Node::on_path_request, this);
+    }
     const int lcm_fd = lcm_get_fileno(lcm_);
-
-    sigset_t mask;
-    sigemptyset(&mask);
-    sigaddset(&mask, SIGINT);
-    sigaddset(&mask, SIGTERM);
-    sigprocmask(SIG_BLOCK, &mask, nullptr);
-    const int sig_fd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
+    const int sig_fd = sig_fd_;  // SIGINT/SIGTERM were blocked first thing in main()
     const int timer_fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-    if (sig_fd < 0 || timer_fd < 0) {
-      std::fprintf(stderr, "quadpath-node: error: signalfd/timerfd: %s\n", std::strerror(errno));
+    if (timer_fd < 0) {
+      std::fprintf(stderr, "quadpath-node: error: timerfd: %s\n", std::strerror(errno));
       return 3;
     }
     set_fine_timer_slack();
+    // Warm up (and publish the path once) before the first deadline is set: the warm-up may take up to
+    // 500 ms, which must not count as missed deadlines or jitter.
+    warm_up_lcm();
+    path_requested_ = false;
 
     start_ns_ = monotonic_ns() + period_ns_;  // first deadline one period from now
     // With --spin-us the timer fires that much before each deadline and the loop spins the rest of the
@@ -149,7 +159,6 @@ class Node {
     const int64_t max_cycles = o_.duration_s > 0.0 ? std::llround(o_.duration_s * o_.rate_hz) : -1;
 
     std::array<pollfd, 3> fds{{{timer_fd, POLLIN, 0}, {lcm_fd, POLLIN, 0}, {sig_fd, POLLIN, 0}}};
-    warm_up_lcm();
     const int64_t allocations_before = g_heap_allocations.load();
     g_count_allocations = true;  // from here on every malloc of this thread (liblcm's too) is counted
     bool stop = false;
@@ -160,6 +169,10 @@ class Node {
         break;
       }
       if (fds[1].revents & POLLIN) drain_lcm(lcm_fd);
+      if (path_requested_) {  // out of the cycle: a request is answered between deadlines
+        publish_path();
+        path_requested_ = false;
+      }
       if (fds[2].revents & POLLIN) {
         signalfd_siginfo info{};
         if (read(sig_fd, &info, sizeof(info)) > 0) stop_signal_ = static_cast<int>(info.ssi_signo);
@@ -184,25 +197,57 @@ class Node {
     publish_hover(kStopping);
     publish_status(kStopping);
     lcm_unsubscribe(lcm_, subscription_);
+    if (request_subscription_ != nullptr) lcm_unsubscribe(lcm_, request_subscription_);
     close(timer_fd);
-    close(sig_fd);
     report();
     return 0;
   }
 
  private:
-  /// liblcm 1.3's lcm_handle() takes a GLib GStaticRecMutex that allocates itself on first use: handle one
-  /// message on a private channel before the loop so that allocation happens here, not in the loop.
+  /// liblcm 1.3's lcm_handle() takes a GLib GStaticRecMutex that allocates itself on first use, so one
+  /// message must be handled before the loop. The node hears its own first message back instead of
+  /// inventing a channel: the path it publishes once at start (else its first status message, else, with
+  /// both disabled, the request channel): nothing appears on the bus that would not be there anyway.
   void warm_up_lcm() {
-    const std::string channel = "QUADPATH_NODE_WARMUP_" + std::to_string(getpid());
     bool got = false;
     auto handler = [](const lcm_recv_buf_t*, const char*, void* user) { *static_cast<bool*>(user) = true; };
+    std::string channel;
+    if (!o_.path_out_channel.empty()) {
+      channel = o_.path_out_channel;
+    } else if (!o_.status_channel.empty()) {
+      channel = o_.status_channel;
+    } else if (!o_.path_request_channel.empty()) {
+      channel = o_.path_request_channel;
+    }
+    if (channel.empty()) {
+      std::fprintf(stderr, "quadpath-node: warning: no path, status or request channel to warm liblcm up with: "
+                           "the loop's first lcm_handle() will allocate once\n");
+      return;
+    }
     lcm_subscription_t* sub = lcm_subscribe(lcm_, channel.c_str(), handler, &got);
-    const uint8_t byte = 0;
-    lcm_publish(lcm_, channel.c_str(), &byte, 1);
+    if (channel == o_.path_out_channel) {
+      publish_path();
+    } else if (channel == o_.status_channel) {
+      publish_status(kNoState);
+    } else {
+      const uint8_t byte = 0;  // a request for our own path: harmless to anyone listening
+      lcm_publish(lcm_, channel.c_str(), &byte, 1);
+    }
     const int64_t until = monotonic_ns() + 500000000LL;
     while (!got && monotonic_ns() < until) lcm_handle_timeout(lcm_, 50);
     lcm_unsubscribe(lcm_, sub);
+    if (!got) {
+      std::fprintf(stderr, "quadpath-node: warning: did not hear its own '%s' message within 0.5 s: the loop's "
+                           "first lcm_handle() may allocate once\n", channel.c_str());
+    }
+  }
+
+  void publish_path() noexcept {
+    if (!o_.path_out_channel.empty()) lcm_publish(lcm_, o_.path_out_channel.c_str(), path_buf_.data(), path_len_);
+  }
+
+  static void on_path_request(const lcm_recv_buf_t*, const char*, void* user) {
+    static_cast<Node*>(user)->path_requested_ = true;
   }
 
   static void on_state(const lcm_recv_buf_t* rbuf, const char*, void* user) {
@@ -252,6 +297,8 @@ class Node {
     }
   }
 
+  /// A `source` longer than kSourceCapacity - 1 characters is refused too (undecodable: hover, counted), so
+  /// the decoder never grows the preallocated string.
   /// The generated decoder throws std::length_error (allocating its message) on a string length <= 0 instead
   /// of returning -1; check it first. `source` is the last field of vehicle_state_t, so its int32 length
   /// sits at a fixed offset: the encoded size of an empty-source state minus 5 (length + NUL).
@@ -259,7 +306,8 @@ class Node {
     if (size < source_length_offset_ + 5) return false;
     const auto* b = static_cast<const uint8_t*>(data) + source_length_offset_;
     const int32_t len = static_cast<int32_t>((uint32_t{b[0]} << 24) | (uint32_t{b[1]} << 16) | (uint32_t{b[2]} << 8) | uint32_t{b[3]});
-    return len >= 1 && len <= size - source_length_offset_ - 4;
+    // Longer than the preallocated capacity: decoding would allocate in the loop, so it is refused.
+    return len >= 1 && len <= size - source_length_offset_ - 4 && len <= static_cast<int32_t>(kSourceCapacity);
   }
 
   /// What the newest input allows at time `now`: tracking, or one of the hover statuses.
@@ -281,10 +329,14 @@ class Node {
       const Status s = controller_.update(x, out_);
       update_.add(static_cast<double>(monotonic_ns() - t0) * 1e-3);
       status = s == Status::Tracking ? kTracking : s == Status::EndReached ? kEndReached : kInvalidState;
+      if (status != kInvalidState) fill_command(status);
+      if (status != kInvalidState && !all_finite(command_)) {  // last line of defence: never a NaN command
+        ++commands_nonfinite_;
+        status = kInvalidState;
+      }
       if (status == kInvalidState) {
         publish_hover(status);
       } else {
-        fill_command(status);
         publish_command();
       }
     } else {
@@ -316,10 +368,7 @@ class Node {
       // Triggered by states: the timer is the watchdog, publishing hover at the rate while input is missing.
       status = control_and_publish(wake);
     }
-    if (cycles_ % status_every_ == 0) {
-      publish_status(status);
-      if (!o_.path_out_channel.empty()) lcm_publish(lcm_, o_.path_out_channel.c_str(), path_buf_.data(), path_len_);
-    }
+    if (cycles_ % status_every_ == 0) publish_status(status);
   }
 
   void fill_command(int8_t status) noexcept {
@@ -350,7 +399,7 @@ class Node {
     command_.progress = controller_.progress();
     command_.index = 0;
     command_.status = status;
-    ++hover_cycles_;
+    if (status != kStopping) ++hover_cycles_;  // the final stopping hover is not a cycle
     publish_command();
   }
 
@@ -365,12 +414,14 @@ class Node {
     ++commands_sent_;
   }
 
-  /// Cycles run per second of deadlines elapsed [Hz]: below the target exactly when deadlines were missed.
-  [[nodiscard]] double achieved_rate() const noexcept {
+  /// Cycles run per second of deadlines elapsed [Hz]: below the target exactly when deadlines were missed
+  /// (nominal: counts deadlines, not clock time).
+  [[nodiscard]] double deadline_rate() const noexcept {
     const double span = static_cast<double>((expirations_ - 1) * period_ns_) * 1e-9;
     return span > 0.0 && cycles_ > 1 ? static_cast<double>(cycles_ - 1) / span : 0.0;
   }
-  /// Cycles per second between the first and the latest wake-up, as a clock on the wall sees them [Hz].
+  /// Cycles per second between the first and the latest wake-up, measured on the monotonic clock [Hz]:
+  /// the achieved rate reported as rate_hz.
   [[nodiscard]] double wake_rate() const noexcept {
     const double span = static_cast<double>(last_wake_ns_ - first_wake_ns_) * 1e-9;
     return span > 0.0 && cycles_ > 1 ? static_cast<double>(cycles_ - 1) / span : 0.0;
@@ -380,7 +431,7 @@ class Node {
     if (o_.status_channel.empty()) return;
     status_.utime = wall_utime();
     status_.target_rate_hz = o_.rate_hz;
-    status_.rate_hz = achieved_rate();
+    status_.rate_hz = wake_rate();
     status_.jitter_p50_us = jitter_.percentile(0.50);
     status_.jitter_p99_us = jitter_.percentile(0.99);
     status_.jitter_max_us = jitter_.max();
@@ -399,24 +450,25 @@ class Node {
 
   void report() const {
     const double elapsed = static_cast<double>(stop_ns_ - start_ns_) * 1e-9;
-    const double rate = achieved_rate();
+    const double rate = wake_rate();
     std::printf(
         "quadpath-node: stopped (%s) after %.3f s\n"
-        "  loop: %lld cycles at %.3f Hz (target %.3f Hz; %.3f Hz by wake-up times), overruns %lld\n"
+        "  loop: %lld cycles at %.3f Hz (target %.3f Hz; measured by wake-up times, %.3f Hz by deadlines served), overruns %lld\n"
         "  jitter (wake-up after deadline): p50 %.1f us, p99 %.1f us, max %.1f us\n"
         "  compute (wake-up to command sent): p50 %.1f us, p99 %.1f us, max %.1f us; controller update p50 %.1f us, p99 %.1f us\n"
         "  state-to-command (state received to command sent): p50 %.1f us, p99 %.1f us, max %.1f us\n"
         "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld dropped (gaps in seq)\n"
-        "  commands: %lld sent, %lld hover\n"
+        "  commands: %lld sent, %lld hover (besides the final stopping one), %lld non-finite replaced by hover\n"
         "  heap allocations inside the loop (malloc/new of the loop thread, liblcm included): %lld\n",
         stop_signal_ == SIGINT ? "SIGINT" : stop_signal_ == SIGTERM ? "SIGTERM" : "duration", elapsed,
-        static_cast<long long>(cycles_), rate, o_.rate_hz, wake_rate(), static_cast<long long>(overruns_), jitter_.percentile(0.5),
+        static_cast<long long>(cycles_), rate, o_.rate_hz, deadline_rate(), static_cast<long long>(overruns_), jitter_.percentile(0.5),
         jitter_.percentile(0.99), jitter_.max(), compute_.percentile(0.5), compute_.percentile(0.99), compute_.max(),
         update_.percentile(0.5), update_.percentile(0.99),
         state_to_command_.percentile(0.5), state_to_command_.percentile(0.99), state_to_command_.max(),
         static_cast<long long>(states_received_), static_cast<long long>(states_invalid_),
         static_cast<long long>(states_undecodable_), static_cast<long long>(states_lost_),
         static_cast<long long>(commands_sent_), static_cast<long long>(hover_cycles_),
+        static_cast<long long>(commands_nonfinite_),
         static_cast<long long>(loop_allocations_));
     std::fflush(stdout);
     if (!o_.stats_json.empty()) {
@@ -426,7 +478,7 @@ class Node {
          << "  \"elapsed_s\": " << elapsed << ",\n"
          << "  \"target_rate_hz\": " << o_.rate_hz << ",\n"
          << "  \"rate_hz\": " << rate << ",\n"
-         << "  \"wake_rate_hz\": " << wake_rate() << ",\n"
+         << "  \"deadline_rate_hz\": " << deadline_rate() << ",\n"
          << "  \"cycles\": " << cycles_ << ",\n"
          << "  \"overruns\": " << overruns_ << ",\n"
          << "  \"jitter_us\": {\"p50\": " << jitter_.percentile(0.5) << ", \"p99\": " << jitter_.percentile(0.99)
@@ -446,6 +498,7 @@ class Node {
          << "  \"states_lost\": " << states_lost_ << ",\n"
          << "  \"commands_sent\": " << commands_sent_ << ",\n"
          << "  \"hover_commands\": " << hover_cycles_ << ",\n"
+         << "  \"commands_nonfinite\": " << commands_nonfinite_ << ",\n"
          << "  \"loop_heap_allocations\": " << loop_allocations_ << "\n"
          << "}\n";
       if (!js) std::fprintf(stderr, "quadpath-node: warning: cannot write '%s'\n", o_.stats_json.c_str());
@@ -455,7 +508,10 @@ class Node {
   const NodeOptions& o_;
   PathFollowingController controller_;
   lcm_t* lcm_;
+  int sig_fd_;
   lcm_subscription_t* subscription_{nullptr};
+  lcm_subscription_t* request_subscription_{nullptr};
+  bool path_requested_{false};
   int64_t period_ns_;
   int64_t timeout_ns_;
   int64_t status_every_;
@@ -498,14 +554,16 @@ class Node {
   int64_t states_undecodable_{0};
   int64_t states_lost_{0};
   int64_t hover_cycles_{0};
+  int64_t commands_nonfinite_{0};
   int64_t commands_sent_{0};
   int64_t loop_allocations_{0};
   double last_state_age_s_{-1.0};
   int8_t last_status_{kNoState};
 };
 
-// Waits for one path_t on `channel` (before the loop: allocation is fine here).
-std::optional<Path> receive_path(lcm_t* lcm, const NodeOptions& o) {
+// Waits for one path_t on `channel` (before the loop: allocation is fine here). Watches the signalfd too:
+// SIGINT/SIGTERM while waiting returns nullopt with the signal in `signal_out`.
+std::optional<Path> receive_path(lcm_t* lcm, const NodeOptions& o, int sig_fd, int& signal_out) {
   struct Ctx {
     std::optional<Waypoints> waypoints;
     bool closed{false};
@@ -536,9 +594,20 @@ std::optional<Path> receive_path(lcm_t* lcm, const NodeOptions& o) {
   };
   lcm_subscription_t* sub = lcm_subscribe(lcm, o.path_channel.c_str(), handler, &ctx);
   const int64_t until = monotonic_ns() + static_cast<int64_t>(o.path_wait_s * 1e9);
+  std::array<pollfd, 2> fds{{{lcm_get_fileno(lcm), POLLIN, 0}, {sig_fd, POLLIN, 0}}};
   while (!ctx.waypoints && monotonic_ns() < until) {
     const int left_ms = static_cast<int>(std::max<int64_t>(1, (until - monotonic_ns()) / 1000000));
-    lcm_handle_timeout(lcm, std::min(left_ms, 100));
+    const int n = poll(fds.data(), fds.size(), std::min(left_ms, 100));
+    if (n < 0 && errno != EINTR) break;
+    if (n <= 0) continue;
+    if (fds[1].revents & POLLIN) {
+      signalfd_siginfo info{};
+      if (read(sig_fd, &info, sizeof(info)) > 0) signal_out = static_cast<int>(info.ssi_signo);
+      if (signal_out == 0) signal_out = SIGTERM;
+      lcm_unsubscribe(lcm, sub);
+      return std::nullopt;
+    }
+    if (fds[0].revents & POLLIN) lcm_handle(lcm);
   }
   lcm_unsubscribe(lcm, sub);
   if (!ctx.waypoints) {
@@ -554,6 +623,18 @@ std::optional<Path> receive_path(lcm_t* lcm, const NodeOptions& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGINT/SIGTERM are blocked first thing (every thread, liblcm's included, inherits the mask) and read
+  // from a signalfd: while the path loads or is awaited, and in the loop, a signal is an orderly stop.
+  sigset_t stop_mask;
+  sigemptyset(&stop_mask);
+  sigaddset(&stop_mask, SIGINT);
+  sigaddset(&stop_mask, SIGTERM);
+  sigprocmask(SIG_BLOCK, &stop_mask, nullptr);
+  const int sig_fd = signalfd(-1, &stop_mask, SFD_NONBLOCK | SFD_CLOEXEC);
+  if (sig_fd < 0) {
+    std::fprintf(stderr, "quadpath-node: error: signalfd: %s\n", std::strerror(errno));
+    return 3;
+  }
   NodeOptions options;
   try {
     const ParseResult r = parse_node_options(argc, argv, options);
@@ -601,10 +682,18 @@ int main(int argc, char** argv) {
   int code = 0;
   try {
     if (!path) {
-      path = receive_path(lcm, options);
+      int signo = 0;
+      path = receive_path(lcm, options, sig_fd, signo);
+      if (!path) {
+        std::fprintf(stderr, "quadpath-node: stopped (%s) while waiting for the path on '%s': nothing published\n",
+                     signo == SIGINT ? "SIGINT" : "SIGTERM", options.path_channel.c_str());
+        lcm_destroy(lcm);
+        close(sig_fd);
+        return 0;
+      }
       options.path_spec = "lcm:" + options.path_channel;
     }
-    Node node(options, std::move(*path), lcm);
+    Node node(options, std::move(*path), lcm, sig_fd);
     if (!options.quiet) {
       std::fprintf(stderr, "quadpath-node: path %s, %.1f Hz, state '%s' -> command '%s', LCM %s\n", options.path_spec.c_str(),
                    options.rate_hz, options.state_channel.c_str(), options.command_channel.c_str(),
@@ -616,5 +705,6 @@ int main(int argc, char** argv) {
     code = 2;
   }
   lcm_destroy(lcm);
+  close(sig_fd);
   return code;
 }

@@ -81,6 +81,7 @@ std::map<std::string, Option> option_table(NodeOptions& o) {
   t["command-channel"] = str(o.command_channel);
   t["status-channel"] = str(o.status_channel);
   t["path-out-channel"] = str(o.path_out_channel);
+  t["path-request-channel"] = str(o.path_request_channel);
   t["realtime"] = flag(o.realtime, "realtime");
   t["spin-us"] = num(o.spin_us, "spin-us");
   t["rt-priority"] = Option{true, [&o](const std::string& v) { o.rt_priority = static_cast<int>(parse_int(v, "--rt-priority")); }};
@@ -165,7 +166,7 @@ std::string node_help() {
        "                         the moment each valid state arrives, the timer publishing hover while input is missing\n"
        "  --state-timeout S      state older than this -> hover command (default 0.2)\n"
        "  --duration S           stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
-       "  --status-rate HZ       controller_status_t and path_t rate (default 1)\n"
+       "  --status-rate HZ       controller_status_t rate (default 1)\n"
        "  --realtime             SCHED_FIFO (--rt-priority, default 80) and mlockall when permitted\n"
        "  --cpu N                pin to CPU N\n"
        "  --spin-us US           wake US microseconds early and spin to each deadline (hides the kernel's\n"
@@ -174,6 +175,8 @@ std::string node_help() {
        "  --lcm-url URL          default $LCM_DEFAULT_URL, else liblcm's default\n"
        "  --state-channel CH --command-channel CH --status-channel CH --path-out-channel CH\n"
        "                         (defaults QUADPATH_STATE, QUADPATH_COMMAND, QUADPATH_STATUS, QUADPATH_PATH)\n"
+       "  --path-request-channel CH  any message here makes the node publish its path_t again (default\n"
+       "                         QUADPATH_PATH_REQUEST; the path is published once at start otherwise)\n"
        "other:\n"
        "  --config FILE          key = value lines with the option names above (flags override)\n"
        "  --stats-json FILE      write the timing statistics as JSON at exit\n"

@@ -24,7 +24,8 @@ struct NodeOptions {
   std::string state_channel{"QUADPATH_STATE"};   ///< --state-channel.
   std::string command_channel{"QUADPATH_COMMAND"};  ///< --command-channel.
   std::string status_channel{"QUADPATH_STATUS"};    ///< --status-channel ("" disables).
-  std::string path_out_channel{"QUADPATH_PATH"};    ///< --path-out-channel: the path in use, at the status rate ("" disables).
+  std::string path_out_channel{"QUADPATH_PATH"};    ///< --path-out-channel: the path in use, once at start and on request ("" disables).
+  std::string path_request_channel{"QUADPATH_PATH_REQUEST"};  ///< --path-request-channel: any message here -> path_t again ("" disables).
   double spin_us{0.0};                           ///< --spin-us: wake this early and spin to the deadline [us].
   bool realtime{false};                          ///< --realtime: SCHED_FIFO + mlockall when permitted.
   int rt_priority{80};                           ///< --rt-priority.

@@ -325,6 +325,13 @@ class SimVehicleLoop {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGINT/SIGTERM blocked first thing (liblcm's thread inherits the mask); the loop reads them from a
+  // signalfd, so a signal during start-up is an orderly stop too, never a kill by the default action.
+  sigset_t stop_mask;
+  sigemptyset(&stop_mask);
+  sigaddset(&stop_mask, SIGINT);
+  sigaddset(&stop_mask, SIGTERM);
+  sigprocmask(SIG_BLOCK, &stop_mask, nullptr);
   SimOptions o;
   SimulatedVehicleConfig config;
   try {

@@ -20,13 +20,13 @@ from quadpath.apps import find_executable
 from quadpath.msgs import controller_status_t, path_t, vehicle_state_t, velocity_command_t
 
 
-def state_msg(seq, pose, nan=False):
+def state_msg(seq, pose, nan=False, source="harness"):
     s = vehicle_state_t()
     s.utime = int(time.time() * 1e6)
     s.seq = seq
     s.position = [float("nan") if nan else pose[0], pose[1], pose[2]]
     s.yaw = pose[3]
-    s.source = "harness"
+    s.source = source
     return s.encode()
 
 
@@ -73,7 +73,7 @@ def main():
 
     def on_path(ch, data):
         p = path_t.decode(data)
-        paths.append({"n": p.num_points, "x": list(p.x[:5]), "y": list(p.y[:5]), "z": list(p.z[:5]),
+        paths.append({"phase": phase[0], "n": p.num_points, "x": list(p.x[:5]), "y": list(p.y[:5]), "z": list(p.z[:5]),
                       "closed": p.closed, "name": p.name})
 
     def on_any(ch, data):
@@ -118,6 +118,15 @@ def main():
             elif kind == "garbage":
                 pub.publish(state_ch, garbage(rng, k))
                 sent["garbage"] += 1
+            elif kind == "long_source":  # a well-formed state whose `source` string is longer than ph["length"]
+                pub.publish(state_ch, state_msg(seq, ph.get("pose", (8.1, 0.0, 1.0, math.pi / 2)),
+                                                source="s" * ph.get("length", 300)))
+                seq += 1
+                sent["long_source"] = sent.get("long_source", 0) + 1
+            elif kind == "request":  # one message on a channel (e.g. the node's path request channel)
+                if k == 0:
+                    pub.publish(ph["channel"], b"\x00")
+                    sent["requests"] = sent.get("requests", 0) + 1
             elif kind == "path":
                 p = path_t()
                 p.num_points = len(ph["points"])

@@ -323,3 +323,77 @@ def test_loop_probe_times_every_answer_of_a_state_triggered_node(private_netns, 
     assert p["matched"] >= 95                        # ~100 timed states, each answered once
     assert p["round_trip_us"]["count"] == p["matched"]
     assert 0 < p["round_trip_us"]["p50"] < 100000    # an answer, not a timeout
+
+
+# ---- review fixes ----
+
+def test_source_longer_than_the_reserved_capacity_is_refused_without_allocating(lcm_scenario):
+    # A well-formed state whose `source` would not fit the 256 bytes reserved for it: decoding it would grow
+    # the string (allocate in the loop), so the node refuses it as undecodable: hover, counted.
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.5, "pose": ON_PATH},
+                                   {"kind": "long_source", "duration": 0.5, "length": 300, "pose": ON_PATH},
+                                   {"kind": "states", "duration": 0.5, "pose": ON_PATH}]})
+    assert res["rc"] == 0, res["stderr"]
+    st = res["stats"]
+    assert st["states_undecodable"] == res["sent"]["long_source"] > 0
+    assert st["loop_heap_allocations"] == 0
+    last_good = res["phases"][0]["last_seq"]
+    bad = [c for c in computed_during(res, 1, skip=0.15) if c["state_seq"] == last_good]
+    assert len(bad) >= 10 and all(c["status"] == 2 and is_hover(c) for c in bad)
+    assert not [c for c in res["commands"] if c["status"] == 0 and
+                res["phases"][0]["last_seq"] < c["state_seq"] < res["phases"][2]["first_seq"]]
+
+
+def test_a_finite_state_that_overflows_the_controller_still_gives_no_nan_command(lcm_scenario):
+    # Finite but extreme: the controller stays finite here (measured: commands_nonfinite 0), so this guards
+    # the outcome, not the node's last-line finite check on the command, which no input found reaches.
+    huge = (1e308, -1e308, 1e308, 0.0)
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.5, "pose": huge}]})
+    assert res["rc"] == 0, res["stderr"]
+    cmds = answering(res, 0)
+    assert len(cmds) >= 10
+    for c in res["commands"]:
+        assert all(math.isfinite(v) for v in [*c["v"], *c["ref"], *c["err"], c["vd"], c["progress"]]), c
+    assert all(c["status"] in (0, 1) or (c["status"] == 2 and is_hover(c)) for c in cmds)
+
+
+def test_sigterm_while_waiting_for_the_path_is_an_orderly_stop(lcm_scenario):
+    res = lcm_scenario({"args": ["--path-channel", "NOPE", "--path-wait", "20"], "signal": "SIGTERM",
+                        "stats": False, "phases": [{"kind": "silence", "duration": 0.8}]})
+    assert res["rc"] == 0, (res["rc"], res["stderr"])
+    assert "stopped (SIGTERM) while waiting for the path on 'NOPE'" in res["stderr"]
+    assert res["commands"] == []
+
+
+def test_path_is_published_once_at_start_and_again_on_request(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE), "--status-rate", "10"], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 1.0, "pose": ON_PATH},
+                                   {"kind": "request", "channel": "QUADPATH_PATH_REQUEST", "duration": 0.5}]})
+    assert res["rc"] == 0, res["stderr"]
+    assert len(res["statuses"]) >= 8                       # status at 10 Hz...
+    # ...but the path once at start (heard when the harness next reads: before or in phase 0), once on request
+    assert len(res["paths"]) == 2 and res["paths"][0]["phase"] <= 0 and res["paths"][1]["phase"] == 1
+    assert res["stats"]["loop_heap_allocations"] == 0
+
+
+def test_nothing_but_the_node_s_own_channels_on_the_bus(lcm_scenario):
+    # The liblcm warm-up before the loop uses the node's own path message: no extra channel in any recording.
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.5, "pose": ON_PATH}]})
+    # (LCM_SELF_TEST is liblcm's own start-up self test of every udpm LCM instance, the harness's included)
+    assert set(res["channels_seen"]) - {"LCM_SELF_TEST"} == {"QUADPATH_STATE", "QUADPATH_COMMAND", "QUADPATH_STATUS",
+                                                             "QUADPATH_PATH"}
+    assert res["stats"]["loop_heap_allocations"] == 0
+
+
+def test_reported_rate_is_measured_and_hover_count_excludes_the_stop(lcm_scenario):
+    res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
+                        "phases": [{"kind": "silence", "duration": 1.0}]})
+    st = res["stats"]
+    # rate_hz from the wake-up times (cycles - 1 over first-to-last wake), deadline_rate_hz from deadlines
+    assert "deadline_rate_hz" in st and abs(st["rate_hz"] - RATE) / RATE < 0.05
+    assert st["rate_hz"] != st["deadline_rate_hz"]  # a measured figure is never exactly the nominal one
+    hovers = [c for c in res["commands"] if c["status"] != 5]
+    assert st["hover_commands"] == len(hovers) == st["commands_sent"] - 1

@@ -47,7 +47,8 @@ def test_vehicle_converges_to_the_ellipse(flight):
 def test_commands_at_the_target_rate_within_1_percent(flight):
     fl, node = flight[0]["flight"], flight[0]["node"]
     assert abs(fl["command_rate_hz"] - RATE_HZ) / RATE_HZ < 0.01  # from the recording's receive times
-    assert abs(node["rate_hz"] - RATE_HZ) / RATE_HZ < 0.01        # from the node's own deadlines
+    assert abs(node["rate_hz"] - RATE_HZ) / RATE_HZ < 0.01        # measured: the node's own wake-up times
+    assert abs(node["deadline_rate_hz"] - RATE_HZ) / RATE_HZ < 0.01  # deadlines served (< 1 % missed)
     assert fl["commands_lost"] == 0
 
 
