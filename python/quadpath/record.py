@@ -70,9 +70,10 @@ class McapLcmWriter:
         from . import msgs
 
         self.path = os.fspath(path)
-        if os.path.exists(self.path) and not overwrite:
-            raise RecordError(f"{self.path!r} exists: refusing to overwrite it (use --force)")
-        self._file = open(self.path, "wb")
+        try:  # exclusive create: no window between a check and the create
+            self._file = open(self.path, "wb" if overwrite else "xb")
+        except FileExistsError:
+            raise RecordError(f"{self.path!r} exists: refusing to overwrite it (use --force)") from None
         self._writer = Writer(self._file)
         self._writer.start(profile="", library=library)
         self._known = msgs.by_fingerprint()
@@ -106,12 +107,20 @@ class McapLcmWriter:
     def write(self, channel: str, data: bytes, log_time_ns: int) -> None:
         """Adds one LCM message received on `channel` at `log_time_ns` [ns since the epoch]."""
         data = bytes(data)
-        cid = self._channel_id(channel, data[:8])
+        fingerprint = data[:8]
+        cid = self._channel_id(channel, fingerprint)
         seq = self._seq.get(cid, 0)
         self._seq[cid] = seq + 1
         self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=data,
-                                 publish_time=_utime_ns(data) or log_time_ns, sequence=seq)
+                                 publish_time=self._publish_time(fingerprint, data, log_time_ns), sequence=seq)
         self.counts[channel] = self.counts.get(channel, 0) + 1
+
+    def _publish_time(self, fingerprint: bytes, data: bytes, log_time_ns: int) -> int:
+        # Only quadpath's own types are known to start with `int64_t utime`; any other type's first bytes
+        # mean something else, so its publish time is the receive time.
+        if fingerprint in self._known:
+            return _utime_ns(data) or log_time_ns
+        return log_time_ns
 
     def close(self) -> None:
         if self._file is not None:
@@ -178,6 +187,50 @@ class _Stop:
         self.flag = True
 
 
+def _open_outputs(output: Optional[str], lcm_log: Optional[str], overwrite: bool):
+    """Creates both outputs (exclusively unless `overwrite`); on any failure removes what it created and
+    raises an error naming the path, so no partial output is ever left behind."""
+    import lcm
+
+    created: list[str] = []
+    mcap_writer = event_log = None
+    current = None
+    try:
+        if output is not None:
+            current = output
+            mcap_writer = McapLcmWriter(output, overwrite=overwrite)
+            created.append(output)
+        if lcm_log is not None:
+            current = lcm_log
+            if not overwrite:
+                try:
+                    open(lcm_log, "xb").close()  # exclusive create; the EventLog then writes into our file
+                except FileExistsError:
+                    raise RecordError(f"{lcm_log!r} exists: refusing to overwrite it (use --force)") from None
+                created.append(lcm_log)
+            try:
+                event_log = lcm.EventLog(lcm_log, "w", overwrite=True)
+            except Exception as exc:  # the lcm wheel raises IOError/ValueError with no path in it
+                raise OSError(f"cannot create LCM log {lcm_log!r}: {exc}") from None
+            if lcm_log not in created:
+                created.append(lcm_log)
+    except BaseException as exc:
+        if mcap_writer is not None:
+            try:
+                mcap_writer.close()
+            except Exception:
+                pass
+        for p in created:
+            try:
+                os.remove(p)
+            except OSError:
+                pass
+        if isinstance(exc, OSError) and not isinstance(exc, RecordError) and current and current not in str(exc):
+            raise OSError(f"cannot create {current!r}: {exc}") from None
+        raise
+    return mcap_writer, event_log
+
+
 def record(output: Optional[str], lcm_log: Optional[str], channels: str = ".*", duration: float = 0.0,
            url: Optional[str] = None, overwrite: bool = False, ready_file: Optional[str] = None) -> dict:
     """Records live LCM traffic until SIGINT/SIGTERM or `duration` [s]; returns counts per channel."""
@@ -185,16 +238,12 @@ def record(output: Optional[str], lcm_log: Optional[str], channels: str = ".*", 
 
     if output is None and lcm_log is None:
         raise RecordError("nothing to write: give an MCAP output and/or --lcm-log")
-    for p in (output, lcm_log):
-        if p is not None and os.path.exists(p) and not overwrite:
-            raise RecordError(f"{p!r} exists: refusing to overwrite it (use --force)")
     url = url or os.environ.get("LCM_DEFAULT_URL") or None
     try:
         lc = lcm.LCM(url) if url else lcm.LCM()
     except Exception as exc:
         raise OSError(f"cannot open LCM at {url or '(default)'}: {exc}") from None
-    mcap_writer = McapLcmWriter(output, overwrite=overwrite) if output else None
-    event_log = lcm.EventLog(lcm_log, "w", overwrite=overwrite) if lcm_log else None
+    mcap_writer, event_log = _open_outputs(output, lcm_log, overwrite)
     counts: dict[str, int] = {}
 
     def on_message(channel, data):

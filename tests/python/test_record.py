@@ -130,3 +130,34 @@ def test_live_recording_of_real_lcm_traffic(private_netns, tmp_path):
     for path in (mcap_out, log_out):
         got = [m.decode().seq for m in iter_log(path)]
         assert got == list(range(50))
+
+
+def test_unwritable_lcm_log_leaves_no_partial_mcap_and_names_the_path(tmp_path, capsys):
+    out = tmp_path / "f.mcap"
+    bad = tmp_path / "no-such-dir" / "f.lcmlog"
+    rc = main([str(out), "--lcm-log", str(bad), "--lcm-url", "memq://", "--duration", "0.1"])
+    assert rc == 3
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and str(bad) in err
+    assert not out.exists()  # the MCAP opened first was removed again
+
+
+def test_existing_lcm_log_is_refused_and_nothing_else_is_created(tmp_path, capsys):
+    out = tmp_path / "f.mcap"
+    log = tmp_path / "f.lcmlog"
+    log.write_bytes(b"precious")
+    rc = main([str(out), "--lcm-log", str(log), "--lcm-url", "memq://", "--duration", "0.1"])
+    assert rc == 2 and "refusing to overwrite" in capsys.readouterr().err
+    assert log.read_bytes() == b"precious" and not out.exists()
+
+
+def test_publish_time_comes_from_utime_only_for_quadpath_types(tmp_path):
+    out = tmp_path / "f.mcap"
+    foreign = bytes.fromhex("3e377b4cebc593a4") + (1_700_000_000_000_000).to_bytes(8, "big") + b"\x00" * 8
+    with McapLcmWriter(out) as w:
+        w.write("QUADPATH_STATE", a_state(0), 5_000)
+        w.write("JOINT_TEST", foreign, 6_000)
+    with open(out, "rb") as f:
+        got = {c.topic: m for _, c, m in make_reader(f).iter_messages()}
+    assert got["QUADPATH_STATE"].publish_time == 1_700_000_000_000_000 * 1000  # the state's utime
+    assert got["JOINT_TEST"].publish_time == 6_000  # an unknown type's bytes 8..16 are not a utime
