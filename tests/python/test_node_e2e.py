@@ -103,3 +103,16 @@ def test_refuses_to_overwrite_an_existing_flight(flight):
     r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", "1", "--out", str(out)],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "refusing to overwrite" in r.stderr
+
+
+def test_a_flight_that_never_converges_fails_its_check(private_netns, tmp_path):  # noqa: F811
+    # Started 30 m from the path and flown for 6 s at V_d <= 2 m/s, the vehicle cannot be on the ellipse by
+    # the end: quadpath-fly must say so (exit 1, the convergence check FAILED), not exit 0.
+    out = tmp_path / "far"
+    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", "6", "--settle", "1",
+                        "--start", "30,30,1,0", "--out", str(out), "--json"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 1, r.stderr
+    checks = json.loads(r.stdout)["checks"]
+    failed = [k for k, ok in checks.items() if not ok]
+    assert failed == ["converged to the path (RMSE after 1 s < 0.30 m)"], checks
