@@ -1,0 +1,162 @@
+"""One streaming pass over a log: decode only the channels that map to signals, collect arrays.
+
+Channels with no mapping are counted (for the summary) but never decoded. A channel whose decoder
+cannot be built, or whose messages fail to decode, is skipped with a note; the rest goes on.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+from .decoders import make_decoder
+from .errors import DecodeError
+from .lcmtypes import LcmTypeRegistry
+from .readers import Channel, LogFile
+from .signals import (PATH_TYPES, MappingSpec, ReferencePathMsg, SignalGroup, known_mapping,
+                      normalize_type, path_from_message)
+
+_MAX_DECODE_FAILURES = 20  # consecutive failures before a channel is given up
+
+
+@dataclass
+class Extraction:
+    log: LogFile
+    groups: list[SignalGroup] = field(default_factory=list)
+    path: ReferencePathMsg | None = None
+    notes: list[str] = field(default_factory=list)
+    message_count: int = 0
+    channel_signals: dict = field(default_factory=dict)  # channel key -> [signals]
+
+
+class _ChannelState:
+    __slots__ = ("decode", "group", "is_path", "fails", "ok", "fast")
+
+    def __init__(self):
+        self.decode = None
+        self.group: SignalGroup | None = None
+        self.is_path = False
+        self.fails = 0
+        self.ok = 0
+        self.fast = None
+
+
+def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
+            lcm_registry: LcmTypeRegistry | None = None,
+            progress: Callable[[int, int], None] | None = None,
+            fast: bool = True) -> Extraction:
+    """Reads ``log`` once and returns the mapped signals. ``progress(bytes_read, size)`` is called now and then."""
+    mapping = mapping or []
+    if lcm_registry is None:
+        lcm_registry = LcmTypeRegistry()
+        lcm_registry.add_quadpath_types()
+    by_topic: dict[str, list[MappingSpec]] = {}
+    for spec in mapping:
+        by_topic.setdefault(spec.topic, []).append(spec)
+    out = Extraction(log=log)
+    states: dict[object, _ChannelState | None] = {}
+    n = 0
+    for ch, t, data in log.messages():
+        n += 1
+        st = states.get(ch.key, 0)
+        if st == 0:
+            st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
+        if st is None:
+            continue
+        if progress is not None and n & 4095 == 0:
+            progress(log.bytes_read, log.size)
+        if st.fast is not None:
+            st.fast.add(t, data)
+            continue
+        try:
+            msg = st.decode(data)
+        except Exception as e:
+            st.fails += 1
+            if st.ok == 0 and st.fails >= _MAX_DECODE_FAILURES:
+                out.notes.append(f"channel {ch.topic!r}: skipped, {st.fails} messages failed to decode "
+                                 f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})")
+                states[ch.key] = None
+            continue
+        st.ok += 1
+        if st.is_path:
+            p = path_from_message(ch.type_name, msg)
+            if p is not None and len(p.points) >= 2:
+                p.topic = ch.topic
+                out.path = p
+        else:
+            st.group.add(t, msg)
+    for key, st in states.items():
+        if st is None or st == 0:
+            continue
+        if st.fast is not None:
+            st.fast.flush()
+            st.ok += st.fast.count
+            st.fails += st.fast.failed
+        ch = log.channels.get(key)
+        topic = ch.topic if ch else str(key)
+        if st.fails and st.ok:
+            out.notes.append(f"channel {topic!r}: {st.fails} of {st.fails + st.ok} messages undecodable, skipped")
+        elif st.fails and not st.ok:
+            out.notes.append(f"channel {topic!r}: no message decoded ({st.fails} failed)")
+        if st.group is not None and st.group.errors:
+            out.notes.append(f"channel {topic!r}: {st.group.errors} messages lacked a mapped field "
+                             f"({st.group.first_error})")
+    if progress is not None:
+        progress(log.size, log.size)
+    out.message_count = n
+    out.notes = list(dict.fromkeys(out.notes))
+    return out
+
+
+def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool) -> _ChannelState | None:
+    user = by_topic.get(ch.topic, [])
+    ch_type = normalize_type(ch.type_name)
+    auto = known_mapping(ch.type_name, ch.topic) if ch.type_name else None
+    is_path = ch_type in PATH_TYPES
+    if ch.encoding == "lcm" and not ch.type_name:
+        # The LCM type is only known after the fingerprint lookup, done by building the decoder.
+        try:
+            dec = make_decoder(log, ch, registry)
+        except DecodeError as e:
+            out.notes.append(f"{e} (skipped)")
+            return None
+        ch_type = normalize_type(ch.type_name)
+        auto = known_mapping(ch.type_name, ch.topic)
+        is_path = ch_type in PATH_TYPES
+    else:
+        dec = None
+    if not user and auto is None and not is_path:
+        return None
+    st = _ChannelState()
+    st.is_path = is_path and not user
+    if not st.is_path:
+        names, getters = [], []
+        user_names = {s.signal for s in user}
+        for s in user:
+            names.append(s.signal)
+            getters.append(s.getter())
+        for name, g in auto or []:
+            if name not in user_names:
+                names.append(name)
+                getters.append(g)
+        st.group = SignalGroup(ch.topic, ch.type_name, names, getters, user=bool(user))
+        out.groups.append(st.group)
+        out.channel_signals[ch.key] = names
+        if fast and not user:
+            from .fastdecode import make_fast_collector
+
+            st.fast = make_fast_collector(ch, st.group)
+            if st.fast is not None:
+                return st
+    else:
+        out.channel_signals[ch.key] = ["reference path"]
+    if dec is None:
+        try:
+            dec = make_decoder(log, ch, registry)
+        except DecodeError as e:
+            out.notes.append(f"{e} (skipped)")
+            if st.group is not None:
+                out.groups.remove(st.group)
+            out.channel_signals.pop(ch.key, None)
+            return None
+    st.decode = dec
+    return st

@@ -1,0 +1,5 @@
+"""Vectorised decoders for the common fixed-layout messages (filled in later)."""
+
+
+def make_fast_collector(channel, group):
+    return None

@@ -1,0 +1,205 @@
+"""From extracted signal groups to one flight: a common time base, the position used for the
+metrics (logged or reconstructed, Section V), yaw, speed, airborne mask and electrical series.
+
+Which group gives a signal: a user mapping first, then the recognised types in the order of
+:data:`TYPE_PRIORITY`, then the channel with most samples. The chosen topic is recorded in
+``Flight.sources`` so the output can say where each number came from.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import NoSignalError
+from .extract import Extraction
+from .reconstruction import dead_reckon, drift, unwrap_interp
+from .signals import ReferencePathMsg, SignalGroup, normalize_type
+
+TYPE_PRIORITY = [
+    "quadpath_msgs.vehicle_state_t", "ardrone_autonomy/Navdata", "nav_msgs/Odometry",
+    "geometry_msgs/PoseStamped", "geometry_msgs/TwistStamped", "geometry_msgs/Twist", "sensor_msgs/Imu",
+    "quadpath_msgs.battery_state_t", "sensor_msgs/BatteryState", "quadpath_msgs.velocity_command_t",
+]
+
+
+@dataclass
+class FlightOptions:
+    """How to turn signals into a flight."""
+
+    yaw_sign: float = 1.0  #: +1 REP-103 (counter-clockwise positive), -1 flips the logged yaw
+    position: str = "auto"  #: auto (logged if present, else reconstructed) | logged | reconstructed
+    airborne_altitude: float = 0.2  #: altitude above which the vehicle counts as airborne [m] (no flying flag)
+
+    def __post_init__(self):
+        if self.yaw_sign not in (1.0, -1.0, 1, -1):
+            raise ValueError(f"yaw_sign must be +1 or -1, got {self.yaw_sign!r}")
+        if self.position not in ("auto", "logged", "reconstructed"):
+            raise ValueError(f"position must be auto, logged or reconstructed, got {self.position!r}")
+
+
+@dataclass
+class Flight:
+    t0_ns: int
+    t: np.ndarray                      #: time of the position samples since the log start [s]
+    position: np.ndarray               #: (N, 3) positions used for the metrics [m]
+    position_source: str
+    airborne: np.ndarray               #: (N,) bool
+    airborne_source: str
+    speed: np.ndarray                  #: (N,) speed [m/s]
+    yaw: np.ndarray | None = None
+    reconstructed: np.ndarray | None = None
+    logged_t: np.ndarray | None = None
+    logged: np.ndarray | None = None
+    drift: dict = field(default_factory=dict)
+    electrical: dict = field(default_factory=dict)   #: signal -> (t [s], values)
+    desired_speed: tuple | None = None               #: (t [s], V_d [m/s])
+    sources: dict = field(default_factory=dict)      #: signal -> topic
+    path: ReferencePathMsg | None = None
+    notes: list = field(default_factory=list)
+
+
+def _rank(g: SignalGroup) -> tuple:
+    t = normalize_type(g.type_name)
+    pri = TYPE_PRIORITY.index(t) if t in TYPE_PRIORITY else len(TYPE_PRIORITY)
+    return (0 if g.user else 1, pri, -len(g))
+
+
+def _best(groups, *names) -> tuple[SignalGroup, np.ndarray, dict] | None:
+    for g in sorted(groups, key=_rank):
+        if all(n in g.names for n in names) and len(g):
+            t, cols = g.arrays()
+            if all(np.any(np.isfinite(cols[n])) for n in names):
+                return g, t, cols
+    return None
+
+
+def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
+    """Builds the flight; raises NoSignalError when nothing gives a position or velocity."""
+    opt = options or FlightOptions()
+    groups = [g for g in ex.groups if len(g)]
+    starts = [c.first_ns for c in ex.log.channels.values() if c.first_ns is not None]
+    t0 = min(starts) if starts else 0
+    vel = _best(groups, "vx", "vy")
+    pos = _best(groups, "x", "y")
+    if vel is None and pos is None:
+        found = sorted({n for g in groups for n in g.names})
+        raise NoSignalError(
+            "no usable position or velocity signal (need body velocities vx, vy with a yaw, or a position x, y)"
+            + (f"; found only: {', '.join(found)}" if found else "; no recognised message type")
+            + ". Map one with --signal, e.g. --signal vx=/topic:field@mm/s")
+    sources: dict[str, str] = {}
+    notes: list[str] = []
+    logged_t = logged = None
+    if pos is not None:
+        g, t, cols = pos
+        logged_t = (t - t0) * 1e-9
+        z = cols["z"] if "z" in cols else np.zeros(len(t))
+        logged = np.column_stack([cols["x"], cols["y"], np.nan_to_num(z)])
+        sources["position"] = g.topic
+    reconstructed = yaw_rec = None
+    t_rec = None
+    if vel is not None:
+        g, t, cols = vel
+        t_rec = (t - t0) * 1e-9
+        if "yaw" in cols and np.any(np.isfinite(cols["yaw"])):
+            yaw = cols["yaw"]
+            sources["yaw"] = g.topic
+        else:
+            yg = _best(groups, "yaw")
+            if yg is None:
+                yaw = None
+                notes.append(f"velocities on {g.topic!r} but no yaw anywhere: cannot rotate them to the world "
+                             "frame (Section V); map one with --signal yaw=TOPIC:FIELD")
+            else:
+                yaw = unwrap_interp(t_rec, (yg[1] - t0) * 1e-9, yg[2]["yaw"])
+                sources["yaw"] = yg[0].topic
+        if yaw is not None:
+            alt = _best(groups, "altitude")
+            altitude = None
+            if alt is not None:
+                altitude = np.interp(t_rec, (alt[1] - t0) * 1e-9, alt[2]["altitude"])
+                sources["altitude"] = alt[0].topic
+            vz = cols.get("vz")
+            start = (0.0, 0.0, 0.0)
+            if logged is not None and len(logged):
+                start = tuple(np.array([np.interp(t_rec[0], logged_t, logged[:, k]) for k in range(3)]))
+            reconstructed = dead_reckon(t_rec, cols["vx"], cols["vy"], yaw, vz=vz, altitude=altitude,
+                                        yaw_sign=opt.yaw_sign, start=start)
+            yaw_rec = yaw
+            sources["velocity"] = g.topic
+    use_logged = logged is not None and (opt.position == "logged" or
+                                         (opt.position == "auto") or reconstructed is None)
+    if opt.position == "reconstructed" and reconstructed is None:
+        raise NoSignalError("--position reconstructed needs body velocities and a yaw, which the log lacks")
+    if opt.position == "logged" and logged is None:
+        raise NoSignalError("--position logged needs a logged position (x, y), which the log lacks")
+    if opt.position == "reconstructed":
+        use_logged = False
+    if use_logged:
+        t_used, p_used = logged_t, logged
+        psrc = f"logged ({sources['position']})"
+    elif reconstructed is not None:
+        t_used, p_used = t_rec, reconstructed
+        psrc = f"reconstructed, Section V ({sources['velocity']}, yaw {sources.get('yaw')})"
+    else:
+        raise NoSignalError("; ".join(notes) or "no usable position")
+    # speed: from the velocity signals when on the same time base, else from the positions
+    if vel is not None and not use_logged:
+        c = vel[2]
+        vz = np.nan_to_num(c["vz"]) if "vz" in c else 0.0
+        speed = np.sqrt(np.nan_to_num(c["vx"]) ** 2 + np.nan_to_num(c["vy"]) ** 2 + vz ** 2)
+    else:
+        speed = _speed_from_positions(t_used, p_used)
+    airborne, asrc = _airborne(groups, t0, t_used, p_used, sources, opt)
+    d = drift(t_rec, reconstructed, logged_t, logged) if (reconstructed is not None and logged is not None) else {}
+    electrical = {}
+    for name in ("current", "voltage", "soc", "power", "energy_wh", "charge_mah"):
+        b = _best(groups, name)
+        if b is not None:
+            ok = np.isfinite(b[2][name])
+            if np.count_nonzero(ok) >= 2:
+                electrical[name] = ((b[1][ok] - t0) * 1e-9, b[2][name][ok])
+                sources[name] = b[0].topic
+    vd = _best(groups, "desired_speed")
+    desired = None
+    if vd is not None:
+        desired = ((vd[1] - t0) * 1e-9, vd[2]["desired_speed"])
+        sources["desired_speed"] = vd[0].topic
+    if yaw_rec is not None and use_logged and reconstructed is not None:
+        yaw_out = np.interp(t_used, t_rec, np.unwrap(yaw_rec))
+    elif yaw_rec is not None and not use_logged:
+        yaw_out = yaw_rec
+    else:
+        yg = _best(groups, "yaw")
+        yaw_out = unwrap_interp(t_used, (yg[1] - t0) * 1e-9, yg[2]["yaw"]) if yg else None
+    return Flight(t0_ns=t0, t=t_used, position=p_used, position_source=psrc, airborne=airborne,
+                  airborne_source=asrc, speed=speed, yaw=yaw_out, reconstructed=reconstructed,
+                  logged_t=logged_t, logged=logged, drift=d, electrical=electrical, desired_speed=desired,
+                  sources=sources, path=ex.path, notes=notes)
+
+
+def _speed_from_positions(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+    if len(t) < 2:
+        return np.zeros(len(t))
+    dt = np.diff(t)
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    v = np.divide(step, dt, out=np.zeros_like(step), where=dt > 0)
+    return np.concatenate([[v[0]], v])
+
+
+def _airborne(groups, t0, t, p, sources, opt: FlightOptions):
+    fl = _best(groups, "flying")
+    if fl is not None:
+        ft = (fl[1] - t0) * 1e-9
+        idx = np.clip(np.searchsorted(ft, t, side="right") - 1, 0, len(ft) - 1)
+        sources["flying"] = fl[0].topic
+        return fl[2]["flying"][idx] > 0.5, f"flying state ({fl[0].topic})"
+    alt = _best(groups, "altitude")
+    if alt is not None:
+        a = np.interp(t, (alt[1] - t0) * 1e-9, alt[2]["altitude"])
+        return a > opt.airborne_altitude, f"altitude > {opt.airborne_altitude:g} m ({alt[0].topic})"
+    z = p[:, 2]
+    if np.any(z > opt.airborne_altitude) and np.any(z <= opt.airborne_altitude):
+        return z > opt.airborne_altitude, f"z > {opt.airborne_altitude:g} m"
+    return np.ones(len(t), dtype=bool), "whole log (no flying state or altitude)"

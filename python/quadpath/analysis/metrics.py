@@ -1,0 +1,93 @@
+"""Per-flight metrics, the paper's Tables I-IV columns: pure functions of the flight's arrays.
+
+- duration: log span [s]; airborne time [s]: sum of the sample intervals that start airborne.
+- TD (travelled distance) [m]: sum of |p[i+1] - p[i]| over airborne intervals (3-D).
+- mean speed [m/s] = TD / airborne time (Table I's "Mean Speed").
+- RMSE [m] = sqrt(mean(d_i^2)) and max error [m] = max d_i, with d_i the minimum distance from each
+  airborne position to the reference path P (eq. (3)'s x_r, from ``quadpath.closest_points``).
+- V_d: the logged desired speed while airborne: a number when constant, "profile" when it varies.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .flight import Flight
+
+#: V_d varying more than this (max - min) is reported as a speed profile [m/s].
+VD_CONSTANT_TOL = 0.05
+
+
+def airborne_intervals(t: np.ndarray, airborne: np.ndarray) -> np.ndarray:
+    """Mask of the intervals [t_i, t_i+1] that count as airborne (both ends airborne)."""
+    if len(t) < 2:
+        return np.zeros(0, dtype=bool)
+    return airborne[:-1] & airborne[1:]
+
+
+def travelled_distance(position: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """TD: sum of the 3-D steps between consecutive positions (only masked intervals) [m]."""
+    if len(position) < 2:
+        return 0.0
+    step = np.linalg.norm(np.diff(position, axis=0), axis=1)
+    step = np.where(np.isfinite(step), step, 0.0)
+    return float(step[mask].sum() if mask is not None else step.sum())
+
+
+def path_errors(path, position: np.ndarray) -> np.ndarray:
+    """Minimum distance of each position (M, 3) to the path P [m] (NaN rows give NaN)."""
+    import quadpath
+
+    if len(position) == 0:
+        return np.zeros(0)
+    r = quadpath.closest_points(path, np.ascontiguousarray(position, dtype=float))
+    return np.asarray(r["distance"], dtype=float)
+
+
+def rmse(distances: np.ndarray) -> float:
+    d = distances[np.isfinite(distances)]
+    return float(np.sqrt(np.mean(d * d))) if len(d) else float("nan")
+
+
+def desired_speed_label(flight: Flight) -> tuple[str, float | None]:
+    """(label, value): "1.50" for a constant V_d, "profile" for a varying one, "-" when not logged."""
+    if flight.desired_speed is None:
+        return "-", None
+    t, v = flight.desired_speed
+    ok = np.isfinite(v)
+    if flight.t.size and np.any(flight.airborne):
+        ta = flight.t[flight.airborne]
+        ok &= (t >= ta[0]) & (t <= ta[-1])
+    v = v[ok]
+    if len(v) == 0:
+        return "-", None
+    if v.max() - v.min() > VD_CONSTANT_TOL:
+        return "profile", float(np.mean(v))
+    return f"{np.median(v):.2f}", float(np.median(v))
+
+
+def flight_metrics(flight: Flight, path=None) -> dict:
+    """The metrics of one flight; ``path`` is a quadpath.Path (RMSE/max error are NaN without one)."""
+    t, p = flight.t, flight.position
+    mask = airborne_intervals(t, flight.airborne)
+    dt = np.diff(t) if len(t) > 1 else np.zeros(0)
+    airborne_s = float(dt[mask].sum()) if len(dt) else 0.0
+    td = travelled_distance(p, mask)
+    out = {
+        "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+        "airborne_s": airborne_s,
+        "distance_m": td,
+        "mean_speed_mps": td / airborne_s if airborne_s > 0 else float("nan"),
+        "max_speed_mps": float(np.nanmax(flight.speed[flight.airborne])) if np.any(flight.airborne) else float("nan"),
+        "rmse_m": float("nan"),
+        "max_error_m": float("nan"),
+        "samples": int(len(t)),
+    }
+    label, value = desired_speed_label(flight)
+    out["vd"] = label
+    out["vd_mean_mps"] = value
+    if path is not None and np.any(flight.airborne):
+        d = path_errors(path, p[flight.airborne])
+        out["rmse_m"] = rmse(d)
+        out["max_error_m"] = float(np.nanmax(d)) if np.any(np.isfinite(d)) else float("nan")
+        out["_errors"] = d
+    return out

@@ -1,0 +1,86 @@
+"""Dead reckoning, Section V of the paper: position from the body velocities rotated by the yaw.
+
+The body (yaw) frame velocities (v_ax, v_ay) are rotated into the world frame with J of eq. (1),
+
+    x_dot = cos(psi) v_ax - sin(psi) v_ay,   y_dot = sin(psi) v_ax + cos(psi) v_ay,
+
+and integrated with the **trapezoidal rule** on the samples' own (possibly irregular) times:
+``x[i+1] = x[i] + (x_dot[i] + x_dot[i+1]) / 2 * (t[i+1] - t[i])``. Its error is O(dt^2) per unit time
+for smooth motion (tested against analytic circles and straight lines). z comes from an altitude
+signal when there is one (interpolated, as the paper takes z from the onboard sensors), else from the
+same trapezoidal integral of v_z. ``yaw_sign = -1`` flips the yaw (some AR.Drone driver versions
+report rotZ clockwise-positive; REP-103 is counter-clockwise-positive, the default +1).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def unwrap_interp(t_new: np.ndarray, t: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Interpolates an angle [rad] without jumping at +-pi (unwrap, interpolate)."""
+    ok = np.isfinite(angle)
+    if not np.any(ok):
+        return np.full(len(t_new), np.nan)
+    return np.interp(t_new, t[ok], np.unwrap(angle[ok]))
+
+
+def world_velocity(vx_body: np.ndarray, vy_body: np.ndarray, yaw: np.ndarray,
+                   yaw_sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Body (yaw) frame velocity rotated into the world frame by J(psi) of eq. (1) [m/s]."""
+    psi = yaw_sign * yaw
+    c, s = np.cos(psi), np.sin(psi)
+    return c * vx_body - s * vy_body, s * vx_body + c * vy_body
+
+
+def cumulative_trapezoid(t: np.ndarray, v: np.ndarray, initial: float = 0.0) -> np.ndarray:
+    """Running trapezoidal integral of samples v(t), starting at ``initial``."""
+    out = np.empty(len(v))
+    if len(v) == 0:
+        return out
+    out[0] = initial
+    if len(v) > 1:
+        np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t), out=out[1:])
+        out[1:] += initial
+    return out
+
+
+def dead_reckon(t: np.ndarray, vx_body: np.ndarray, vy_body: np.ndarray, yaw: np.ndarray,
+                vz: np.ndarray | None = None, altitude: np.ndarray | None = None,
+                yaw_sign: float = 1.0, start=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """Positions (N, 3) [m] reconstructed from body velocities [m/s] and yaw [rad] sampled at t [s].
+
+    ``altitude`` (N values, [m]) gives z directly; otherwise ``vz`` is integrated from ``start[2]``; with
+    neither, z stays at ``start[2]``. Non-finite velocity samples count as zero velocity (a dropout
+    must not turn the whole track into NaN).
+    """
+    t = np.asarray(t, dtype=float)
+    n = len(t)
+    for name, a in (("vx_body", vx_body), ("vy_body", vy_body), ("yaw", yaw)):
+        if len(a) != n:
+            raise ValueError(f"{name} has {len(a)} samples, t has {n}")
+    if n and np.any(np.diff(t) < 0):
+        raise ValueError("t must be non-decreasing")
+    vxw, vyw = world_velocity(np.nan_to_num(vx_body), np.nan_to_num(vy_body), np.nan_to_num(yaw), yaw_sign)
+    pos = np.empty((n, 3))
+    pos[:, 0] = cumulative_trapezoid(t, vxw, start[0])
+    pos[:, 1] = cumulative_trapezoid(t, vyw, start[1])
+    if altitude is not None:
+        pos[:, 2] = altitude
+    elif vz is not None:
+        pos[:, 2] = cumulative_trapezoid(t, np.nan_to_num(vz), start[2])
+    else:
+        pos[:, 2] = start[2]
+    return pos
+
+
+def drift(t_rec: np.ndarray, reconstructed: np.ndarray, t_log: np.ndarray, logged: np.ndarray) -> dict:
+    """Horizontal drift between reconstructed and logged positions (logged interpolated at t_rec) [m]."""
+    if len(t_rec) == 0 or len(t_log) < 2:
+        return {}
+    lx = np.interp(t_rec, t_log, logged[:, 0])
+    ly = np.interp(t_rec, t_log, logged[:, 1])
+    inside = (t_rec >= t_log[0]) & (t_rec <= t_log[-1])
+    if not np.any(inside):
+        return {}
+    d = np.hypot(reconstructed[inside, 0] - lx[inside], reconstructed[inside, 1] - ly[inside])
+    return {"final_m": float(d[-1]), "max_m": float(d.max()), "rms_m": float(np.sqrt(np.mean(d * d)))}

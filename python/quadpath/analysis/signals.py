@@ -1,0 +1,314 @@
+"""Signals: recognised message types mapped to quadpath's canonical signals, in SI units.
+
+Canonical signals (unit; frame):
+  x, y, z [m] logged position (world) · yaw [rad] · vx, vy [m/s] body (yaw) frame velocity ·
+  vz [m/s] vertical velocity · yaw_rate [rad/s] · altitude [m] · voltage [V] · current [A]
+  (discharge, positive out of the pack) · soc [%] · power [W] · energy_wh [Wh] · charge_mah [mAh] ·
+  desired_speed [m/s] (V_d) · flying [0/1] · cmd_vx, cmd_vy, cmd_vz, cmd_yaw_rate (commands, not used
+  for reconstruction).
+
+Anything else is mapped by the user (:func:`parse_mapping`, :func:`load_mapping_file`):
+``SIGNAL=TOPIC:FIELD[@UNIT][*SCALE]`` e.g. ``vx=/navdata:vx@mm/s`` or ``yaw=/pose:theta@deg``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from array import array
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .errors import MappingError
+
+SIGNAL_UNITS = {
+    "x": "m", "y": "m", "z": "m", "yaw": "rad", "vx": "m/s", "vy": "m/s", "vz": "m/s",
+    "yaw_rate": "rad/s", "altitude": "m", "voltage": "V", "current": "A", "soc": "%",
+    "power": "W", "energy_wh": "Wh", "charge_mah": "mAh", "desired_speed": "m/s", "flying": "1",
+    "cmd_vx": "m/s", "cmd_vy": "m/s", "cmd_vz": "m/s", "cmd_yaw_rate": "rad/s",
+}
+
+#: unit name -> (dimension, factor to SI)
+UNITS = {
+    "m/s": ("m/s", 1.0), "mm/s": ("m/s", 1e-3), "cm/s": ("m/s", 1e-2), "km/h": ("m/s", 1 / 3.6),
+    "rad": ("rad", 1.0), "deg": ("rad", math.pi / 180), "rad/s": ("rad/s", 1.0),
+    "deg/s": ("rad/s", math.pi / 180), "m": ("m", 1.0), "cm": ("m", 1e-2), "mm": ("m", 1e-3),
+    "V": ("V", 1.0), "mV": ("V", 1e-3), "A": ("A", 1.0), "mA": ("A", 1e-3), "%": ("%", 1.0),
+    "fraction": ("%", 100.0), "W": ("W", 1.0), "mW": ("W", 1e-3), "Wh": ("Wh", 1.0),
+    "mAh": ("mAh", 1.0), "Ah": ("mAh", 1000.0), "1": ("1", 1.0),
+}
+
+FLYING_NAVDATA_STATES = (3, 4, 6, 7, 8, 9)  # flying, hovering, taking off, goto, landing, looping
+
+
+def yaw_from_quaternion(q) -> float:
+    """Yaw (rotation about z, REP-103) of a quaternion with fields x, y, z, w [rad]."""
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _nan_if_missing(v: float) -> float:
+    return float(v)
+
+
+def _battery_current(m) -> float:
+    # sensor_msgs/BatteryState: current is negative while discharging.
+    return -float(m.current)
+
+
+def _battery_soc(m) -> float:
+    p = float(m.percentage)
+    return p * 100.0 if p == p else p
+
+
+def _imu_yaw(m) -> float:
+    if m.orientation_covariance[0] == -1.0:  # orientation not provided (REP-145)
+        return math.nan
+    return yaw_from_quaternion(m.orientation)
+
+
+Getter = Callable[[object], float]
+
+#: normalised type name (pkg/Type or lcm package.type) -> [(signal, getter)]
+KNOWN_TYPES: dict[str, list[tuple[str, Getter]]] = {
+    "quadpath_msgs.vehicle_state_t": [
+        ("x", lambda m: m.position[0]), ("y", lambda m: m.position[1]), ("z", lambda m: m.position[2]),
+        ("yaw", lambda m: m.yaw), ("vx", lambda m: m.velocity_body[0]),
+        ("vy", lambda m: m.velocity_body[1]), ("vz", lambda m: m.velocity_body[2]),
+        ("yaw_rate", lambda m: m.yaw_rate)],
+    "quadpath_msgs.battery_state_t": [
+        ("voltage", lambda m: m.voltage), ("current", lambda m: m.current), ("soc", lambda m: m.soc),
+        ("power", lambda m: m.power), ("energy_wh", lambda m: m.energy_wh),
+        ("charge_mah", lambda m: m.charge_mah)],
+    "quadpath_msgs.velocity_command_t": [
+        ("desired_speed", lambda m: m.desired_speed), ("cmd_vx", lambda m: m.velocity_body[0]),
+        ("cmd_vy", lambda m: m.velocity_body[1]), ("cmd_vz", lambda m: m.velocity_body[2]),
+        ("cmd_yaw_rate", lambda m: m.velocity_body[3])],
+    "ardrone_autonomy/Navdata": [  # units: log-formats.md (mm/s, degrees, altd in mm)
+        ("vx", lambda m: m.vx * 1e-3), ("vy", lambda m: m.vy * 1e-3), ("vz", lambda m: m.vz * 1e-3),
+        ("yaw", lambda m: math.radians(m.rotZ)), ("altitude", lambda m: m.altd * 1e-3),
+        ("soc", lambda m: m.batteryPercent),
+        ("flying", lambda m: 1.0 if m.state in FLYING_NAVDATA_STATES else 0.0)],
+    "nav_msgs/Odometry": [
+        ("x", lambda m: m.pose.pose.position.x), ("y", lambda m: m.pose.pose.position.y),
+        ("z", lambda m: m.pose.pose.position.z), ("yaw", lambda m: yaw_from_quaternion(m.pose.pose.orientation)),
+        ("vx", lambda m: m.twist.twist.linear.x), ("vy", lambda m: m.twist.twist.linear.y),
+        ("vz", lambda m: m.twist.twist.linear.z), ("yaw_rate", lambda m: m.twist.twist.angular.z)],
+    "geometry_msgs/PoseStamped": [
+        ("x", lambda m: m.pose.position.x), ("y", lambda m: m.pose.position.y),
+        ("z", lambda m: m.pose.position.z), ("yaw", lambda m: yaw_from_quaternion(m.pose.orientation))],
+    "geometry_msgs/TwistStamped": [
+        ("vx", lambda m: m.twist.linear.x), ("vy", lambda m: m.twist.linear.y),
+        ("vz", lambda m: m.twist.linear.z), ("yaw_rate", lambda m: m.twist.angular.z)],
+    "geometry_msgs/Twist": [
+        ("vx", lambda m: m.linear.x), ("vy", lambda m: m.linear.y), ("vz", lambda m: m.linear.z),
+        ("yaw_rate", lambda m: m.angular.z)],
+    "sensor_msgs/Imu": [("yaw", _imu_yaw), ("yaw_rate", lambda m: m.angular_velocity.z)],
+    "sensor_msgs/BatteryState": [
+        ("voltage", lambda m: m.voltage), ("current", _battery_current), ("soc", _battery_soc)],
+}
+
+#: Types that carry a reference path rather than a time series.
+PATH_TYPES = ("quadpath_msgs.path_t", "nav_msgs/Path")
+
+_COMMAND_TOPIC = re.compile(r"cmd|command|setpoint", re.I)
+
+
+def normalize_type(name: str) -> str:
+    """``pkg/msg/Type`` -> ``pkg/Type``; LCM names stay ``package.type``."""
+    parts = name.split("/")
+    if len(parts) == 3 and parts[1] in ("msg", "srv", "action"):
+        return f"{parts[0]}/{parts[2]}"
+    return name
+
+
+def known_mapping(type_name: str, topic: str) -> list[tuple[str, Getter]] | None:
+    """The automatic mapping for a message type on a topic (None when the type is not recognised)."""
+    t = normalize_type(type_name)
+    m = KNOWN_TYPES.get(t)
+    if m is None:
+        return None
+    if t in ("geometry_msgs/Twist", "geometry_msgs/TwistStamped") and _COMMAND_TOPIC.search(topic):
+        return [("cmd_" + s, g) for s, g in m]  # a velocity command, not a measurement
+    return m
+
+
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class MappingSpec:
+    """One user mapping: signal <- scale * unit_factor * TOPIC.FIELD + offset."""
+
+    signal: str
+    topic: str
+    field: str
+    unit: str | None = None
+    scale: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def factor(self) -> float:
+        return self.scale * (UNITS[self.unit][1] if self.unit else 1.0)
+
+    def getter(self) -> Getter:
+        steps = _parse_field(self.field)
+        f, off = self.factor, self.offset
+
+        def get(msg):
+            v = msg
+            for kind, key in steps:
+                v = v[key] if kind == "i" or isinstance(v, dict) else getattr(v, key)
+            return float(v) * f + off
+        return get
+
+
+def _parse_field(path: str):
+    steps = []
+    for part in path.split("."):
+        m = re.fullmatch(r"(\w+)((?:\[-?\d+\])*)", part)
+        if not m:
+            raise MappingError(f"bad field path {path!r}: expected e.g. twist.linear.x or position[0]")
+        steps.append(("a", m.group(1)))
+        steps += [("i", int(i)) for i in re.findall(r"\[(-?\d+)\]", m.group(2))]
+    return steps
+
+
+_SPEC = re.compile(r"^(?P<sig>\w+)=(?P<topic>[^:]+):(?P<field>[\w.\[\]-]+)"
+                   r"(?:@(?P<unit>[\w/%]+))?(?:\*(?P<scale>[-+0-9.eE]+))?$")
+
+
+def parse_mapping(text: str) -> MappingSpec:
+    """Parses ``SIGNAL=TOPIC:FIELD[@UNIT][*SCALE]``; raises MappingError naming the problem."""
+    m = _SPEC.match(text.strip())
+    if not m:
+        raise MappingError(f"--signal {text!r}: expected SIGNAL=TOPIC:FIELD[@UNIT][*SCALE], "
+                           "e.g. vx=/navdata:vx@mm/s")
+    spec = MappingSpec(m["sig"], m["topic"], m["field"], m["unit"], float(m["scale"]) if m["scale"] else 1.0)
+    return validate_spec(spec, f"--signal {text!r}")
+
+
+def validate_spec(spec: MappingSpec, where: str) -> MappingSpec:
+    if spec.signal not in SIGNAL_UNITS:
+        raise MappingError(f"{where}: unknown signal {spec.signal!r}; known: {', '.join(SIGNAL_UNITS)}")
+    if spec.unit is not None:
+        if spec.unit not in UNITS:
+            raise MappingError(f"{where}: unknown unit {spec.unit!r}; known: {', '.join(UNITS)}")
+        dim = UNITS[spec.unit][0]
+        if dim != SIGNAL_UNITS[spec.signal]:
+            raise MappingError(f"{where}: unit {spec.unit!r} is {dim}, signal {spec.signal!r} needs "
+                               f"{SIGNAL_UNITS[spec.signal]}")
+    if not math.isfinite(spec.scale) or not math.isfinite(spec.offset):
+        raise MappingError(f"{where}: scale and offset must be finite numbers")
+    _parse_field(spec.field)
+    return spec
+
+
+def load_mapping_file(path: str | Path) -> list[MappingSpec]:
+    """A JSON or TOML file: ``{"signals": {"vx": {"topic": ..., "field": ..., "unit": ..., "scale": ...}}}``."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise MappingError(f"--mapping {p}: cannot read: {e.strerror or e}") from e
+    try:
+        if p.suffix.lower() == ".toml":
+            import tomllib
+
+            data = tomllib.loads(text)
+        else:
+            data = json.loads(text)
+    except Exception as e:
+        raise MappingError(f"--mapping {p}: not valid {p.suffix.lstrip('.') or 'JSON'}: {e}") from e
+    sigs = data.get("signals") if isinstance(data, dict) else None
+    if not isinstance(sigs, dict) or not sigs:
+        raise MappingError(f"--mapping {p}: needs a 'signals' table, e.g. "
+                           '{"signals": {"vx": {"topic": "/odom", "field": "twist.linear.x"}}}')
+    out = []
+    for sig, d in sigs.items():
+        where = f"--mapping {p}: signals.{sig}"
+        if not isinstance(d, dict) or "topic" not in d or "field" not in d:
+            raise MappingError(f"{where}: needs 'topic' and 'field'")
+        unknown = set(d) - {"topic", "field", "unit", "scale", "offset"}
+        if unknown:
+            raise MappingError(f"{where}: unknown keys {sorted(unknown)}")
+        try:
+            spec = MappingSpec(sig, str(d["topic"]), str(d["field"]), d.get("unit"),
+                               float(d.get("scale", 1.0)), float(d.get("offset", 0.0)))
+        except (TypeError, ValueError) as e:
+            raise MappingError(f"{where}: scale/offset must be numbers ({e})") from e
+        out.append(validate_spec(spec, where))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class SignalGroup:
+    """Samples of several signals from one channel, on that channel's log times."""
+
+    topic: str
+    type_name: str
+    names: list[str]
+    getters: list[Getter]
+    user: bool = False
+    t_ns: array = field(default_factory=lambda: array("q"))
+    cols: list[array] = field(default_factory=list)
+    errors: int = 0
+    first_error: str = ""
+
+    def __post_init__(self):
+        self.cols = [array("d") for _ in self.names]
+
+    def add(self, t_ns: int, msg) -> None:
+        try:
+            vals = [g(msg) for g in self.getters]
+        except Exception as e:  # a field missing in this message: count it, keep going
+            self.errors += 1
+            if not self.first_error:
+                self.first_error = f"{type(e).__name__}: {e}"
+            return
+        self.t_ns.append(t_ns)
+        for c, v in zip(self.cols, vals):
+            c.append(v)
+
+    def add_columns(self, t_ns: np.ndarray, columns: dict[str, np.ndarray]) -> None:
+        """Batch form of :meth:`add` (the vectorised decoders)."""
+        self.t_ns.frombytes(np.ascontiguousarray(t_ns, dtype=np.int64).tobytes())
+        for name, c in zip(self.names, self.cols):
+            c.frombytes(np.ascontiguousarray(columns[name], dtype=np.float64).tobytes())
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+    def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(log time [ns], {signal: values}) sorted by time, duplicates of time kept in order."""
+        t = np.frombuffer(self.t_ns, dtype=np.int64) if len(self.t_ns) else np.zeros(0, np.int64)
+        cols = {n: (np.frombuffer(c, dtype=np.float64) if len(c) else np.zeros(0)) for n, c in zip(self.names, self.cols)}
+        if len(t) > 1 and np.any(np.diff(t) < 0):
+            order = np.argsort(t, kind="stable")
+            t = t[order]
+            cols = {n: v[order] for n, v in cols.items()}
+        return t, cols
+
+
+@dataclass
+class ReferencePathMsg:
+    """The last reference path seen in the log."""
+
+    topic: str
+    points: np.ndarray  # (N, 3) [m]
+    closed: bool = False
+    name: str = ""
+
+
+def path_from_message(type_name: str, msg) -> ReferencePathMsg | None:
+    t = normalize_type(type_name)
+    if t == "quadpath_msgs.path_t":
+        n = int(msg.num_points)
+        pts = np.column_stack([msg.x[:n], msg.y[:n], msg.z[:n]]).astype(float)
+        return ReferencePathMsg("", pts, bool(msg.closed), str(msg.name))
+    if t == "nav_msgs/Path":
+        pts = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses], float)
+        return ReferencePathMsg("", pts.reshape(-1, 3))
+    return None

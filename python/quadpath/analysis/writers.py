@@ -1,0 +1,320 @@
+"""Write a flight record through the real writers (mcap, mcap_ros2, rosbags ROS 1 / ROS 2, lcm.EventLog).
+
+Used by the round-trip tests and the benchmark, and handy to export a simulated flight for other tools.
+Formats (:data:`WRITE_FORMATS`):
+
+- ``mcap-ros2``: nav_msgs/Odometry ``/odom`` + sensor_msgs/BatteryState ``/battery`` (+ std_msgs/Float64
+  ``/desired_speed``), CDR via ``mcap_ros2.writer``.
+- ``mcap-lcm``: quadpath_msgs vehicle_state_t / battery_state_t / velocity_command_t / path_t in MCAP with
+  quadpath's LCM-in-MCAP convention (encoding ``lcm``, schema = the .lcm source).
+- ``mcap-json``: a JSON channel ``/state`` (needs a user mapping; tests the generic path).
+- ``ros1``: rosbags ROS 1 writer, same topics as mcap-ros2. ``ros2-sqlite3`` / ``ros2-mcap``: rosbags
+  rosbag2 writer (version 9), same topics. ``lcm``: ``lcm.EventLog`` with the quadpath types.
+- ``navdata-ros1``: ardrone_autonomy/Navdata ``/ardrone/navdata`` only (velocities in mm/s, rotZ in
+  degrees, altd in mm, batteryPercent), the AR.Drone driver's own message.
+All refuse to overwrite an existing path.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+WRITE_FORMATS = ("mcap-ros2", "mcap-lcm", "mcap-json", "ros1", "ros2-sqlite3", "ros2-mcap", "lcm", "navdata-ros1")
+
+
+@dataclass
+class FlightRecord:
+    """A flight as arrays: the simulator's own record, written to logs and compared with the analysis."""
+
+    t: np.ndarray              #: time [s] from the start
+    position: np.ndarray       #: (N, 3) world [m]
+    yaw: np.ndarray            #: (N,) [rad]
+    velocity_body: np.ndarray  #: (N, 3) v_ax, v_ay, v_az [m/s]
+    yaw_rate: np.ndarray       #: (N,) [rad/s]
+    desired_speed: np.ndarray | None = None  #: (N,) V_d [m/s]
+    voltage: np.ndarray | None = None        #: (N,) [V]
+    current: np.ndarray | None = None        #: (N,) discharge [A]
+    soc: np.ndarray | None = None            #: (N,) [%]
+    path_points: np.ndarray | None = None    #: (M, 3) reference path [m]
+    path_closed: bool = False
+    start_ns: int = 1_700_000_000_000_000_000
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def record_from_kinematic(result: dict, path=None, desired_speed=None) -> FlightRecord:
+    """A FlightRecord from ``quadpath.simulate_kinematic``'s dict (perfect velocity tracking, eq. (1))."""
+    pose = np.asarray(result["pose"])
+    cmd = np.asarray(result["command"])
+    cmd = np.vstack([cmd, cmd[-1:]])  # the command applied over step i; repeat the last one
+    vd = np.asarray(result["desired_speed"])
+    vd = np.concatenate([vd, vd[-1:]])
+    return FlightRecord(t=np.asarray(result["time"]), position=pose[:, :3].copy(), yaw=pose[:, 3].copy(),
+                        velocity_body=cmd[:, :3].copy(), yaw_rate=cmd[:, 3].copy(), desired_speed=vd,
+                        path_points=None if path is None else np.asarray(path.points).T.copy()
+                        if np.asarray(path.points).shape[0] == 3 else np.asarray(path.points),
+                        path_closed=bool(path.closed) if path is not None else False)
+
+
+def _quat(yaw: float):
+    return 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+def _check_new(path: Path) -> None:
+    if path.exists():
+        raise FileExistsError(f"{path} exists: refusing to overwrite")
+
+
+def write_log(record: FlightRecord, path, fmt: str, navdata_msgdef: str | None = None) -> Path:
+    """Writes ``record`` to ``path`` in format ``fmt`` (see module doc); returns the path to analyze."""
+    path = Path(path)
+    _check_new(path)
+    if fmt == "mcap-ros2":
+        _write_mcap_ros2(record, path)
+    elif fmt == "mcap-lcm":
+        _write_mcap_lcm(record, path)
+    elif fmt == "mcap-json":
+        _write_mcap_json(record, path)
+    elif fmt in ("ros1", "navdata-ros1"):
+        _write_ros1(record, path, navdata_msgdef if fmt == "navdata-ros1" else None)
+    elif fmt in ("ros2-sqlite3", "ros2-mcap"):
+        _write_ros2(record, path, fmt.split("-")[1])
+    elif fmt == "lcm":
+        _write_lcm(record, path)
+    else:
+        raise ValueError(f"fmt must be one of {WRITE_FORMATS}, got {fmt!r}")
+    return path
+
+
+# ---- ROS message dicts (rosbags typestore classes) ----
+def _ros_messages(record: FlightRecord, ts, i: int, ros1: bool):
+    """Yields (topic, msgtype, message) for sample i."""
+    T = ts.types
+    t_ns = record.start_ns + int(round(record.t[i] * 1e9))
+    Time = T["builtin_interfaces/msg/Time"]
+    stamp = Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+    Header = T["std_msgs/msg/Header"]
+    hdr = Header(seq=i, stamp=stamp, frame_id="odom") if ros1 else Header(stamp=stamp, frame_id="odom")
+    V3, P, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
+    x, y, z = (float(v) for v in record.position[i])
+    qx, qy, qz, qw = _quat(float(record.yaw[i]))
+    vb = record.velocity_body[i]
+    cov = np.zeros(36)
+    odom = T["nav_msgs/msg/Odometry"](
+        header=hdr, child_frame_id="base_link",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](position=P(x=x, y=y, z=z), orientation=Q(x=qx, y=qy, z=qz, w=qw)),
+            covariance=cov),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=V3(x=float(vb[0]), y=float(vb[1]), z=float(vb[2])),
+                                               angular=V3(x=0.0, y=0.0, z=float(record.yaw_rate[i]))),
+            covariance=cov))
+    yield "/odom", "nav_msgs/msg/Odometry", odom
+    if record.voltage is not None:
+        kw = dict(header=hdr, voltage=float(record.voltage[i]), current=-float(record.current[i]),
+                  charge=math.nan, capacity=math.nan, design_capacity=1.05,
+                  percentage=float(record.soc[i]) / 100.0, power_supply_status=2, power_supply_health=1,
+                  power_supply_technology=3, present=True, cell_voltage=np.zeros(0, np.float32),
+                  location="", serial_number="")
+        if "temperature" in [f[0] for f in ts.fielddefs["sensor_msgs/msg/BatteryState"][1]]:
+            kw["temperature"] = math.nan
+        if not ros1 or "cell_temperature" in [f[0] for f in ts.fielddefs["sensor_msgs/msg/BatteryState"][1]]:
+            kw["cell_temperature"] = np.zeros(0, np.float32)
+        yield "/battery", "sensor_msgs/msg/BatteryState", T["sensor_msgs/msg/BatteryState"](**kw)
+    if record.desired_speed is not None:
+        yield "/desired_speed", "std_msgs/msg/Float64", T["std_msgs/msg/Float64"](data=float(record.desired_speed[i]))
+
+
+def _navdata_message(record: FlightRecord, ts, i: int):
+    T = ts.types
+    t_ns = record.start_ns + int(round(record.t[i] * 1e9))
+    hdr = T["std_msgs/msg/Header"](seq=i, stamp=T["builtin_interfaces/msg/Time"](
+        sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000), frame_id="ardrone_base_link")
+    vb = record.velocity_body[i] * 1000.0
+    e = np.zeros(0, np.uint32)
+    return T["ardrone_autonomy/msg/Navdata"](
+        header=hdr, batteryPercent=float(record.soc[i]) if record.soc is not None else 100.0, state=3,
+        magX=0, magY=0, magZ=0, pressure=0, temp=0, wind_speed=0.0, wind_angle=0.0, wind_comp_angle=0.0,
+        rotX=0.0, rotY=0.0, rotZ=math.degrees(float(record.yaw[i])), altd=int(round(record.position[i, 2] * 1000)),
+        vx=float(vb[0]), vy=float(vb[1]), vz=float(vb[2]), ax=0.0, ay=0.0, az=1.0,
+        motor1=0, motor2=0, motor3=0, motor4=0, tags_count=0, tags_type=e, tags_xc=e, tags_yc=e,
+        tags_width=e, tags_height=e, tags_orientation=np.zeros(0, np.float32),
+        tags_distance=np.zeros(0, np.float32), tm=float(record.t[i] * 1e6))
+
+
+def _write_ros1(record: FlightRecord, path: Path, navdata_msgdef: str | None) -> None:
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    if navdata_msgdef is not None:
+        ts.register(get_types_from_msg(navdata_msgdef, "ardrone_autonomy/msg/Navdata"))
+    with Writer(path) as w:
+        conns = {}
+        for i in range(len(record)):
+            t_ns = record.start_ns + int(round(record.t[i] * 1e9))
+            msgs = ([("/ardrone/navdata", "ardrone_autonomy/msg/Navdata", _navdata_message(record, ts, i))]
+                    if navdata_msgdef is not None else _ros_messages(record, ts, i, ros1=True))
+            for topic, mtype, msg in msgs:
+                if topic not in conns:
+                    conns[topic] = w.add_connection(topic, mtype, typestore=ts)
+                w.write(conns[topic], t_ns, ts.serialize_ros1(msg, mtype))
+
+
+def _write_ros2(record: FlightRecord, path: Path, storage: str) -> None:
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        conns = {}
+        for i in range(len(record)):
+            t_ns = record.start_ns + int(round(record.t[i] * 1e9))
+            for topic, mtype, msg in _ros_messages(record, ts, i, ros1=False):
+                if topic not in conns:
+                    conns[topic] = w.add_connection(topic, mtype, typestore=ts)
+                w.write(conns[topic], t_ns, ts.serialize_cdr(msg, mtype))
+
+
+def _write_mcap_ros2(record: FlightRecord, path: Path) -> None:
+    from mcap_ros2.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    with open(path, "wb") as f:
+        w = Writer(f)
+        schemas = {}
+        for i in range(len(record)):
+            t_ns = record.start_ns + int(round(record.t[i] * 1e9))
+            for topic, mtype, msg in _ros_messages(record, ts, i, ros1=False):
+                if mtype not in schemas:
+                    text, _ = ts.generate_msgdef(mtype, ros_version=2)
+                    schemas[mtype] = w.register_msgdef(mtype, text)
+                w.write_message(topic, schemas[mtype], _to_dict(msg), log_time=t_ns, publish_time=t_ns)
+        w.finish()
+
+
+def _to_dict(msg):
+    """rosbags message object -> nested dict for mcap_ros2's encoder."""
+    if hasattr(msg, "__dataclass_fields__"):
+        return {k: _to_dict(getattr(msg, k)) for k in msg.__dataclass_fields__ if not k.startswith("__")}
+    if isinstance(msg, np.ndarray):
+        return msg.tolist()
+    return msg
+
+
+# ---- LCM ----
+def _lcm_classes():
+    from .lcmtypes import LcmTypeRegistry, quadpath_lcm_dirs
+
+    reg = LcmTypeRegistry()
+    reg.add_quadpath_types()
+    if not len(reg):
+        raise RuntimeError("quadpath's LCM types (lcm_types/*.lcm) not found")
+    by_name = {}
+    for cls in reg._by_fp.values():
+        by_name[cls.__name__] = cls
+    sources = {}
+    for d in quadpath_lcm_dirs():
+        for f in d.glob("*.lcm"):
+            sources[f.stem] = f.read_text()
+    return by_name, sources
+
+
+def _lcm_events(record: FlightRecord, classes):
+    """Yields (utime [us], channel, type name, bytes) in time order."""
+    if record.path_points is not None:
+        p = classes["path_t"]()
+        pts = np.asarray(record.path_points)
+        p.utime = record.start_ns // 1000
+        p.num_points = len(pts)
+        p.x, p.y, p.z = pts[:, 0].tolist(), pts[:, 1].tolist(), pts[:, 2].tolist()
+        p.has_yaw = False
+        p.yaw = [0.0] * len(pts)
+        p.closed = record.path_closed
+        p.name = "reference"
+        yield record.start_ns // 1000, "QUADPATH_PATH", "path_t", p.encode()
+    VS, BS, VC = classes["vehicle_state_t"], classes["battery_state_t"], classes["velocity_command_t"]
+    for i in range(len(record)):
+        ut = (record.start_ns + int(round(record.t[i] * 1e9))) // 1000
+        s = VS()
+        s.utime = ut
+        s.position = [float(v) for v in record.position[i]]
+        s.yaw = float(record.yaw[i])
+        s.velocity_body = [float(v) for v in record.velocity_body[i]]
+        s.yaw_rate = float(record.yaw_rate[i])
+        s.attitude = [0.0, 0.0, float(record.yaw[i])]
+        s.source = "sim"
+        yield ut, "QUADPATH_STATE", "vehicle_state_t", s.encode()
+        if record.voltage is not None:
+            b = BS()
+            b.utime = ut
+            b.voltage, b.current, b.soc = float(record.voltage[i]), float(record.current[i]), float(record.soc[i])
+            b.power = b.voltage * b.current
+            b.energy_wh = b.charge_mah = 0.0
+            yield ut, "QUADPATH_BATTERY", "battery_state_t", b.encode()
+        if record.desired_speed is not None:
+            c = VC()
+            c.utime = c.state_utime = ut
+            c.velocity_body = [float(v) for v in record.velocity_body[i]] + [float(record.yaw_rate[i])]
+            c.desired_speed = float(record.desired_speed[i])
+            c.error = [0.0] * 4
+            c.reference = [0.0] * 4
+            c.progress = 0.0
+            c.index = 0
+            c.status = 0
+            yield ut, "QUADPATH_COMMAND", "velocity_command_t", c.encode()
+
+
+def _write_lcm(record: FlightRecord, path: Path) -> None:
+    import lcm
+
+    classes, _ = _lcm_classes()
+    log = lcm.EventLog(str(path), "w", overwrite=False)
+    try:
+        for ut, channel, _, data in _lcm_events(record, classes):
+            log.write_event(ut, channel, data)
+    finally:
+        log.close()
+
+
+def _write_mcap_lcm(record: FlightRecord, path: Path) -> None:
+    from mcap.writer import Writer
+
+    classes, sources = _lcm_classes()
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="quadpath")
+        chans = {}
+        for ut, channel, tname, data in _lcm_events(record, classes):
+            if channel not in chans:
+                sid = w.register_schema(name=f"quadpath_msgs.{tname}", encoding="lcm",
+                                        data=sources[tname].encode())
+                chans[channel] = w.register_channel(topic=channel, message_encoding="lcm", schema_id=sid)
+            w.add_message(chans[channel], log_time=ut * 1000, data=data, publish_time=ut * 1000)
+        w.finish()
+
+
+def _write_mcap_json(record: FlightRecord, path: Path) -> None:
+    from mcap.writer import Writer
+
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="quadpath")
+        sid = w.register_schema(name="state", encoding="jsonschema", data=b'{"type": "object"}')
+        ch = w.register_channel(topic="/state", message_encoding="json", schema_id=sid)
+        for i in range(len(record)):
+            t_ns = record.start_ns + int(round(record.t[i] * 1e9))
+            d = {"pos": [float(v) for v in record.position[i]], "heading_deg": math.degrees(float(record.yaw[i])),
+                 "vel": {"fwd_mm_s": float(record.velocity_body[i, 0] * 1000),
+                         "left_mm_s": float(record.velocity_body[i, 1] * 1000)}}
+            w.add_message(ch, log_time=t_ns, data=json.dumps(d).encode(), publish_time=t_ns)
+        w.finish()
+
+
