@@ -1,0 +1,12 @@
+"""Post-flight analysis of quadrotor logs (issue 5): readers chosen by content, signal mapping,
+Section V dead reckoning, the paper's metrics (Tables I-IV) and the battery-model energy."""
+from .analyze import AnalyzeOptions, analyze_file  # noqa: F401
+from .energy import EnergyOptions, consumed_energy  # noqa: F401
+from .errors import (DecodeError, LogError, MappingError, NoSignalError, UnknownFormatError,  # noqa: F401
+                     UnreadableLogError)
+from .extract import extract  # noqa: F401
+from .flight import Flight, FlightOptions, assemble  # noqa: F401
+from .metrics import flight_metrics  # noqa: F401
+from .readers import FORMATS, detect_format, open_log  # noqa: F401
+from .reconstruction import dead_reckon  # noqa: F401
+from .signals import MappingSpec, load_mapping_file, parse_mapping  # noqa: F401

@@ -1,0 +1,159 @@
+"""The per-file pipeline: open (by content) -> extract (one streaming pass) -> flight -> metrics -> energy.
+
+:func:`analyze_file` never raises for a bad input file: it returns a result dict with ``error`` and an
+``exit_code`` (see :mod:`quadpath.analysis.cli`), so many files can be analysed in parallel and one bad
+file never stops the others. Results are plain data (picklable, JSON-able).
+"""
+from __future__ import annotations
+
+import os
+import traceback
+from dataclasses import dataclass, field
+
+from .energy import EnergyOptions, consumed_energy
+from .errors import DecodeError, LogError, MappingError, NoSignalError, UnknownFormatError, UnreadableLogError
+from .extract import extract
+from .flight import FlightOptions, assemble
+from .lcmtypes import LcmTypeRegistry, looks_like_lcm_source
+from .metrics import flight_metrics
+from .readers import open_log
+from .signals import MappingSpec
+
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_USAGE = 2
+EXIT_WARNINGS = 3  # only with --strict
+EXIT_NO_SIGNAL = 4
+EXIT_UNREADABLE = 5
+
+
+@dataclass
+class AnalyzeOptions:
+    mapping: list = field(default_factory=list)  #: [MappingSpec]
+    lcm_types: list = field(default_factory=list)  #: folders / .lcm files
+    path_spec: str | None = None  #: --path: built-in spec or CSV file; None: a path message in the log
+    flight: FlightOptions = field(default_factory=FlightOptions)
+    energy: EnergyOptions = field(default_factory=EnergyOptions)
+    plot_dir: str | None = None
+    progress: object = None  #: callable(bytes_read, size) or None
+    fast: bool = True
+    debug: bool = False
+
+
+def load_reference_path(spec: str):
+    """A quadpath.Path from a built-in spec ("ellipse", "hyperellipse:n=4", ...) or a CSV file."""
+    from .. import paths
+
+    return paths.from_spec(spec)
+
+
+def _path_from_log(ref):
+    import numpy as np
+
+    import quadpath
+
+    pts = np.ascontiguousarray(ref.points, dtype=float)
+    return quadpath.Path(pts, spacing=0.05, closed=bool(ref.closed))
+
+
+def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_path=None) -> dict:
+    """Analyses one log; returns a result dict (never raises for a bad input)."""
+    opt = options or AnalyzeOptions()
+    res: dict = {"file": str(path), "warnings": [], "notes": [], "exit_code": EXIT_OK}
+    log = None
+    try:
+        try:
+            log = open_log(path)
+        except UnknownFormatError as e:
+            msg = str(e)
+            try:
+                with open(path, "rb") as f:
+                    head = f.read(4096)
+                if looks_like_lcm_source(head):
+                    msg = (f"{path}: this is an LCM type definition (.lcm source), not a log: "
+                           "pass it with --lcm-types to decode logs that use it")
+            except OSError:
+                pass
+            raise UnknownFormatError(msg) from None
+        registry = LcmTypeRegistry()
+        registry.add_quadpath_types()
+        if opt.lcm_types:
+            registry.add_paths(opt.lcm_types)
+        ex = extract(log, opt.mapping, registry, progress=opt.progress, fast=opt.fast)
+        res["warnings"] = list(log.warnings)
+        res["notes"] = list(log.notes) + ex.notes + registry.notes
+        res["summary"] = _summary(log, ex)
+        _check_mapping_topics(opt.mapping, log, res)
+        if ex.message_count == 0:
+            raise NoSignalError("the log holds no messages")
+        flight = assemble(ex, opt.flight)
+        res["notes"] += flight.notes
+        res["sources"] = flight.sources
+        res["position_source"] = flight.position_source
+        res["airborne_source"] = flight.airborne_source
+        res["drift"] = flight.drift
+        ref = reference_path
+        if ref is None and opt.path_spec:
+            ref = load_reference_path(opt.path_spec)
+        if ref is not None:
+            res["path"] = opt.path_spec or "given"
+        elif flight.path is not None:
+            ref = _path_from_log(flight.path)
+            res["path"] = f"from the log ({flight.path.topic}, {len(flight.path.points)} points)"
+        else:
+            res["notes"].append("no reference path (--path or a path message in the log): RMSE not computed")
+        metrics = flight_metrics(flight, ref)
+        energy = consumed_energy(flight, opt.energy)
+        series = energy.pop("_series", None)
+        errors = metrics.pop("_errors", None)
+        metrics.update(energy)
+        res["metrics"] = metrics
+        if opt.plot_dir:
+            from .plots import plot_flight
+
+            res["plots"] = plot_flight(flight, ref, series, errors, opt.plot_dir, os.path.basename(str(path)))
+    except (UnknownFormatError, UnreadableLogError) as e:
+        res["error"] = str(e)
+        res["exit_code"] = EXIT_UNREADABLE
+    except (NoSignalError, DecodeError) as e:
+        res["error"] = str(e)
+        res["exit_code"] = EXIT_NO_SIGNAL
+    except (MappingError, LogError, ValueError) as e:
+        res["error"] = f"{type(e).__name__}: {e}"
+        res["exit_code"] = EXIT_USAGE if isinstance(e, MappingError) else EXIT_NO_SIGNAL
+    except Exception as e:  # a bug: report it without a traceback unless --debug
+        res["error"] = f"internal error ({type(e).__name__}: {e}); please report it"
+        if opt.debug:
+            res["traceback"] = traceback.format_exc()
+        res["exit_code"] = EXIT_INTERNAL
+    if log is not None:
+        res.setdefault("warnings", [])
+        for w in log.warnings:
+            if w not in res["warnings"]:
+                res["warnings"].append(w)
+        if "summary" not in res and log.channels:
+            res["summary"] = _summary(log, None)
+    return res
+
+
+def _check_mapping_topics(mapping: list[MappingSpec], log, res) -> None:
+    topics = {c.topic for c in log.channels.values()}
+    for spec in mapping:
+        if spec.topic not in topics:
+            res["notes"].append(f"--signal {spec.signal}: topic {spec.topic!r} is not in this log "
+                                f"(topics: {', '.join(sorted(topics)) or 'none'})")
+
+
+def _summary(log, ex) -> dict:
+    chans = []
+    firsts, lasts = [], []
+    for key, c in log.channels.items():
+        sig = (ex.channel_signals.get(key, []) if ex else [])
+        chans.append({"topic": c.topic, "type": c.type_name, "encoding": c.encoding, "count": c.count,
+                      "rate_hz": c.rate_hz, "signals": list(sig)})
+        if c.first_ns is not None:
+            firsts.append(c.first_ns)
+            lasts.append(c.last_ns)
+    chans.sort(key=lambda c: c["topic"])
+    return {"format": log.format, "profile": log.profile, "messages": sum(c["count"] for c in chans),
+            "duration_s": (max(lasts) - min(firsts)) * 1e-9 if firsts else None, "channels": chans}

@@ -1,0 +1,176 @@
+"""``quadpath-analyze``: post-flight analysis of MCAP, ROS 1 / ROS 2 bag and LCM logs.
+
+    quadpath-analyze flight.mcap --path ellipse
+    quadpath-analyze runs/*.bag --path hyperellipse --format markdown --jobs 4 --plot out/
+    quadpath-analyze log.mcap --info
+    quadpath-analyze odd.mcap --signal vx=/state:vel.fwd@mm/s --signal yaw=/state:heading@deg
+
+Exit codes (the worst over all files):
+  0  every file analysed
+  1  internal error (a bug; rerun with --debug for the traceback)
+  2  usage error (bad option, mapping or path spec)
+  3  a file had warnings (truncated, corrupt parts) and --strict was given
+  4  a file was read but holds no usable signal (or could not be decoded)
+  5  a file could not be read at all (missing, empty, not a log)
+Inputs are only ever opened for reading; plots never overwrite an existing file.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from .analyze import (EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, EXIT_WARNINGS, AnalyzeOptions, analyze_file,
+                      load_reference_path)
+from .energy import EnergyOptions
+from .errors import MappingError
+from .flight import FlightOptions
+from .output import FORMATS, render, summary_text
+from .signals import load_mapping_file, parse_mapping
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="quadpath-analyze", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Post-flight analysis of quadrotor logs (MCAP, ROS 1 .bag, ROS 2 bag, LCM eventlog): "
+                    "dead-reckoned position (Section V), tracking error, distance and consumed energy "
+                    "in the columns of the paper's Tables I-IV.",
+        epilog="Exit codes" + __doc__.split("Exit codes", 1)[1])
+    p.add_argument("logs", nargs="+", help="log files or ROS 2 bag folders (format detected from content)")
+    p.add_argument("--path", dest="path_spec", metavar="SPEC",
+                   help="reference path: ellipse, hyperellipse, lemniscate, helix, line (with parameters, "
+                        "e.g. ellipse:a=8,b=4,z=1) or a CSV file x,y,z; default: a path message in the log")
+    p.add_argument("--format", choices=FORMATS, default="table", help="output format (default table)")
+    p.add_argument("--info", action="store_true", help="print what each file holds (topics, types, counts, "
+                                                       "rates, signals found) before the table")
+    p.add_argument("--signal", action="append", default=[], metavar="SIG=TOPIC:FIELD[@UNIT][*SCALE]",
+                   help="map a field to a signal (vx vy vz yaw yaw_rate altitude x y z voltage current soc "
+                        "power desired_speed flying); repeatable")
+    p.add_argument("--mapping", metavar="FILE", help="signal mapping file (JSON or TOML, 'signals' table)")
+    p.add_argument("--lcm-types", action="append", default=[], metavar="DIR",
+                   help="folder or .lcm file with LCM type definitions (repeatable)")
+    p.add_argument("--yaw-sign", type=float, choices=[1.0, -1.0], default=1.0,
+                   help="+1: yaw counter-clockwise positive (REP-103, default); -1: flip the logged yaw")
+    p.add_argument("--position", choices=["auto", "logged", "reconstructed"], default="auto",
+                   help="positions for the metrics: logged when present (auto), or dead-reckoned (Section V)")
+    p.add_argument("--airborne-altitude", type=float, default=0.2, metavar="M",
+                   help="altitude above which the vehicle is airborne when no flying state is logged [m]")
+    p.add_argument("--battery", default="ardrone2_3s1050", help="battery model preset (default: the "
+                                                                "paper's 3S 1050 mAh pack)")
+    p.add_argument("--capacity-mah", type=float, help="battery capacity override [mAh]")
+    p.add_argument("--vehicle", default="ardrone2", help="vehicle / power model preset (default ardrone2)")
+    p.add_argument("--energy-source", choices=["auto", "current", "soc", "voltage", "model"], default="auto",
+                   help="force the energy source (default: current, else SOC, else voltage, else model)")
+    p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed, SOC/voltage) into DIR")
+    p.add_argument("--jobs", "-j", type=int, default=1, help="files analysed in parallel (0 = all cores)")
+    p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
+                   help="progress bar on stderr (auto: on a terminal, for files > 20 MB)")
+    p.add_argument("--strict", action="store_true", help="exit 3 when a file had warnings")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    p.add_argument("--no-fast", dest="fast", action="store_false",
+                   help="decode every message with the generic decoders (slower; for checking)")
+    return p
+
+
+class _Progress:
+    def __init__(self, name: str, stream):
+        self.name, self.stream, self.last = name, stream, 0.0
+
+    def __call__(self, done: int, size: int) -> None:
+        now = time.monotonic()
+        if now - self.last < 0.2 and done < size:
+            return
+        self.last = now
+        frac = min(1.0, done / size) if size else 1.0
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{self.name[-30:]:30} [{bar:<30}] {100 * frac:5.1f}%")
+        if done >= size:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _worker(args):
+    path, opt = args
+    return analyze_file(path, opt)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        a = parser.parse_args(argv)
+    except SystemExit as e:  # argparse: 0 for --help, 2 for usage errors
+        return int(e.code or 0)
+    err = sys.stderr
+    try:
+        mapping = [parse_mapping(s) for s in a.signal]
+        if a.mapping:
+            mapping += load_mapping_file(a.mapping)
+        flight_opt = FlightOptions(yaw_sign=a.yaw_sign, position=a.position, airborne_altitude=a.airborne_altitude)
+        energy_opt = EnergyOptions(battery=a.battery, capacity_mah=a.capacity_mah, vehicle=a.vehicle,
+                                   source=a.energy_source)
+        if a.path_spec:
+            load_reference_path(a.path_spec)  # fail early on a bad spec
+        _check_presets(energy_opt)
+        if a.jobs < 0:
+            raise ValueError(f"--jobs must be >= 0, got {a.jobs}")
+    except (MappingError, ValueError) as e:
+        err.write(f"quadpath-analyze: error: {e}\n")
+        return EXIT_USAGE
+    opt = AnalyzeOptions(mapping=mapping, lcm_types=a.lcm_types, path_spec=a.path_spec, flight=flight_opt,
+                         energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug)
+    jobs = a.jobs or os.cpu_count() or 1
+    jobs = min(jobs, len(a.logs))
+    results = []
+    if jobs <= 1:
+        for f in a.logs:
+            show = a.progress == "on" or (a.progress == "auto" and err.isatty() and _size(f) > 20e6)
+            opt.progress = _Progress(os.path.basename(f.rstrip("/")), err) if show else None
+            results.append(analyze_file(f, opt))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as ex:
+            results = list(ex.map(_worker, [(f, opt) for f in a.logs]))
+    out = sys.stdout
+    if a.info:
+        for r in results:
+            out.write(summary_text(r) + "\n")
+    out.write(render(results, a.format))
+    code = EXIT_OK
+    for r in results:
+        if a.format != "json":
+            for w in r.get("warnings", []):
+                err.write(f"warning: {r['file']}: {w}\n")
+            if not a.info:
+                for n in r.get("notes", []):
+                    err.write(f"note: {r['file']}: {n}\n")
+        if r.get("traceback"):
+            err.write(r["traceback"])
+        c = r.get("exit_code", EXIT_OK)
+        if c == EXIT_OK and a.strict and r.get("warnings"):
+            c = EXIT_WARNINGS
+        if c != EXIT_INTERNAL:
+            code = max(code, c)
+    if any(r.get("exit_code") == EXIT_INTERNAL for r in results):
+        code = EXIT_INTERNAL
+    return code
+
+
+def _check_presets(energy_opt: EnergyOptions) -> None:
+    import quadpath
+
+    if hasattr(quadpath, "battery_preset"):
+        quadpath.battery_preset(energy_opt.battery)
+    if hasattr(quadpath, "power_preset"):
+        quadpath.power_preset(energy_opt.vehicle)
+
+
+def _size(f: str) -> int:
+    try:
+        return os.path.getsize(f)
+    except OSError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

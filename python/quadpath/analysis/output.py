@@ -1,0 +1,143 @@
+"""Output: one row per flight in the paper's columns (V_d, RMSE, TD, consumed energy) plus time and mean
+speed, as a terminal table, Markdown, CSV or JSON; and an ``mcap info``-like summary per file."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+
+FORMATS = ("table", "markdown", "csv", "json")
+
+#: (key, header, format) of the table columns.
+COLUMNS = [
+    ("file", "file", "{}"),
+    ("vd", "V_d [m/s]", "{}"),
+    ("rmse_m", "RMSE [m]", "{:.3f}"),
+    ("distance_m", "TD [m]", "{:.1f}"),
+    ("energy_soc_pct", "Energy [%]", "{:.1f}"),
+    ("energy_wh", "Energy [Wh]", "{:.2f}"),
+    ("energy_mah", "Energy [mAh]", "{:.0f}"),
+    ("airborne_s", "Time [s]", "{:.1f}"),
+    ("mean_speed_mps", "Mean speed [m/s]", "{:.2f}"),
+    ("max_error_m", "Max err [m]", "{:.3f}"),
+    ("energy_source", "energy source", "{}"),
+]
+
+
+def _cell(value, fmt: str) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "-"
+    try:
+        return fmt.format(value)
+    except (ValueError, TypeError):
+        return str(value)
+
+
+def rows_for(results: list[dict]) -> list[dict]:
+    """Flat rows (only the public keys) of the analysed flights; failed files keep their error."""
+    rows = []
+    for r in results:
+        row = {"file": r["file"]}
+        if r.get("error"):
+            row["error"] = r["error"]
+        row.update({k: v for k, v in r.get("metrics", {}).items() if not k.startswith("_")})
+        rows.append(row)
+    return rows
+
+
+def render(results: list[dict], fmt: str = "table") -> str:
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
+    rows = rows_for(results)
+    if fmt == "json":
+        return json.dumps([_jsonable(r) for r in results], indent=2, allow_nan=False) + "\n"
+    if fmt == "csv":
+        keys = []
+        for r in rows:
+            keys += [k for k in r if k not in keys]
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if (isinstance(v, float) and not math.isfinite(v)) or v is None else v)
+                        for k, v in r.items()})
+        return buf.getvalue()
+    ok = [r for r in rows if "error" not in r]
+    cols = [c for c in COLUMNS if any(r.get(c[0]) is not None for r in ok)] or COLUMNS[:1]
+    table = [[h for _, h, _ in cols]] + [[_cell(r.get(k), f) for k, _, f in cols] for r in ok]
+    out = []
+    if fmt == "markdown":
+        out.append("| " + " | ".join(table[0]) + " |")
+        out.append("|" + "|".join("---" for _ in cols) + "|")
+        out += ["| " + " | ".join(row) + " |" for row in table[1:]]
+    else:
+        widths = [max(len(row[i]) for row in table) for i in range(len(cols))]
+        line = "  ".join("-" * w for w in widths)
+        out.append("  ".join(h.ljust(w) for h, w in zip(table[0], widths)))
+        out.append(line)
+        out += ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(row, widths)))
+                for row in table[1:]]
+    for r in rows:
+        if "error" in r:
+            e = r["error"]
+            out.append(e if e.startswith(r["file"]) else f"{r['file']}: {e}")
+    return "\n".join(out) + "\n"
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items() if not str(k).startswith("_")}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if hasattr(obj, "item"):  # numpy scalar
+        return _jsonable(obj.item())
+    return obj
+
+
+def summary_text(result: dict) -> str:
+    """What was in one file, like ``mcap info``: format, duration, channels with type, count, rate and the
+    signals taken from each; then the sources used, warnings and notes."""
+    s = result.get("summary", {})
+    lines = [f"file:      {result['file']}"]
+    if s:
+        lines.append(f"format:    {s.get('format', '?')}" + (f" (profile {s['profile']})" if s.get("profile") else ""))
+        lines.append(f"messages:  {s.get('messages', 0)}")
+        if s.get("duration_s") is not None:
+            lines.append(f"duration:  {s['duration_s']:.3f} s")
+        chans = s.get("channels", [])
+        if chans:
+            w_topic = max(len(c["topic"]) for c in chans)
+            w_type = max(len(c["type"] or "?") for c in chans)
+            lines.append("channels:")
+            for c in chans:
+                sig = ", ".join(c["signals"]) if c["signals"] else "-"
+                lines.append(f"  {c['topic'].ljust(w_topic)}  {(c['type'] or '?').ljust(w_type)}  "
+                             f"{c['count']:>8} msgs  {c['rate_hz']:8.2f} Hz  {c['encoding'] or '?':<8} -> {sig}")
+    src = result.get("sources")
+    if src:
+        lines.append("signals:   " + ", ".join(f"{k} <- {v}" for k, v in src.items()))
+    if result.get("position_source"):
+        lines.append(f"position:  {result['position_source']}")
+    if result.get("airborne_source"):
+        lines.append(f"airborne:  {result['airborne_source']}")
+    d = result.get("drift")
+    if d:
+        lines.append(f"drift:     reconstructed vs logged position: final {d['final_m']:.3f} m, "
+                     f"max {d['max_m']:.3f} m, rms {d['rms_m']:.3f} m")
+    if result.get("path"):
+        lines.append(f"path:      {result['path']}")
+    e = result.get("metrics", {}).get("energy_source")
+    if e:
+        lines.append(f"energy:    {e}")
+    for w in result.get("warnings", []):
+        lines.append(f"warning:   {w}")
+    for n in result.get("notes", []):
+        lines.append(f"note:      {n}")
+    if result.get("error"):
+        lines.append(f"error:     {result['error']}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,90 @@
+"""PNG plots of one flight (matplotlib, Agg backend): XY and 3-D flown vs reference path, speed over
+time, SOC and voltage over time."""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^\w.-]+", "_", name)
+
+
+def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) -> list[str]:
+    """Writes the PNGs for one flight into ``out_dir`` (created); returns their paths. Never overwrites:
+    an existing name gets a numeric suffix."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(out_dir, exist_ok=True)
+    stem = _safe(stem)
+    written = []
+
+    def save(fig, kind):
+        base = os.path.join(out_dir, f"{stem}_{kind}")
+        name, k = base + ".png", 1
+        while os.path.exists(name):
+            name, k = f"{base}_{k}.png", k + 1
+        fig.savefig(name, dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        written.append(name)
+
+    p = flight.position
+    ref = np.asarray(path.points).T if path is not None else None
+    if ref is not None and ref.shape[1] != 3:
+        ref = ref.T
+    fig, ax = plt.subplots(figsize=(6, 5))
+    if ref is not None:
+        ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference P")
+    ax.plot(p[:, 0], p[:, 1], lw=1.2, label=f"flown ({flight.position_source.split(' ')[0]})")
+    if flight.reconstructed is not None and flight.logged is not None:
+        ax.plot(flight.reconstructed[:, 0], flight.reconstructed[:, 1], lw=0.8, alpha=0.7, label="dead-reckoned")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("XY: flown vs reference path")
+    save(fig, "xy")
+
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+    if ref is not None:
+        ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=1, label="reference P")
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.2, label="flown")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="best", fontsize=8)
+    save(fig, "3d")
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(flight.t, flight.speed, lw=0.8, label="speed")
+    if flight.desired_speed is not None:
+        ax.plot(flight.desired_speed[0], flight.desired_speed[1], lw=0.8, label="V_d")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("speed [m/s]")
+    ax.legend(loc="best", fontsize=8)
+    save(fig, "speed")
+
+    if energy_series or "voltage" in flight.electrical or "soc" in flight.electrical:
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax2 = ax.twinx()
+        es = energy_series or {}
+        if "soc" in es:
+            ax.plot(es.get("model_t", es["t"]), es["soc"], color="C0", label="SOC (model)" if "model_t" in es else "SOC")
+        elif "soc" in flight.electrical:
+            ax.plot(*flight.electrical["soc"], color="C0", label="SOC (logged)")
+        if "voltage" in flight.electrical:
+            ax2.plot(*flight.electrical["voltage"], color="C1", lw=0.8, label="voltage (logged)")
+        elif "model_voltage" in es:
+            ax2.plot(es["model_t"], es["model_voltage"], color="C1", lw=0.8, label="voltage (model)")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("SOC [%]")
+        ax2.set_ylabel("voltage [V]")
+        fig.legend(loc="upper right", fontsize=8)
+        save(fig, "battery")
+    return written
