@@ -55,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="+1: yaw counter-clockwise positive (REP-103, default); -1: flip the logged yaw")
     p.add_argument("--position", choices=["auto", "logged", "reconstructed"], default="auto",
                    help="positions for the metrics: logged when present (auto), or dead-reckoned (Section V)")
+    p.add_argument("--start", metavar="X,Y[,Z]",
+                   help="dead-reckoning start position [m] (default: the first logged position, else 0,0,0)")
     p.add_argument("--airborne-altitude", type=float, default=0.2, metavar="M",
                    help="altitude above which the vehicle is airborne when no flying state is logged [m]")
     p.add_argument("--battery", default="ardrone2_3s1050", help="battery model preset (default: the "
@@ -107,7 +109,14 @@ def main(argv: list[str] | None = None) -> int:
         mapping = [parse_mapping(s) for s in a.signal]
         if a.mapping:
             mapping += load_mapping_file(a.mapping)
-        flight_opt = FlightOptions(yaw_sign=a.yaw_sign, position=a.position, airborne_altitude=a.airborne_altitude)
+        start = None
+        if a.start:
+            try:
+                start = tuple(float(v) for v in a.start.split(","))
+            except ValueError:
+                raise ValueError(f"--start {a.start!r}: expected X,Y or X,Y,Z in metres") from None
+        flight_opt = FlightOptions(yaw_sign=a.yaw_sign, position=a.position,
+                                   airborne_altitude=a.airborne_altitude, start=start)
         energy_opt = EnergyOptions(battery=a.battery, capacity_mah=a.capacity_mah, vehicle=a.vehicle,
                                    source=a.energy_source)
         if a.path_spec:

@@ -30,12 +30,18 @@ class FlightOptions:
     yaw_sign: float = 1.0  #: +1 REP-103 (counter-clockwise positive), -1 flips the logged yaw
     position: str = "auto"  #: auto (logged if present, else reconstructed) | logged | reconstructed
     airborne_altitude: float = 0.2  #: altitude above which the vehicle counts as airborne [m] (no flying flag)
+    start: tuple | None = None  #: dead-reckoning start (x, y[, z]) [m]; default the first logged position or 0
 
     def __post_init__(self):
         if self.yaw_sign not in (1.0, -1.0, 1, -1):
             raise ValueError(f"yaw_sign must be +1 or -1, got {self.yaw_sign!r}")
         if self.position not in ("auto", "logged", "reconstructed"):
             raise ValueError(f"position must be auto, logged or reconstructed, got {self.position!r}")
+        if self.start is not None:
+            st = tuple(float(v) for v in self.start)
+            if len(st) not in (2, 3) or not all(np.isfinite(st)):
+                raise ValueError(f"start must be 2 or 3 finite numbers (x, y[, z]), got {self.start!r}")
+            self.start = st if len(st) == 3 else (*st, 0.0)
 
 
 @dataclass
@@ -122,7 +128,9 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
                 sources["altitude"] = alt[0].topic
             vz = cols.get("vz")
             start = (0.0, 0.0, 0.0)
-            if logged is not None and len(logged):
+            if opt.start is not None:
+                start = opt.start
+            elif logged is not None and len(logged):
                 start = tuple(np.array([np.interp(t_rec[0], logged_t, logged[:, k]) for k in range(3)]))
             reconstructed = dead_reckon(t_rec, cols["vx"], cols["vy"], yaw, vz=vz, altitude=altitude,
                                         yaw_sign=opt.yaw_sign, start=start)
