@@ -80,14 +80,40 @@ def _best(groups, *names) -> tuple[SignalGroup, np.ndarray, dict] | None:
     return None
 
 
+def _combined(groups, *names):
+    """Like _best, but the signals may come from different channels: the first one's channel gives the
+    time base, the others are interpolated onto it (angles unwrapped)."""
+    b = _best(groups, *names)
+    if b is not None:
+        return b
+    first = _best(groups, names[0])
+    if first is None:
+        return None
+    g, t, cols = first
+    cols = dict(cols)
+    topics = [g.topic]
+    for n in names[1:]:
+        if n in cols and np.any(np.isfinite(cols[n])):
+            continue
+        o = _best(groups, n)
+        if o is None:
+            return None
+        tt = o[1].astype(float)
+        cols[n] = (unwrap_interp(t.astype(float), tt, o[2][n]) if n == "yaw"
+                   else np.interp(t.astype(float), tt, o[2][n]))
+        topics.append(o[0].topic)
+    label = SignalGroup(" + ".join(dict.fromkeys(topics)), g.type_name, list(cols), [], user=g.user)
+    return label, t, cols
+
+
 def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     """Builds the flight; raises NoSignalError when nothing gives a position or velocity."""
     opt = options or FlightOptions()
     groups = [g for g in ex.groups if len(g)]
-    starts = [c.first_ns for c in ex.log.channels.values() if c.first_ns is not None]
+    starts = [int(g.arrays()[0][0]) for g in groups if len(g.arrays()[0])]
     t0 = min(starts) if starts else 0
-    vel = _best(groups, "vx", "vy")
-    pos = _best(groups, "x", "y")
+    vel = _combined(groups, "vx", "vy")
+    pos = _combined(groups, "x", "y")
     if vel is None and pos is None:
         found = sorted({n for g in groups for n in g.names})
         raise NoSignalError(
@@ -181,6 +207,9 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     else:
         yg = _best(groups, "yaw")
         yaw_out = unwrap_interp(t_used, (yg[1] - t0) * 1e-9, yg[2]["yaw"]) if yg else None
+    for g in groups:
+        if g.outliers:
+            notes.append(f"channel {g.topic!r}: {g.outliers} samples with implausible timestamps dropped")
     return Flight(t0_ns=t0, t=t_used, position=p_used, position_source=psrc, airborne=airborne,
                   airborne_source=asrc, speed=speed, yaw=yaw_out, reconstructed=reconstructed,
                   logged_t=logged_t, logged=logged, drift=d, electrical=electrical, desired_speed=desired,

@@ -307,8 +307,8 @@ class LcmLog(LogFile):
                     self.warn(f"file truncated or corrupt after {n} events: {type(e).__name__}: {e}")
                     break
                 if ev is None:
-                    end = _lcm_tell(log)
                     break
+                end = log.tell()
                 data = ev.data
                 fp = data[:8]
                 key = (ev.channel, fp)
@@ -321,21 +321,15 @@ class LcmLog(LogFile):
                 ch.seen(t)
                 n += 1
                 if n & 1023 == 0:
-                    self.bytes_read = log.tell()
+                    self.bytes_read = end
                 yield ch, t, data
         finally:
             self.bytes_read = self.size
             log.close()
         tail = self.size - end
-        if end and tail > 0 and not self.warnings:
-            self.warn(f"{tail} trailing bytes after the last complete event (truncated file?)")
-
-
-def _lcm_tell(log) -> int:
-    try:
-        return log.tell()
-    except Exception:
-        return 0
+        if tail > 0 and not self.warnings:
+            self.warn(f"file truncated or corrupt: {tail} bytes after the last complete event "
+                      f"(byte {end} of {self.size}) could not be read")
 
 
 def _first_line(e: Exception) -> str:

@@ -256,11 +256,16 @@ class SignalGroup:
     cols: list[array] = field(default_factory=list)
     errors: int = 0
     first_error: str = ""
+    outliers: int = 0
 
     def __post_init__(self):
         self.cols = [array("d") for _ in self.names]
 
     def add(self, t_ns: int, msg) -> None:
+        if not -(1 << 63) <= t_ns < (1 << 63):
+            self.errors += 1
+            self.first_error = self.first_error or f"timestamp {t_ns} out of range"
+            return
         try:
             vals = [g(msg) for g in self.getters]
         except Exception as e:  # a field missing in this message: count it, keep going
@@ -282,14 +287,43 @@ class SignalGroup:
         return len(self.t_ns)
 
     def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """(log time [ns], {signal: values}) sorted by time, duplicates of time kept in order."""
+        """(log time [ns], {signal: values}) sorted by time, duplicates of time kept in order, implausible
+        timestamps dropped. Computed once, after the log has been read."""
+        cached = getattr(self, "_arrays", None)
+        if cached is not None and cached[0] == len(self.t_ns):
+            return cached[1]
+        res = self._compute_arrays()
+        self._arrays = (len(self.t_ns), res)
+        return res
+
+    def _compute_arrays(self):
         t = np.frombuffer(self.t_ns, dtype=np.int64) if len(self.t_ns) else np.zeros(0, np.int64)
         cols = {n: (np.frombuffer(c, dtype=np.float64) if len(c) else np.zeros(0)) for n, c in zip(self.names, self.cols)}
         if len(t) > 1 and np.any(np.diff(t) < 0):
             order = np.argsort(t, kind="stable")
             t = t[order]
             cols = {n: v[order] for n, v in cols.items()}
+        keep = plausible_times(t)
+        if keep is not None:
+            self.outliers = int(len(t) - np.count_nonzero(keep))
+            t = t[keep]
+            cols = {n: v[keep] for n, v in cols.items()}
         return t, cols
+
+
+#: Margin around the bulk of a channel's times beyond which a timestamp is taken as corrupt [ns].
+TIME_OUTLIER_MARGIN_NS = 600 * 10**9
+
+
+def plausible_times(t: np.ndarray) -> np.ndarray | None:
+    """Mask of timestamps near the bulk of the channel (1st-99th percentile +- their span + 10 min);
+    None when all are plausible. A corrupt timestamp (a flipped byte) is years away from the rest."""
+    if len(t) < 3:
+        return None
+    lo, hi = np.percentile(t, [1.0, 99.0])
+    margin = (hi - lo) + TIME_OUTLIER_MARGIN_NS
+    keep = (t >= lo - margin) & (t <= hi + margin)
+    return None if keep.all() else keep
 
 
 @dataclass

@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+#: MCAP chunk size of the writers [bytes]: small chunks lose little when a file is truncated.
+MCAP_CHUNK_SIZE = 64 * 1024
+
 WRITE_FORMATS = ("mcap-ros2", "mcap-lcm", "mcap-json", "ros1", "ros2-sqlite3", "ros2-mcap", "lcm", "navdata-ros1")
 
 
@@ -188,7 +191,7 @@ def _write_mcap_ros2(record: FlightRecord, path: Path) -> None:
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     with open(path, "wb") as f:
-        w = Writer(f)
+        w = Writer(f, chunk_size=MCAP_CHUNK_SIZE)
         schemas = {}
         for i in range(len(record)):
             t_ns = record.start_ns + int(round(record.t[i] * 1e9))
@@ -289,7 +292,7 @@ def _write_mcap_lcm(record: FlightRecord, path: Path) -> None:
 
     classes, sources = _lcm_classes()
     with open(path, "wb") as f:
-        w = Writer(f)
+        w = Writer(f, chunk_size=MCAP_CHUNK_SIZE)
         w.start(profile="", library="quadpath")
         chans = {}
         for ut, channel, tname, data in _lcm_events(record, classes):
@@ -305,7 +308,7 @@ def _write_mcap_json(record: FlightRecord, path: Path) -> None:
     from mcap.writer import Writer
 
     with open(path, "wb") as f:
-        w = Writer(f)
+        w = Writer(f, chunk_size=MCAP_CHUNK_SIZE)
         w.start(profile="", library="quadpath")
         sid = w.register_schema(name="state", encoding="jsonschema", data=b'{"type": "object"}')
         ch = w.register_channel(topic="/state", message_encoding="json", schema_id=sid)
