@@ -51,3 +51,23 @@ def record_metrics(path, rec) -> dict:
         out["energy_mah"] = float(np.trapezoid(rec.current, rec.t) / 3.6)
         out["energy_wh"] = float(np.trapezoid(rec.current * rec.voltage, rec.t) / 3600.0)
     return out
+
+
+@functools.lru_cache(maxsize=None)
+def sim_flight(shape: str = "ellipse", speed: float = 1.5, duration: float = 40.0):
+    """A closed-loop flight of the sim (vehicle dynamics, adaptation, power and battery models, issue 3)
+    through quadpath._core.simulate_flight: (path, FlightRecord, FlightMetrics)."""
+    import quadpath
+    from quadpath import _core
+    from quadpath.analysis.writers import record_from_simulation
+
+    if not hasattr(_core, "simulate_flight"):
+        pytest.skip("the sim's simulate_flight is not in this build")
+    path = quadpath.paths.from_spec(shape)
+    c = quadpath.PathFollowingController(
+        path, quadpath.ControllerConfig(profile=quadpath.SpeedProfileParams.constant(speed)))
+    v = _core.SimulatedVehicle(_core.SimulatedVehicleConfig())
+    cfg = _core.SimulationConfig()
+    cfg.duration = duration
+    record, metrics = _core.simulate_flight(c, v, cfg)
+    return path, record_from_simulation(record, path), metrics

@@ -139,3 +139,30 @@ def test_reconstructed_matches_logged_when_forced(tmp_path):
     assert r["position_source"].startswith("reconstructed")
     assert r["metrics"]["distance_m"] == pytest.approx(truth["distance_m"], rel=kTolReconTdRel)
     assert r["metrics"]["rmse_m"] == pytest.approx(truth["rmse_m"], abs=kTolReconRmse)
+
+
+# ---- flights of the real simulator (dynamics + adaptation + power + battery, issue 3) ----
+#: The sim integrates at 1 kHz and records at the controller rate (50 Hz): TD from the recorded samples
+#: and energy from the recorded current (zero-order hold) differ from its own 1 kHz figures by this much.
+kTolSimTdRel = 2e-3
+kTolSimEnergyRel = 1e-2
+kTolSimRmse = 5e-3  # [m]
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_simulated_flight_metrics_match_the_simulators_own(tmp_path, fmt):
+    from _analyze_helpers import sim_flight
+
+    path, rec, sim = sim_flight("ellipse", 1.5, 40.0)
+    f = write_log(rec, tmp_path / f"sim.{fmt}", fmt)
+    r = analyze_file(str(f), AnalyzeOptions(path_spec="ellipse"))
+    assert r["exit_code"] == 0, r.get("error")
+    m = r["metrics"]
+    assert m["airborne_s"] == pytest.approx(sim.time, abs=0.05)
+    assert m["distance_m"] == pytest.approx(sim.distance, rel=kTolSimTdRel)
+    assert m["mean_speed_mps"] == pytest.approx(sim.mean_speed, rel=kTolSimTdRel)
+    assert m["rmse_m"] == pytest.approx(sim.rmse, abs=kTolSimRmse)
+    assert m["energy_soc_pct"] == pytest.approx(sim.consumed_soc * 100.0, rel=kTolSimEnergyRel)
+    assert m["energy_wh"] == pytest.approx(sim.consumed_energy, rel=kTolSimEnergyRel)
+    assert m["energy_mah"] == pytest.approx(sim.consumed_charge, rel=kTolSimEnergyRel)
+    assert "battery model" in m["energy_source"]

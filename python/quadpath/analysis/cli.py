@@ -166,12 +166,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _check_presets(energy_opt: EnergyOptions) -> None:
-    import quadpath
+    from .energy import _sym
 
-    if hasattr(quadpath, "battery_preset"):
-        quadpath.battery_preset(energy_opt.battery)
-    if hasattr(quadpath, "power_preset"):
-        quadpath.power_preset(energy_opt.vehicle)
+    for name, value, what in (("battery_preset", energy_opt.battery, "--battery"),
+                              ("power_preset", energy_opt.vehicle, "--vehicle")):
+        fn = _sym(name)
+        if fn is not None:
+            try:
+                fn(value)
+            except ValueError as e:
+                raise ValueError(f"{what} {value!r}: {e}") from None
 
 
 def _size(f: str) -> int:

@@ -7,8 +7,8 @@ Sources, first available wins (the output names the one used):
    Wh = ∫V I dt with the logged voltage when there is one, else the model's terminal voltage.
 2. ``soc``: a logged state of charge (AR.Drone ``batteryPercent``, a BMS estimate): ΔSOC between the
    first and last airborne seconds; mAh = ΔSOC Q; Wh through the model's OCV (∫ N_s OCV dQ).
-3. ``voltage``: a logged pack voltage only: SOC at the start and end from the inverted OCV(SOC) polynomial
-   (an estimate: a loaded pack reads low by about I R0).
+3. ``voltage``: a logged pack voltage only: the start SOC from the first sample through the inverted
+   OCV(SOC) polynomial, then the steady power whose battery-model voltage best fits the log (an estimate).
 4. ``power model``: no electrical signal: electrical power from the flown speed (``quadpath.PowerModel``,
    level flight at the measured horizontal speed, models.md section 3) drawn from the battery model.
 """
@@ -22,8 +22,6 @@ from .flight import Flight
 
 #: Samples used at each end to read a start/end SOC or voltage (median) [s].
 END_WINDOW_S = 2.0
-#: Battery-model step when driving it from a series [s] (the load is averaged over each step).
-MODEL_STEP_S = 0.05
 
 
 @dataclass
@@ -40,12 +38,26 @@ class EnergyOptions:
             raise ValueError(f"capacity_mah must be > 0, got {self.capacity_mah!r}")
 
 
-def _battery_params(opt: EnergyOptions):
+def _sym(name: str):
+    """A name of the C++ core (re-exported by quadpath or only in quadpath._core), or None."""
     import quadpath
 
-    if not hasattr(quadpath, "battery_preset"):
+    obj = getattr(quadpath, name, None)
+    if obj is None:
+        try:
+            from quadpath import _core
+
+            obj = getattr(_core, name, None)
+        except ImportError:
+            obj = None
+    return obj
+
+
+def _battery_params(opt: EnergyOptions):
+    preset = _sym("battery_preset")
+    if preset is None or _sym("Battery") is None:
         return None
-    p = quadpath.battery_preset(opt.battery)
+    p = preset(opt.battery)
     if opt.capacity_mah is not None:
         p.capacity = opt.capacity_mah / 1000.0
     return p
@@ -63,42 +75,19 @@ def _window(t: np.ndarray, t_start: float, t_end: float):
     return (t >= t_start) & (t <= t_end)
 
 
-def _binned(t: np.ndarray, v: np.ndarray, step: float, t0: float, t1: float):
-    """Means of a series over bins of ``step`` [s] (zero-order hold in between); NaN bins hold the last value."""
-    n = max(1, int(np.ceil((t1 - t0) / step)))
-    edges = t0 + step * np.arange(n + 1)
-    edges[-1] = t1
-    # integrate the ZOH series exactly over each bin
-    cum = np.concatenate([[0.0], np.cumsum(v[:-1] * np.diff(t))]) if len(t) > 1 else np.zeros(1)
-    at = np.interp(edges, t, cum) if len(t) > 1 else np.zeros(n + 1)
-    widths = np.diff(edges)
-    mean = np.divide(np.diff(at), widths, out=np.full(n, v[0] if len(v) else 0.0), where=widths > 0)
-    return edges, mean
-
-
-def _run_model(params, edges: np.ndarray, load: np.ndarray, kind: str):
-    """Steps quadpath.Battery over the bins; returns (t, soc %, voltage, status note)."""
-    import quadpath
-
-    b = quadpath.Battery(params)
-    soc = np.empty(len(load) + 1)
-    volt = np.empty(len(load) + 1)
-    soc[0] = b.state.soc * 100.0
-    volt[0] = b.state.open_circuit_voltage if hasattr(b.state, "open_circuit_voltage") else np.nan
+def _run_model(params, t: np.ndarray, load: np.ndarray, kind: str):
+    """Drives quadpath.Battery with a series (zero-order hold, the sim's batch helpers)."""
+    b = _sym("Battery")(params)
+    r = b.discharge_current(t, load) if kind == "current" else b.discharge_power(t, load)
+    status = np.asarray(r["status"])
     note = ""
-    step = b.step_current if kind == "current" else b.step_power
-    for i, (dt, x) in enumerate(zip(np.diff(edges), load)):
-        if dt <= 0:
-            soc[i + 1], volt[i + 1] = soc[i], volt[i]
-            continue
-        st = step(float(x), float(dt))
-        if str(st).endswith("Overload") and not note:
-            note = f"battery model cannot deliver {x:.1f} W at t = {edges[i]:.1f} s (voltage collapse)"
-        if str(st).endswith("Empty") and not note:
-            note = f"battery model empty at t = {edges[i]:.1f} s"
-        soc[i + 1] = b.state.soc * 100.0
-        volt[i + 1] = b.state.voltage
-    return soc, volt, b.state, note
+    bad = np.flatnonzero(status != 0)
+    if len(bad):
+        names = {1: "empty (SOC 0 or cut-off voltage)", 2: "overloaded (cannot deliver the power)",
+                 3: "given an invalid load"}
+        k = int(status[bad[0]])
+        note = f"battery model {names.get(k, f'status {k}')} from t = {t[bad[0]]:.1f} s ({len(bad)} samples)"
+    return r, note
 
 
 def consumed_energy(flight: Flight, opt: EnergyOptions | None = None) -> dict:
@@ -136,13 +125,15 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None) -> dict:
             else:
                 detail = "logged current (coulomb count)"
             if params is not None:
-                edges, load = _binned(t, i, MODEL_STEP_S, t[0], t[-1])
-                soc, volt, state, note = _run_model(params, edges, load, "current")
-                series.update(model_t=edges, soc=soc, model_voltage=volt)
+                r, note = _run_model(params, t, i, "current")
+                series.update(model_t=r["time"], soc=r["soc"] * 100.0, model_voltage=r["voltage"])
                 if "voltage" not in el:
-                    out["energy_wh"] = float(state.consumed_energy)
+                    out["energy_wh"] = float(r["energy_wh"][-1])
                     detail = "logged current through the battery model (voltage from the model)"
-                out["energy_soc_pct"] = float(state.consumed_soc * 100.0)
+                else:
+                    detail = "logged current through the battery model, Wh from the logged voltage"
+                out["energy_soc_pct"] = float(r["consumed_soc"][-1] * 100.0)
+                out["energy_mah"] = float(r["charge_mah"][-1])
                 if note:
                     detail += "; " + note
             elif "voltage" not in el:
@@ -167,17 +158,11 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None) -> dict:
             if params is None:
                 continue
             t, v = el["voltage"]
-            a = v[_window(t, t_start, min(t_end, t_start + END_WINDOW_S))]
-            b = v[_window(t, max(t_start, t_end - END_WINDOW_S), t_end)]
-            if len(a) == 0 or len(b) == 0:
+            m = _window(t, t_start, t_end)
+            if np.count_nonzero(m) < 2:
                 continue
-            s0 = _soc_from_voltage(params, float(np.median(a)))
-            s1 = _soc_from_voltage(params, float(np.median(b)))
-            d = 100.0 * (s0 - s1)
-            out.update(energy_soc_pct=d, energy_mah=d / 100.0 * cap,
-                       energy_wh=_ocv_energy_wh(params, s0, s1),
-                       energy_source="logged voltage through the inverted OCV(SOC) (estimate: reads high under load)")
-            out["_series"] = {"t": t, "voltage": v}
+            res = _voltage_fit(params, t[m], v[m], float(v[np.argmax(t >= t[m][0])]) if len(v) else v[0])
+            out.update(res)
             return out
         if src == "model":
             res = _power_model_energy(flight, opt, params, t_start, t_end)
@@ -187,6 +172,46 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None) -> dict:
     if out["energy_source"] == "none" and params is None:
         out["energy_source"] = "none (no current/SOC signal and the battery/power model is not available)"
     return out
+
+
+def _voltage_fit(params, t: np.ndarray, v: np.ndarray, v_first: float) -> dict:
+    """Energy from a logged voltage alone: the initial SOC from the first sample (taken at rest) through the
+    inverted OCV, then the constant electrical power whose battery-model voltage best fits the logged
+    voltage over the flight (least squares, golden-section search). An estimate: it assumes a steady load."""
+    p = params  # a fresh preset object per call of consumed_energy: safe to change
+    p.initial_soc = min(1.0, max(0.0, _soc_from_voltage(params, v_first)))
+    grid = np.linspace(t[0], t[-1], min(len(t), 2000))
+    vg = np.interp(grid, t, v)
+    Battery = _sym("Battery")
+
+    def cost(power):
+        r = Battery(p).discharge_power(grid, np.full(len(grid), power))
+        return float(np.mean((np.asarray(r["voltage"]) - vg) ** 2)), r
+
+    lo, hi = 0.0, float(Battery(p).max_power()) * 0.95
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = cost(a)[0], cost(b)[0]
+    for _ in range(60):
+        if fa < fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = cost(a)[0]
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = cost(b)[0]
+        if hi - lo < 1e-3:
+            break
+    power = 0.5 * (lo + hi)
+    rms, r = cost(power)
+    return {"energy_soc_pct": float(r["consumed_soc"][-1] * 100.0), "energy_wh": float(r["energy_wh"][-1]),
+            "energy_mah": float(r["charge_mah"][-1]),
+            "energy_source": (f"logged voltage fitted by the battery model (estimate: steady {power:.1f} W load, "
+                              f"start SOC {100 * p.initial_soc:.0f} % from the inverted OCV, fit rms "
+                              f"{np.sqrt(rms) * 1000:.0f} mV)"),
+            "_series": {"t": t, "voltage": v, "model_t": grid, "soc": r["soc"] * 100.0,
+                        "model_voltage": r["voltage"]}}
 
 
 def _ocv(params, soc: np.ndarray) -> np.ndarray:
@@ -208,12 +233,11 @@ def _ocv_energy_wh(params, soc0: float, soc1: float) -> float:
 
 
 def _power_model_energy(flight: Flight, opt: EnergyOptions, params, t_start: float, t_end: float):
-    import quadpath
-
-    if params is None or not hasattr(quadpath, "PowerModel"):
+    PowerModel, power_preset, vehicle_preset = _sym("PowerModel"), _sym("power_preset"), _sym("vehicle_preset")
+    if params is None or PowerModel is None:
         return None
-    pm = quadpath.PowerModel(quadpath.power_preset(opt.vehicle))
-    vehicle = quadpath.vehicle_preset(opt.vehicle)
+    pm = PowerModel(power_preset(opt.vehicle))
+    vehicle = vehicle_preset(opt.vehicle)
     m = _window(flight.t, t_start, t_end)
     t = flight.t[m]
     if len(t) < 2:
@@ -221,13 +245,12 @@ def _power_model_energy(flight: Flight, opt: EnergyOptions, params, t_start: flo
     p = flight.position[m]
     dt = np.diff(t)
     vh = np.divide(np.hypot(*np.diff(p[:, :2], axis=0).T), dt, out=np.zeros(len(dt)), where=dt > 0)
-    edges, speed = _binned(t, np.concatenate([vh, vh[-1:]]), MODEL_STEP_S, t[0], t[-1])
-    table_v = np.linspace(0.0, max(1.0, float(np.nanmax(speed)) * 1.01), 64)
-    table_p = np.array([pm.level_flight_power(vehicle, float(v)) for v in table_v])
-    power = np.interp(speed, table_v, table_p)
-    soc, volt, state, note = _run_model(params, edges, power, "power")
-    return {"energy_soc_pct": float(state.consumed_soc * 100.0), "energy_wh": float(state.consumed_energy),
-            "energy_mah": float(state.consumed_charge),
-            "energy_source": f"power model ({opt.vehicle}, level flight at the flown speed) through the battery model"
-            + (f"; {note}" if note else ""),
-            "_series": {"t": edges, "soc": soc, "model_voltage": volt, "power": power}}
+    vh = np.concatenate([vh, vh[-1:]])
+    power = np.asarray(pm.level_flight_power(np.ascontiguousarray(vh), vehicle=vehicle), dtype=float)
+    r, note = _run_model(params, t, power, "power")
+    return {"energy_soc_pct": float(r["consumed_soc"][-1] * 100.0), "energy_wh": float(r["energy_wh"][-1]),
+            "energy_mah": float(r["charge_mah"][-1]),
+            "energy_source": f"power model ({opt.vehicle}, level flight at the flown horizontal speed) "
+                             "through the battery model" + (f"; {note}" if note else ""),
+            "_series": {"t": t, "model_t": r["time"], "soc": r["soc"] * 100.0, "model_voltage": r["voltage"],
+                        "power": power}}

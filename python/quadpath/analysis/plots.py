@@ -34,7 +34,7 @@ def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) ->
         written.append(name)
 
     p = flight.position
-    ref = np.asarray(path.points).T if path is not None else None
+    ref = np.asarray(path.points) if path is not None else None
     if ref is not None and ref.shape[1] != 3:
         ref = ref.T
     fig, ax = plt.subplots(figsize=(6, 5))

@@ -59,9 +59,23 @@ def record_from_kinematic(result: dict, path=None, desired_speed=None) -> Flight
     vd = np.concatenate([vd, vd[-1:]])
     return FlightRecord(t=np.asarray(result["time"]), position=pose[:, :3].copy(), yaw=pose[:, 3].copy(),
                         velocity_body=cmd[:, :3].copy(), yaw_rate=cmd[:, 3].copy(), desired_speed=vd,
-                        path_points=None if path is None else np.asarray(path.points).T.copy()
-                        if np.asarray(path.points).shape[0] == 3 else np.asarray(path.points),
+                        path_points=None if path is None else np.asarray(path.points).copy(),
                         path_closed=bool(path.closed) if path is not None else False)
+
+
+def record_from_simulation(record, path=None) -> FlightRecord:
+    """A FlightRecord from the sim's ``simulate_flight`` record array (columns ``RECORD_COLUMNS``):
+    dynamics, adaptation stage, power and battery models (issue 3)."""
+    from .. import _core
+
+    cols = dict(zip(_core.RECORD_COLUMNS, np.asarray(record).T))
+    return FlightRecord(
+        t=cols["time"].copy(), position=np.column_stack([cols["x"], cols["y"], cols["z"]]),
+        yaw=cols["yaw"].copy(), velocity_body=np.column_stack([cols["v_ax"], cols["v_ay"], cols["v_az"]]),
+        yaw_rate=cols["w_az"].copy(), desired_speed=cols["desired_speed"].copy(),
+        voltage=cols["voltage_v"].copy(), current=cols["current_a"].copy(), soc=cols["soc"] * 100.0,
+        path_points=None if path is None else np.asarray(path.points).copy(),
+        path_closed=bool(path.closed) if path is not None else False)
 
 
 def _quat(yaw: float):
