@@ -26,6 +26,7 @@ class Extraction:
     notes: list[str] = field(default_factory=list)
     message_count: int = 0
     channel_signals: dict = field(default_factory=dict)  # channel key -> [signals]
+    fast_channels: list = field(default_factory=list)  # topics decoded by the vectorised decoders
 
 
 class _ChannelState:
@@ -91,6 +92,7 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
             st.fast.flush()
             st.ok += st.fast.count
             st.fails += st.fast.failed
+            out.fast_channels.append(log.channels[key].topic if key in log.channels else str(key))
         ch = log.channels.get(key)
         topic = ch.topic if ch else str(key)
         if st.fails and st.ok:
@@ -144,7 +146,7 @@ def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool) ->
         if fast and not user:
             from .fastdecode import make_fast_collector
 
-            st.fast = make_fast_collector(ch, st.group)
+            st.fast = make_fast_collector(ch, st.group, registry, log)
             if st.fast is not None:
                 return st
     else:

@@ -1,5 +1,333 @@
-"""Vectorised decoders for the common fixed-layout messages (filled in later)."""
+"""Vectorised decoding of the recognised message types (ROS 2 CDR, ROS 1, LCM), numpy over batches.
+
+Instead of building a Python object per message, a channel's raw messages are buffered and, every
+:data:`BATCH` messages, decoded at once: the message layout (byte offset of every numeric field) is
+computed by walking the schema over one message, and every message of the same length whose
+layout-determining bytes (string and sequence lengths, LCM array dimensions) are equal has the same
+layout, so each field is one strided numpy view over the batch. Messages with another layout get their
+own walk. Only the fields of the recognised type's FieldSpecs are read. Anything this module does not
+understand (big-endian CDR, wstrings, nested LCM types) returns None and the generic decoder is used;
+the tests check both paths give the same numbers.
+"""
+from __future__ import annotations
+
+import re
+import struct
+
+import numpy as np
+
+from .signals import FLYING_NAVDATA_STATES, SignalGroup, known_specs
+
+BATCH = 16384
+
+_PRIM = {  # name -> (size, numpy kind)
+    "bool": (1, "u1"), "byte": (1, "u1"), "char": (1, "u1"), "int8": (1, "i1"), "uint8": (1, "u1"),
+    "int16": (2, "i2"), "uint16": (2, "u2"), "int32": (4, "i4"), "uint32": (4, "u4"),
+    "int64": (8, "i8"), "uint64": (8, "u8"), "float32": (4, "f4"), "float64": (8, "f8"),
+}
+_LCM_PRIM = {"int8_t": "int8", "int16_t": "int16", "int32_t": "int32", "int64_t": "int64", "float": "float32",
+             "double": "float64", "boolean": "int8", "byte": "uint8"}
 
 
-def make_fast_collector(channel, group):
+class Unsupported(Exception):
+    pass
+
+
+class Layout:
+    """Offsets of the numeric leaves of one message shape, and the bytes that determine the shape."""
+
+    __slots__ = ("leaves", "sig", "sigval", "size")
+
+    def __init__(self):
+        self.leaves: dict[str, tuple[int, str]] = {}
+        self.sig: list[tuple[int, int]] = []
+        self.sigval: list[bytes] = []
+        self.size = 0
+
+
+# ---- ROS (CDR little-endian and ROS 1) over rosbags field definitions ----
+def _ros_walk(data: bytes, typestore, msgtype: str, cdr: bool, want: set[str]) -> Layout:
+    lay = Layout()
+    base = 4 if cdr else 0
+    if cdr:
+        if len(data) < 4 or data[1] != 1:
+            raise Unsupported("not little-endian CDR")
+    endian = "<"
+    pos = base
+
+    def align(n):
+        nonlocal pos
+        if cdr and n > 1:
+            pos += (-(pos - base)) % n
+
+    def prim(name, path):
+        nonlocal pos
+        size, kind = _PRIM[name]
+        align(size)
+        if path in want:
+            lay.leaves[path] = (pos, endian + kind)
+        pos += size
+
+    def u32(path_for_sig=True):
+        nonlocal pos
+        align(4)
+        if pos + 4 > len(data):
+            raise Unsupported("message shorter than its layout")
+        (n,) = struct.unpack_from("<I", data, pos)
+        lay.sig.append((pos, 4))
+        pos += 4
+        return n
+
+    def node(nt, detail, path):
+        nonlocal pos
+        kind = int(nt)
+        if kind == 1:  # BASE
+            name = detail[0]
+            if name == "string":
+                n = u32()
+                pos += n
+            elif name in _PRIM:
+                prim(name, path)
+            else:
+                raise Unsupported(f"base type {name}")
+        elif kind == 2:  # NAME: nested message
+            msg(detail, path)
+        elif kind in (3, 4):  # ARRAY / SEQUENCE
+            (snt, sdetail), length = detail
+            n = length if kind == 3 else u32()
+            if n > len(data):
+                raise Unsupported("sequence longer than the message")
+            if int(snt) == 1 and sdetail[0] in _PRIM and not any(k.startswith(path + "[") for k in want):
+                size, _ = _PRIM[sdetail[0]]
+                align(size)
+                pos += size * n
+            else:
+                for i in range(n):
+                    node(snt, sdetail, f"{path}[{i}]")
+        else:
+            raise Unsupported(f"node type {nt}")
+
+    def msg(t, prefix):
+        for name, (nt, detail) in typestore.fielddefs[t][1]:
+            node(nt, detail, f"{prefix}.{name}" if prefix else name)
+
+    msg(msgtype, "")
+    if pos > len(data):
+        raise Unsupported("message shorter than its layout")
+    lay.size = len(data)
+    return lay
+
+
+# ---- LCM (big-endian, 8-byte fingerprint) over the .lcm source ----
+def parse_lcm_struct(source: str, struct_name: str):
+    """[(type, name, [dims])] of one struct in .lcm source; dims are ints or field names."""
+    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", source, flags=re.S)
+    m = re.search(r"\bstruct\s+" + re.escape(struct_name) + r"\s*\{(.*?)\}", text, flags=re.S)
+    if not m:
+        raise Unsupported(f"struct {struct_name} not in source")
+    fields = []
+    for stmt in m.group(1).split(";"):
+        stmt = stmt.strip()
+        if not stmt or stmt.startswith("const "):
+            continue
+        mm = re.fullmatch(r"([\w.]+)\s+(\w+)\s*((?:\[\s*\w+\s*\])*)", stmt)
+        if not mm:
+            raise Unsupported(f"cannot parse {stmt!r}")
+        dims = [int(d) if d.isdigit() else d for d in re.findall(r"\[\s*(\w+)\s*\]", mm.group(3))]
+        fields.append((mm.group(1), mm.group(2), dims))
+    return fields
+
+
+def _lcm_walk(data: bytes, fields, want: set[str]) -> Layout:
+    lay = Layout()
+    pos = 8
+    values: dict[str, int] = {}
+
+    def leaf(t, path):
+        nonlocal pos
+        if t == "string":
+            if pos + 4 > len(data):
+                raise Unsupported("short")
+            (n,) = struct.unpack_from(">i", data, pos)
+            lay.sig.append((pos, 4))
+            pos += 4 + n
+            return
+        if t not in _LCM_PRIM:
+            raise Unsupported(f"nested LCM type {t}")
+        size, kind = _PRIM[_LCM_PRIM[t]]
+        if path in want:
+            lay.leaves[path] = (pos, ">" + kind)
+        pos += size
+
+    for t, name, dims in fields:
+        if not dims:
+            if t in _LCM_PRIM and _PRIM[_LCM_PRIM[t]][1][0] in "iu":  # may be a dimension: remember it
+                size, kind = _PRIM[_LCM_PRIM[t]]
+                if pos + size > len(data):
+                    raise Unsupported("short")
+                values[name] = int(np.frombuffer(data, ">" + kind, 1, pos)[0])
+                lay.sig.append((pos, size))
+            leaf(t, name)
+            continue
+        counts = [d if isinstance(d, int) else values[d] for d in dims]
+        total = int(np.prod(counts)) if counts else 0
+        if total < 0 or total > len(data):
+            raise Unsupported("bad dimension")
+        if t != "string" and not any(k.startswith(name + "[") for k in want):
+            pos += _PRIM[_LCM_PRIM[t]][0] * total if t in _LCM_PRIM else 0
+            if t not in _LCM_PRIM:
+                raise Unsupported(f"nested LCM type {t}")
+            continue
+        for i in range(total):
+            leaf(t, f"{name}[{i}]")
+    if pos > len(data):
+        raise Unsupported("message shorter than its layout")
+    lay.size = len(data)
+    return lay
+
+
+# ---- the collector ----
+def _needed_paths(specs) -> set[str]:
+    want = set()
+    for _sig, op, path, _f in specs:
+        if op in ("quat", "imu_quat"):
+            want |= {f"{path}.{c}" for c in "xyzw"}
+            if op == "imu_quat":
+                want.add(f"{path}_covariance[0]")
+        else:
+            want.add(path)
+    return want
+
+
+class FastCollector:
+    """Buffers a channel's raw messages and decodes them in vectorised batches into a SignalGroup."""
+
+    def __init__(self, group: SignalGroup, specs, walk):
+        self.group, self.specs, self.walk = group, specs, walk
+        self.want = _needed_paths(specs)
+        self.t: list[int] = []
+        self.data: list[bytes] = []
+        self.layouts: dict[int, list[Layout]] = {}
+        self.count = 0
+        self.failed = 0
+
+    def add(self, t: int, data: bytes) -> None:
+        self.t.append(t)
+        self.data.append(data)
+        if len(self.data) >= BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.data:
+            return
+        data = self.data
+        try:
+            t = np.array(self.t, dtype=np.int64)
+        except OverflowError:  # a corrupt timestamp: drop those messages
+            ok = [-(1 << 63) <= v < (1 << 63) for v in self.t]
+            self.failed += ok.count(False)
+            data = [d for d, k in zip(data, ok) if k]
+            t = np.array([v for v, k in zip(self.t, ok) if k], dtype=np.int64)
+        self.t, self.data = [], []
+        lengths = np.fromiter((len(d) for d in data), dtype=np.int64, count=len(data))
+        for L in np.unique(lengths):
+            idx = np.flatnonzero(lengths == L)
+            self._bucket(int(L), [data[i] for i in idx], t[idx])
+
+    def _bucket(self, L: int, rows: list[bytes], t: np.ndarray) -> None:
+        # A layout applies to every row whose bytes at the layout's shape positions equal the values the
+        # walk read there: the walk's control flow depends on nothing else.
+        arr = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(len(rows), L)
+        todo = np.ones(len(rows), dtype=bool)
+        cands = self.layouts.setdefault(L, [])
+        while todo.any():
+            first = int(np.flatnonzero(todo)[0])
+            row = rows[first]
+            lay = next((c for c in cands if all(row[o:o + n] == v for (o, n), v in zip(c.sig, c.sigval))), None)
+            if lay is None:
+                try:
+                    lay = self.walk(row, self.want)
+                    missing = self.want - set(lay.leaves)
+                    if missing:
+                        raise Unsupported(f"fields {sorted(missing)} not in the message")
+                except Exception:
+                    todo[first] = False
+                    self.failed += 1
+                    continue
+                lay.sigval = [row[o:o + n] for o, n in lay.sig]
+                cands.append(lay)
+            m = todo.copy()
+            for (o, n), v in zip(lay.sig, lay.sigval):
+                m &= np.all(arr[:, o:o + n] == np.frombuffer(v, dtype=np.uint8), axis=1)
+            self._emit(lay, arr[m], t[m])
+            todo &= ~m
+
+    def _col(self, lay: Layout, arr: np.ndarray, path: str) -> np.ndarray:
+        off, kind = lay.leaves[path]
+        size = np.dtype(kind).itemsize
+        return np.ascontiguousarray(arr[:, off:off + size]).view(kind)[:, 0].astype(np.float64)
+
+    def _emit(self, lay: Layout, arr: np.ndarray, t: np.ndarray) -> None:
+        if len(arr) == 0:
+            return
+        cols = {}
+        for sig, op, path, f in self.specs:
+            if op == "val":
+                cols[sig] = self._col(lay, arr, path) * f
+            elif op in ("quat", "imu_quat"):
+                x, y, z, w = (self._col(lay, arr, f"{path}.{c}") for c in "xyzw")
+                yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                if op == "imu_quat":
+                    yaw = np.where(self._col(lay, arr, f"{path}_covariance[0]") == -1.0, np.nan, yaw)
+                cols[sig] = yaw
+            elif op == "flying":
+                cols[sig] = np.isin(self._col(lay, arr, path), FLYING_NAVDATA_STATES).astype(np.float64)
+        self.group.add_columns(t, cols)
+        self.count += len(arr)
+
+
+def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
+    """A FastCollector for a recognised type on a channel whose encoding this module reads, else None."""
+    specs = known_specs(channel.type_name, channel.topic) if channel.type_name else None
+    if not specs or [s for s, *_ in specs] != group.names:
+        return None
+    enc = (channel.encoding or "").lower()
+    try:
+        if enc in ("cdr", "ros1"):
+            ts = _typestore_for(channel, log)
+            if ts is None:
+                return None
+            from .decoders import normalize_ros_type
+
+            t = normalize_ros_type(channel.type_name, msg=True)
+            if t not in ts.fielddefs:
+                return None
+            cdr = enc == "cdr"
+            return FastCollector(group, specs, lambda data, want: _ros_walk(data, ts, t, cdr, want))
+        if enc == "lcm":
+            source = None
+            if channel.schema_encoding == "lcm" and channel.schema_data:
+                source = channel.schema_data.decode("utf-8", "replace")
+            elif registry is not None:
+                source = registry.source_for(channel.schema_data)
+            if not source:
+                return None
+            fields = parse_lcm_struct(source, channel.type_name.rpartition(".")[2])
+            return FastCollector(group, specs, lambda data, want: _lcm_walk(data, fields, want))
+    except Unsupported:
+        return None
+    except Exception:
+        return None
+    return None
+
+
+def _typestore_for(channel, log):
+    if channel.schema_encoding == "rosbags":
+        reader = getattr(channel.source or log, "reader", None)
+        return getattr(reader, "typestore", None)
+    if channel.schema_encoding in ("ros2msg", "ros1msg") and channel.schema_data:
+        from .decoders import _rosbags_typestore_from_msgdef
+
+        return _rosbags_typestore_from_msgdef(channel.schema_data.decode("utf-8", "replace"),
+                                              channel.type_name, ros1=channel.encoding == "ros1")
     return None

@@ -50,66 +50,97 @@ def yaw_from_quaternion(q) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def _nan_if_missing(v: float) -> float:
-    return float(v)
+#: A recognised field: (signal, op, field path, factor). Ops: "val" = factor * field; "quat" = yaw of the
+#: quaternion at the path (fields x, y, z, w); "imu_quat" = the same, NaN when orientation_covariance[0]
+#: is -1 (REP-145: no orientation); "flying" = 1 when the AR.Drone state is a flying one.
+FieldSpec = tuple
+
+_DEG = math.pi / 180.0
+
+#: normalised type name (pkg/Type or lcm package.type) -> [FieldSpec]
+KNOWN_SPECS: dict[str, list[FieldSpec]] = {
+    "quadpath_msgs.vehicle_state_t": [
+        ("x", "val", "position[0]", 1.0), ("y", "val", "position[1]", 1.0), ("z", "val", "position[2]", 1.0),
+        ("yaw", "val", "yaw", 1.0), ("vx", "val", "velocity_body[0]", 1.0),
+        ("vy", "val", "velocity_body[1]", 1.0), ("vz", "val", "velocity_body[2]", 1.0),
+        ("yaw_rate", "val", "yaw_rate", 1.0)],
+    "quadpath_msgs.battery_state_t": [
+        ("voltage", "val", "voltage", 1.0), ("current", "val", "current", 1.0), ("soc", "val", "soc", 1.0),
+        ("power", "val", "power", 1.0), ("energy_wh", "val", "energy_wh", 1.0),
+        ("charge_mah", "val", "charge_mah", 1.0)],
+    "quadpath_msgs.velocity_command_t": [
+        ("desired_speed", "val", "desired_speed", 1.0), ("cmd_vx", "val", "velocity_body[0]", 1.0),
+        ("cmd_vy", "val", "velocity_body[1]", 1.0), ("cmd_vz", "val", "velocity_body[2]", 1.0),
+        ("cmd_yaw_rate", "val", "velocity_body[3]", 1.0)],
+    "ardrone_autonomy/Navdata": [  # units: log-formats.md (mm/s, degrees, altd in mm)
+        ("vx", "val", "vx", 1e-3), ("vy", "val", "vy", 1e-3), ("vz", "val", "vz", 1e-3),
+        ("yaw", "val", "rotZ", _DEG), ("altitude", "val", "altd", 1e-3),
+        ("soc", "val", "batteryPercent", 1.0), ("flying", "flying", "state", 1.0)],
+    "nav_msgs/Odometry": [
+        ("x", "val", "pose.pose.position.x", 1.0), ("y", "val", "pose.pose.position.y", 1.0),
+        ("z", "val", "pose.pose.position.z", 1.0), ("yaw", "quat", "pose.pose.orientation", 1.0),
+        ("vx", "val", "twist.twist.linear.x", 1.0), ("vy", "val", "twist.twist.linear.y", 1.0),
+        ("vz", "val", "twist.twist.linear.z", 1.0), ("yaw_rate", "val", "twist.twist.angular.z", 1.0)],
+    "geometry_msgs/PoseStamped": [
+        ("x", "val", "pose.position.x", 1.0), ("y", "val", "pose.position.y", 1.0),
+        ("z", "val", "pose.position.z", 1.0), ("yaw", "quat", "pose.orientation", 1.0)],
+    "geometry_msgs/TwistStamped": [
+        ("vx", "val", "twist.linear.x", 1.0), ("vy", "val", "twist.linear.y", 1.0),
+        ("vz", "val", "twist.linear.z", 1.0), ("yaw_rate", "val", "twist.angular.z", 1.0)],
+    "geometry_msgs/Twist": [
+        ("vx", "val", "linear.x", 1.0), ("vy", "val", "linear.y", 1.0), ("vz", "val", "linear.z", 1.0),
+        ("yaw_rate", "val", "angular.z", 1.0)],
+    "sensor_msgs/Imu": [("yaw", "imu_quat", "orientation", 1.0), ("yaw_rate", "val", "angular_velocity.z", 1.0)],
+    # sensor_msgs/BatteryState: current is negative while discharging; percentage is 0-1
+    "sensor_msgs/BatteryState": [
+        ("voltage", "val", "voltage", 1.0), ("current", "val", "current", -1.0),
+        ("soc", "val", "percentage", 100.0)],
+}
 
 
-def _battery_current(m) -> float:
-    # sensor_msgs/BatteryState: current is negative while discharging.
-    return -float(m.current)
+def _parse_field(path: str):
+    steps = []
+    for part in path.split("."):
+        m = re.fullmatch(r"(\w+)((?:\[-?\d+\])*)", part)
+        if not m:
+            raise MappingError(f"bad field path {path!r}: expected e.g. twist.linear.x or position[0]")
+        steps.append(("a", m.group(1)))
+        steps += [("i", int(i)) for i in re.findall(r"\[(-?\d+)\]", m.group(2))]
+    return steps
 
 
-def _battery_soc(m) -> float:
-    p = float(m.percentage)
-    return p * 100.0 if p == p else p
+def _spec_getter(op: str, path: str, factor: float) -> Getter:
+    get = _path_getter(path)
+    if op == "val":
+        if factor == 1.0:
+            return lambda m: float(get(m))
+        return lambda m: float(get(m)) * factor
+    if op == "quat":
+        return lambda m: yaw_from_quaternion(get(m))
+    if op == "imu_quat":
+        cov = _path_getter(path + "_covariance")
+        return lambda m: math.nan if cov(m)[0] == -1.0 else yaw_from_quaternion(get(m))
+    if op == "flying":
+        return lambda m: 1.0 if int(get(m)) in FLYING_NAVDATA_STATES else 0.0
+    raise ValueError(f"unknown field op {op!r}")
 
 
-def _imu_yaw(m) -> float:
-    if m.orientation_covariance[0] == -1.0:  # orientation not provided (REP-145)
-        return math.nan
-    return yaw_from_quaternion(m.orientation)
+def _path_getter(path: str):
+    steps = _parse_field(path)
+
+    def get(v):
+        for kind, key in steps:
+            v = v[key] if kind == "i" or isinstance(v, dict) else getattr(v, key)
+        return v
+    return get
 
 
 Getter = Callable[[object], float]
 
-#: normalised type name (pkg/Type or lcm package.type) -> [(signal, getter)]
+#: normalised type name -> [(signal, getter)] (per-message decoding)
 KNOWN_TYPES: dict[str, list[tuple[str, Getter]]] = {
-    "quadpath_msgs.vehicle_state_t": [
-        ("x", lambda m: m.position[0]), ("y", lambda m: m.position[1]), ("z", lambda m: m.position[2]),
-        ("yaw", lambda m: m.yaw), ("vx", lambda m: m.velocity_body[0]),
-        ("vy", lambda m: m.velocity_body[1]), ("vz", lambda m: m.velocity_body[2]),
-        ("yaw_rate", lambda m: m.yaw_rate)],
-    "quadpath_msgs.battery_state_t": [
-        ("voltage", lambda m: m.voltage), ("current", lambda m: m.current), ("soc", lambda m: m.soc),
-        ("power", lambda m: m.power), ("energy_wh", lambda m: m.energy_wh),
-        ("charge_mah", lambda m: m.charge_mah)],
-    "quadpath_msgs.velocity_command_t": [
-        ("desired_speed", lambda m: m.desired_speed), ("cmd_vx", lambda m: m.velocity_body[0]),
-        ("cmd_vy", lambda m: m.velocity_body[1]), ("cmd_vz", lambda m: m.velocity_body[2]),
-        ("cmd_yaw_rate", lambda m: m.velocity_body[3])],
-    "ardrone_autonomy/Navdata": [  # units: log-formats.md (mm/s, degrees, altd in mm)
-        ("vx", lambda m: m.vx * 1e-3), ("vy", lambda m: m.vy * 1e-3), ("vz", lambda m: m.vz * 1e-3),
-        ("yaw", lambda m: math.radians(m.rotZ)), ("altitude", lambda m: m.altd * 1e-3),
-        ("soc", lambda m: m.batteryPercent),
-        ("flying", lambda m: 1.0 if m.state in FLYING_NAVDATA_STATES else 0.0)],
-    "nav_msgs/Odometry": [
-        ("x", lambda m: m.pose.pose.position.x), ("y", lambda m: m.pose.pose.position.y),
-        ("z", lambda m: m.pose.pose.position.z), ("yaw", lambda m: yaw_from_quaternion(m.pose.pose.orientation)),
-        ("vx", lambda m: m.twist.twist.linear.x), ("vy", lambda m: m.twist.twist.linear.y),
-        ("vz", lambda m: m.twist.twist.linear.z), ("yaw_rate", lambda m: m.twist.twist.angular.z)],
-    "geometry_msgs/PoseStamped": [
-        ("x", lambda m: m.pose.position.x), ("y", lambda m: m.pose.position.y),
-        ("z", lambda m: m.pose.position.z), ("yaw", lambda m: yaw_from_quaternion(m.pose.orientation))],
-    "geometry_msgs/TwistStamped": [
-        ("vx", lambda m: m.twist.linear.x), ("vy", lambda m: m.twist.linear.y),
-        ("vz", lambda m: m.twist.linear.z), ("yaw_rate", lambda m: m.twist.angular.z)],
-    "geometry_msgs/Twist": [
-        ("vx", lambda m: m.linear.x), ("vy", lambda m: m.linear.y), ("vz", lambda m: m.linear.z),
-        ("yaw_rate", lambda m: m.angular.z)],
-    "sensor_msgs/Imu": [("yaw", _imu_yaw), ("yaw_rate", lambda m: m.angular_velocity.z)],
-    "sensor_msgs/BatteryState": [
-        ("voltage", lambda m: m.voltage), ("current", _battery_current), ("soc", _battery_soc)],
-}
+    t: [(sig, _spec_getter(op, path, f)) for sig, op, path, f in specs] for t, specs in KNOWN_SPECS.items()}
+
 
 #: Types that carry a reference path rather than a time series.
 PATH_TYPES = ("quadpath_msgs.path_t", "nav_msgs/Path")
@@ -123,6 +154,17 @@ def normalize_type(name: str) -> str:
     if len(parts) == 3 and parts[1] in ("msg", "srv", "action"):
         return f"{parts[0]}/{parts[2]}"
     return name
+
+
+def known_specs(type_name: str, topic: str) -> list[FieldSpec] | None:
+    """The FieldSpecs of a recognised type on a topic (None when not recognised)."""
+    t = normalize_type(type_name)
+    specs = KNOWN_SPECS.get(t)
+    if specs is None:
+        return None
+    if t in ("geometry_msgs/Twist", "geometry_msgs/TwistStamped") and _COMMAND_TOPIC.search(topic):
+        return [("cmd_" + sig, op, path, f) for sig, op, path, f in specs]
+    return specs
 
 
 def known_mapping(type_name: str, topic: str) -> list[tuple[str, Getter]] | None:
@@ -162,17 +204,6 @@ class MappingSpec:
                 v = v[key] if kind == "i" or isinstance(v, dict) else getattr(v, key)
             return float(v) * f + off
         return get
-
-
-def _parse_field(path: str):
-    steps = []
-    for part in path.split("."):
-        m = re.fullmatch(r"(\w+)((?:\[-?\d+\])*)", part)
-        if not m:
-            raise MappingError(f"bad field path {path!r}: expected e.g. twist.linear.x or position[0]")
-        steps.append(("a", m.group(1)))
-        steps += [("i", int(i)) for i in re.findall(r"\[(-?\d+)\]", m.group(2))]
-    return steps
 
 
 _SPEC = re.compile(r"^(?P<sig>\w+)=(?P<topic>[^:]+):(?P<field>[\w.\[\]-]+)"
