@@ -142,6 +142,7 @@ def _lcm_walk(data: bytes, fields, want: set[str]) -> Layout:
     lay = Layout()
     pos = 8
     values: dict[str, int] = {}
+    dim_names = {d for _, _, dims in fields for d in dims if isinstance(d, str)}
 
     def leaf(t, path):
         nonlocal pos
@@ -161,7 +162,7 @@ def _lcm_walk(data: bytes, fields, want: set[str]) -> Layout:
 
     for t, name, dims in fields:
         if not dims:
-            if t in _LCM_PRIM and _PRIM[_LCM_PRIM[t]][1][0] in "iu":  # may be a dimension: remember it
+            if name in dim_names and t in _LCM_PRIM:  # a dimension of a later array: shapes the layout
                 size, kind = _PRIM[_LCM_PRIM[t]]
                 if pos + size > len(data):
                     raise Unsupported("short")

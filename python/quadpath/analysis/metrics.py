@@ -33,14 +33,30 @@ def travelled_distance(position: np.ndarray, mask: np.ndarray | None = None) -> 
     return float(step[mask].sum() if mask is not None else step.sum())
 
 
+#: Positions checked against the global search to validate the windowed one.
+CHECK_SAMPLES = 2000
+kTolWindowed = 1e-6  # [m]
+
+
 def path_errors(path, position: np.ndarray) -> np.ndarray:
-    """Minimum distance of each position (M, 3) to the path P [m] (NaN rows give NaN)."""
+    """Minimum distance of each position (M, 3) to the path P [m] (NaN rows give NaN).
+
+    A flight is a time series, so the core's windowed search (``sequential=True``, O(window) per sample,
+    as the controller tracks x_r) is used; it is validated against the global minimum on an evenly spread
+    subset, and the global search (O(path) per sample) replaces it if any of those differ.
+    """
     import quadpath
 
     if len(position) == 0:
         return np.zeros(0)
-    r = quadpath.closest_points(path, np.ascontiguousarray(position, dtype=float))
-    return np.asarray(r["distance"], dtype=float)
+    pos = np.ascontiguousarray(position, dtype=float)
+    d = np.asarray(quadpath.closest_points(path, pos, sequential=True)["distance"], dtype=float)
+    idx = np.unique(np.linspace(0, len(pos) - 1, min(len(pos), CHECK_SAMPLES)).astype(int))
+    g = np.asarray(quadpath.closest_points(path, np.ascontiguousarray(pos[idx]))["distance"], dtype=float)
+    ok = np.isfinite(g)
+    if np.any(np.abs(d[idx][ok] - g[ok]) > kTolWindowed):
+        d = np.asarray(quadpath.closest_points(path, pos)["distance"], dtype=float)
+    return d
 
 
 def rmse(distances: np.ndarray) -> float:

@@ -308,8 +308,9 @@ class LcmLog(LogFile):
                     break
                 if ev is None:
                     break
-                end = log.tell()
                 data = ev.data
+                # on-disk size of an event: sync, event number, timestamp, two lengths, channel, data
+                end += 28 + len(ev.channel) + len(data)
                 fp = data[:8]
                 key = (ev.channel, fp)
                 ch = self.channels.get(key)
