@@ -44,7 +44,6 @@ class LcmTypeRegistry:
     def __init__(self) -> None:
         self._by_fp: dict[bytes, type] = {}
         self._src_by_fp: dict[bytes, str] = {}
-        self._tmp: tempfile.TemporaryDirectory | None = None
         self.notes: list[str] = []
         self._sources: set[str] = set()
 
@@ -90,40 +89,53 @@ class LcmTypeRegistry:
         self.add_sources([f.read_text(errors="replace") for f in files], label=", ".join(f.name for f in files))
 
     def add_sources(self, sources: list[str], label: str = "schema") -> None:
-        """Compiles .lcm source texts with lcm-gen and registers every struct they define."""
-        new = [s for s in sources if s not in self._sources]
-        if not new:
-            return
-        exe = shutil.which("lcm-gen")
-        if exe is None:
-            raise DecodeError("lcm-gen not found on PATH: cannot decode LCM types from .lcm definitions")
-        if self._tmp is None:
-            self._tmp = tempfile.TemporaryDirectory(prefix="quadpath-lcm-")
-            sys.path.insert(0, self._tmp.name)
-        src = Path(self._tmp.name) / "src"
-        src.mkdir(exist_ok=True)
-        files = []
-        for i, text in enumerate(new):
-            f = src / f"t{len(self._sources) + i}.lcm"
-            f.write_text(text)
-            files.append(str(f))
-        r = subprocess.run([exe, "--python", "--ppath", self._tmp.name, *files],
-                           capture_output=True, text=True)
-        if r.returncode != 0:
-            raise DecodeError(f"lcm-gen failed on {label}: {(r.stderr or r.stdout).strip()[:300]}")
-        self._sources.update(new)
+        """Compiles .lcm source texts with lcm-gen (once per process per text) and registers every
+        struct they define."""
+        for text in sources:
+            if text in self._sources:
+                continue
+            for fp, cls in _compile(text, label, self.notes):
+                self._by_fp[fp] = cls
+                self._src_by_fp[fp] = text
+            self._sources.add(text)
+
+
+_COMPILED: dict[str, list] = {}  # .lcm text -> [(fingerprint, class)], per process
+_GEN_ROOT: list = []  # the process's temporary folder for generated code (kept alive here)
+
+
+def _compile(text: str, label: str, notes: list) -> list:
+    if text in _COMPILED:
+        return _COMPILED[text]
+    exe = shutil.which("lcm-gen")
+    if exe is None:
+        raise DecodeError("lcm-gen not found on PATH: cannot decode LCM types from .lcm definitions")
+    if not _GEN_ROOT:
+        _GEN_ROOT.append(tempfile.TemporaryDirectory(prefix="quadpath-lcm-"))
+    out = Path(_GEN_ROOT[0].name) / f"gen{len(_COMPILED)}"
+    out.mkdir()
+    src = out / "src.lcm"
+    src.write_text(text)
+    r = subprocess.run([exe, "--python", "--ppath", str(out), str(src)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise DecodeError(f"lcm-gen failed on {label}: {(r.stderr or r.stdout).strip()[:300]}")
+    result = []
+    sys.path.insert(0, str(out))
+    try:
         importlib.invalidate_caches()
-        for text in new:
-            for full in lcm_type_name(text):
-                modname, _, cls_name = full.rpartition(".")
-                try:
-                    if modname:
-                        mod = importlib.import_module(f"{modname}.{cls_name}")
-                        cls = getattr(mod, cls_name)
-                    else:
-                        cls = getattr(importlib.import_module(cls_name), cls_name)
-                except Exception as e:  # a struct lcm-gen did not emit (e.g. constants only)
-                    self.notes.append(f"type {full}: not importable after lcm-gen ({e})")
-                    continue
-                self._by_fp[cls._get_packed_fingerprint()] = cls
-                self._src_by_fp[cls._get_packed_fingerprint()] = text
+        for full in lcm_type_name(text):
+            modname, _, cls_name = full.rpartition(".")
+            # another definition of the same package may be imported already: import this one afresh
+            for name in [m for m in sys.modules if modname and (m == modname or m.startswith(modname + "."))]:
+                del sys.modules[name]
+            try:
+                mod = importlib.import_module(f"{modname}.{cls_name}" if modname else cls_name)
+                cls = getattr(mod, cls_name)
+            except Exception as e:  # a struct lcm-gen did not emit
+                notes.append(f"type {full}: not importable after lcm-gen ({e})")
+                continue
+            result.append((cls._get_packed_fingerprint(), cls))
+    finally:
+        sys.path.remove(str(out))
+    _COMPILED[text] = result
+    return result
