@@ -123,3 +123,14 @@ def test_inputs_are_never_modified(tmp_path, base_files):
     for p in files:
         assert hashlib.sha256(p.read_bytes()).hexdigest() == before[p], p
         assert p.stat().st_mtime_ns == mtimes[p], p
+
+
+def test_truncated_ros1_bag_is_scanned_without_its_index(tmp_path, base_files):
+    data = base_files["ros1"].read_bytes()
+    full = analyze_file(str(base_files["ros1"]))
+    f = tmp_path / "cut.bag"
+    f.write_bytes(data[: int(len(data) * 0.6)])
+    r = analyze_file(str(f))
+    assert r["exit_code"] == 0, r.get("error")
+    assert any("record by record" in w for w in r["warnings"])
+    assert 0 < r["metrics"]["airborne_s"] < full["metrics"]["airborne_s"]

@@ -207,6 +207,11 @@ class RosbagsLog(LogFile):
         except Exception as e:
             if tmp is not None:
                 tmp.cleanup()
+            if self.format == "ros1":  # no index (truncated, unfinished recording): scan the records
+                self.warn(f"rosbags cannot open it ({type(e).__name__}: {_first_line(e)}); "
+                          "scanned record by record instead (index missing or damaged)")
+                yield from _scan_ros1(self)
+                return
             raise UnreadableLogError(f"{self.path}: rosbags cannot open this {self.format} file: "
                                      f"{type(e).__name__}: {_first_line(e)}") from e
         self.reader = reader
@@ -331,6 +336,108 @@ class LcmLog(LogFile):
         if tail > 0 and not self.warnings:
             self.warn(f"file truncated or corrupt: {tail} bytes after the last complete event "
                       f"(byte {end} of {self.size}) could not be read")
+
+
+def _ros1_header(buf: bytes) -> dict:
+    fields, pos = {}, 0
+    while pos + 4 <= len(buf):
+        (n,) = struct.unpack_from("<I", buf, pos)
+        pos += 4
+        if n > len(buf) - pos:
+            raise ValueError("header field longer than its header")
+        name, _, value = buf[pos:pos + n].partition(b"=")
+        fields[name.decode("latin-1")] = value
+        pos += n
+    return fields
+
+
+def _ros1_records(data: bytes, pos: int):
+    """(header fields, payload, end offset) of consecutive ROS 1 bag records from ``pos``."""
+    while pos + 4 <= len(data):
+        (hl,) = struct.unpack_from("<I", data, pos)
+        if pos + 4 + hl + 4 > len(data):
+            raise EOFError(f"record header at byte {pos} runs past the end")
+        header = _ros1_header(data[pos + 4:pos + 4 + hl])
+        (dl,) = struct.unpack_from("<I", data, pos + 4 + hl)
+        start = pos + 8 + hl
+        if start + dl > len(data):
+            if header.get("op") == b"\x05" and header.get("compression") == b"none":
+                yield header, data[start:], len(data)  # an uncompressed chunk cut short: read what is there
+            raise EOFError(f"record at byte {pos} runs past the end")
+        yield header, data[start:start + dl], start + dl
+        pos = start + dl
+
+
+def _scan_ros1(log: "RosbagsLog"):
+    """Linear scan of a ROS 1 bag (format 2.0) without its index: connection and message records,
+    inside chunks (none / bz2 / lz4) or at top level, up to the first unreadable byte."""
+    data = Path(log.path).read_bytes() if log.size < (1 << 31) else b""
+    conns: dict[int, Channel] = {}
+    n = 0
+    pos = len(ROSBAG1_MAGIC)
+
+    def handle(header, payload):
+        nonlocal n
+        op = header.get("op", b"\x00")[0]
+        if op == 7:  # connection
+            cid = struct.unpack("<I", header["conn"])[0]
+            if cid not in conns:
+                ch_hdr = _ros1_header(payload)
+                topic = header.get("topic", b"").decode("utf-8", "replace")
+                ch = log.channels.get(topic)
+                if ch is None:
+                    ch = log.channels[topic] = Channel(
+                        topic=topic, type_name=ch_hdr.get("type", b"").decode("utf-8", "replace"),
+                        encoding="ros1", schema_encoding="ros1msg",
+                        schema_data=ch_hdr.get("message_definition", b""), key=topic, source=log)
+                conns[cid] = ch
+        elif op == 2:  # message data
+            cid = struct.unpack("<I", header["conn"])[0]
+            ch = conns.get(cid)
+            if ch is None:
+                return None
+            sec, nsec = struct.unpack("<II", header["time"])
+            t = sec * 1_000_000_000 + nsec
+            ch.seen(t)
+            n += 1
+            return ch, t, payload
+        return None
+
+    try:
+        for header, payload, end in _ros1_records(data, pos):
+            log.bytes_read = end
+            op = header.get("op", b"\x00")[0]
+            if op == 5:  # chunk
+                comp = header.get("compression", b"none").decode()
+                if comp == "bz2":
+                    import bz2
+
+                    inner = bz2.decompress(payload)
+                elif comp == "lz4":
+                    import lz4.frame
+
+                    inner = lz4.frame.decompress(payload)
+                elif comp == "none":
+                    inner = payload
+                else:
+                    raise ValueError(f"unknown chunk compression {comp!r}")
+                try:
+                    for h2, p2, _ in _ros1_records(inner, 0):
+                        m = handle(h2, p2)
+                        if m is not None:
+                            yield m
+                except EOFError:
+                    if len(inner) == int(struct.unpack("<I", header.get("size", b"\0\0\0\0"))[0]):
+                        raise
+                    raise EOFError(f"chunk cut short after {n} messages") from None
+            else:
+                m = handle(header, payload)
+                if m is not None:
+                    yield m
+    except Exception as e:
+        log.warn(f"file truncated or corrupt after {n} messages (near byte {log.bytes_read} of {log.size}): "
+                 f"{type(e).__name__}: {e}")
+    log.bytes_read = log.size
 
 
 def _first_line(e: Exception) -> str:
