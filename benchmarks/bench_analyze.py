@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 
 START_NS = 1_700_000_000_000_000_000
+#: A pack big enough for the hour (the paper's 1050 mAh pack lasts ~12 min): 3S 10.5 Ah.
+CAPACITY_MAH = 10500.0
 
 
 def synthetic_flight(minutes: float, rate: float):
@@ -38,14 +40,16 @@ def synthetic_flight(minutes: float, rate: float):
     a, b, v = 8.0, 4.0, 1.5
     omega = v / math.sqrt((a * a + b * b) / 2)  # ~ constant speed on average
     th = omega * t
-    x, y = a * np.cos(th), b * np.sin(th)
-    dx, dy = -a * omega * np.sin(th), b * omega * np.cos(th)
+    # a radial tracking error of ~0.1-0.2 m wandering along the lap, so RMSE is not trivially 0
+    r = 1.0 + 0.015 * np.sin(7.0 * th) + 0.01 * np.sin(0.05 * t)
+    x, y = a * r * np.cos(th), b * r * np.sin(th)
+    dx, dy = np.gradient(x, t), np.gradient(y, t)
     yaw = np.arctan2(dy, dx)
     speed = np.hypot(dx, dy)
     rng = np.random.default_rng(1)
     current = 4.6 + 0.2 * rng.standard_normal(n)
     voltage = 12.4 - 1.2 * t / t[-1] - 0.02 * rng.standard_normal(n)
-    soc = 100.0 - np.cumsum(current) / rate / 3.6 / 10500.0 * 100.0  # a 10.5 Ah pack lasts the hour
+    soc = 100.0 - np.cumsum(current) / rate / 3.6 / CAPACITY_MAH * 100.0
     return dict(t=t, x=x, y=y, z=np.ones(n), yaw=yaw, vx=speed, vy=np.zeros(n), vz=np.zeros(n),
                 wz=np.gradient(np.unwrap(yaw), t), current=current, voltage=voltage, soc=soc)
 
@@ -145,7 +149,6 @@ def write_ros2(f, out: Path):
 
 def write_lcm(f, out: Path):
     import lcm
-
     from quadpath.analysis.writers import _lcm_classes
 
     classes, _ = _lcm_classes()
@@ -195,9 +198,9 @@ def _raw_read(path: str) -> int:
 
 
 def _analyze(path: str) -> int:
-    from quadpath.analysis import AnalyzeOptions, analyze_file
+    from quadpath.analysis import AnalyzeOptions, EnergyOptions, analyze_file
 
-    r = analyze_file(path, AnalyzeOptions(path_spec="ellipse"))
+    r = analyze_file(path, AnalyzeOptions(path_spec="ellipse", energy=EnergyOptions(capacity_mah=CAPACITY_MAH)))
     if r["exit_code"] != 0:
         raise SystemExit(f"analysis failed: {r.get('error')}")
     m = r["metrics"]
@@ -207,10 +210,8 @@ def _analyze(path: str) -> int:
 
 
 def child(kind: str, path: str) -> None:
-    import resource
-
     if kind == "analyze":  # import cost outside the timing, as for the raw readers
-        import quadpath.analysis  # noqa: F401
+        import quadpath.analysis
         import quadpath.analysis.fastdecode  # noqa: F401
     else:
         import lcm  # noqa: F401
@@ -219,8 +220,17 @@ def child(kind: str, path: str) -> None:
     t0 = time.perf_counter()
     n = (_raw_read if kind == "raw" else _analyze)(path)
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(json.dumps({"wall": wall, "rss_mb": rss, "messages": n}))
+    print(json.dumps({"wall": wall, "rss_mb": _peak_rss_mb(), "messages": n}))
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident set of this process [MB]: VmHWM of /proc/self/status. (ru_maxrss would not do: Linux
+    carries the parent's high-water mark across fork + exec.)"""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
 
 
 def _run_child(kind: str, path: Path) -> dict:
@@ -281,8 +291,8 @@ def main(argv=None) -> int:
         worst = max(worst, at / rt)
         print(f"{name:22} {rt:13.2f} {at:12.2f} {at / rt:6.2f} {rr:13.0f} {ar:17.0f}   "
               f"TD {res['td']:.0f} m, RMSE {res['rmse']:.3f} m, energy {res['energy']:.1f} %")
-    print(f"\nmedians of {a.repeat} runs each; peak RSS = max over runs (whole child process, "
-          "interpreter and imports included)")
+    print(f"\nmedians of {a.repeat} runs each; peak RSS = VmHWM, max over runs (whole child process: "
+          "interpreter, numpy, quadpath and the readers included)")
     print("target: analyze <= 2x raw read, <= 200 MB peak")
     return 0
 

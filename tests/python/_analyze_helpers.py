@@ -17,7 +17,7 @@ needs_samples = pytest.mark.skipif(not SAMPLES.is_dir(), reason=f"shared samples
 needs_navdata = pytest.mark.skipif(not NAVDATA_MSG.is_file(), reason=f"Navdata definition absent: {NAVDATA_MSG}")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def kinematic_flight(shape: str = "ellipse", speed: float = 1.5, dt: float = 0.02, steps: int = 2000):
     """A flight of the core's controller under perfect velocity tracking (quadpath.simulate_kinematic),
     with a synthetic constant-current battery record (3S: voltage sagging linearly)."""
@@ -53,7 +53,7 @@ def record_metrics(path, rec) -> dict:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def sim_flight(shape: str = "ellipse", speed: float = 1.5, duration: float = 40.0):
     """A closed-loop flight of the sim (vehicle dynamics, adaptation, power and battery models, issue 3)
     through quadpath._core.simulate_flight: (path, FlightRecord, FlightMetrics)."""

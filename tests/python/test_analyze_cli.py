@@ -4,7 +4,6 @@ import io
 import json
 
 import pytest
-
 from _analyze_helpers import kinematic_flight, record_metrics
 from quadpath.analysis.cli import main
 from quadpath.analysis.writers import write_log

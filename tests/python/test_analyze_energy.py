@@ -2,9 +2,7 @@
 voltage, and the power model when the log has no electrical signal."""
 import dataclasses
 
-import numpy as np
 import pytest
-
 from _analyze_helpers import sim_flight
 from quadpath.analysis import AnalyzeOptions, EnergyOptions, analyze_file
 from quadpath.analysis.writers import write_log

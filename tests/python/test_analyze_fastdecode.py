@@ -1,8 +1,7 @@
 """The vectorised decoders give the same samples as the generic per-message decoders."""
 import numpy as np
 import pytest
-
-from _analyze_helpers import NAVDATA_MSG, SAMPLES, kinematic_flight, needs_navdata
+from _analyze_helpers import NAVDATA_MSG, kinematic_flight
 from quadpath.analysis import extract, open_log
 from quadpath.analysis.fastdecode import parse_lcm_struct
 from quadpath.analysis.writers import WRITE_FORMATS, write_log

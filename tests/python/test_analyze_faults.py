@@ -7,7 +7,6 @@ import shutil
 
 import numpy as np
 import pytest
-
 from _analyze_helpers import SAMPLES, kinematic_flight
 from quadpath.analysis import AnalyzeOptions, analyze_file
 from quadpath.analysis.cli import main

@@ -3,8 +3,13 @@ import math
 
 import numpy as np
 import pytest
-
-from quadpath.analysis.reconstruction import cumulative_trapezoid, dead_reckon, drift, unwrap_interp, world_velocity
+from quadpath.analysis.reconstruction import (
+    cumulative_trapezoid,
+    dead_reckon,
+    drift,
+    unwrap_interp,
+    world_velocity,
+)
 
 kTolExact = 1e-9
 

@@ -1,10 +1,8 @@
 """Round trips: simulated flights written through the real writers (mcap, mcap_ros2, rosbags ROS 1 and
 ROS 2, lcm.EventLog) give the metrics of the simulator's own record, within the stated tolerances."""
-import math
 
 import numpy as np
 import pytest
-
 from _analyze_helpers import NAVDATA_MSG, kinematic_flight, needs_navdata, record_metrics
 from quadpath.analysis import AnalyzeOptions, analyze_file
 from quadpath.analysis.writers import write_log

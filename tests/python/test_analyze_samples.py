@@ -2,7 +2,6 @@
 import json
 
 import pytest
-
 from _analyze_helpers import SAMPLES, needs_samples
 from quadpath.analysis import AnalyzeOptions, analyze_file, detect_format, open_log, parse_mapping
 from quadpath.analysis.cli import main

@@ -3,10 +3,14 @@ import math
 
 import numpy as np
 import pytest
-
 from quadpath.analysis import MappingError, parse_mapping
-from quadpath.analysis.signals import (KNOWN_TYPES, known_mapping, normalize_type, plausible_times,
-                                       yaw_from_quaternion)
+from quadpath.analysis.signals import (
+    KNOWN_TYPES,
+    known_mapping,
+    normalize_type,
+    plausible_times,
+    yaw_from_quaternion,
+)
 
 kTol = 1e-9
 

@@ -2,8 +2,14 @@
 Section V dead reckoning, the paper's metrics (Tables I-IV) and the battery-model energy."""
 from .analyze import AnalyzeOptions, analyze_file  # noqa: F401
 from .energy import EnergyOptions, consumed_energy  # noqa: F401
-from .errors import (DecodeError, LogError, MappingError, NoSignalError, UnknownFormatError,  # noqa: F401
-                     UnreadableLogError)
+from .errors import (  # noqa: F401
+    DecodeError,
+    LogError,
+    MappingError,
+    NoSignalError,
+    UnknownFormatError,
+    UnreadableLogError,
+)
 from .extract import extract  # noqa: F401
 from .flight import Flight, FlightOptions, assemble  # noqa: F401
 from .metrics import flight_metrics  # noqa: F401

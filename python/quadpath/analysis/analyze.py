@@ -11,7 +11,14 @@ import traceback
 from dataclasses import dataclass, field
 
 from .energy import EnergyOptions, consumed_energy
-from .errors import DecodeError, LogError, MappingError, NoSignalError, UnknownFormatError, UnreadableLogError
+from .errors import (
+    DecodeError,
+    LogError,
+    MappingError,
+    NoSignalError,
+    UnknownFormatError,
+    UnreadableLogError,
+)
 from .extract import extract
 from .flight import FlightOptions, assemble
 from .lcmtypes import LcmTypeRegistry, looks_like_lcm_source

@@ -22,8 +22,15 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from .analyze import (EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, EXIT_WARNINGS, AnalyzeOptions, analyze_file,
-                      load_reference_path)
+from .analyze import (
+    EXIT_INTERNAL,
+    EXIT_OK,
+    EXIT_USAGE,
+    EXIT_WARNINGS,
+    AnalyzeOptions,
+    analyze_file,
+    load_reference_path,
+)
 from .energy import EnergyOptions
 from .errors import MappingError
 from .flight import FlightOptions

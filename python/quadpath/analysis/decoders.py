@@ -18,7 +18,7 @@ from .lcmtypes import LcmTypeRegistry
 
 Decoder = Callable[[bytes], object]
 
-_SPLIT = re.compile(r"^=+\s*$", re.M)
+_SPLIT = re.compile(r"^=+\s*$", re.MULTILINE)
 
 
 def split_msgdef(text: str, type_name: str) -> dict[str, str]:

@@ -12,8 +12,15 @@ from .decoders import make_decoder
 from .errors import DecodeError
 from .lcmtypes import LcmTypeRegistry
 from .readers import Channel, LogFile
-from .signals import (PATH_TYPES, MappingSpec, ReferencePathMsg, SignalGroup, known_mapping,
-                      normalize_type, path_from_message)
+from .signals import (
+    PATH_TYPES,
+    MappingSpec,
+    ReferencePathMsg,
+    SignalGroup,
+    known_mapping,
+    normalize_type,
+    path_from_message,
+)
 
 _MAX_DECODE_FAILURES = 20  # consecutive failures before a channel is given up
 
@@ -30,7 +37,7 @@ class Extraction:
 
 
 class _ChannelState:
-    __slots__ = ("decode", "group", "is_path", "fails", "ok", "fast")
+    __slots__ = ("decode", "fails", "fast", "group", "is_path", "ok")
 
     def __init__(self):
         self.decode = None

@@ -121,8 +121,8 @@ def _ros_walk(data: bytes, typestore, msgtype: str, cdr: bool, want: set[str]) -
 # ---- LCM (big-endian, 8-byte fingerprint) over the .lcm source ----
 def parse_lcm_struct(source: str, struct_name: str):
     """[(type, name, [dims])] of one struct in .lcm source; dims are ints or field names."""
-    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", source, flags=re.S)
-    m = re.search(r"\bstruct\s+" + re.escape(struct_name) + r"\s*\{(.*?)\}", text, flags=re.S)
+    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", source, flags=re.DOTALL)
+    m = re.search(r"\bstruct\s+" + re.escape(struct_name) + r"\s*\{(.*?)\}", text, flags=re.DOTALL)
     if not m:
         raise Unsupported(f"struct {struct_name} not in source")
     fields = []

@@ -27,7 +27,7 @@ def quadpath_lcm_dirs() -> list[Path]:
 
 def lcm_type_name(source: str) -> list[str]:
     """Full names (package.struct) defined in .lcm source text."""
-    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", source, flags=re.S)
+    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", source, flags=re.DOTALL)
     m = re.search(r"\bpackage\s+([\w.]+)\s*;", text)
     pkg = m.group(1) + "." if m else ""
     return [pkg + s for s in re.findall(r"\bstruct\s+(\w+)", text)]

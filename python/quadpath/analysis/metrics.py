@@ -96,7 +96,7 @@ def flight_metrics(flight: Flight, path=None) -> dict:
         "max_speed_mps": float(np.nanmax(flight.speed[flight.airborne])) if np.any(flight.airborne) else float("nan"),
         "rmse_m": float("nan"),
         "max_error_m": float("nan"),
-        "samples": int(len(t)),
+        "samples": len(t),
     }
     label, value = desired_speed_label(flight)
     out["vd"] = label

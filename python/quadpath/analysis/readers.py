@@ -12,9 +12,9 @@ from __future__ import annotations
 import os
 import struct
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 from .errors import UnknownFormatError, UnreadableLogError
 
@@ -256,9 +256,7 @@ class Ros2FolderLog(LogFile):
         meta = path / "metadata.yaml"
         if meta.is_file():
             try:
-                import yaml  # rosbags depends on ruamel, PyYAML is usually present
-
-                info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
+                info = _load_yaml(meta.read_text()).get("rosbag2_bagfile_information", {})
                 files = [path / f for f in info.get("relative_file_paths", [])]
                 if any(not f.exists() for f in files):
                     missing = [str(f.name) for f in files if not f.exists()]
@@ -338,6 +336,17 @@ class LcmLog(LogFile):
                       f"(byte {end} of {self.size}) could not be read")
 
 
+def _load_yaml(text: str) -> dict:
+    try:
+        import yaml
+
+        return yaml.safe_load(text) or {}
+    except ImportError:  # rosbags itself depends on ruamel.yaml
+        from ruamel.yaml import YAML
+
+        return YAML(typ="safe").load(text) or {}
+
+
 def _ros1_header(buf: bytes) -> dict:
     fields, pos = {}, 0
     while pos + 4 <= len(buf):
@@ -368,7 +377,7 @@ def _ros1_records(data: bytes, pos: int):
         pos = start + dl
 
 
-def _scan_ros1(log: "RosbagsLog"):
+def _scan_ros1(log: RosbagsLog):
     """Linear scan of a ROS 1 bag (format 2.0) without its index: connection and message records,
     inside chunks (none / bz2 / lz4) or at top level, up to the first unreadable byte."""
     data = Path(log.path).read_bytes() if log.size < (1 << 31) else b""

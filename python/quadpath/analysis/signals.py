@@ -145,7 +145,7 @@ KNOWN_TYPES: dict[str, list[tuple[str, Getter]]] = {
 #: Types that carry a reference path rather than a time series.
 PATH_TYPES = ("quadpath_msgs.path_t", "nav_msgs/Path")
 
-_COMMAND_TOPIC = re.compile(r"cmd|command|setpoint", re.I)
+_COMMAND_TOPIC = re.compile(r"cmd|command|setpoint", re.IGNORECASE)
 
 
 def normalize_type(name: str) -> str:
