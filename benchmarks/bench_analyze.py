@@ -6,7 +6,8 @@ written through the real writers as
   - a ROS 2 bag (rosbags rosbag2 writer, sqlite3 storage, same topics),
   - an LCM eventlog (lcm.EventLog: quadpath_msgs vehicle_state_t + battery_state_t).
 For each file, in fresh child processes (so peak memory is per run), it times
-  - the raw read: iterating every message with mcap / rosbags / lcm without decoding (the floor), and
+  - the raw read: iterating every message with mcap (make_reader().iter_messages(), and also the linear
+    StreamReader quadpath itself uses) / rosbags (AnyReader.messages()) / lcm (EventLog) without decoding, and
   - the analyzer: quadpath.analysis.analyze_file (read, decode, dead reckoning, closest points, energy),
 and prints the medians over --repeat runs, the ratio analyzer / raw read, and each run's peak RSS.
 Targets (issue 5): <= 2x the raw read time and <= 200 MB peak memory.
@@ -173,6 +174,19 @@ def write_lcm(f, out: Path):
 
 
 # ---- the measured work, run in a child process ----
+def _raw_stream(path: str) -> int:
+    """MCAP's linear StreamReader over every record (what quadpath's MCAP reader uses), no decoding."""
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    n = 0
+    with open(path, "rb") as fh:
+        for rec in StreamReader(fh).records:
+            if isinstance(rec, Message):
+                n += 1
+    return n
+
+
 def _raw_read(path: str) -> int:
     p = Path(path)
     n = 0
@@ -218,7 +232,7 @@ def child(kind: str, path: str) -> None:
         import mcap.reader  # noqa: F401
         import rosbags.highlevel  # noqa: F401
     t0 = time.perf_counter()
-    n = (_raw_read if kind == "raw" else _analyze)(path)
+    n = {"raw": _raw_read, "stream": _raw_stream, "analyze": _analyze}[kind](path)
     wall = time.perf_counter() - t0
     print(json.dumps({"wall": wall, "rss_mb": _peak_rss_mb(), "messages": n}))
 
@@ -278,10 +292,12 @@ def main(argv=None) -> int:
           f"{'raw RSS [MB]':>13} {'analyze RSS [MB]':>17}   result")
     worst = 0.0
     for name, (p, _) in files.items():
-        raw, ana = [], []
+        raw, ana, stream = [], [], []
         for _ in range(a.repeat):
             raw.append(_run_child("raw", p))
             ana.append(_run_child("analyze", p))
+            if p.suffix == ".mcap":
+                stream.append(_run_child("stream", p))
         rt = statistics.median(r["wall"] for r in raw)
         at = statistics.median(r["wall"] for r in ana)
         rr = max(r["rss_mb"] for r in raw)
@@ -291,9 +307,14 @@ def main(argv=None) -> int:
         worst = max(worst, at / rt)
         print(f"{name:22} {rt:13.2f} {at:12.2f} {at / rt:6.2f} {rr:13.0f} {ar:17.0f}   "
               f"TD {res['td']:.0f} m, RMSE {res['rmse']:.3f} m, energy {res['energy']:.1f} %")
+        if stream:
+            st = statistics.median(r["wall"] for r in stream)
+            worst = max(worst, at / st)
+            print(f"{'  (mcap StreamReader)':22} {st:13.2f} {at:12.2f} {at / st:6.2f} "
+                  f"{max(r['rss_mb'] for r in stream):13.0f}   raw = linear StreamReader, as quadpath reads")
     print(f"\nmedians of {a.repeat} runs each; peak RSS = VmHWM, max over runs (whole child process: "
           "interpreter, numpy, quadpath and the readers included)")
-    print("target: analyze <= 2x raw read, <= 200 MB peak")
+    print(f"target: analyze <= 2x raw read, <= 200 MB peak; worst ratio here {worst:.2f}")
     return 0
 
 

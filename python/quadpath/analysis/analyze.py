@@ -94,6 +94,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         if ex.message_count == 0:
             raise NoSignalError("the log holds no messages")
         flight = assemble(ex, opt.flight)
+        ex.groups = []  # the flight holds what it needs: free the raw columns before the metrics
         res["notes"] += flight.notes
         res["sources"] = flight.sources
         res["position_source"] = flight.position_source

@@ -75,8 +75,28 @@ def _window(t: np.ndarray, t_start: float, t_end: float):
     return (t >= t_start) & (t <= t_end)
 
 
+#: Step of the battery-model input [s]: a denser series is averaged over bins this long first (the
+#: charge of a zero-order-hold series is kept exactly; the RC branches' tau of 10-30 s makes 50 ms bins
+#: invisible), so a long 200 Hz log needs no 200 Hz model output.
+MODEL_STEP_S = 0.05
+
+
+def _binned(t: np.ndarray, v: np.ndarray, step: float):
+    """(bin edges, mean of the zero-order-hold series over each bin); the series itself when not denser."""
+    if len(t) < 3 or (t[-1] - t[0]) / (len(t) - 1) >= step:
+        return t, v
+    n = max(1, int(np.ceil((t[-1] - t[0]) / step)))
+    edges = t[0] + step * np.arange(n + 1)
+    edges[-1] = t[-1]
+    cum = np.concatenate([[0.0], np.cumsum(v[:-1] * np.diff(t))])
+    at = np.interp(edges, t, cum)
+    mean = np.diff(at) / np.diff(edges)
+    return edges, np.concatenate([mean, mean[-1:]])
+
+
 def _run_model(params, t: np.ndarray, load: np.ndarray, kind: str):
     """Drives quadpath.Battery with a series (zero-order hold, the sim's batch helpers)."""
+    t, load = _binned(t, load, MODEL_STEP_S)
     b = _sym("Battery")(params)
     r = b.discharge_current(t, load) if kind == "current" else b.discharge_power(t, load)
     status = np.asarray(r["status"])

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from .decoders import make_decoder
+from .fastdecode import BATCH
 from .errors import DecodeError
 from .lcmtypes import LcmTypeRegistry
 from .readers import Channel, LogFile
@@ -22,6 +23,7 @@ from .signals import (
     path_from_message,
 )
 
+_UNSET = object()
 _MAX_DECODE_FAILURES = 20  # consecutive failures before a channel is given up
 
 
@@ -62,18 +64,27 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
         by_topic.setdefault(spec.topic, []).append(spec)
     out = Extraction(log=log)
     states: dict[object, _ChannelState | None] = {}
+    fast_add: dict[object, Callable] = {}  # the hot path: channel key -> FastCollector.add
     n = 0
     for ch, t, data in log.messages():
         n += 1
-        st = states.get(ch.key, 0)
-        if st == 0:
-            st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
-        if st is None:
-            continue
-        if progress is not None and n & 4095 == 0:
+        if n & 4095 == 0 and progress is not None:
             progress(log.bytes_read, log.size)
-        if st.fast is not None:
-            st.fast.add(t, data)
+        buf = fast_add.get(ch.key)
+        if buf is not None:  # inlined FastCollector.add: the per-message cost is what the benchmark sees
+            buf[0].append(t)
+            buf[1].append(data)
+            if len(buf[1]) >= BATCH:
+                buf[2].flush()
+            continue
+        st = states.get(ch.key, _UNSET)
+        if st is _UNSET:
+            st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
+            if st is not None and st.fast is not None:
+                fast_add[ch.key] = (st.fast.t, st.fast.data, st.fast)
+                st.fast.add(t, data)
+                continue
+        if st is None:
             continue
         try:
             msg = st.decode(data)
@@ -93,7 +104,7 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
         else:
             st.group.add(t, msg)
     for key, st in states.items():
-        if st is None or st == 0:
+        if st is None:
             continue
         if st.fast is not None:
             st.fast.flush()

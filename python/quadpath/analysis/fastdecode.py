@@ -211,6 +211,7 @@ class FastCollector:
         self.layouts: dict[int, list[Layout]] = {}
         self.count = 0
         self.failed = 0
+        self.pending = 0
 
     def add(self, t: int, data: bytes) -> None:
         self.t.append(t)
@@ -221,15 +222,18 @@ class FastCollector:
     def flush(self) -> None:
         if not self.data:
             return
-        data = self.data
+        data = list(self.data)
+        times = list(self.t)
+        self.pending = 0
+        self.t.clear()  # in place: extract() appends to these very lists
+        self.data.clear()
         try:
-            t = np.array(self.t, dtype=np.int64)
+            t = np.array(times, dtype=np.int64)
         except OverflowError:  # a corrupt timestamp: drop those messages
-            ok = [-(1 << 63) <= v < (1 << 63) for v in self.t]
+            ok = [-(1 << 63) <= v < (1 << 63) for v in times]
             self.failed += ok.count(False)
             data = [d for d, k in zip(data, ok) if k]
-            t = np.array([v for v, k in zip(self.t, ok) if k], dtype=np.int64)
-        self.t, self.data = [], []
+            t = np.array([v for v, k in zip(times, ok) if k], dtype=np.int64)
         lengths = np.fromiter((len(d) for d in data), dtype=np.int64, count=len(data))
         for L in np.unique(lengths):
             idx = np.flatnonzero(lengths == L)

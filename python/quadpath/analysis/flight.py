@@ -16,6 +16,9 @@ from .extract import Extraction
 from .reconstruction import dead_reckon, drift, unwrap_interp
 from .signals import ReferencePathMsg, SignalGroup, normalize_type
 
+#: The electrical signals the energy computation uses (energy.py).
+ELECTRICAL_SIGNALS = ("current", "voltage", "soc")
+
 TYPE_PRIORITY = [
     "quadpath_msgs.vehicle_state_t", "ardrone_autonomy/Navdata", "nav_msgs/Odometry",
     "geometry_msgs/PoseStamped", "geometry_msgs/TwistStamped", "geometry_msgs/Twist", "sensor_msgs/Imu",
@@ -126,8 +129,11 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     if pos is not None:
         g, t, cols = pos
         logged_t = (t - t0) * 1e-9
-        z = cols["z"] if "z" in cols else np.zeros(len(t))
-        logged = np.column_stack([cols["x"], cols["y"], np.nan_to_num(z)])
+        logged = np.empty((len(t), 3))
+        logged[:, 0] = cols["x"]
+        logged[:, 1] = cols["y"]
+        logged[:, 2] = cols["z"] if "z" in cols else 0.0
+        np.nan_to_num(logged[:, 2], copy=False)
         sources["position"] = g.topic
     reconstructed = yaw_rec = None
     t_rec = None
@@ -188,12 +194,16 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     airborne, asrc = _airborne(groups, t0, t_used, p_used, sources, opt)
     d = drift(t_rec, reconstructed, logged_t, logged) if (reconstructed is not None and logged is not None) else {}
     electrical = {}
-    for name in ("current", "voltage", "soc", "power", "energy_wh", "charge_mah"):
+    times: dict[int, np.ndarray] = {}  # one time array per channel, shared by its signals
+    for name in ELECTRICAL_SIGNALS:
         b = _best(groups, name)
         if b is not None:
             ok = np.isfinite(b[2][name])
             if np.count_nonzero(ok) >= 2:
-                electrical[name] = ((b[1][ok] - t0) * 1e-9, b[2][name][ok])
+                if id(b[0]) not in times:
+                    times[id(b[0])] = (b[1] - t0) * 1e-9
+                ts = times[id(b[0])]
+                electrical[name] = (ts, b[2][name]) if ok.all() else (ts[ok], b[2][name][ok])
                 sources[name] = b[0].topic
     vd = _best(groups, "desired_speed")
     desired = None
@@ -216,13 +226,18 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
                   sources=sources, path=ex.path, notes=notes)
 
 
-def _speed_from_positions(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+def _speed_from_positions(t: np.ndarray, p: np.ndarray, block: int = 65536) -> np.ndarray:
+    """|dp/dt| by backward differences (the first sample copies the second) [m/s]; in blocks."""
+    v = np.zeros(len(t))
     if len(t) < 2:
-        return np.zeros(len(t))
-    dt = np.diff(t)
-    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    v = np.divide(step, dt, out=np.zeros_like(step), where=dt > 0)
-    return np.concatenate([[v[0]], v])
+        return v
+    for a in range(1, len(t), block):
+        b = min(len(t), a + block)
+        dt = t[a:b] - t[a - 1:b - 1]
+        step = np.linalg.norm(p[a:b] - p[a - 1:b - 1], axis=1)
+        np.divide(step, dt, out=v[a:b], where=dt > 0)
+    v[0] = v[1]
+    return v
 
 
 def _airborne(groups, t0, t, p, sources, opt: FlightOptions):

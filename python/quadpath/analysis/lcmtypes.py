@@ -91,51 +91,60 @@ class LcmTypeRegistry:
     def add_sources(self, sources: list[str], label: str = "schema") -> None:
         """Compiles .lcm source texts with lcm-gen (once per process per text) and registers every
         struct they define."""
-        for text in sources:
-            if text in self._sources:
-                continue
-            for fp, cls in _compile(text, label, self.notes):
-                self._by_fp[fp] = cls
-                self._src_by_fp[fp] = text
-            self._sources.add(text)
+        new = [t for t in dict.fromkeys(sources) if t not in self._sources]
+        if not new:
+            return
+        for text, fp, cls in _compile(new, label, self.notes):
+            self._by_fp[fp] = cls
+            self._src_by_fp[fp] = text
+        self._sources.update(new)
 
 
 _COMPILED: dict[str, list] = {}  # .lcm text -> [(fingerprint, class)], per process
 _GEN_ROOT: list = []  # the process's temporary folder for generated code (kept alive here)
 
 
-def _compile(text: str, label: str, notes: list) -> list:
-    if text in _COMPILED:
-        return _COMPILED[text]
-    exe = shutil.which("lcm-gen")
-    if exe is None:
-        raise DecodeError("lcm-gen not found on PATH: cannot decode LCM types from .lcm definitions")
-    if not _GEN_ROOT:
-        _GEN_ROOT.append(tempfile.TemporaryDirectory(prefix="quadpath-lcm-"))
-    out = Path(_GEN_ROOT[0].name) / f"gen{len(_COMPILED)}"
-    out.mkdir()
-    src = out / "src.lcm"
-    src.write_text(text)
-    r = subprocess.run([exe, "--python", "--ppath", str(out), str(src)], capture_output=True, text=True)
-    if r.returncode != 0:
-        raise DecodeError(f"lcm-gen failed on {label}: {(r.stderr or r.stdout).strip()[:300]}")
-    result = []
-    sys.path.insert(0, str(out))
-    try:
-        importlib.invalidate_caches()
-        for full in lcm_type_name(text):
-            modname, _, cls_name = full.rpartition(".")
-            # another definition of the same package may be imported already: import this one afresh
-            for name in [m for m in sys.modules if modname and (m == modname or m.startswith(modname + "."))]:
-                del sys.modules[name]
-            try:
-                mod = importlib.import_module(f"{modname}.{cls_name}" if modname else cls_name)
-                cls = getattr(mod, cls_name)
-            except Exception as e:  # a struct lcm-gen did not emit
-                notes.append(f"type {full}: not importable after lcm-gen ({e})")
-                continue
-            result.append((cls._get_packed_fingerprint(), cls))
-    finally:
-        sys.path.remove(str(out))
-    _COMPILED[text] = result
-    return result
+def _compile(texts: list[str], label: str, notes: list) -> list:
+    """[(text, fingerprint, class)] for every struct of the texts; one lcm-gen run for those not yet
+    compiled in this process."""
+    todo = [t for t in texts if t not in _COMPILED]
+    if todo:
+        exe = shutil.which("lcm-gen")
+        if exe is None:
+            raise DecodeError("lcm-gen not found on PATH: cannot decode LCM types from .lcm definitions")
+        if not _GEN_ROOT:
+            _GEN_ROOT.append(tempfile.TemporaryDirectory(prefix="quadpath-lcm-"))
+        out = Path(_GEN_ROOT[0].name) / f"gen{len(_COMPILED)}"
+        out.mkdir()
+        files = []
+        for k, text in enumerate(todo):
+            f = out / f"src{k}.lcm"
+            f.write_text(text)
+            files.append(str(f))
+        r = subprocess.run([exe, "--python", "--ppath", str(out), *files], capture_output=True, text=True)
+        if r.returncode != 0:
+            raise DecodeError(f"lcm-gen failed on {label}: {(r.stderr or r.stdout).strip()[:300]}")
+        sys.path.insert(0, str(out))
+        try:
+            importlib.invalidate_caches()
+            fresh = set()
+            for text in todo:
+                result = []
+                for full in lcm_type_name(text):
+                    modname, _, cls_name = full.rpartition(".")
+                    # another definition of the same package may be imported already: import this one afresh
+                    if modname and modname not in fresh:
+                        for name in [m for m in sys.modules if m == modname or m.startswith(modname + ".")]:
+                            del sys.modules[name]
+                        fresh.add(modname)
+                    try:
+                        mod = importlib.import_module(f"{modname}.{cls_name}" if modname else cls_name)
+                        cls = getattr(mod, cls_name)
+                    except Exception as e:  # a struct lcm-gen did not emit
+                        notes.append(f"type {full}: not importable after lcm-gen ({e})")
+                        continue
+                    result.append((cls._get_packed_fingerprint(), cls))
+                _COMPILED[text] = result
+        finally:
+            sys.path.remove(str(out))
+    return [(t, fp, cls) for t in texts for fp, cls in _COMPILED[t]]

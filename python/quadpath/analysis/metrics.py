@@ -28,14 +28,19 @@ def travelled_distance(position: np.ndarray, mask: np.ndarray | None = None) -> 
     """TD: sum of the 3-D steps between consecutive positions (only masked intervals) [m]."""
     if len(position) < 2:
         return 0.0
-    step = np.linalg.norm(np.diff(position, axis=0), axis=1)
-    step = np.where(np.isfinite(step), step, 0.0)
-    return float(step[mask].sum() if mask is not None else step.sum())
+    total = 0.0
+    for a in range(0, len(position) - 1, BLOCK):  # in blocks: few temporaries on long logs
+        seg = position[a:a + BLOCK + 1]
+        step = np.linalg.norm(np.diff(seg, axis=0), axis=1)
+        step[~np.isfinite(step)] = 0.0
+        total += float(step[mask[a:a + BLOCK]].sum() if mask is not None else step.sum())
+    return total
 
 
 #: Positions checked against the global search to validate the windowed one.
 CHECK_SAMPLES = 2000
 kTolWindowed = 1e-6  # [m]
+BLOCK = 65536
 
 
 def path_errors(path, position: np.ndarray) -> np.ndarray:
@@ -50,12 +55,19 @@ def path_errors(path, position: np.ndarray) -> np.ndarray:
     if len(position) == 0:
         return np.zeros(0)
     pos = np.ascontiguousarray(position, dtype=float)
-    d = np.asarray(quadpath.closest_points(path, pos, sequential=True)["distance"], dtype=float)
+    d = np.empty(len(pos))
+    # in blocks, so the core's per-call outputs (point, s, index, angles) stay small; the tracker
+    # re-acquires at each block start, which the global check below covers like any other sample
+    for a in range(0, len(pos), BLOCK):
+        blk = quadpath.closest_points(path, pos[a:a + BLOCK], sequential=True)
+        d[a:a + BLOCK] = blk["distance"]
+        del blk
     idx = np.unique(np.linspace(0, len(pos) - 1, min(len(pos), CHECK_SAMPLES)).astype(int))
     g = np.asarray(quadpath.closest_points(path, np.ascontiguousarray(pos[idx]))["distance"], dtype=float)
     ok = np.isfinite(g)
     if np.any(np.abs(d[idx][ok] - g[ok]) > kTolWindowed):
-        d = np.asarray(quadpath.closest_points(path, pos)["distance"], dtype=float)
+        for a in range(0, len(pos), BLOCK):
+            d[a:a + BLOCK] = quadpath.closest_points(path, pos[a:a + BLOCK])["distance"]
     return d
 
 
@@ -102,7 +114,7 @@ def flight_metrics(flight: Flight, path=None) -> dict:
     out["vd"] = label
     out["vd_mean_mps"] = value
     if path is not None and np.any(flight.airborne):
-        d = path_errors(path, p[flight.airborne])
+        d = path_errors(path, p if flight.airborne.all() else p[flight.airborne])
         out["rmse_m"] = rmse(d)
         out["max_error_m"] = float(np.nanmax(d)) if np.any(np.isfinite(d)) else float("nan")
         out["_errors"] = d

@@ -302,27 +302,37 @@ class LcmLog(LogFile):
             raise UnreadableLogError(f"{self.path}: lcm cannot open this eventlog: {e}") from e
         n = 0
         end = 0
+        read = log.c_eventlog.read_next_event  # the C reader: tuples, no Event objects
+        last: dict[str, tuple[bytes, Channel]] = {}  # channel name -> (fingerprint, Channel) of its last event
         try:
             while True:
                 try:
-                    ev = log.read_next_event()
+                    ev = read()
                 except Exception as e:
                     self.warn(f"file truncated or corrupt after {n} events: {type(e).__name__}: {e}")
                     break
-                if ev is None:
+                if not ev:
                     break
-                data = ev.data
+                _, utime, name, data = ev
                 # on-disk size of an event: sync, event number, timestamp, two lengths, channel, data
-                end += 28 + len(ev.channel) + len(data)
-                fp = data[:8]
-                key = (ev.channel, fp)
-                ch = self.channels.get(key)
-                if ch is None:
-                    ch = self.channels[key] = Channel(topic=ev.channel, encoding="lcm", key=key,
-                                                      schema_encoding="lcm-fingerprint",
-                                                      schema_data=fp)
-                t = ev.timestamp * 1000
-                ch.seen(t)
+                end += 28 + len(name) + len(data)
+                hit = last.get(name)
+                if hit is not None and data.startswith(hit[0]):
+                    ch = hit[1]
+                else:
+                    fp = bytes(data[:8])
+                    key = (name, fp)
+                    ch = self.channels.get(key)
+                    if ch is None:
+                        ch = self.channels[key] = Channel(topic=name, encoding="lcm", key=key,
+                                                          schema_encoding="lcm-fingerprint", schema_data=fp)
+                    last[name] = (fp, ch)
+                t = utime * 1000
+                ch.count += 1
+                if ch.first_ns is None or t < ch.first_ns:
+                    ch.first_ns = t
+                if ch.last_ns is None or t > ch.last_ns:
+                    ch.last_ns = t
                 n += 1
                 if n & 1023 == 0:
                     self.bytes_read = end

@@ -27,9 +27,14 @@ def unwrap_interp(t_new: np.ndarray, t: np.ndarray, angle: np.ndarray) -> np.nda
 def world_velocity(vx_body: np.ndarray, vy_body: np.ndarray, yaw: np.ndarray,
                    yaw_sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Body (yaw) frame velocity rotated into the world frame by J(psi) of eq. (1) [m/s]."""
-    psi = yaw_sign * yaw
-    c, s = np.cos(psi), np.sin(psi)
-    return c * vx_body - s * vy_body, s * vx_body + c * vy_body
+    psi = yaw * yaw_sign
+    c = np.cos(psi)
+    s = np.sin(psi, out=psi)  # in place: long logs, few temporaries
+    vxw = c * vx_body
+    vxw -= s * vy_body
+    vyw = s * vx_body
+    vyw += c * vy_body
+    return vxw, vyw
 
 
 def cumulative_trapezoid(t: np.ndarray, v: np.ndarray, initial: float = 0.0) -> np.ndarray:
@@ -60,17 +65,25 @@ def dead_reckon(t: np.ndarray, vx_body: np.ndarray, vy_body: np.ndarray, yaw: np
             raise ValueError(f"{name} has {len(a)} samples, t has {n}")
     if n and np.any(np.diff(t) < 0):
         raise ValueError("t must be non-decreasing")
-    vxw, vyw = world_velocity(np.nan_to_num(vx_body), np.nan_to_num(vy_body), np.nan_to_num(yaw), yaw_sign)
+    vxw, vyw = world_velocity(_finite(vx_body), _finite(vy_body), _finite(yaw), yaw_sign)
     pos = np.empty((n, 3))
     pos[:, 0] = cumulative_trapezoid(t, vxw, start[0])
+    del vxw
     pos[:, 1] = cumulative_trapezoid(t, vyw, start[1])
+    del vyw
     if altitude is not None:
         pos[:, 2] = altitude
     elif vz is not None:
-        pos[:, 2] = cumulative_trapezoid(t, np.nan_to_num(vz), start[2])
+        pos[:, 2] = cumulative_trapezoid(t, _finite(vz), start[2])
     else:
         pos[:, 2] = start[2]
     return pos
+
+
+def _finite(a: np.ndarray) -> np.ndarray:
+    """``a`` with NaN/inf as 0 (a copy only when needed)."""
+    a = np.asarray(a, dtype=float)
+    return a if np.isfinite(a).all() else np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
 
 
 def drift(t_rec: np.ndarray, reconstructed: np.ndarray, t_log: np.ndarray, logged: np.ndarray) -> dict:

@@ -62,12 +62,11 @@ KNOWN_SPECS: dict[str, list[FieldSpec]] = {
     "quadpath_msgs.vehicle_state_t": [
         ("x", "val", "position[0]", 1.0), ("y", "val", "position[1]", 1.0), ("z", "val", "position[2]", 1.0),
         ("yaw", "val", "yaw", 1.0), ("vx", "val", "velocity_body[0]", 1.0),
-        ("vy", "val", "velocity_body[1]", 1.0), ("vz", "val", "velocity_body[2]", 1.0),
-        ("yaw_rate", "val", "yaw_rate", 1.0)],
+        ("vy", "val", "velocity_body[1]", 1.0), ("vz", "val", "velocity_body[2]", 1.0)],
+    # power, energy_wh and charge_mah are logged too, but the analysis recomputes them from the current
+    # (map them with --signal to collect them anyway)
     "quadpath_msgs.battery_state_t": [
-        ("voltage", "val", "voltage", 1.0), ("current", "val", "current", 1.0), ("soc", "val", "soc", 1.0),
-        ("power", "val", "power", 1.0), ("energy_wh", "val", "energy_wh", 1.0),
-        ("charge_mah", "val", "charge_mah", 1.0)],
+        ("voltage", "val", "voltage", 1.0), ("current", "val", "current", 1.0), ("soc", "val", "soc", 1.0)],
     "quadpath_msgs.velocity_command_t": [
         ("desired_speed", "val", "desired_speed", 1.0), ("cmd_vx", "val", "velocity_body[0]", 1.0),
         ("cmd_vy", "val", "velocity_body[1]", 1.0), ("cmd_vz", "val", "velocity_body[2]", 1.0),
@@ -80,7 +79,7 @@ KNOWN_SPECS: dict[str, list[FieldSpec]] = {
         ("x", "val", "pose.pose.position.x", 1.0), ("y", "val", "pose.pose.position.y", 1.0),
         ("z", "val", "pose.pose.position.z", 1.0), ("yaw", "quat", "pose.pose.orientation", 1.0),
         ("vx", "val", "twist.twist.linear.x", 1.0), ("vy", "val", "twist.twist.linear.y", 1.0),
-        ("vz", "val", "twist.twist.linear.z", 1.0), ("yaw_rate", "val", "twist.twist.angular.z", 1.0)],
+        ("vz", "val", "twist.twist.linear.z", 1.0)],
     "geometry_msgs/PoseStamped": [
         ("x", "val", "pose.position.x", 1.0), ("y", "val", "pose.position.y", 1.0),
         ("z", "val", "pose.position.z", 1.0), ("yaw", "quat", "pose.orientation", 1.0)],
