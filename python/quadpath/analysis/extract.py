@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from .decoders import make_decoder
-from .fastdecode import BATCH
 from .errors import DecodeError
 from .lcmtypes import LcmTypeRegistry
 from .readers import Channel, LogFile
@@ -74,15 +73,15 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
         if buf is not None:  # inlined FastCollector.add: the per-message cost is what the benchmark sees
             buf[0].append(t)
             buf[1].append(data)
-            if len(buf[1]) >= BATCH:
+            if len(buf[1]) >= buf[3]:
                 buf[2].flush()
             continue
         st = states.get(ch.key, _UNSET)
         if st is _UNSET:
             st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
             if st is not None and st.fast is not None:
-                fast_add[ch.key] = (st.fast.t, st.fast.data, st.fast)
                 st.fast.add(t, data)
+                fast_add[ch.key] = (st.fast.t, st.fast.data, st.fast, st.fast.batch)
                 continue
         if st is None:
             continue

@@ -19,6 +19,8 @@ import numpy as np
 from .signals import FLYING_NAVDATA_STATES, SignalGroup, known_specs
 
 BATCH = 16384
+#: Bytes of raw messages buffered per channel before a batch is decoded (bounds the memory of big messages).
+BATCH_BYTES = 1 << 21
 
 _PRIM = {  # name -> (size, numpy kind)
     "bool": (1, "u1"), "byte": (1, "u1"), "char": (1, "u1"), "int8": (1, "i1"), "uint8": (1, "u1"),
@@ -212,11 +214,14 @@ class FastCollector:
         self.count = 0
         self.failed = 0
         self.pending = 0
+        self.batch = BATCH  #: set from the first message's size: at most BATCH_BYTES per batch
 
     def add(self, t: int, data: bytes) -> None:
+        if not self.data and not self.count:
+            self.batch = max(256, min(BATCH, BATCH_BYTES // max(1, len(data))))
         self.t.append(t)
         self.data.append(data)
-        if len(self.data) >= BATCH:
+        if len(self.data) >= self.batch:
             self.flush()
 
     def flush(self) -> None:

@@ -125,10 +125,19 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
             + ". Map one with --signal, e.g. --signal vx=/topic:field@mm/s")
     sources: dict[str, str] = {}
     notes: list[str] = []
+    tcache: dict[int, np.ndarray] = {}
+
+    def secs(t_ns: np.ndarray) -> np.ndarray:
+        """Log time [ns] -> seconds since the start, one array per distinct input (shared)."""
+        key = id(t_ns)
+        if key not in tcache:
+            tcache[key] = (t_ns - t0) * 1e-9
+        return tcache[key]
+
     logged_t = logged = None
     if pos is not None:
         g, t, cols = pos
-        logged_t = (t - t0) * 1e-9
+        logged_t = secs(t)
         logged = np.empty((len(t), 3))
         logged[:, 0] = cols["x"]
         logged[:, 1] = cols["y"]
@@ -139,7 +148,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     t_rec = None
     if vel is not None:
         g, t, cols = vel
-        t_rec = (t - t0) * 1e-9
+        t_rec = secs(t)
         if "yaw" in cols and np.any(np.isfinite(cols["yaw"])):
             yaw = cols["yaw"]
             sources["yaw"] = g.topic
@@ -194,15 +203,12 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     airborne, asrc = _airborne(groups, t0, t_used, p_used, sources, opt)
     d = drift(t_rec, reconstructed, logged_t, logged) if (reconstructed is not None and logged is not None) else {}
     electrical = {}
-    times: dict[int, np.ndarray] = {}  # one time array per channel, shared by its signals
     for name in ELECTRICAL_SIGNALS:
         b = _best(groups, name)
         if b is not None:
             ok = np.isfinite(b[2][name])
             if np.count_nonzero(ok) >= 2:
-                if id(b[0]) not in times:
-                    times[id(b[0])] = (b[1] - t0) * 1e-9
-                ts = times[id(b[0])]
+                ts = secs(b[1])
                 electrical[name] = (ts, b[2][name]) if ok.all() else (ts[ok], b[2][name][ok])
                 sources[name] = b[0].topic
     vd = _best(groups, "desired_speed")
