@@ -14,18 +14,18 @@ struct PidGains {
   double kp{0.30};              ///< Proportional gain [rad/(m/s)]; estimate, tuned for the ardrone2 preset.
   double ki{0.25};              ///< Integral gain [rad/m]; estimate, tuned for the ardrone2 preset.
   double kd{0.02};              ///< Derivative gain (on the measurement) [rad/(m/s^2)]; estimate.
-  double integral_limit{0.20};  ///< Anti-windup: |ki * integral| is clamped to this [rad]; estimate.
+  double integral_limit{0.25};  ///< Anti-windup: |ki * integral| is clamped to this [rad]; estimate (= the 0.25 rad tilt clamp).
 };
 
 /// Parameters of the PID velocity-to-attitude adaptation (Fig. 4).
 struct PidAdaptationParams {
   PidGains x{};                        ///< Loop e_ax -> pitch theta_a.
   PidGains y{};                        ///< Loop e_ay -> roll phi_a (sign flipped: +v_ay needs negative roll).
-  double max_tilt{0.35};               ///< Clamp on the pitch / roll outputs [rad]; same estimate as VehicleParams::max_tilt.
+  double max_tilt{0.25};               ///< Clamp on the pitch / roll outputs [rad]; as VehicleParams::max_tilt (models.md section 2).
   double derivative_time_constant{0.05};  ///< First-order filter on the derivative term [s]; estimate.
   /// Optional drag feed-forward theta_ff = atan(k_d v_c / g) [1/s]; 0 = the paper's plain PID (default).
   double drag_feedforward{0.0};
-  double gravity{9.81};                ///< Used by the feed-forward only [m/s^2].
+  double gravity{9.81};                ///< Used by the feed-forward only [m/s^2] (standard value).
 
   /// Throws std::invalid_argument naming the first bad field.
   void validate() const;

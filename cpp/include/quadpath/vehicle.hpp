@@ -28,20 +28,20 @@ struct AttitudeCommand {
 /// Physical and onboard-loop parameters of a multirotor. Plain values; validate() checks them once.
 struct VehicleParams {
   double mass{0.380};                   ///< Take-off mass [kg]; AR.Drone 2.0 outdoor hull, models.md section 2 (Paparazzi AR_Drone2.xml).
-  double gravity{9.81};                 ///< Gravitational acceleration [m/s^2].
-  double air_density{1.225};            ///< Air density rho [kg/m^3] (ISA sea level).
+  double gravity{9.81};                 ///< Gravitational acceleration [m/s^2] (standard value).
+  double air_density{1.225};            ///< Air density rho [kg/m^3] (ISA sea level, standard value).
   double rotor_drag{0.58};              ///< Linear (rotor) drag coefficient per unit mass on horizontal airspeed [1/s]; tum_ardrone model, models.md section 2.
   double body_drag_area{0.0151};        ///< Body drag area Cd*A [m^2]; Paparazzi JSBSim model, models.md section 2.
   double max_thrust{6.24};              ///< Total maximum thrust [N]; 4 x 1.56 N, Paparazzi simple_ardrone2.xml, models.md section 2.
   double attitude_time_constant{0.1};   ///< First-order time constant of the onboard pitch/roll loops [s]; tum_ardrone (10 1/s), models.md section 2.
-  double max_tilt{0.35};                ///< Limit on |pitch| and |roll| commands [rad]; estimate within the 0.52 rad maximum setting, models.md section 2.
+  double max_tilt{0.25};                ///< Limit on |pitch| and |roll| commands [rad]; AR.Drone SDK default 0.21-0.25 rad (max setting 0.52), models.md section 2.
   double max_tilt_rate{3.5};            ///< Limit on the pitch/roll rate [rad/s]; estimate (35 deg step in 0.1 s, tum_ardrone), models.md section 2.
   double vertical_time_constant{0.7};   ///< First-order time constant of the onboard vertical-speed loop [s]; tum_ardrone (1.4 1/s), models.md section 2.
   double max_vertical_speed{2.0};       ///< Limit on |vertical speed command| [m/s]; AR.Drone SDK, models.md section 2.
   double yaw_time_constant{0.1};        ///< First-order time constant of the onboard yaw-rate loop [s]; tum_ardrone (10 1/s), models.md section 2.
   double max_yaw_rate{1.75};            ///< Limit on |yaw rate command| [rad/s]; estimate (AR.Drone SDK default ~100 deg/s).
   Vector3d wind_world{Vector3d::Zero()};  ///< Constant wind velocity, world frame [m/s].
-  double velocity_noise_std{0.0};       ///< Std. dev. of white noise on the measured body velocities [m/s] (0 = exact).
+  double velocity_noise_std{0.0};       ///< Std. dev. of white noise on the measured body velocities [m/s] (0 = exact; off by default).
   std::uint64_t seed{1};                ///< Seed of the velocity-noise generator.
 
   /// Throws std::invalid_argument naming the first bad field (non-finite, non-positive where required, ...).
@@ -116,7 +116,17 @@ class Vehicle {
   VehicleParams params_;
   VehicleState state_;
   Vector4d measured_{Vector4d::Zero()};
-  double sin_yaw_{0.0}, cos_yaw_{1.0};  // of state_.yaw, kept in step with it
+  /// sin/cos of an angle, advanced by the angle-addition formulas while the angle moves by small steps
+  /// (exactly recomputed every 256 updates or on any jump > 5 mrad): saves three sincos per step.
+  struct SinCos {
+    double angle{0.0}, s{0.0}, c{1.0};
+    int updates{0};
+    void set(double a) noexcept;
+    void update(double a) noexcept;
+  };
+  SinCos roll_sc_, pitch_sc_, yaw_sc_;
+  double inv_mass_{0.0};          // 1 / mass
+  double body_drag_per_mass_{0.0};  // 0.5 rho CdA / mass
   double cached_dt_{-1.0};       // dt of the cached first-order factors below
   double attitude_factor_{0.0};  // 1 - exp(-dt / tau_attitude)
   double yaw_factor_{0.0};       // 1 - exp(-dt / tau_yaw)
