@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,10 @@ REPO = Path(__file__).resolve().parents[2]
 SHARED = REPO.parent / "shared"
 SAMPLES = SHARED / "samples"
 NAVDATA_MSG = SHARED / "reference" / "ardrone_autonomy_Navdata.msg"
+
+# quadpath's own LCM types for the analyzer and the writers, whether quadpath runs from the checkout or
+# from an installed wheel (where the node build installs them beside quadpath_msgs)
+os.environ.setdefault("QUADPATH_LCM_TYPES", str(REPO / "lcm_types"))
 
 needs_samples = pytest.mark.skipif(not SAMPLES.is_dir(), reason=f"shared samples folder absent: {SAMPLES}")
 needs_navdata = pytest.mark.skipif(not NAVDATA_MSG.is_file(), reason=f"Navdata definition absent: {NAVDATA_MSG}")
@@ -56,18 +61,19 @@ def record_metrics(path, rec) -> dict:
 @functools.cache
 def sim_flight(shape: str = "ellipse", speed: float = 1.5, duration: float = 40.0):
     """A closed-loop flight of the sim (vehicle dynamics, adaptation, power and battery models, issue 3)
-    through quadpath._core.simulate_flight: (path, FlightRecord, FlightMetrics)."""
+    through ``quadpath.simulate``: (path, FlightRecord, the simulator's own metrics)."""
+    import types
+
     import quadpath
-    from quadpath import _core
     from quadpath.analysis.writers import record_from_simulation
 
-    if not hasattr(_core, "simulate_flight"):
-        pytest.skip("the sim's simulate_flight is not in this build")
+    if not hasattr(quadpath, "simulate"):
+        pytest.skip("quadpath.simulate (the sim, issue 3) is not in this build")
     path = quadpath.paths.from_spec(shape)
-    c = quadpath.PathFollowingController(
-        path, quadpath.ControllerConfig(profile=quadpath.SpeedProfileParams.constant(speed)))
-    v = _core.SimulatedVehicle(_core.SimulatedVehicleConfig())
-    cfg = _core.SimulationConfig()
-    cfg.duration = duration
-    record, metrics = _core.simulate_flight(c, v, cfg)
-    return path, record_from_simulation(record, path), metrics
+    res = quadpath.simulate(path, speed, duration=duration)
+    m = res.metrics
+    metrics = types.SimpleNamespace(time=m["time"], distance=m["distance"], mean_speed=m["mean_speed"],
+                                    rmse=m["rmse"], consumed_soc=m["consumed_soc_percent"] / 100.0,
+                                    consumed_energy=m["consumed_energy_wh"],
+                                    consumed_charge=m["consumed_charge_mah"])
+    return path, record_from_simulation(res.record, path), metrics

@@ -7,6 +7,8 @@ quadpath's own types (``lcm_types/*.lcm``, package ``quadpath_msgs``) are found 
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import os
 import re
 import shutil
 import subprocess
@@ -20,8 +22,17 @@ _PKG = Path(__file__).resolve().parent.parent
 
 
 def quadpath_lcm_dirs() -> list[Path]:
-    """Folders that may hold quadpath's own .lcm files (installed package data, then a checkout)."""
-    dirs = [_PKG / "lcm_types", _PKG.parent.parent / "lcm_types"]
+    """Folders that may hold quadpath's own .lcm files, in order: $QUADPATH_LCM_TYPES (os.pathsep-separated),
+    package data ``quadpath/lcm_types``, the installed ``quadpath_msgs`` package (the build copies the
+    sources beside the generated code), a source checkout's ``lcm_types/``."""
+    dirs = [Path(d) for d in os.environ.get("QUADPATH_LCM_TYPES", "").split(os.pathsep) if d]
+    dirs.append(_PKG / "lcm_types")
+    try:
+        spec = importlib.util.find_spec("quadpath_msgs")
+        dirs += [Path(loc) for loc in (spec.submodule_search_locations or [])] if spec else []
+    except (ImportError, ValueError):
+        pass
+    dirs.append(_PKG.parent.parent / "lcm_types")
     return [d for d in dirs if d.is_dir() and any(d.glob("*.lcm"))]
 
 

@@ -64,11 +64,15 @@ def record_from_kinematic(result: dict, path=None, desired_speed=None) -> Flight
 
 
 def record_from_simulation(record, path=None) -> FlightRecord:
-    """A FlightRecord from the sim's ``simulate_flight`` record array (columns ``RECORD_COLUMNS``):
-    dynamics, adaptation stage, power and battery models (issue 3)."""
-    from .. import _core
+    """A FlightRecord from the sim's record (``quadpath.simulate(...).record`` DataFrame, or the
+    ``simulate_flight`` array with columns ``RECORD_COLUMNS``): dynamics, adaptation stage, power and
+    battery models (issue 3)."""
+    if hasattr(record, "columns"):
+        cols = {c: np.asarray(record[c], dtype=float) for c in record.columns}
+    else:
+        from .. import _core
 
-    cols = dict(zip(_core.RECORD_COLUMNS, np.asarray(record).T))
+        cols = dict(zip(_core.RECORD_COLUMNS, np.asarray(record, dtype=float).T))
     return FlightRecord(
         t=cols["time"].copy(), position=np.column_stack([cols["x"], cols["y"], cols["z"]]),
         yaw=cols["yaw"].copy(), velocity_body=np.column_stack([cols["v_ax"], cols["v_ay"], cols["v_az"]]),
