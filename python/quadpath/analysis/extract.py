@@ -62,28 +62,23 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
     for spec in mapping:
         by_topic.setdefault(spec.topic, []).append(spec)
     out = Extraction(log=log)
+    log.progress = progress
     states: dict[object, _ChannelState | None] = {}
-    fast_add: dict[object, Callable] = {}  # the hot path: channel key -> FastCollector.add
     n = 0
     for ch, t, data in log.messages():
         n += 1
-        if n & 4095 == 0 and progress is not None:
-            progress(log.bytes_read, log.size)
-        buf = fast_add.get(ch.key)
-        if buf is not None:  # inlined FastCollector.add: the per-message cost is what the benchmark sees
-            buf[0].append(t)
-            buf[1].append(data)
-            if len(buf[1]) >= buf[3]:
-                buf[2].flush()
-            continue
         st = states.get(ch.key, _UNSET)
         if st is _UNSET:
             st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
             if st is not None and st.fast is not None:
                 st.fast.add(t, data)
-                fast_add[ch.key] = (st.fast.t, st.fast.data, st.fast, st.fast.batch)
+                # from now on the reader appends this channel's messages to the batch itself
+                log.sinks[ch.key] = [st.fast.t, st.fast.data, st.fast, st.fast.batch]
                 continue
         if st is None:
+            continue
+        if st.fast is not None:  # a reader that does not use the sinks (e.g. the ROS 1 record scan)
+            st.fast.add(t, data)
             continue
         try:
             msg = st.decode(data)
@@ -121,7 +116,7 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
                              f"({st.group.first_error})")
     if progress is not None:
         progress(log.size, log.size)
-    out.message_count = n
+    out.message_count = max(n, log.message_total)
     out.notes = list(dict.fromkeys(out.notes))
     return out
 

@@ -67,6 +67,12 @@ class LogFile:
     notes: list = field(default_factory=list)
     bytes_read: int = 0  #: progress for the progress bar
     size: int = 0
+    #: channel key -> [times, datas, collector, batch]: messages of these channels are appended there by
+    #: the reader itself instead of being yielded (the vectorised decoders' hot path); collector.flush()
+    #: is called when a batch is full.
+    sinks: dict = field(default_factory=dict)
+    message_total: int = 0  #: every message read, sunk or yielded
+    progress: object = None  #: callable(bytes_read, size), called every 1024 messages
 
     def messages(self) -> Iterator[tuple[Channel, int, bytes]]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -147,22 +153,39 @@ class McapLog(LogFile):
         from mcap.stream_reader import StreamReader
 
         schemas: dict[int, Schema] = {}
+        channels = self.channels
+        sinks = self.sinks
         n = 0
         with open(self.path, "rb") as f:
             reader = StreamReader(f, skip_magic=False, validate_crcs=True,
                                   record_size_limit=max(self.size, 1024))
             try:
                 for record in reader.records:
-                    if isinstance(record, Message):
-                        ch = self.channels.get(record.channel_id)
+                    if type(record) is Message:
+                        ch = channels.get(record.channel_id)
                         if ch is None:
                             self.warn(f"message on unknown channel id {record.channel_id} skipped")
                             continue
-                        ch.seen(record.log_time)
+                        t = record.log_time
+                        ch.count += 1
+                        if ch.first_ns is None or t < ch.first_ns:
+                            ch.first_ns = t
+                        if ch.last_ns is None or t > ch.last_ns:
+                            ch.last_ns = t
                         n += 1
                         if n & 1023 == 0:
                             self.bytes_read = f.tell()
-                        yield ch, record.log_time, record.data
+                            self.message_total = n
+                            if self.progress is not None:
+                                self.progress(self.bytes_read, self.size)
+                        sink = sinks.get(ch.key)
+                        if sink is not None:
+                            sink[0].append(t)
+                            sink[1].append(record.data)
+                            if len(sink[1]) >= sink[3]:
+                                sink[2].flush()
+                            continue
+                        yield ch, t, record.data
                     elif isinstance(record, Schema):
                         schemas[record.id] = record
                     elif isinstance(record, McapChannel):
@@ -179,6 +202,7 @@ class McapLog(LogFile):
                 self.warn(f"file truncated or corrupt after {n} messages "
                           f"(near byte {f.tell()} of {self.size}): {type(e).__name__}: {e}")
             self.bytes_read = self.size
+            self.message_total = n
 
 
 class RosbagsLog(LogFile):
@@ -223,17 +247,35 @@ class RosbagsLog(LogFile):
                                                  schema_encoding="rosbags", key=c.topic, source=self)
         n = 0
         try:
+            sinks = self.sinks
+            channels = self.channels
             for conn, t, raw in reader.messages():
-                ch = self.channels[conn.topic]
-                ch.seen(t)
+                ch = channels[conn.topic]
+                ch.count += 1
+                if ch.first_ns is None or t < ch.first_ns:
+                    ch.first_ns = t
+                if ch.last_ns is None or t > ch.last_ns:
+                    ch.last_ns = t
                 n += 1
-                if n & 1023 == 0 and self.count_total:
-                    self.bytes_read = int(self.size * n / self.count_total)
+                if n & 1023 == 0:
+                    self.message_total = n
+                    if self.count_total:
+                        self.bytes_read = int(self.size * n / self.count_total)
+                    if self.progress is not None:
+                        self.progress(self.bytes_read, self.size)
+                sink = sinks.get(ch.key)
+                if sink is not None:
+                    sink[0].append(t)
+                    sink[1].append(raw)
+                    if len(sink[1]) >= sink[3]:
+                        sink[2].flush()
+                    continue
                 yield ch, t, raw
         except Exception as e:
             self.warn(f"read stopped after {n} messages: {type(e).__name__}: {e}")
         finally:
             self.bytes_read = self.size
+            self.message_total = n
             reader.close()
             if tmp is not None:
                 tmp.cleanup()
@@ -278,10 +320,14 @@ class Ros2FolderLog(LogFile):
                 self.warn(f"{f.name}: skipped: {e}")
                 continue
             sub.channels = self.channels  # merge channels across storage files by key
+            sub.sinks = self.sinks
+            sub.progress = self.progress
+            before = self.message_total
             try:
                 yield from sub.messages()
             except UnreadableLogError as e:
                 self.warn(str(e))
+            self.message_total = before + sub.message_total
             self.profile = sub.profile or self.profile
             self.warnings.extend(f"{f.name}: {w}" for w in sub.warnings)
             self.notes.extend(f"{f.name}: {n}" for n in sub.notes)
@@ -303,6 +349,7 @@ class LcmLog(LogFile):
         n = 0
         end = 0
         read = log.c_eventlog.read_next_event  # the C reader: tuples, no Event objects
+        sinks = self.sinks
         last: dict[str, tuple[bytes, Channel]] = {}  # channel name -> (fingerprint, Channel) of its last event
         try:
             while True:
@@ -336,9 +383,20 @@ class LcmLog(LogFile):
                 n += 1
                 if n & 1023 == 0:
                     self.bytes_read = end
+                    self.message_total = n
+                    if self.progress is not None:
+                        self.progress(end, self.size)
+                sink = sinks.get(ch.key)
+                if sink is not None:
+                    sink[0].append(t)
+                    sink[1].append(data)
+                    if len(sink[1]) >= sink[3]:
+                        sink[2].flush()
+                    continue
                 yield ch, t, data
         finally:
             self.bytes_read = self.size
+            self.message_total = n
             log.close()
         tail = self.size - end
         if tail > 0 and not self.warnings:
