@@ -22,10 +22,11 @@ def test_current_source_names_the_battery_model(tmp_path):
 
 def test_current_without_voltage_takes_the_voltage_from_the_model(tmp_path):
     path, rec, sim = sim_flight("ellipse", 1.5, 40.0)
-    bare = dataclasses.replace(rec, voltage=None, current=None, soc=None)
-    r = analyze_file(str(write_log(rec, tmp_path / "c.lcm", "lcm")),
-                     AnalyzeOptions(path_spec="ellipse", energy=EnergyOptions(source="current")))
-    assert r["metrics"]["energy_wh"] == pytest.approx(sim.consumed_energy, rel=1e-2)
+    no_voltage = dataclasses.replace(rec, voltage=None)
+    r = analyze_file(str(write_log(no_voltage, tmp_path / "c.lcm", "lcm")), AnalyzeOptions(path_spec="ellipse"))
+    m = r["metrics"]
+    assert m["energy_source"] == "logged current through the battery model (voltage from the model)"
+    assert m["energy_wh"] == pytest.approx(sim.consumed_energy, rel=1e-2)
 
 
 def test_logged_soc_source(tmp_path):

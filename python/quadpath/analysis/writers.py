@@ -248,6 +248,11 @@ def _lcm_classes():
     return by_name, sources
 
 
+def _at(a, i: int) -> float:
+    """a[i], or NaN for a signal the record does not have (the analyzer skips non-finite samples)."""
+    return math.nan if a is None else float(a[i])
+
+
 def _lcm_events(record: FlightRecord, classes):
     """Yields (utime [us], channel, type name, bytes) in time order."""
     if record.path_points is not None:
@@ -273,10 +278,10 @@ def _lcm_events(record: FlightRecord, classes):
         s.attitude = [0.0, 0.0, float(record.yaw[i])]
         s.source = "sim"
         yield ut, "QUADPATH_STATE", "vehicle_state_t", s.encode()
-        if record.voltage is not None:
+        if record.current is not None or record.voltage is not None:
             b = BS()
             b.utime = ut
-            b.voltage, b.current, b.soc = float(record.voltage[i]), float(record.current[i]), float(record.soc[i])
+            b.voltage, b.current, b.soc = (_at(record.voltage, i), _at(record.current, i), _at(record.soc, i))
             b.power = b.voltage * b.current
             b.energy_wh = b.charge_mah = 0.0
             yield ut, "QUADPATH_BATTERY", "battery_state_t", b.encode()
