@@ -224,7 +224,7 @@ def _analyze(path: str) -> int:
 
 
 def child(kind: str, path: str) -> None:
-    if kind == "analyze":  # import cost outside the timing, as for the raw readers
+    if kind in ("analyze", "imports"):  # import cost outside the timing, as for the raw readers
         import quadpath.analysis
         import quadpath.analysis.fastdecode  # noqa: F401
     else:
@@ -232,7 +232,7 @@ def child(kind: str, path: str) -> None:
         import mcap.reader  # noqa: F401
         import rosbags.highlevel  # noqa: F401
     t0 = time.perf_counter()
-    n = {"raw": _raw_read, "stream": _raw_stream, "analyze": _analyze}[kind](path)
+    n = {"raw": _raw_read, "stream": _raw_stream, "analyze": _analyze, "imports": lambda p: 0}[kind](path)
     wall = time.perf_counter() - t0
     print(json.dumps({"wall": wall, "rss_mb": _peak_rss_mb(), "messages": n}))
 
@@ -288,6 +288,9 @@ def main(argv=None) -> int:
             writer(f, p)
             size = sum(x.stat().st_size for x in p.iterdir()) if p.is_dir() else p.stat().st_size
             print(f"  wrote {name}: {size / 1e6:.0f} MB in {time.perf_counter() - t0:.1f} s")
+    base = _run_child("imports", d)
+    print(f"  RSS after importing quadpath + the readers (no work): {base['rss_mb']:.0f} MB "
+          "(quadpath imports pandas via quadpath.sim)")
     print(f"\n{'format':22} {'raw read [s]':>13} {'analyze [s]':>12} {'ratio':>6} "
           f"{'raw RSS [MB]':>13} {'analyze RSS [MB]':>17}   result")
     worst = 0.0

@@ -111,8 +111,9 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         else:
             res["notes"].append("no reference path (--path or a path message in the log): RMSE not computed")
         metrics = flight_metrics(flight, ref)
-        energy = consumed_energy(flight, opt.energy)
-        series = energy.pop("_series", None)
+        energy = consumed_energy(flight, opt.energy, want_series=bool(opt.plot_dir))
+        series = energy.pop("_series", None) if opt.plot_dir else None
+        energy.pop("_series", None)
         errors = metrics.pop("_errors", None)
         metrics.update(energy)
         res["metrics"] = metrics

@@ -88,8 +88,11 @@ def _binned(t: np.ndarray, v: np.ndarray, step: float):
     n = max(1, int(np.ceil((t[-1] - t[0]) / step)))
     edges = t[0] + step * np.arange(n + 1)
     edges[-1] = t[-1]
-    cum = np.concatenate([[0.0], np.cumsum(v[:-1] * np.diff(t))])
-    at = np.interp(edges, t, cum)
+    cum = np.diff(t)  # running integral of the zero-order hold, in place: one temporary
+    cum *= v[:-1]
+    np.cumsum(cum, out=cum)
+    at = np.interp(edges[1:], t[1:], cum)
+    at = np.concatenate([[0.0], at])
     mean = np.diff(at) / np.diff(edges)
     return edges, np.concatenate([mean, mean[-1:]])
 
@@ -110,8 +113,9 @@ def _run_model(params, t: np.ndarray, load: np.ndarray, kind: str):
     return r, note
 
 
-def consumed_energy(flight: Flight, opt: EnergyOptions | None = None) -> dict:
-    """{'energy_soc_pct', 'energy_wh', 'energy_mah', 'energy_source', '_series'} for the airborne span."""
+def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_series: bool = True) -> dict:
+    """{'energy_soc_pct', 'energy_wh', 'energy_mah', 'energy_source', '_series'} for the airborne span
+    (``_series``: the time series for the plots; skip the copies with want_series=False)."""
     opt = opt or EnergyOptions()
     params = _battery_params(opt)
     cap = _capacity_mah(opt, params)
@@ -132,15 +136,18 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None) -> dict:
             m = _window(t, t_start, t_end)
             if np.count_nonzero(m) < 2:
                 continue
-            t, i = t[m], i[m]
+            if not m.all():
+                t, i = t[m], i[m]
             mah = float(np.trapezoid(i, t) / 3.6)
             out.update(energy_mah=mah, energy_soc_pct=100.0 * mah / cap)
             series = {"t": t}
             if "voltage" in el:
                 tv, v = el["voltage"]
-                vi = np.interp(t, tv, v)
-                out["energy_wh"] = float(np.trapezoid(vi * i, t) / 3600.0)
-                series["voltage"] = vi
+                p = np.interp(t, tv, v)
+                series["voltage"] = p.copy() if want_series else None
+                p *= i  # electrical power V I, in place
+                out["energy_wh"] = float(np.trapezoid(p, t) / 3600.0)
+                del p
                 detail = "logged current (coulomb count) and logged voltage"
             else:
                 detail = "logged current (coulomb count)"
