@@ -135,19 +135,21 @@ def _compile(texts: list[str], label: str, notes: list) -> list:
         r = subprocess.run([exe, "--python", "--ppath", str(out), *files], capture_output=True, text=True)
         if r.returncode != 0:
             raise DecodeError(f"lcm-gen failed on {label}: {(r.stderr or r.stdout).strip()[:300]}")
+        # Import the generated modules in isolation: a package of the same name imported by someone else
+        # (e.g. the build's quadpath_msgs) is set aside meanwhile and put back afterwards, untouched.
+        pkgs = {full.rpartition(".")[0] for text in todo for full in lcm_type_name(text)} - {""}
+
+        def ours(name):
+            return any(name == p or name.startswith(p + ".") for p in pkgs)
+
+        saved = {name: sys.modules.pop(name) for name in list(sys.modules) if ours(name)}
         sys.path.insert(0, str(out))
         try:
             importlib.invalidate_caches()
-            fresh = set()
             for text in todo:
                 result = []
                 for full in lcm_type_name(text):
                     modname, _, cls_name = full.rpartition(".")
-                    # another definition of the same package may be imported already: import this one afresh
-                    if modname and modname not in fresh:
-                        for name in [m for m in sys.modules if m == modname or m.startswith(modname + ".")]:
-                            del sys.modules[name]
-                        fresh.add(modname)
                     try:
                         mod = importlib.import_module(f"{modname}.{cls_name}" if modname else cls_name)
                         cls = getattr(mod, cls_name)
@@ -158,4 +160,7 @@ def _compile(texts: list[str], label: str, notes: list) -> list:
                 _COMPILED[text] = result
         finally:
             sys.path.remove(str(out))
+            for name in [n for n in list(sys.modules) if ours(n)]:
+                del sys.modules[name]
+            sys.modules.update(saved)
     return [(t, fp, cls) for t in texts for fp, cls in _COMPILED[t]]
