@@ -164,3 +164,21 @@ def test_simulated_flight_metrics_match_the_simulators_own(tmp_path, fmt):
     assert m["energy_wh"] == pytest.approx(sim.consumed_energy, rel=kTolSimEnergyRel)
     assert m["energy_mah"] == pytest.approx(sim.consumed_charge, rel=kTolSimEnergyRel)
     assert "battery model" in m["energy_source"]
+
+
+def test_recordings_of_quadpath_record_are_analysed(tmp_path):
+    """quadpath-record's LCM-in-MCAP files (the node helper's recorder, if in this build)."""
+    record = pytest.importorskip("quadpath.record", reason="quadpath.record (node helper) not in this build")
+    from quadpath.analysis.writers import _lcm_classes, _lcm_events
+
+    path, rec = kinematic_flight("ellipse", 1.5)
+    truth = record_metrics(path, rec)
+    classes, _ = _lcm_classes()
+    out = tmp_path / "rec.mcap"
+    with record.McapLcmWriter(out) as w:
+        for ut, channel, _, data in _lcm_events(rec, classes):
+            w.write(channel, data, ut * 1000)
+    r = analyze_file(str(out), AnalyzeOptions(path_spec="ellipse"))
+    assert r["exit_code"] == 0, r.get("error")
+    assert r["metrics"]["distance_m"] == pytest.approx(truth["distance_m"], abs=kTolPosition)
+    assert r["metrics"]["vd"] == "1.50"
