@@ -117,3 +117,22 @@ def test_json_output_of_samples_is_valid_json(capsys):
     main([str(SAMPLES / "ros1/example-unsorted-chunks.bag"), "--format", "json"])
     data = json.loads(capsys.readouterr().out)
     assert data[0]["summary"]["messages"] == 3
+
+
+def test_recorded_lcm_sample_with_an_unknown_type_asks_for_its_definition(tmp_path):
+    """quadpath-record stores a type it does not know with only its fingerprint (channel metadata)."""
+    import lcm
+
+    record = pytest.importorskip("quadpath.record", reason="quadpath.record (node helper) not in this build")
+    out = tmp_path / "joint.mcap"
+    with record.McapLcmWriter(out) as w:
+        for e in lcm.EventLog(str(SAMPLES / "lcm/example.lcmlog"), "r"):
+            w.write(e.channel, e.data, e.timestamp * 1000)
+    r = analyze_file(str(out))
+    assert r["exit_code"] == 4
+    assert any("3e377b4cebc593a4" in n and "--lcm-types" in n for n in r["notes"])
+    maps = [parse_mapping("vx=JOINT_TEST:joint_velocity[0]"), parse_mapping("vy=JOINT_TEST:joint_velocity[1]"),
+            parse_mapping("yaw=JOINT_TEST:joint_position[0]")]
+    r = analyze_file(str(out), AnalyzeOptions(mapping=maps, lcm_types=[str(SAMPLES / "lcm")]))
+    assert r["exit_code"] == 0, r.get("error")
+    assert r["summary"]["channels"][0]["type"] == "pronto.joint_state_t"

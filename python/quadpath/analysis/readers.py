@@ -191,11 +191,18 @@ class McapLog(LogFile):
                     elif isinstance(record, McapChannel):
                         if record.id not in self.channels:
                             s = schemas.get(record.schema_id)
-                            self.channels[record.id] = Channel(
-                                topic=record.topic, type_name=s.name if s else "",
-                                encoding=record.message_encoding,
-                                schema_encoding=s.encoding if s else "",
-                                schema_data=bytes(s.data) if s else b"", key=record.id)
+                            ch = Channel(topic=record.topic, type_name=s.name if s else "",
+                                         encoding=record.message_encoding,
+                                         schema_encoding=s.encoding if s else "",
+                                         schema_data=bytes(s.data) if s else b"", key=record.id)
+                            fp = (record.metadata or {}).get("lcm_fingerprint")
+                            if s is None and record.message_encoding == "lcm" and fp:
+                                # quadpath-record's channel of a type it did not know: only the fingerprint
+                                try:
+                                    ch.schema_encoding, ch.schema_data = "lcm-fingerprint", bytes.fromhex(fp)
+                                except ValueError:
+                                    pass
+                            self.channels[record.id] = ch
                     elif isinstance(record, Header):
                         self.profile = record.profile
             except Exception as e:  # truncated or corrupt: keep what was read
