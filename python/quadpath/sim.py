@@ -9,10 +9,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Optional, Union
+from typing import TYPE_CHECKING, Any, Optional, Union
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # pandas costs ~40 MB of memory: imported only when a DataFrame is built
+    import pandas as pd
 
 from . import _core
 from ._core import (
@@ -206,6 +208,8 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     t0 = time.perf_counter()
     record, m = _core.simulate_flight(ctrl, sim_vehicle, cfg)
     wall = time.perf_counter() - t0
+    import pandas as pd
+
     frame = pd.DataFrame(np.asarray(record), columns=list(RECORD_COLUMNS))
     frame["controller_status"] = frame["controller_status"].astype(int)
     stop = m.stop_reason.name
@@ -247,6 +251,8 @@ def battery_discharge(time, current=None, power=None, battery: Union[str, Batter
         out = b.discharge_current(t, np.asarray(current, dtype=float))
     else:
         out = b.discharge_power(t, np.asarray(power, dtype=float))
+    import pandas as pd
+
     frame = pd.DataFrame({k: np.asarray(v) for k, v in out.items() if k != "status"})
     names = {int(s): s.name for s in _core.BatteryStatus.__members__.values()}
     frame["status"] = [names[int(s)] for s in out["status"]]
