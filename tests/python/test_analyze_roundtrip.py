@@ -182,3 +182,23 @@ def test_recordings_of_quadpath_record_are_analysed(tmp_path):
     assert r["exit_code"] == 0, r.get("error")
     assert r["metrics"]["distance_m"] == pytest.approx(truth["distance_m"], abs=kTolPosition)
     assert r["metrics"]["vd"] == "1.50"
+
+
+def test_liblcm_self_test_channel_is_ignored_without_a_note(tmp_path):
+    """liblcm publishes LCM_SELF_TEST on every udpm bus, so every real recording holds it."""
+    import lcm
+
+    from quadpath.analysis import AnalyzeOptions, analyze_file
+
+    path, rec = kinematic_flight()
+    src = write_log(rec, tmp_path / "f.lcm", "lcm")
+    f = tmp_path / "with_self_test.lcm"
+    out = lcm.EventLog(str(f), "w")
+    events = list(lcm.EventLog(str(src), "r"))
+    out.write_event(events[0].timestamp, "LCM_SELF_TEST", b"lcm self test")
+    for e in events:
+        out.write_event(e.timestamp, e.channel, e.data)
+    out.close()
+    r = analyze_file(str(f), AnalyzeOptions(path_spec="ellipse"))
+    assert r["exit_code"] == 0
+    assert not [n for n in r["notes"] if "LCM_SELF_TEST" in n]

@@ -121,12 +121,18 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
     return out
 
 
+# liblcm publishes this once per udpm instance to check the multicast loopback; every recording holds it.
+_LCM_INTERNAL_CHANNELS = frozenset({"LCM_SELF_TEST"})
+
+
 def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool) -> _ChannelState | None:
     user = by_topic.get(ch.topic, [])
     ch_type = normalize_type(ch.type_name)
     auto = known_mapping(ch.type_name, ch.topic) if ch.type_name else None
     is_path = ch_type in PATH_TYPES
     if ch.encoding == "lcm" and not ch.type_name:
+        if ch.topic in _LCM_INTERNAL_CHANNELS and not user:
+            return None  # liblcm's own traffic, not a signal: no note
         # The LCM type is only known after the fingerprint lookup, done by building the decoder.
         try:
             dec = make_decoder(log, ch, registry)
