@@ -1,0 +1,283 @@
+"""Consumed energy of a flight: % SOC, Wh and mAh, and which source gave them.
+
+Sources, first available wins (the output names the one used):
+
+1. ``current``: the logged discharge current drives the battery model (``quadpath.Battery``, the sim's
+   Thevenin LiPo model, models.md section 4): SOC by coulomb counting dSOC/dt = -I / (3600 Q), mAh = ∫I dt,
+   Wh = ∫V I dt with the logged voltage when there is one, else the model's terminal voltage.
+2. ``soc``: a logged state of charge (AR.Drone ``batteryPercent``, a BMS estimate): ΔSOC between the
+   first and last airborne seconds; mAh = ΔSOC Q; Wh through the model's OCV (∫ N_s OCV dQ).
+3. ``voltage``: a logged pack voltage only: the start SOC from the first sample through the inverted
+   OCV(SOC) polynomial, then the steady power whose battery-model voltage best fits the log (an estimate).
+4. ``power model``: no electrical signal: electrical power from the flown speed (``quadpath.PowerModel``,
+   level flight at the measured horizontal speed, models.md section 3) drawn from the battery model.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .flight import Flight
+
+#: Samples used at each end to read a start/end SOC or voltage (median) [s].
+END_WINDOW_S = 2.0
+
+
+@dataclass
+class EnergyOptions:
+    battery: str = "ardrone2_3s1050"  #: quadpath battery preset (models.md section 4: 3S 1050 mAh)
+    capacity_mah: float | None = None  #: overrides the preset's capacity
+    vehicle: str = "ardrone2"          #: vehicle / power preset for source 4
+    source: str = "auto"               #: auto | current | soc | voltage | model
+
+    def __post_init__(self):
+        if self.source not in ("auto", "current", "soc", "voltage", "model"):
+            raise ValueError(f"energy source must be auto, current, soc, voltage or model, got {self.source!r}")
+        if self.capacity_mah is not None and not (self.capacity_mah > 0 and np.isfinite(self.capacity_mah)):
+            raise ValueError(f"capacity_mah must be > 0, got {self.capacity_mah!r}")
+
+
+def _sym(name: str):
+    """A name of the C++ core (re-exported by quadpath or only in quadpath._core), or None."""
+    import quadpath
+
+    obj = getattr(quadpath, name, None)
+    if obj is None:
+        try:
+            from quadpath import _core
+
+            obj = getattr(_core, name, None)
+        except ImportError:
+            obj = None
+    return obj
+
+
+def _battery_params(opt: EnergyOptions):
+    preset = _sym("battery_preset")
+    if preset is None or _sym("Battery") is None:
+        return None
+    p = preset(opt.battery)
+    if opt.capacity_mah is not None:
+        p.capacity = opt.capacity_mah / 1000.0
+    return p
+
+
+def _capacity_mah(opt: EnergyOptions, params) -> float:
+    if opt.capacity_mah is not None:
+        return opt.capacity_mah
+    if params is not None:
+        return params.capacity * 1000.0
+    return 1050.0  # the paper's pack (Section II), used when the battery model is not available
+
+
+def _window(t: np.ndarray, t_start: float, t_end: float):
+    return (t >= t_start) & (t <= t_end)
+
+
+#: Step of the battery-model input [s]: a denser series is averaged over bins this long first (the
+#: charge of a zero-order-hold series is kept exactly; the RC branches' tau of 10-30 s makes 50 ms bins
+#: invisible), so a long 200 Hz log needs no 200 Hz model output.
+MODEL_STEP_S = 0.05
+
+
+def _binned(t: np.ndarray, v: np.ndarray, step: float):
+    """(bin edges, mean of the zero-order-hold series over each bin); the series itself when not denser."""
+    if len(t) < 3 or (t[-1] - t[0]) / (len(t) - 1) >= step:
+        return t, v
+    n = max(1, int(np.ceil((t[-1] - t[0]) / step)))
+    edges = t[0] + step * np.arange(n + 1)
+    edges[-1] = t[-1]
+    cum = np.diff(t)  # running integral of the zero-order hold, in place: one temporary
+    cum *= v[:-1]
+    np.cumsum(cum, out=cum)
+    at = np.interp(edges[1:], t[1:], cum)
+    at = np.concatenate([[0.0], at])
+    mean = np.diff(at) / np.diff(edges)
+    return edges, np.concatenate([mean, mean[-1:]])
+
+
+def _run_model(params, t: np.ndarray, load: np.ndarray, kind: str):
+    """Drives quadpath.Battery with a series (zero-order hold, the sim's batch helpers)."""
+    t, load = _binned(t, load, MODEL_STEP_S)
+    b = _sym("Battery")(params)
+    r = b.discharge_current(t, load) if kind == "current" else b.discharge_power(t, load)
+    status = np.asarray(r["status"])
+    note = ""
+    bad = np.flatnonzero(status != 0)
+    if len(bad):
+        names = {1: "empty (SOC 0 or cut-off voltage)", 2: "overloaded (cannot deliver the power)",
+                 3: "given an invalid load"}
+        k = int(status[bad[0]])
+        note = f"battery model {names.get(k, f'status {k}')} from t = {t[bad[0]]:.1f} s ({len(bad)} samples)"
+    return r, note
+
+
+def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_series: bool = True) -> dict:
+    """{'energy_soc_pct', 'energy_wh', 'energy_mah', 'energy_source', '_series'} for the airborne span
+    (``_series``: the time series for the plots; skip the copies with want_series=False)."""
+    opt = opt or EnergyOptions()
+    params = _battery_params(opt)
+    cap = _capacity_mah(opt, params)
+    el = flight.electrical
+    if np.any(flight.airborne):
+        ta = flight.t[flight.airborne]
+        t_start, t_end = float(ta[0]), float(ta[-1])
+    else:
+        t_start, t_end = float(flight.t[0]), float(flight.t[-1])
+    out = {"energy_soc_pct": float("nan"), "energy_wh": float("nan"), "energy_mah": float("nan"),
+           "energy_source": "none"}
+    order = ["current", "soc", "voltage", "model"] if opt.source == "auto" else [opt.source]
+    for src in order:
+        if src != "model" and src not in el:
+            continue
+        if src == "current":
+            t, i = el["current"]
+            m = _window(t, t_start, t_end)
+            if np.count_nonzero(m) < 2:
+                continue
+            if not m.all():
+                t, i = t[m], i[m]
+            mah = float(np.trapezoid(i, t) / 3.6)
+            out.update(energy_mah=mah, energy_soc_pct=100.0 * mah / cap)
+            series = {"t": t}
+            if "voltage" in el:
+                tv, v = el["voltage"]
+                p = np.interp(t, tv, v)
+                series["voltage"] = p.copy() if want_series else None
+                p *= i  # electrical power V I, in place
+                out["energy_wh"] = float(np.trapezoid(p, t) / 3600.0)
+                del p
+                detail = "logged current (coulomb count) and logged voltage"
+            else:
+                detail = "logged current (coulomb count)"
+            if params is not None:
+                r, note = _run_model(params, t, i, "current")
+                series.update(model_t=r["time"], soc=r["soc"] * 100.0, model_voltage=r["voltage"])
+                if "voltage" not in el:
+                    out["energy_wh"] = float(r["energy_wh"][-1])
+                    detail = "logged current through the battery model (voltage from the model)"
+                else:
+                    detail = "logged current through the battery model, Wh from the logged voltage"
+                out["energy_soc_pct"] = float(r["consumed_soc"][-1] * 100.0)
+                out["energy_mah"] = float(r["charge_mah"][-1])
+                if note:
+                    detail += "; " + note
+            elif "voltage" not in el:
+                detail += "; Wh needs a voltage or the battery model (quadpath.Battery unavailable)"
+            out["energy_source"] = detail
+            out["_series"] = series
+            return out
+        if src == "soc":
+            t, s = el["soc"]
+            a = s[_window(t, t_start, min(t_end, t_start + END_WINDOW_S))]
+            b = s[_window(t, max(t_start, t_end - END_WINDOW_S), t_end)]
+            if len(a) == 0 or len(b) == 0:
+                continue
+            d = float(np.median(a) - np.median(b))
+            out.update(energy_soc_pct=d, energy_mah=d / 100.0 * cap)
+            if params is not None:
+                out["energy_wh"] = _ocv_energy_wh(params, np.median(a) / 100.0, np.median(b) / 100.0)
+            out["energy_source"] = "logged state of charge" + ("" if params is not None else "; Wh needs the battery model")
+            out["_series"] = {"t": t, "soc": s}
+            return out
+        if src == "voltage":
+            if params is None:
+                continue
+            t, v = el["voltage"]
+            m = _window(t, t_start, t_end)
+            if np.count_nonzero(m) < 2:
+                continue
+            res = _voltage_fit(params, t[m], v[m], float(v[np.argmax(t >= t[m][0])]) if len(v) else v[0])
+            out.update(res)
+            return out
+        if src == "model":
+            res = _power_model_energy(flight, opt, params, t_start, t_end)
+            if res is not None:
+                out.update(res)
+                return out
+    if out["energy_source"] == "none" and params is None:
+        out["energy_source"] = "none (no current/SOC signal and the battery/power model is not available)"
+    return out
+
+
+def _voltage_fit(params, t: np.ndarray, v: np.ndarray, v_first: float) -> dict:
+    """Energy from a logged voltage alone: the initial SOC from the first sample (taken at rest) through the
+    inverted OCV, then the constant electrical power whose battery-model voltage best fits the logged
+    voltage over the flight (least squares, golden-section search). An estimate: it assumes a steady load."""
+    p = params  # a fresh preset object per call of consumed_energy: safe to change
+    p.initial_soc = min(1.0, max(0.0, _soc_from_voltage(params, v_first)))
+    grid = np.linspace(t[0], t[-1], min(len(t), 2000))
+    vg = np.interp(grid, t, v)
+    Battery = _sym("Battery")
+
+    def cost(power):
+        r = Battery(p).discharge_power(grid, np.full(len(grid), power))
+        return float(np.mean((np.asarray(r["voltage"]) - vg) ** 2)), r
+
+    lo, hi = 0.0, float(Battery(p).max_power()) * 0.95
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = cost(a)[0], cost(b)[0]
+    for _ in range(60):
+        if fa < fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = cost(a)[0]
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = cost(b)[0]
+        if hi - lo < 1e-3:
+            break
+    power = 0.5 * (lo + hi)
+    rms, r = cost(power)
+    return {"energy_soc_pct": float(r["consumed_soc"][-1] * 100.0), "energy_wh": float(r["energy_wh"][-1]),
+            "energy_mah": float(r["charge_mah"][-1]),
+            "energy_source": (f"logged voltage fitted by the battery model (estimate: steady {power:.1f} W load, "
+                              f"start SOC {100 * p.initial_soc:.0f} % from the inverted OCV, fit rms "
+                              f"{np.sqrt(rms) * 1000:.0f} mV)"),
+            "_series": {"t": t, "voltage": v, "model_t": grid, "soc": r["soc"] * 100.0,
+                        "model_voltage": r["voltage"]}}
+
+
+def _ocv(params, soc: np.ndarray) -> np.ndarray:
+    c = np.asarray(params.ocv_coefficients, dtype=float)
+    return np.polynomial.polynomial.polyval(np.clip(soc, 0.0, 1.0), c)
+
+
+def _soc_from_voltage(params, pack_voltage: float) -> float:
+    grid = np.linspace(0.0, 1.0, 2001)
+    ocv = _ocv(params, grid) * params.series_cells
+    ocv = np.maximum.accumulate(ocv)  # monotone for the inversion
+    return float(np.interp(pack_voltage, ocv, grid))
+
+
+def _ocv_energy_wh(params, soc0: float, soc1: float) -> float:
+    """∫ N_s OCV(SOC) dQ from soc1 to soc0 [Wh] (open-circuit energy of the charge drawn)."""
+    s = np.linspace(soc1, soc0, 201)
+    return float(np.trapezoid(_ocv(params, s) * params.series_cells, s) * params.capacity)
+
+
+def _power_model_energy(flight: Flight, opt: EnergyOptions, params, t_start: float, t_end: float):
+    PowerModel, power_preset, vehicle_preset = _sym("PowerModel"), _sym("power_preset"), _sym("vehicle_preset")
+    if params is None or PowerModel is None:
+        return None
+    pm = PowerModel(power_preset(opt.vehicle))
+    vehicle = vehicle_preset(opt.vehicle)
+    m = _window(flight.t, t_start, t_end)
+    t = flight.t[m]
+    if len(t) < 2:
+        return None
+    p = flight.position[m]
+    dt = np.diff(t)
+    vh = np.divide(np.hypot(*np.diff(p[:, :2], axis=0).T), dt, out=np.zeros(len(dt)), where=dt > 0)
+    vh = np.concatenate([vh, vh[-1:]])
+    power = np.asarray(pm.level_flight_power(np.ascontiguousarray(vh), vehicle=vehicle), dtype=float)
+    r, note = _run_model(params, t, power, "power")
+    return {"energy_soc_pct": float(r["consumed_soc"][-1] * 100.0), "energy_wh": float(r["energy_wh"][-1]),
+            "energy_mah": float(r["charge_mah"][-1]),
+            "energy_source": f"power model ({opt.vehicle}, level flight at the flown horizontal speed) "
+                             "through the battery model" + (f"; {note}" if note else ""),
+            "_series": {"t": t, "model_t": r["time"], "soc": r["soc"] * 100.0, "model_voltage": r["voltage"],
+                        "power": power}}
