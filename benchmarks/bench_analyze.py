@@ -290,7 +290,7 @@ def main(argv=None) -> int:
             print(f"  wrote {name}: {size / 1e6:.0f} MB in {time.perf_counter() - t0:.1f} s")
     base = _run_child("imports", d)
     print(f"  RSS after importing quadpath + the readers (no work): {base['rss_mb']:.0f} MB "
-          "(quadpath imports pandas via quadpath.sim)")
+          "(numpy, quadpath and the readers; pandas is imported lazily, not here)")
     print(f"\n{'format':22} {'raw read [s]':>13} {'analyze [s]':>12} {'ratio':>6} "
           f"{'raw RSS [MB]':>13} {'analyze RSS [MB]':>17}   result")
     worst = 0.0
