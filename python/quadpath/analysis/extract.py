@@ -114,6 +114,7 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
         if st.group is not None and st.group.errors:
             out.notes.append(f"channel {topic!r}: {st.group.errors} messages lacked a mapped field "
                              f"({st.group.first_error})")
+    log.sinks.clear()  # the collectors hold the groups: let the groups go when the caller drops them
     if progress is not None:
         progress(log.size, log.size)
     out.message_count = max(n, log.message_total)

@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import NoSignalError
 from .extract import Extraction
-from .reconstruction import dead_reckon, drift, unwrap_interp
+from .reconstruction import dead_reckon, drift, unwrap, unwrap_interp
 from .signals import ReferencePathMsg, SignalGroup, normalize_type
 
 #: The electrical signals the energy computation uses (energy.py).
@@ -217,7 +217,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
         desired = ((vd[1] - t0) * 1e-9, vd[2]["desired_speed"])
         sources["desired_speed"] = vd[0].topic
     if yaw_rec is not None and use_logged and reconstructed is not None:
-        yaw_out = np.interp(t_used, t_rec, np.unwrap(yaw_rec))
+        yaw_out = np.interp(t_used, t_rec, unwrap(yaw_rec))
     elif yaw_rec is not None and not use_logged:
         yaw_out = yaw_rec
     else:

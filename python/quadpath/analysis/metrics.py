@@ -99,6 +99,7 @@ def flight_metrics(flight: Flight, path=None) -> dict:
     mask = airborne_intervals(t, flight.airborne)
     dt = np.diff(t) if len(t) > 1 else np.zeros(0)
     airborne_s = float(dt[mask].sum()) if len(dt) else 0.0
+    del dt  # long logs: free each temporary before the next step allocates its own
     td = travelled_distance(p, mask)
     out = {
         "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,

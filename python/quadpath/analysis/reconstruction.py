@@ -15,13 +15,36 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Samples per block in the long-log loops.
+BLOCK = 65536
+
 
 def unwrap_interp(t_new: np.ndarray, t: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Interpolates an angle [rad] without jumping at +-pi (unwrap, interpolate)."""
     ok = np.isfinite(angle)
     if not np.any(ok):
         return np.full(len(t_new), np.nan)
-    return np.interp(t_new, t[ok], np.unwrap(angle[ok]))
+    return np.interp(t_new, t[ok], unwrap(angle[ok]))
+
+
+def unwrap(angle: np.ndarray) -> np.ndarray:
+    """``np.unwrap(angle)`` (period 2 pi) [rad], in blocks: the same numbers with few temporaries."""
+    p = np.asarray(angle, dtype=float)
+    out = np.array(p, copy=True)
+    carry = 0.0
+    for a in range(1, len(p), BLOCK):
+        b = min(len(p), a + BLOCK)
+        dd = p[a:b] - p[a - 1:b - 1]
+        ph = np.mod(dd + np.pi, 2 * np.pi) - np.pi
+        np.copyto(ph, np.pi, where=(ph == -np.pi) & (dd > 0))
+        ph -= dd
+        np.copyto(ph, 0, where=np.abs(dd) < np.pi)
+        del dd
+        ph[0] += carry
+        np.cumsum(ph, out=ph)
+        carry = ph[-1]
+        np.add(p[a:b], ph, out=out[a:b])
+    return out
 
 
 def world_velocity(vx_body: np.ndarray, vy_body: np.ndarray, yaw: np.ndarray,
@@ -65,17 +88,39 @@ def dead_reckon(t: np.ndarray, vx_body: np.ndarray, vy_body: np.ndarray, yaw: np
             raise ValueError(f"{name} has {len(a)} samples, t has {n}")
     if n and np.any(np.diff(t) < 0):
         raise ValueError("t must be non-decreasing")
-    vxw, vyw = world_velocity(_finite(vx_body), _finite(vy_body), _finite(yaw), yaw_sign)
     pos = np.empty((n, 3))
-    pos[:, 0] = cumulative_trapezoid(t, vxw, start[0])
-    del vxw
-    pos[:, 1] = cumulative_trapezoid(t, vyw, start[1])
-    del vyw
+    if n == 0:
+        return pos
+    integrate_z = altitude is None and vz is not None
+    # In blocks of BLOCK samples (few temporaries on long logs), carrying the running sums so the result
+    # equals cumulative_trapezoid over the whole log exactly (same additions in the same order).
+    sums = [0.0, 0.0, 0.0]
+    prev = None  # (world vx, world vy, vz) of the sample before the block
+    for a in range(0, n, BLOCK):
+        b = min(n, a + BLOCK)
+        vxw, vyw = world_velocity(_finite(vx_body[a:b]), _finite(vy_body[a:b]), _finite(yaw[a:b]), yaw_sign)
+        vs = [vxw, vyw]
+        if integrate_z:
+            vs.append(_finite(vz[a:b]))
+        for k, v in enumerate(vs):
+            if prev is None:
+                inc = 0.5 * (v[1:] + v[:-1]) * np.diff(t[a:b])
+                pos[a, k] = start[k]
+                dst = pos[a + 1:b, k]
+            else:
+                vv = np.concatenate(([prev[k]], v))
+                inc = 0.5 * (vv[1:] + vv[:-1]) * np.diff(t[a - 1:b])
+                dst = pos[a:b, k]
+            if len(inc):
+                inc[0] += sums[k]
+                np.cumsum(inc, out=inc)
+                sums[k] = inc[-1]
+                dst[:] = inc
+                dst += start[k]
+        prev = [v[-1] for v in vs]
     if altitude is not None:
         pos[:, 2] = altitude
-    elif vz is not None:
-        pos[:, 2] = cumulative_trapezoid(t, _finite(vz), start[2])
-    else:
+    elif vz is None:
         pos[:, 2] = start[2]
     return pos
 
@@ -90,10 +135,17 @@ def drift(t_rec: np.ndarray, reconstructed: np.ndarray, t_log: np.ndarray, logge
     """Horizontal drift between reconstructed and logged positions (logged interpolated at t_rec) [m]."""
     if len(t_rec) == 0 or len(t_log) < 2:
         return {}
-    lx = np.interp(t_rec, t_log, logged[:, 0])
-    ly = np.interp(t_rec, t_log, logged[:, 1])
     inside = (t_rec >= t_log[0]) & (t_rec <= t_log[-1])
     if not np.any(inside):
         return {}
-    d = np.hypot(reconstructed[inside, 0] - lx[inside], reconstructed[inside, 1] - ly[inside])
+    d = np.empty(np.count_nonzero(inside))
+    j = 0
+    for a in range(0, len(t_rec), BLOCK):  # in blocks: few temporaries on long logs
+        m = inside[a:a + BLOCK]
+        tr = t_rec[a:a + BLOCK][m]
+        rec = reconstructed[a:a + BLOCK][m]
+        k = j + len(tr)
+        np.hypot(rec[:, 0] - np.interp(tr, t_log, logged[:, 0]), rec[:, 1] - np.interp(tr, t_log, logged[:, 1]),
+                 out=d[j:k])
+        j = k
     return {"final_m": float(d[-1]), "max_m": float(d.max()), "rms_m": float(np.sqrt(np.mean(d * d)))}
