@@ -93,7 +93,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         _check_mapping_topics(opt.mapping, log, res)
         if ex.message_count == 0:
             raise NoSignalError("the log holds no messages")
-        flight = assemble(ex, opt.flight)
+        flight = assemble(ex, opt.flight, keep_reconstructed=bool(opt.plot_dir))
         ex.groups = []  # the flight holds what it needs: free the raw columns before the metrics
         res["notes"] += flight.notes
         res["sources"] = flight.sources

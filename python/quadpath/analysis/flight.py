@@ -16,6 +16,8 @@ from .extract import Extraction
 from .reconstruction import dead_reckon, drift, unwrap, unwrap_interp
 from .signals import ReferencePathMsg, SignalGroup, normalize_type
 
+_BLOCK = 65536
+
 #: The electrical signals the energy computation uses (energy.py).
 ELECTRICAL_SIGNALS = ("current", "voltage", "soc")
 
@@ -109,8 +111,12 @@ def _combined(groups, *names):
     return label, t, cols
 
 
-def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
-    """Builds the flight; raises NoSignalError when nothing gives a position or velocity."""
+def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstructed: bool = True) -> Flight:
+    """Builds the flight; raises NoSignalError when nothing gives a position or velocity.
+
+    ``keep_reconstructed=False``: when the logged position is used, the dead-reckoned one is only needed for
+    the drift, and ``Flight.reconstructed`` is left None (long logs: less memory; the plots draw it).
+    """
     opt = options or FlightOptions()
     groups = [g for g in ex.groups if len(g)]
     starts = [int(g.arrays()[0][0]) for g in groups if len(g.arrays()[0])]
@@ -131,7 +137,10 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
         """Log time [ns] -> seconds since the start, one array per distinct input (shared)."""
         key = id(t_ns)
         if key not in tcache:
-            tcache[key] = (t_ns - t0) * 1e-9
+            out = np.empty(len(t_ns))
+            for a in range(0, len(t_ns), _BLOCK):  # in blocks: no full-length int64 temporary
+                np.multiply(t_ns[a:a + _BLOCK] - t0, 1e-9, out=out[a:a + _BLOCK])
+            tcache[key] = out
         return tcache[key]
 
     logged_t = logged = None
@@ -193,6 +202,10 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
         psrc = f"reconstructed, Section V ({sources['velocity']}, yaw {sources.get('yaw')})"
     else:
         raise NoSignalError("; ".join(notes) or "no usable position")
+    d = drift(t_rec, reconstructed, logged_t, logged) if (reconstructed is not None and logged is not None) else {}
+    have_rec = reconstructed is not None
+    if use_logged and not keep_reconstructed:
+        reconstructed = None  # used for the drift only: free it before the next arrays
     # speed: from the velocity signals when on the same time base, else from the positions
     if vel is not None and not use_logged:
         c = vel[2]
@@ -201,7 +214,6 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     else:
         speed = _speed_from_positions(t_used, p_used)
     airborne, asrc = _airborne(groups, t0, t_used, p_used, sources, opt)
-    d = drift(t_rec, reconstructed, logged_t, logged) if (reconstructed is not None and logged is not None) else {}
     electrical = {}
     for name in ELECTRICAL_SIGNALS:
         b = _best(groups, name)
@@ -216,7 +228,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None) -> Flight:
     if vd is not None:
         desired = ((vd[1] - t0) * 1e-9, vd[2]["desired_speed"])
         sources["desired_speed"] = vd[0].topic
-    if yaw_rec is not None and use_logged and reconstructed is not None:
+    if yaw_rec is not None and use_logged and have_rec:
         yaw_out = np.interp(t_used, t_rec, unwrap(yaw_rec))
     elif yaw_rec is not None and not use_logged:
         yaw_out = yaw_rec

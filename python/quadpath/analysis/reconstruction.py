@@ -148,4 +148,7 @@ def drift(t_rec: np.ndarray, reconstructed: np.ndarray, t_log: np.ndarray, logge
         np.hypot(rec[:, 0] - np.interp(tr, t_log, logged[:, 0]), rec[:, 1] - np.interp(tr, t_log, logged[:, 1]),
                  out=d[j:k])
         j = k
-    return {"final_m": float(d[-1]), "max_m": float(d.max()), "rms_m": float(np.sqrt(np.mean(d * d)))}
+    out = {"final_m": float(d[-1]), "max_m": float(d.max())}
+    np.multiply(d, d, out=d)  # in place: the squares' mean, one array fewer
+    out["rms_m"] = float(np.sqrt(np.mean(d)))
+    return out
