@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import mmap
 import re
 from array import array
 from dataclasses import dataclass, field
@@ -274,73 +273,6 @@ def load_mapping_file(path: str | Path) -> list[MappingSpec]:
 
 
 # ---------------------------------------------------------------------------------------------
-#: private: a shared anonymous mapping (mmap's default) cannot grow with mremap (SIGBUS past its first size)
-_PRIVATE = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS
-
-
-class Column:
-    """A growable column of int64 ("q") or float64 ("d") in its own anonymous memory mapping.
-
-    It grows by ``mremap`` (no copy and no hole left in the malloc heap, where growing ``array.array``
-    buffers fragment memory on long logs), and its unused capacity is never touched, so not resident.
-    Single values (the generic decoders) are staged in a small ``array`` and moved over in blocks.
-    """
-
-    __slots__ = ("_mm", "_n", "_stage", "dtype")
-    _STAGE = 8192
-    _MIN = 1 << 16  #: first mapping [bytes]
-
-    def __init__(self, typecode: str):
-        self.dtype = np.dtype(np.int64 if typecode == "q" else np.float64)
-        self._stage = array(typecode)
-        self._mm = None
-        self._n = 0  # bytes in the mapping
-
-    def append(self, v) -> None:
-        self._stage.append(v)
-        if len(self._stage) >= self._STAGE:
-            self._move_stage()
-
-    def frombytes(self, b) -> None:
-        if len(self._stage):
-            self._move_stage()
-        self._write(memoryview(b).cast("B"))
-
-    def _move_stage(self) -> None:
-        st = self._stage
-        self._stage = array(st.typecode)
-        self._write(memoryview(st).cast("B"))
-
-    def _write(self, b) -> None:
-        n = len(b)
-        if not n:
-            return
-        need = self._n + n
-        if self._mm is None:
-            self._mm = mmap.mmap(-1, max(self._MIN, need), flags=_PRIVATE)
-        elif need > len(self._mm):
-            size = max(need, 2 * len(self._mm))
-            try:
-                self._mm.resize(size)
-            except (BufferError, OSError, SystemError):  # numpy views of it exist: a fresh mapping
-                mm = mmap.mmap(-1, size, flags=_PRIVATE)
-                mm[:self._n] = self._mm[:self._n]
-                self._mm = mm
-        self._mm[self._n:need] = b
-        self._n = need
-
-    def __len__(self) -> int:
-        return (self._n // self.dtype.itemsize) + len(self._stage)
-
-    def numpy(self) -> np.ndarray:
-        """The values as a read-only numpy view (no copy)."""
-        if len(self._stage):
-            self._move_stage()
-        if self._mm is None:
-            return np.zeros(0, self.dtype)
-        return np.frombuffer(self._mm, dtype=self.dtype, count=self._n // self.dtype.itemsize)
-
-
 @dataclass
 class SignalGroup:
     """Samples of several signals from one channel, on that channel's log times."""
@@ -350,14 +282,14 @@ class SignalGroup:
     names: list[str]
     getters: list[Getter]
     user: bool = False
-    t_ns: Column = field(default_factory=lambda: Column("q"))
-    cols: list[Column] = field(default_factory=list)
+    t_ns: array = field(default_factory=lambda: array("q"))
+    cols: list[array] = field(default_factory=list)
     errors: int = 0
     first_error: str = ""
     outliers: int = 0
 
     def __post_init__(self):
-        self.cols = [Column("d") for _ in self.names]
+        self.cols = [array("d") for _ in self.names]
 
     def add(self, t_ns: int, msg) -> None:
         if not -(1 << 63) <= t_ns < (1 << 63):
@@ -377,9 +309,9 @@ class SignalGroup:
 
     def add_columns(self, t_ns: np.ndarray, columns: dict[str, np.ndarray]) -> None:
         """Batch form of :meth:`add` (the vectorised decoders)."""
-        self.t_ns.frombytes(np.ascontiguousarray(t_ns, dtype=np.int64))
+        self.t_ns.frombytes(np.ascontiguousarray(t_ns, dtype=np.int64).tobytes())
         for name, c in zip(self.names, self.cols):
-            c.frombytes(np.ascontiguousarray(columns[name], dtype=np.float64))
+            c.frombytes(np.ascontiguousarray(columns[name], dtype=np.float64).tobytes())
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -395,8 +327,8 @@ class SignalGroup:
         return res
 
     def _compute_arrays(self):
-        t = self.t_ns.numpy()
-        cols = {n: c.numpy() for n, c in zip(self.names, self.cols)}
+        t = np.frombuffer(self.t_ns, dtype=np.int64) if len(self.t_ns) else np.zeros(0, np.int64)
+        cols = {n: (np.frombuffer(c, dtype=np.float64) if len(c) else np.zeros(0)) for n, c in zip(self.names, self.cols)}
         if len(t) > 1 and np.any(np.diff(t) < 0):
             order = np.argsort(t, kind="stable")
             t = t[order]
