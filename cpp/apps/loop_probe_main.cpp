@@ -123,11 +123,7 @@ int main(int argc, char** argv) {
   s.source = "quadpath-loop-probe";
   std::vector<uint8_t> buf(static_cast<std::size_t>(s.getEncodedSize()) + 64);
 
-  sigset_t mask;
-  sigemptyset(&mask);
-  sigaddset(&mask, SIGINT);
-  sigaddset(&mask, SIGTERM);
-  sigprocmask(SIG_BLOCK, &mask, nullptr);
+  const sigset_t mask = block_stop_signals();
   const int sig_fd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
   const int timer_fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
   set_fine_timer_slack();
@@ -147,13 +143,7 @@ int main(int argc, char** argv) {
   while (monotonic_ns() < end + 100000000LL) {  // 100 ms after the last state for the last answers
     if (poll(fds.data(), fds.size(), 10) < 0 && errno != EINTR) break;
     if (fds[2].revents & POLLIN) break;
-    if (fds[1].revents & POLLIN) {
-      for (int i = 0; i < 64; ++i) {
-        pollfd q{lcm_fd, POLLIN, 0};
-        if (poll(&q, 1, 0) <= 0) break;
-        lcm_handle(lcm);
-      }
-    }
+    if (fds[1].revents & POLLIN) drain_lcm(lcm, 64);
     if (fds[0].revents & POLLIN) {
       uint64_t n = 0;
       if (read(timer_fd, &n, sizeof(n)) == sizeof(n) && monotonic_ns() < end && seq < total) {

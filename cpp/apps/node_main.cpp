@@ -168,7 +168,7 @@ class Node {
         if (errno == EINTR) continue;
         break;
       }
-      if (fds[1].revents & POLLIN) drain_lcm(lcm_fd);
+      if (fds[1].revents & POLLIN) drain_lcm(lcm_, kMaxHandlesPerWake);
       if (path_requested_) {  // out of the cycle: a request is answered between deadlines
         publish_path();
         path_requested_ = false;
@@ -252,14 +252,6 @@ class Node {
 
   static void on_state(const lcm_recv_buf_t* rbuf, const char*, void* user) {
     static_cast<Node*>(user)->handle_state(rbuf->data, static_cast<int>(rbuf->data_size));
-  }
-
-  void drain_lcm(int lcm_fd) noexcept {
-    for (int i = 0; i < kMaxHandlesPerWake; ++i) {
-      pollfd p{lcm_fd, POLLIN, 0};
-      if (poll(&p, 1, 0) <= 0 || !(p.revents & POLLIN)) break;
-      lcm_handle(lcm_);
-    }
   }
 
   void handle_state(const void* data, int size) noexcept {
@@ -625,11 +617,7 @@ std::optional<Path> receive_path(lcm_t* lcm, const NodeOptions& o, int sig_fd, i
 int main(int argc, char** argv) {
   // SIGINT/SIGTERM are blocked first thing (every thread, liblcm's included, inherits the mask) and read
   // from a signalfd: while the path loads or is awaited, and in the loop, a signal is an orderly stop.
-  sigset_t stop_mask;
-  sigemptyset(&stop_mask);
-  sigaddset(&stop_mask, SIGINT);
-  sigaddset(&stop_mask, SIGTERM);
-  sigprocmask(SIG_BLOCK, &stop_mask, nullptr);
+  const sigset_t stop_mask = block_stop_signals();
   const int sig_fd = signalfd(-1, &stop_mask, SFD_NONBLOCK | SFD_CLOEXEC);
   if (sig_fd < 0) {
     std::fprintf(stderr, "quadpath-node: error: signalfd: %s\n", std::strerror(errno));

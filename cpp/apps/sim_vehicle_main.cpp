@@ -154,11 +154,7 @@ class SimVehicleLoop {
   int run() {
     lcm_subscription_t* sub = lcm_subscribe(lcm_, o_.command_channel.c_str(), &SimVehicleLoop::on_command, this);
     const int lcm_fd = lcm_get_fileno(lcm_);
-    sigset_t mask;
-    sigemptyset(&mask);
-    sigaddset(&mask, SIGINT);
-    sigaddset(&mask, SIGTERM);
-    sigprocmask(SIG_BLOCK, &mask, nullptr);
+    const sigset_t mask = block_stop_signals();  // already blocked in main(); the set is for the signalfd
     const int sig_fd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
     const int timer_fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
     if (sub == nullptr || sig_fd < 0 || timer_fd < 0) {
@@ -182,13 +178,7 @@ class SimVehicleLoop {
         if (errno == EINTR) continue;
         break;
       }
-      if (fds[1].revents & POLLIN) {
-        for (int i = 0; i < 64; ++i) {
-          pollfd p{lcm_fd, POLLIN, 0};
-          if (poll(&p, 1, 0) <= 0) break;
-          lcm_handle(lcm_);
-        }
-      }
+      if (fds[1].revents & POLLIN) drain_lcm(lcm_, 64);
       if (fds[2].revents & POLLIN) {
         signalfd_siginfo info{};
         (void)read(sig_fd, &info, sizeof(info));
@@ -327,11 +317,7 @@ class SimVehicleLoop {
 int main(int argc, char** argv) {
   // SIGINT/SIGTERM blocked first thing (liblcm's thread inherits the mask); the loop reads them from a
   // signalfd, so a signal during start-up is an orderly stop too, never a kill by the default action.
-  sigset_t stop_mask;
-  sigemptyset(&stop_mask);
-  sigaddset(&stop_mask, SIGINT);
-  sigaddset(&stop_mask, SIGTERM);
-  sigprocmask(SIG_BLOCK, &stop_mask, nullptr);
+  (void)block_stop_signals();
   SimOptions o;
   SimulatedVehicleConfig config;
   try {
