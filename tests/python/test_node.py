@@ -321,7 +321,9 @@ def test_loop_probe_times_every_answer_of_a_state_triggered_node(private_netns, 
     import json
 
     p = json.loads(out.read_text())
-    assert p["states_sent"] >= 150                  # 0.5 s warm-up + 1 s at 100 Hz
+    # 0.5 s warm-up + 1 s at 100 Hz = 150 deadlines of the probe's own timer; on a loaded 2-core machine the
+    # probe itself misses one now and then (149 seen once), and its rate is measured in benchmarks/, not here.
+    assert p["states_sent"] >= 140
     assert p["matched"] >= 95                        # ~100 timed states, each answered once
     assert p["round_trip_us"]["count"] == p["matched"]
     assert 0 < p["round_trip_us"]["p50"] < 100000    # an answer, not a timeout
