@@ -36,14 +36,18 @@ endif()
 message(STATUS "quadpath apps: lcm-gen ${QUADPATH_LCM_GEN}")
 
 # ---- the message types: C++ headers and the Python package, generated into the build tree only ----
-file(GLOB QUADPATH_LCM_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/lcm_types/*.lcm)
+set(QUADPATH_LCM_TYPES battery_state_t controller_status_t path_t vehicle_state_t velocity_command_t)
 set(QUADPATH_LCM_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/lcmgen)
-set(QUADPATH_MSGS_OUTPUTS ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/__init__.py)
-foreach(lcm_file ${QUADPATH_LCM_FILES})
-  get_filename_component(type_name ${lcm_file} NAME_WE)
+set(QUADPATH_LCM_FILES "")
+set(QUADPATH_MSGS_OUTPUTS ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/__init__.py
+    ${QUADPATH_LCM_GEN_DIR}/cpp/quadpath_msgs/channels.hpp ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/channels.py)
+foreach(type_name ${QUADPATH_LCM_TYPES})
+  list(APPEND QUADPATH_LCM_FILES ${PROJECT_SOURCE_DIR}/lcm_types/${type_name}.lcm)
   list(APPEND QUADPATH_MSGS_OUTPUTS ${QUADPATH_LCM_GEN_DIR}/cpp/quadpath_msgs/${type_name}.hpp
        ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/${type_name}.py)
 endforeach()
+# The channel names: `// @channel NAME = CHANNEL` lines of the .lcm files (cmake/lcm_channels.cmake).
+list(JOIN QUADPATH_LCM_FILES "|" QUADPATH_LCM_FILES_JOINED)
 add_custom_command(
   OUTPUT ${QUADPATH_MSGS_OUTPUTS}
   # lcm-gen appends to an existing __init__.py: start clean so a removed type does not linger.
@@ -51,8 +55,12 @@ add_custom_command(
   COMMAND ${QUADPATH_LCM_GEN} --cpp --cpp-hpath ${QUADPATH_LCM_GEN_DIR}/cpp
           --python --ppath ${QUADPATH_LCM_GEN_DIR}/python ${QUADPATH_LCM_FILES}
   COMMAND ${CMAKE_COMMAND} -E copy ${QUADPATH_LCM_FILES} ${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/
-  DEPENDS ${QUADPATH_LCM_FILES}
-  COMMENT "lcm-gen: quadpath_msgs (C++ and Python)"
+  COMMAND ${CMAKE_COMMAND} "-DLCM_FILES=${QUADPATH_LCM_FILES_JOINED}"
+          -DCPP_OUT=${QUADPATH_LCM_GEN_DIR}/cpp/quadpath_msgs/channels.hpp
+          -DPY_OUT=${QUADPATH_LCM_GEN_DIR}/python/quadpath_msgs/channels.py
+          -P ${PROJECT_SOURCE_DIR}/cmake/lcm_channels.cmake
+  DEPENDS ${QUADPATH_LCM_FILES} ${PROJECT_SOURCE_DIR}/cmake/lcm_channels.cmake
+  COMMENT "lcm-gen: quadpath_msgs (C++ and Python) and its channel names"
   VERBATIM)
 add_custom_target(quadpath_msgs_gen ALL DEPENDS ${QUADPATH_MSGS_OUTPUTS})
 add_library(quadpath_msgs INTERFACE)
@@ -90,12 +98,13 @@ else()
   install(TARGETS ${QUADPATH_APP_TARGETS} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT apps)
 endif()
 
-# ---- tests of the apps' helpers (the core's tests are globbed from tests/cpp/ by the top level) ----
+# ---- tests of the apps' helpers, listed (the core's tests are the top level's) ----
 if(QUADPATH_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
-  file(GLOB QUADPATH_APPS_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/apps/*.cpp)
-  add_executable(quadpath_apps_tests ${QUADPATH_APPS_TEST_SOURCES})
+  set(QUADPATH_APPS_TEST_DIR ${PROJECT_SOURCE_DIR}/tests/cpp/apps)
+  add_executable(quadpath_apps_tests ${QUADPATH_APPS_TEST_DIR}/loop_stats_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_options_test.cpp
+                 ${QUADPATH_APPS_TEST_DIR}/path_spec_test.cpp)
   target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_warnings GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(quadpath_apps_tests DISCOVERY_TIMEOUT 60)

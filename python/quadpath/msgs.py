@@ -12,6 +12,7 @@ try:
     import quadpath_msgs as _pkg
     from quadpath_msgs import (
         battery_state_t,
+        channels,
         controller_status_t,
         path_t,
         vehicle_state_t,
@@ -24,28 +25,37 @@ except ImportError as exc:  # pragma: no cover - only without the apps build
     ) from exc
 
 __all__ = [
-    "battery_state_t", "controller_status_t", "path_t", "vehicle_state_t", "velocity_command_t",
-    "MESSAGE_TYPES", "CHANNELS", "STATUS", "HOVER_STATUSES", "full_name", "type_source", "by_fingerprint",
-    "decode",
+    "battery_state_t", "controller_status_t", "path_t", "vehicle_state_t", "velocity_command_t", "channels",
+    "MESSAGE_TYPES", "CHANNELS", "STATUS", "HOVER_STATUSES", "PATH_REFUSAL", "full_name", "type_source",
+    "by_fingerprint", "decode",
 ]
 
 #: Every quadpath message type.
 MESSAGE_TYPES = (vehicle_state_t, velocity_command_t, battery_state_t, path_t, controller_status_t)
 
-#: Default channel of each type, as quadpath-node and quadpath-sim-vehicle use them.
-CHANNELS = {
-    "state": "QUADPATH_STATE",
-    "command": "QUADPATH_COMMAND",
-    "battery": "QUADPATH_BATTERY",
-    "path": "QUADPATH_PATH",
-    "status": "QUADPATH_STATUS",
-}
+#: Default channels, as quadpath-node and quadpath-sim-vehicle use them, from the ``// @channel NAME = CHANNEL``
+#: lines of ``lcm_types/*.lcm`` (generated into ``quadpath_msgs.channels``), by lower-case name: ``"state"``,
+#: ``"command"``, ``"battery"``, ``"path"``, ``"path_request"``, ``"status"``.
+CHANNELS = {name.lower(): channel for name, channel in channels.ALL.items()}
 
-#: velocity_command_t.status codes (lcm_types/velocity_command_t.lcm).
-STATUS = {0: "tracking", 1: "end reached", 2: "invalid state (hover)", 3: "stale state (hover)",
-          4: "no state yet (hover)", 5: "stopping (hover)"}
+_C = velocity_command_t
+#: velocity_command_t.status codes (the ``STATUS_*`` constants of lcm_types/velocity_command_t.lcm) and their names.
+STATUS = {
+    _C.STATUS_TRACKING: "tracking",
+    _C.STATUS_END_REACHED: "end reached",
+    _C.STATUS_INVALID_STATE: "invalid state (hover)",
+    _C.STATUS_STALE_STATE: "stale state (hover)",
+    _C.STATUS_NO_STATE: "no state yet (hover)",
+    _C.STATUS_STOPPING: "stopping (hover)",
+    _C.STATUS_STALLED: "stalled",
+}
 #: The status codes that come with a zero-velocity (hover) command.
-HOVER_STATUSES = frozenset({2, 3, 4, 5})
+HOVER_STATUSES = frozenset({_C.STATUS_INVALID_STATE, _C.STATUS_STALE_STATE, _C.STATUS_NO_STATE, _C.STATUS_STOPPING})
+
+_S = controller_status_t
+#: controller_status_t.path_refusal codes (the ``PATH_*`` constants of lcm_types/controller_status_t.lcm).
+PATH_REFUSAL = {_S.PATH_OK: "none", _S.PATH_UNDECODABLE: "undecodable", _S.PATH_TOO_LARGE: "too large",
+                _S.PATH_INVALID: "invalid"}
 
 
 def full_name(cls) -> str:

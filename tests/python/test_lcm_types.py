@@ -70,3 +70,26 @@ def test_hover_statuses_match_the_lcm_definition():
     for code, name in msgs.STATUS.items():
         assert f"{code} {name.split(' (')[0]}" in src
     assert msgs.HOVER_STATUSES == {2, 3, 4, 5}
+
+
+def test_status_codes_are_the_lcm_constants_and_every_one_is_named():
+    consts = {k: v for k, v in vars(msgs.velocity_command_t).items() if k.startswith("STATUS_")}
+    assert set(consts.values()) == set(msgs.STATUS)  # a new STATUS_* constant needs its name in msgs.STATUS
+    assert len(consts) == len(set(consts.values()))  # no code used twice
+    c = msgs.velocity_command_t
+    assert msgs.HOVER_STATUSES == {c.STATUS_INVALID_STATE, c.STATUS_STALE_STATE, c.STATUS_NO_STATE, c.STATUS_STOPPING}
+    assert c.STATUS_STALLED not in msgs.HOVER_STATUSES  # reserved for issue 9: the controller's command, flagged
+    refusals = {v for k, v in vars(msgs.controller_status_t).items() if k.startswith("PATH_")}
+    assert refusals == set(msgs.PATH_REFUSAL)
+
+
+def test_channel_names_come_from_the_lcm_files():
+    from quadpath_msgs import channels
+
+    assert msgs.CHANNELS == {"state": "QUADPATH_STATE", "command": "QUADPATH_COMMAND", "battery": "QUADPATH_BATTERY",
+                             "path": "QUADPATH_PATH", "path_request": "QUADPATH_PATH_REQUEST",
+                             "status": "QUADPATH_STATUS"}
+    assert channels.STATE == msgs.CHANNELS["state"]
+    for name, channel in channels.ALL.items():  # each is declared in the .lcm source of its type
+        declared = [cls for cls in msgs.MESSAGE_TYPES if f"// @channel {name} = {channel}" in msgs.type_source(cls)]
+        assert len(declared) == 1, name

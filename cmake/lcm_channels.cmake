@@ -1,0 +1,48 @@
+# Generates the channel-name constants of quadpath_msgs from the `// @channel NAME = CHANNEL` lines of the .lcm
+# files, for C++ (quadpath_msgs/channels.hpp: quadpath_msgs::channels::kName) and Python
+# (quadpath_msgs/channels.py: NAME, and ALL = {NAME: CHANNEL}). The .lcm files stay the one definition: LCM's
+# `const` takes numbers only (lcm-gen 1.3.1 answers "invalid type for const" to a string), so channel names
+# are an annotation in a comment, which lcm-gen ignores.
+#
+#   cmake "-DLCM_FILES=a.lcm|b.lcm" -DCPP_OUT=.../channels.hpp -DPY_OUT=.../channels.py -P lcm_channels.cmake
+string(REPLACE "|" ";" files "${LCM_FILES}")
+string(CONCAT cpp "// Generated from the `// @channel` lines of lcm_types/*.lcm by cmake/lcm_channels.cmake: do not edit.\n"
+        "#pragma once\n\nnamespace quadpath_msgs::channels {\n")
+set(py "\"\"\"Default LCM channels (generated from the `// @channel` lines of lcm_types/*.lcm by cmake/lcm_channels.cmake).\"\"\"\n")
+set(all "")
+set(seen "")
+foreach(f IN LISTS files)
+  get_filename_component(type "${f}" NAME_WE)
+  file(STRINGS "${f}" lines REGEX "@channel")
+  foreach(line IN LISTS lines)
+    if(NOT line MATCHES "^//[ \t]*@channel[ \t]+([A-Z][A-Z0-9_]*)[ \t]*=[ \t]*([A-Za-z0-9_]+)[ \t]*$")
+      message(FATAL_ERROR "${f}: bad channel annotation '${line}' (expected: // @channel NAME = CHANNEL)")
+    endif()
+    set(name "${CMAKE_MATCH_1}")
+    set(channel "${CMAKE_MATCH_2}")
+    if(name IN_LIST seen)
+      message(FATAL_ERROR "${f}: channel ${name} is defined twice")
+    endif()
+    list(APPEND seen "${name}")
+    # STATE -> kState, PATH_REQUEST -> kPathRequest (conventions.md: constants kName)
+    string(TOLOWER "${name}" lower)
+    string(REPLACE "_" ";" parts "${lower}")
+    set(cpp_name "k")
+    foreach(part IN LISTS parts)
+      string(SUBSTRING "${part}" 0 1 head)
+      string(SUBSTRING "${part}" 1 -1 tail)
+      string(TOUPPER "${head}" head)
+      string(APPEND cpp_name "${head}${tail}")
+    endforeach()
+    string(APPEND cpp "/// Declared in lcm_types/${type}.lcm.\ninline constexpr char ${cpp_name}[] = \"${channel}\";\n")
+    string(APPEND py "${name} = \"${channel}\"  #: declared in lcm_types/${type}.lcm\n")
+    string(APPEND all "    \"${name}\": ${name},\n")
+  endforeach()
+endforeach()
+if(NOT seen)
+  message(FATAL_ERROR "no `// @channel` annotation in ${LCM_FILES}")
+endif()
+string(APPEND cpp "\n}  // namespace quadpath_msgs::channels\n")
+string(APPEND py "\n#: Every default channel by name.\nALL = {\n${all}}\n")
+file(WRITE "${CPP_OUT}" "${cpp}")
+file(WRITE "${PY_OUT}" "${py}")
