@@ -68,7 +68,10 @@ target_include_directories(quadpath_msgs INTERFACE ${QUADPATH_LCM_GEN_DIR}/cpp)
 target_link_libraries(quadpath_msgs INTERFACE quadpath_lcm)
 
 # ---- the executables ----
-add_library(quadpath_apps_common STATIC app_util.cpp loop_stats.cpp node_options.cpp path_spec.cpp)
+# The apps' toolkit (timer, signals and loop; flags and config files; a user's files; --stats-json; datagram
+# checks) and quadpath-node's options and path specs.
+add_library(quadpath_apps_common STATIC app_util.cpp event_loop.cpp files.cpp json_writer.cpp loop_stats.cpp msg_guard.cpp
+            node_options.cpp options.cpp path_spec.cpp)
 target_include_directories(quadpath_apps_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(quadpath_apps_common PUBLIC quadpath_core quadpath_msgs PRIVATE quadpath_warnings)
 add_dependencies(quadpath_apps_common quadpath_msgs_gen)
@@ -103,8 +106,13 @@ if(QUADPATH_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   set(QUADPATH_APPS_TEST_DIR ${PROJECT_SOURCE_DIR}/tests/cpp/apps)
-  add_executable(quadpath_apps_tests ${QUADPATH_APPS_TEST_DIR}/loop_stats_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_options_test.cpp
-                 ${QUADPATH_APPS_TEST_DIR}/path_spec_test.cpp)
+  add_executable(quadpath_apps_tests
+    ${QUADPATH_APPS_TEST_DIR}/event_loop_test.cpp ${QUADPATH_APPS_TEST_DIR}/files_test.cpp
+    ${QUADPATH_APPS_TEST_DIR}/json_writer_test.cpp ${QUADPATH_APPS_TEST_DIR}/loop_stats_test.cpp
+    ${QUADPATH_APPS_TEST_DIR}/msg_guard_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_options_test.cpp
+    ${QUADPATH_APPS_TEST_DIR}/options_test.cpp ${QUADPATH_APPS_TEST_DIR}/path_spec_test.cpp
+    ${PROJECT_SOURCE_DIR}/tests/cpp/alloc_counter.cpp)
+  target_include_directories(quadpath_apps_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
   target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_warnings GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(quadpath_apps_tests DISCOVERY_TIMEOUT 60)

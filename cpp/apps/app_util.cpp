@@ -1,6 +1,5 @@
 #include "app_util.hpp"
 
-#include <poll.h>
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
@@ -91,23 +90,5 @@ std::vector<std::string> try_realtime(int priority) {
 }
 
 void set_fine_timer_slack() noexcept { prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL); }
-
-sigset_t block_stop_signals() noexcept {
-  sigset_t mask;
-  sigemptyset(&mask);
-  sigaddset(&mask, SIGINT);
-  sigaddset(&mask, SIGTERM);
-  sigprocmask(SIG_BLOCK, &mask, nullptr);
-  return mask;
-}
-
-void drain_lcm(lcm_t* lcm, int max_messages) noexcept {
-  const int fd = lcm_get_fileno(lcm);
-  for (int i = 0; i < max_messages; ++i) {
-    pollfd p{fd, POLLIN, 0};
-    if (poll(&p, 1, 0) <= 0 || !(p.revents & POLLIN)) break;
-    lcm_handle(lcm);
-  }
-}
 
 }  // namespace quadpath::apps

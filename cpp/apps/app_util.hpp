@@ -1,12 +1,11 @@
 #pragma once
-/// Small helpers shared by quadpath's executables: clocks, strict number parsing, real-time setup.
-#include <csignal>
+/// Small helpers shared by quadpath's executables: the usage error, clocks, strict number parsing, the LCM URL,
+/// real-time setup. The rest of the apps' toolkit: event_loop.hpp (timer, signals, loop), options.hpp (flags and
+/// config files), files.hpp (a user's files), json_writer.hpp (--stats-json), msg_guard.hpp (datagram checks).
 #include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#include <lcm/lcm.h>
 
 namespace quadpath::apps {
 
@@ -36,12 +35,6 @@ class UsageError : public std::runtime_error {
 [[nodiscard]] std::vector<std::string> try_realtime(int priority);
 /// Pins the calling thread to `cpu`; returns a warning line when refused, "" when done.
 [[nodiscard]] std::string pin_to_cpu(int cpu);
-
-/// Blocks SIGINT and SIGTERM in the calling thread (threads created later, liblcm's included, inherit the
-/// mask) and returns that set, for a signalfd: a stop signal is then read, never the default kill.
-sigset_t block_stop_signals() noexcept;
-/// Handles the LCM messages already waiting on `lcm`, at most `max_messages`, without ever blocking.
-void drain_lcm(lcm_t* lcm, int max_messages) noexcept;
 
 /// Sets this thread's timer slack to 1 ns so timed wake-ups are not rounded up by the default 50 us.
 void set_fine_timer_slack() noexcept;

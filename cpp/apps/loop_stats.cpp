@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "json_writer.hpp"
+
 namespace quadpath::apps {
 
 DurationHistogram::DurationHistogram() : bins_(static_cast<std::size_t>(kFineBins + kCoarseBins + 1), 0) {}
@@ -40,6 +42,16 @@ double DurationHistogram::percentile(double q) const noexcept {
     }
   }
   return max_;
+}
+
+void write_summary(JsonWriter& js, const char* key, const DurationHistogram& h) {
+  js.begin(key)
+      .field("p50", h.percentile(0.5))
+      .field("p99", h.percentile(0.99))
+      .field("max", h.max())
+      .field("mean", h.mean())
+      .field("count", h.count())
+      .end();
 }
 
 }  // namespace quadpath::apps

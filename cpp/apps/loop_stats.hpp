@@ -5,6 +5,8 @@
 
 namespace quadpath::apps {
 
+class JsonWriter;
+
 /// Histogram of durations: 0.1 us bins below 1 ms, 10 us bins from 1 ms to 100 ms, an overflow bin, and
 /// the exact maximum. Built once (allocates); add() never allocates and costs O(1).
 class DurationHistogram {
@@ -26,5 +28,8 @@ class DurationHistogram {
   double sum_{0.0};
   double max_{0.0};
 };
+
+/// Writes `h` under `key` as {"p50", "p99", "max", "mean", "count"} [us].
+void write_summary(JsonWriter& js, const char* key, const DurationHistogram& h);
 
 }  // namespace quadpath::apps

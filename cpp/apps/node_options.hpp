@@ -1,9 +1,14 @@
 #pragma once
-/// quadpath-node's settings: flags, an optional key = value config file, validation.
+/// quadpath-node's settings: flags, an optional key = value config file, validation. Every default is the
+/// in-class one below or the core struct's (the help text prints them from there).
+#include <cstdint>
 #include <string>
 #include <vector>
 
+#include "options.hpp"
+#include "quadpath/command_policy.hpp"
 #include "quadpath/controller.hpp"
+#include "quadpath_msgs/channels.hpp"
 
 namespace quadpath::apps {
 
@@ -15,17 +20,18 @@ struct NodeOptions {
   double path_wait_s{10.0};                      ///< --path-wait: how long to wait for that message [s].
   double spacing{0.05};                          ///< --spacing: resampling Delta_l [m].
   int closed_csv{-1};                            ///< --closed (1) / --open (0) for a CSV path; -1: its '# closed' comment.
+  int max_path_points{100000};                   ///< --max-path-points: a larger path_t (as sent or resampled) is refused.
   ControllerConfig controller{};                 ///< gains, profile, yaw mode.
+  CommandPolicyConfig policy{};                  ///< --state-timeout, --future-tolerance, --trust-arrival-time, --path-request-interval.
   double rate_hz{50.0};                          ///< --rate: command rate [Hz].
   bool trigger_on_state{false};                  ///< --trigger state: a command per received state (lowest latency); the timer only watches.
-  double state_timeout_s{0.2};                   ///< --state-timeout: older state -> hover [s].
   double duration_s{0.0};                        ///< --duration: stop after this long (0 = until a signal) [s].
   double status_rate_hz{1.0};                    ///< --status-rate: controller_status_t rate [Hz].
-  std::string state_channel{"QUADPATH_STATE"};   ///< --state-channel.
-  std::string command_channel{"QUADPATH_COMMAND"};  ///< --command-channel.
-  std::string status_channel{"QUADPATH_STATUS"};    ///< --status-channel ("" disables).
-  std::string path_out_channel{"QUADPATH_PATH"};    ///< --path-out-channel: the path in use, once at start and on request ("" disables).
-  std::string path_request_channel{"QUADPATH_PATH_REQUEST"};  ///< --path-request-channel: any message here -> path_t again ("" disables).
+  std::string state_channel{quadpath_msgs::channels::kState};      ///< --state-channel.
+  std::string command_channel{quadpath_msgs::channels::kCommand};  ///< --command-channel.
+  std::string status_channel{quadpath_msgs::channels::kStatus};    ///< --status-channel ("" disables).
+  std::string path_out_channel{quadpath_msgs::channels::kPath};    ///< --path-out-channel: the path in use, once at start and on request ("" disables).
+  std::string path_request_channel{quadpath_msgs::channels::kPathRequest};  ///< --path-request-channel: any message here -> path_t again ("" disables).
   double spin_us{0.0};                           ///< --spin-us: wake this early and spin to the deadline [us].
   bool realtime{false};                          ///< --realtime: SCHED_FIFO + mlockall when permitted.
   int rt_priority{80};                           ///< --rt-priority.
@@ -34,13 +40,13 @@ struct NodeOptions {
   bool quiet{false};                             ///< --quiet: no start-up line.
 };
 
-/// What the command line asked for.
-enum class ParseResult { Run, Help, Version };
-
-/// Parses argv (config file first, then flags on top). Throws UsageError naming the flag and value.
+/// Parses argv (config file first, then flags on top) and validates. Throws UsageError naming the flag and value.
 [[nodiscard]] ParseResult parse_node_options(int argc, const char* const* argv, NodeOptions& options);
 
-/// The --help text.
+/// The --help text (defaults printed from NodeOptions{}).
 [[nodiscard]] std::string node_help();
+
+/// Every option name quadpath-node accepts (without the leading --).
+[[nodiscard]] std::vector<std::string> node_option_names();
 
 }  // namespace quadpath::apps

@@ -3,13 +3,13 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-#include <fstream>
 #include <algorithm>
 #include <cctype>
 #include <map>
 #include <sstream>
 
 #include "app_util.hpp"
+#include "files.hpp"
 
 namespace quadpath::apps {
 namespace {
@@ -48,8 +48,7 @@ const char* builtin_path_help() noexcept {
 }
 
 Waypoints read_path_csv(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw UsageError("cannot read path file '" + file + "': " + std::strerror(errno));
+  std::istringstream in(read_user_file(file, kMaxPathFileBytes, "path file"));  // a regular file of bounded size
   std::vector<std::vector<double>> rows;
   std::vector<std::string> names;  // column names from the header, else x, y, z[, yaw]
   Waypoints w;

@@ -7,6 +7,7 @@
 
 #include "app_util.hpp"
 #include "node_options.hpp"
+#include "quadpath_msgs/channels.hpp"
 
 using quadpath::apps::NodeOptions;
 using quadpath::apps::ParseResult;
@@ -79,4 +80,55 @@ TEST(NodeOptions, HelpAndVersion) {
   EXPECT_EQ(parse({"--rate", "x", "--help"}, o), ParseResult::Help);
   EXPECT_EQ(parse({"--version"}, o), ParseResult::Version);
   EXPECT_NE(quadpath::apps::node_help().find("--trigger"), std::string::npos);
+}
+
+TEST(NodeOptions, HelpNamesEveryOptionAndPrintsTheStructDefaults) {
+  const std::string h = quadpath::apps::node_help();
+  for (const auto& name : quadpath::apps::node_option_names()) EXPECT_NE(h.find("--" + name), std::string::npos) << name;
+  const quadpath::CommandPolicyConfig policy;
+  EXPECT_NE(h.find("(default " + quadpath::apps::format_number(policy.state_timeout) + ")"), std::string::npos);
+  EXPECT_NE(h.find("(default " + quadpath::apps::format_number(policy.future_tolerance) + ")"), std::string::npos);
+  EXPECT_NE(h.find("(default 1.6,1.4,1.6,1.8)"), std::string::npos);  // ControllerGains{}.k
+}
+
+TEST(NodeOptions, EveryNumericFlagIsBoundedBeforeUse) {
+  // --state-timeout 1e300 used to overflow its conversion to nanoseconds.
+  const std::vector<std::vector<std::string>> cases = {
+      {"--state-timeout", "1e300"}, {"--duration", "1e300"},       {"--path-wait", "1e300"},
+      {"--spacing", "1e-9"},        {"--max-path-points", "1e9"},  {"--max-path-points", "1000000000"},
+      {"--lookahead", "99999999999"}, {"--cpu", "100000"},         {"--status-rate", "1e300"},
+      {"--future-tolerance", "-1"}, {"--path-request-interval", "1e300"}, {"--vmax", "1e300"},
+      {"--k", "1e300,1,1,1"},       {"--fixed-yaw", "1e300"},      {"--spin-us", "1e300"},
+      {"--rt-priority", "100"}};
+  for (const auto& args : cases) EXPECT_NE(error_of(args).find(args[0]), std::string::npos) << args[0] << " " << args[1];
+}
+
+TEST(NodeOptions, ClockLimitAndRequestFlags) {
+  NodeOptions o;
+  EXPECT_FALSE(o.policy.trust_arrival_time);
+  ASSERT_EQ(parse({"--trust-arrival-time", "--future-tolerance", "0.5", "--max-path-points", "500",
+                   "--path-request-interval", "0", "--state-timeout", "0.05"}, o),
+            ParseResult::Run);
+  EXPECT_TRUE(o.policy.trust_arrival_time);
+  EXPECT_DOUBLE_EQ(o.policy.future_tolerance, 0.5);
+  EXPECT_DOUBLE_EQ(o.policy.path_request_interval, 0.0);
+  EXPECT_DOUBLE_EQ(o.policy.state_timeout, 0.05);
+  EXPECT_EQ(o.max_path_points, 500);
+}
+
+TEST(NodeOptions, DefaultChannelsAreThoseOfTheLcmFiles) {
+  const NodeOptions o;
+  EXPECT_EQ(o.state_channel, quadpath_msgs::channels::kState);
+  EXPECT_EQ(o.state_channel, "QUADPATH_STATE");
+  EXPECT_EQ(o.command_channel, quadpath_msgs::channels::kCommand);
+  EXPECT_EQ(o.status_channel, quadpath_msgs::channels::kStatus);
+  EXPECT_EQ(o.path_out_channel, quadpath_msgs::channels::kPath);
+  EXPECT_EQ(o.path_request_channel, quadpath_msgs::channels::kPathRequest);
+  EXPECT_NE(error_of({"--state-channel", std::string(64, 'C')}).find("at most 63 characters"), std::string::npos);
+}
+
+TEST(NodeOptions, OutputFileIsCheckedBeforeTheRun) {
+  EXPECT_NE(error_of({"--stats-json", "/nonexistent/dir/stats.json"}).find("/nonexistent/dir"), std::string::npos);
+  EXPECT_NE(error_of({"--stats-json", "/dev/null"}).find("character device"), std::string::npos);
+  EXPECT_NE(error_of({"--config", "/dev/zero"}).find("character device"), std::string::npos);
 }
