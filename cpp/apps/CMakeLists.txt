@@ -69,9 +69,9 @@ target_link_libraries(quadpath_msgs INTERFACE quadpath_lcm)
 
 # ---- the executables ----
 # The apps' toolkit (timer, signals and loop; flags and config files; a user's files; --stats-json; datagram
-# checks) and quadpath-node's options and path specs.
+# checks) and quadpath-node's options, path intake, report and path specs.
 add_library(quadpath_apps_common STATIC app_util.cpp event_loop.cpp files.cpp json_writer.cpp loop_stats.cpp msg_guard.cpp
-            node_options.cpp options.cpp path_spec.cpp)
+            node_options.cpp node_path.cpp node_report.cpp options.cpp path_spec.cpp)
 target_include_directories(quadpath_apps_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(quadpath_apps_common PUBLIC quadpath_core quadpath_msgs PRIVATE quadpath_warnings)
 add_dependencies(quadpath_apps_common quadpath_msgs_gen)
@@ -110,6 +110,7 @@ if(QUADPATH_BUILD_TESTS)
     ${QUADPATH_APPS_TEST_DIR}/event_loop_test.cpp ${QUADPATH_APPS_TEST_DIR}/files_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/json_writer_test.cpp ${QUADPATH_APPS_TEST_DIR}/loop_stats_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/msg_guard_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_options_test.cpp
+    ${QUADPATH_APPS_TEST_DIR}/node_path_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/options_test.cpp ${QUADPATH_APPS_TEST_DIR}/path_spec_test.cpp
     ${PROJECT_SOURCE_DIR}/tests/cpp/alloc_counter.cpp)
   target_include_directories(quadpath_apps_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)

@@ -52,12 +52,13 @@ int StopSignals::take() noexcept {
 
 const char* stop_name(int signo) noexcept {
   if (signo == 0) return "duration";
+  if (signo < 0) return "poll error";
   if (signo >= SIGRTMIN && signo <= SIGRTMAX) {
-    static char rt[16];
+    static char rt[32];
     std::snprintf(rt, sizeof(rt), "SIGRTMIN+%d", signo - SIGRTMIN);
     return rt;
   }
-  static char name[16];
+  static char name[32];
   const char* abbrev = sigabbrev_np(signo);
   std::snprintf(name, sizeof(name), "SIG%s", abbrev != nullptr ? abbrev : "?");
   return name;

@@ -35,7 +35,7 @@ class StopSignals {
   int fd_{-1};
 };
 
-/// "SIGHUP" for SIGHUP, "SIGRTMIN+3", ...; "duration" for 0 (the loop ended by itself).
+/// "SIGHUP" for SIGHUP, "SIGRTMIN+3", ...; "duration" for 0 (the loop ended by itself), "poll error" for -1.
 [[nodiscard]] const char* stop_name(int signo) noexcept;
 
 /// One timer wake-up.

@@ -7,12 +7,9 @@
 // accepted state. Everything the loop touches is allocated before it starts; the loop thread's heap
 // allocations (malloc interposed: liblcm's and GLib's count too) are counted and reported.
 #include <lcm/lcm.h>
-#include <poll.h>
 
 #include <algorithm>
-#include <array>
 #include <atomic>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <optional>
@@ -22,15 +19,14 @@
 #include "app_util.hpp"
 #include "event_loop.hpp"
 #include "files.hpp"
-#include "json_writer.hpp"
-#include "loop_stats.hpp"
 #include "msg_guard.hpp"
 #include "node_options.hpp"
+#include "node_path.hpp"
+#include "node_report.hpp"
 #include "path_spec.hpp"
 #include "quadpath/command_policy.hpp"
 #include "quadpath/controller.hpp"
 #include "quadpath_msgs/controller_status_t.hpp"
-#include "quadpath_msgs/path_t.hpp"
 #include "quadpath_msgs/vehicle_state_t.hpp"
 #include "quadpath_msgs/velocity_command_t.hpp"
 
@@ -59,8 +55,6 @@ static_assert(kCommandStatusCount == 7, "a new CommandStatus needs its STATUS_* 
 
 /// vehicle_state_t.source: the characters reserved for it; a longer one is refused (decoding would allocate).
 constexpr std::size_t kSourceChars = 255;
-/// path_t.name: a longer one is refused.
-constexpr std::size_t kPathNameChars = 255;
 
 PolicyTime clocks() noexcept { return {monotonic_ns(), wall_utime()}; }
 
@@ -69,119 +63,6 @@ bool other_fields_finite(const quadpath_msgs::vehicle_state_t& s) noexcept {
   bool ok = std::isfinite(s.yaw_rate);
   for (int i = 0; i < 3; ++i) ok = ok && std::isfinite(s.velocity_body[i]) && std::isfinite(s.attitude[i]);
   return ok;
-}
-
-quadpath_msgs::path_t path_message(const Path& path, const std::string& name) {
-  quadpath_msgs::path_t m;
-  m.utime = 0;
-  m.num_points = path.size();
-  const auto n = static_cast<std::size_t>(path.size());
-  m.x.resize(n);
-  m.y.resize(n);
-  m.z.resize(n);
-  m.yaw.resize(n);
-  for (int i = 0; i < path.size(); ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    m.x[k] = path.points()(0, i);
-    m.y[k] = path.points()(1, i);
-    m.z[k] = path.points()(2, i);
-    m.yaw[k] = path.yaw()(i);
-  }
-  m.has_yaw = path.has_yaw();
-  m.closed = path.closed();
-  m.name = name.substr(0, kPathNameChars);
-  return m;
-}
-
-/// The path from a path_t message (--path-channel), and what was refused on the way.
-struct PathIntake {
-  std::optional<Path> path;
-  int64_t refused{0};
-  int8_t last_refusal{StatusMsg::PATH_OK};
-  std::string last_reason;  ///< Why the last refused message was refused, for the error line.
-  int signal{0};            ///< The stop signal that ended the wait (0: none).
-};
-
-/// One path_t datagram checked, decoded and built; refusals are recorded in `in`.
-void take_path(const lcm_recv_buf_t* rbuf, const NodeOptions& o, PathIntake& in) {
-  auto refuse = [&in](int8_t code, const std::string& why) {
-    ++in.refused;
-    in.last_refusal = code;
-    in.last_reason = why;
-  };
-  int32_t n = 0;
-  const WireCheck check = check_path(rbuf->data, rbuf->data_size, o.max_path_points, kPathNameChars, n);
-  if (check == WireCheck::TooLarge) {
-    return refuse(StatusMsg::PATH_TOO_LARGE, "a path_t of " + std::to_string(n) + " points (or a name over " +
-                                                 std::to_string(kPathNameChars) + " characters) was refused: more than --max-path-points " +
-                                                 std::to_string(o.max_path_points));
-  }
-  if (check != WireCheck::Ok) {
-    return refuse(StatusMsg::PATH_UNDECODABLE, std::string("a message on the path channel is not a path_t (") + to_string(check) + ")");
-  }
-  quadpath_msgs::path_t m;
-  if (m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) < 0) {
-    return refuse(StatusMsg::PATH_UNDECODABLE, "a message on the path channel does not decode as path_t");
-  }
-  Waypoints w;
-  w.xyz.resize(m.num_points, 3);
-  double length = 0.0;
-  for (int i = 0; i < m.num_points; ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    w.xyz.row(i) << m.x[k], m.y[k], m.z[k];
-    if (m.has_yaw) w.yaw.push_back(m.yaw[k]);
-    if (i > 0) length += (w.xyz.row(i) - w.xyz.row(i - 1)).norm();
-  }
-  if (!w.xyz.allFinite() || (m.has_yaw && !std::all_of(w.yaw.begin(), w.yaw.end(), [](double y) { return std::isfinite(y); }))) {
-    return refuse(StatusMsg::PATH_INVALID, "a path_t with NaN/inf coordinates was refused");
-  }
-  if (m.closed && m.num_points > 1) length += (w.xyz.row(0) - w.xyz.row(m.num_points - 1)).norm();
-  // Bounded before the resampling allocates: about length / spacing points.
-  if (length / o.spacing + 2.0 > static_cast<double>(o.max_path_points)) {
-    return refuse(StatusMsg::PATH_TOO_LARGE, "a path_t " + format_number(length) + " m long was refused: at --spacing " +
-                                                 format_number(o.spacing) + " m it would have more than --max-path-points " +
-                                                 std::to_string(o.max_path_points));
-  }
-  try {
-    PathOptions po;
-    po.spacing = o.spacing;
-    po.closed = m.closed;
-    Path path(w.xyz, po, w.yaw);
-    PathFollowingController check_config(path, o.controller);  // e.g. --yaw-mode waypoint needs its yaw
-    (void)check_config;
-    in.path.emplace(std::move(path));
-  } catch (const std::exception& e) {
-    refuse(StatusMsg::PATH_INVALID, std::string("a path_t was refused: ") + e.what());
-  }
-}
-
-/// Waits for one acceptable path_t on --path-channel (before the loop: allocation is fine here), watching the
-/// stop signals. Refused messages are counted and the wait goes on until --path-wait.
-PathIntake receive_path(lcm_t* lcm, const NodeOptions& o, StopSignals& signals) {
-  struct Ctx {
-    const NodeOptions* o;
-    PathIntake in;
-  } ctx{&o, {}};
-  auto handler = [](const lcm_recv_buf_t* rbuf, const char*, void* user) {
-    auto* c = static_cast<Ctx*>(user);
-    if (!c->in.path) take_path(rbuf, *c->o, c->in);
-  };
-  lcm_subscription_t* sub = lcm_subscribe(lcm, o.path_channel.c_str(), handler, &ctx);
-  const int64_t until = monotonic_ns() + static_cast<int64_t>(o.path_wait_s * 1e9);
-  std::array<pollfd, 2> fds{{{lcm_get_fileno(lcm), POLLIN, 0}, {signals.fd(), POLLIN, 0}}};
-  while (!ctx.in.path && monotonic_ns() < until) {
-    const int left_ms = static_cast<int>(std::max<int64_t>(1, (until - monotonic_ns()) / 1000000));
-    const int n = poll(fds.data(), fds.size(), std::min(left_ms, 100));
-    if (n < 0 && errno != EINTR) break;
-    if (n <= 0) continue;
-    if (fds[1].revents & POLLIN) {
-      ctx.in.signal = signals.take();
-      if (ctx.in.signal != 0) break;
-    }
-    if (fds[0].revents & POLLIN) drain_lcm(lcm, kMaxMessagesPerWake);
-  }
-  lcm_unsubscribe(lcm, sub);
-  return std::move(ctx.in);
 }
 
 class Node final : public LoopHandler {
@@ -197,6 +78,7 @@ class Node final : public LoopHandler {
         period_ns_(static_cast<int64_t>(std::llround(1e9 / options.rate_hz))),
         status_every_(std::max<int64_t>(1, std::llround(options.rate_hz / options.status_rate_hz))),
         spin_ns_(static_cast<int64_t>(std::llround(options.spin_us * 1e3))) {
+    timing_.period_ns = period_ns_;
     incoming_.source.reserve(kSourceChars + 1);
     command_buf_.resize(static_cast<std::size_t>(CommandMsg().getEncodedSize()) + 64);
     status_buf_.resize(static_cast<std::size_t>(StatusMsg().getEncodedSize()) + 64);
@@ -252,9 +134,10 @@ class Node final : public LoopHandler {
   }
 
   bool on_tick(const Tick& tick) noexcept override {
-    overruns_ += tick.expirations - 1;  // missed deadlines are counted and skipped, never made up in a burst
+    timing_.overruns += tick.expirations - 1;  // missed deadlines are counted and skipped, never made up in a burst
+    timing_.deadlines = timer_.expirations();
     cycle(tick.deadline_ns);
-    return !(max_cycles_ > 0 && cycles_ >= max_cycles_);
+    return !(max_cycles_ > 0 && timing_.cycles >= max_cycles_);
   }
 
  private:
@@ -327,7 +210,7 @@ class Node final : public LoopHandler {
     fresh_ = true;
     if (o_.trigger_on_state) {
       control_and_publish(now);
-      compute_.add(static_cast<double>(monotonic_ns() - now.monotonic_ns) * 1e-3);
+      timing_.compute.add(static_cast<double>(monotonic_ns() - now.monotonic_ns) * 1e-3);
     }
   }
 
@@ -340,14 +223,14 @@ class Node final : public LoopHandler {
     if (d.status == CommandStatus::Tracking) {
       const int64_t t0 = monotonic_ns();
       const Status s = controller_.update(policy_.state().pose, out_);
-      update_.add(static_cast<double>(monotonic_ns() - t0) * 1e-3);
+      timing_.update.add(static_cast<double>(monotonic_ns() - t0) * 1e-3);
       c = policy_.track(s, out_);
     } else {
       c = policy_.hover(d);
     }
     publish(c, now.wall_us);
     if (fresh_ && !is_hover(c.status)) {
-      state_to_command_.add(static_cast<double>(monotonic_ns() - policy_.state_arrival_ns()) * 1e-3);
+      timing_.state_to_command.add(static_cast<double>(monotonic_ns() - policy_.state_arrival_ns()) * 1e-3);
       fresh_ = false;
     }
     last_status_ = c.status;
@@ -359,18 +242,18 @@ class Node final : public LoopHandler {
       }
     }
     const PolicyTime now = clocks();
-    if (cycles_ == 0) first_wake_ns_ = now.monotonic_ns;
-    last_wake_ns_ = now.monotonic_ns;
-    ++cycles_;
-    jitter_.add(static_cast<double>(now.monotonic_ns - deadline) * 1e-3);
+    if (timing_.cycles == 0) timing_.first_wake_ns = now.monotonic_ns;
+    timing_.last_wake_ns = now.monotonic_ns;
+    ++timing_.cycles;
+    timing_.jitter.add(static_cast<double>(now.monotonic_ns - deadline) * 1e-3);
     if (!o_.trigger_on_state) {
       control_and_publish(now);
-      compute_.add(static_cast<double>(monotonic_ns() - now.monotonic_ns) * 1e-3);
+      timing_.compute.add(static_cast<double>(monotonic_ns() - now.monotonic_ns) * 1e-3);
     } else if (policy_.decide(now).status != CommandStatus::Tracking) {
       // Triggered by states: the timer is the watchdog, publishing hover at the rate while input is missing.
       control_and_publish(now);
     }
-    if (cycles_ % status_every_ == 0) publish_status(last_status_);
+    if (timing_.cycles % status_every_ == 0) publish_status(last_status_);
   }
 
   /// Fills velocity_command_t from the policy's command (and the controller's diagnostics unless a hover).
@@ -391,124 +274,29 @@ class Node final : public LoopHandler {
     ++command_.seq;
     const int len = command_.encode(command_buf_.data(), 0, static_cast<int>(command_buf_.size()));
     if (work_start_ns_ > 0) {
-      work_.add(static_cast<double>(monotonic_ns() - work_start_ns_) * 1e-3);
+      timing_.work.add(static_cast<double>(monotonic_ns() - work_start_ns_) * 1e-3);
       work_start_ns_ = 0;
     }
     if (len > 0) lcm_publish(lcm_, o_.command_channel.c_str(), command_buf_.data(), static_cast<unsigned>(len));
   }
 
-  /// Cycles run per second of deadlines elapsed [Hz]: below the target exactly when deadlines were missed
-  /// (nominal: counts deadlines, not clock time).
-  [[nodiscard]] double deadline_rate() const noexcept {
-    const double span = static_cast<double>((timer_.expirations() - 1) * period_ns_) * 1e-9;
-    return span > 0.0 && cycles_ > 1 ? static_cast<double>(cycles_ - 1) / span : 0.0;
-  }
-  /// Cycles per second between the first and the latest wake-up, measured on the monotonic clock [Hz]:
-  /// the achieved rate reported as rate_hz.
-  [[nodiscard]] double wake_rate() const noexcept {
-    const double span = static_cast<double>(last_wake_ns_ - first_wake_ns_) * 1e-9;
-    return span > 0.0 && cycles_ > 1 ? static_cast<double>(cycles_ - 1) / span : 0.0;
+  [[nodiscard]] NodeReport summary() const noexcept {
+    return NodeReport{o_, timing_, policy_.counters(), paths_refused_, path_refusal_, stop_signal_,
+                      static_cast<double>(stop_ns_ - timer_.first_deadline_ns()) * 1e-9, loop_allocations_};
   }
 
   void publish_status(CommandStatus status) noexcept {
     if (o_.status_channel.empty()) return;
-    const CommandPolicyCounters& k = policy_.counters();
-    status_.utime = wall_utime();
-    status_.target_rate_hz = o_.rate_hz;
-    status_.rate_hz = wake_rate();
-    status_.jitter_p50_us = jitter_.percentile(0.50);
-    status_.jitter_p99_us = jitter_.percentile(0.99);
-    status_.jitter_max_us = jitter_.max();
-    status_.compute_p99_us = compute_.percentile(0.99);
-    status_.cycles = cycles_;
-    status_.overruns = overruns_;
-    status_.state_age_s = last_state_age_s_;
-    status_.states_received = k.states_received;
-    status_.states_rejected = k.states_refused();
-    status_.states_lost = k.states_lost;
-    status_.hover_cycles = k.hover_commands;
-    status_.status = wire(status);
-    status_.states_replayed = k.states_replayed;
-    status_.states_untimely = k.states_too_old + k.states_from_future;
-    status_.path_requests = k.path_requests;
-    status_.path_answers = k.path_answers;
-    status_.paths_refused = paths_refused_;
-    status_.path_refusal = path_refusal_;
+    fill_status(status_, summary(), status, last_state_age_s_, wall_utime());
     const int len = status_.encode(status_buf_.data(), 0, static_cast<int>(status_buf_.size()));
     if (len > 0) lcm_publish(lcm_, o_.status_channel.c_str(), status_buf_.data(), static_cast<unsigned>(len));
   }
 
   void report() const {
-    const CommandPolicyCounters& k = policy_.counters();
-    const double elapsed = static_cast<double>(stop_ns_ - timer_.first_deadline_ns()) * 1e-9;
-    const double rate = wake_rate();
-    const char* stopped_by = stop_name(stop_signal_ > 0 ? stop_signal_ : 0);
-    std::printf(
-        "quadpath-node: stopped (%s) after %.3f s\n"
-        "  loop: %lld cycles at %.3f Hz (target %.3f Hz; measured by wake-up times, %.3f Hz by deadlines served), overruns %lld\n"
-        "  jitter (wake-up after deadline): p50 %.1f us, p99 %.1f us, max %.1f us\n"
-        "  compute (wake-up to command sent): p50 %.1f us, p99 %.1f us, max %.1f us; controller update p50 %.1f us, p99 %.1f us\n"
-        "  state-to-command (state received to command sent): p50 %.1f us, p99 %.1f us, max %.1f us\n"
-        "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld dropped (gaps in seq)\n"
-        "  states ignored: %lld replayed (seq not advancing), %lld too old and %lld from the future by their utime%s\n"
-        "  stale hovers: %lld for want of an arrival, %lld by the state's utime; %lld state streams\n"
-        "  commands: %lld sent, %lld hover (besides the final stopping one), %lld non-finite replaced by hover\n"
-        "  path: %lld requests, %lld answers (at most one per %.3g s), %lld path_t refused\n"
-        "  heap allocations inside the loop (malloc/new of the loop thread, liblcm included): %lld\n",
-        stopped_by, elapsed, static_cast<long long>(cycles_), rate, o_.rate_hz, deadline_rate(),
-        static_cast<long long>(overruns_), jitter_.percentile(0.5), jitter_.percentile(0.99), jitter_.max(),
-        compute_.percentile(0.5), compute_.percentile(0.99), compute_.max(), update_.percentile(0.5),
-        update_.percentile(0.99), state_to_command_.percentile(0.5), state_to_command_.percentile(0.99),
-        state_to_command_.max(), static_cast<long long>(k.states_received), static_cast<long long>(k.states_invalid),
-        static_cast<long long>(k.states_undecodable), static_cast<long long>(k.states_lost),
-        static_cast<long long>(k.states_replayed), static_cast<long long>(k.states_too_old),
-        static_cast<long long>(k.states_from_future), o_.policy.trust_arrival_time ? " (not judged: --trust-arrival-time)" : "",
-        static_cast<long long>(k.stale_by_arrival), static_cast<long long>(k.stale_by_stamp),
-        static_cast<long long>(k.streams), static_cast<long long>(k.commands), static_cast<long long>(k.hover_commands),
-        static_cast<long long>(k.commands_nonfinite), static_cast<long long>(k.path_requests),
-        static_cast<long long>(k.path_answers), o_.policy.path_request_interval, static_cast<long long>(paths_refused_),
-        static_cast<long long>(loop_allocations_));
+    std::fputs(report_text(summary()).c_str(), stdout);
     std::fflush(stdout);
     if (o_.stats_json.empty()) return;
-    JsonWriter js;
-    js.field("stopped_by", stopped_by)
-        .field("elapsed_s", elapsed)
-        .field("target_rate_hz", o_.rate_hz)
-        .field("rate_hz", rate)
-        .field("deadline_rate_hz", deadline_rate())
-        .field("cycles", cycles_)
-        .field("overruns", overruns_);
-    write_summary(js, "jitter_us", jitter_);
-    write_summary(js, "compute_us", compute_);
-    write_summary(js, "work_us", work_);
-    write_summary(js, "update_us", update_);
-    write_summary(js, "state_to_command_us", state_to_command_);
-    js.field("states_received", k.states_received)
-        .field("states_accepted", k.states_accepted)
-        .field("states_invalid", k.states_invalid)
-        .field("states_undecodable", k.states_undecodable)
-        .field("states_replayed", k.states_replayed)
-        .field("states_too_old", k.states_too_old)
-        .field("states_from_future", k.states_from_future)
-        .field("states_lost", k.states_lost)
-        .field("state_streams", k.streams)
-        .field("stale_by_arrival", k.stale_by_arrival)
-        .field("stale_by_stamp", k.stale_by_stamp)
-        .field("trust_arrival_time", o_.policy.trust_arrival_time)
-        .field("commands_sent", k.commands)
-        .field("hover_commands", k.hover_commands)
-        .field("commands_nonfinite", k.commands_nonfinite);
-    js.begin("commands_by_status");
-    for (int s = 0; s < kCommandStatusCount; ++s) {
-      js.field(to_string(static_cast<CommandStatus>(s)), k.by_status[static_cast<std::size_t>(s)]);
-    }
-    js.end()
-        .field("path_requests", k.path_requests)
-        .field("path_answers", k.path_answers)
-        .field("paths_refused", paths_refused_)
-        .field("path_refusal", static_cast<int64_t>(path_refusal_))
-        .field("loop_heap_allocations", loop_allocations_);
-    const std::string error = write_output_file(o_.stats_json, js.str());
+    const std::string error = write_output_file(o_.stats_json, report_json(summary()));
     if (!error.empty()) std::fprintf(stderr, "quadpath-node: warning: cannot write '%s': %s\n", o_.stats_json.c_str(), error.c_str());
   }
 
@@ -527,8 +315,6 @@ class Node final : public LoopHandler {
   int64_t spin_ns_;
   int64_t max_cycles_{-1};
   int64_t stop_ns_{0};
-  int64_t first_wake_ns_{0};
-  int64_t last_wake_ns_{0};
   int stop_signal_{0};
 
   quadpath_msgs::vehicle_state_t incoming_{};
@@ -541,14 +327,8 @@ class Node final : public LoopHandler {
   std::vector<uint8_t> path_buf_;
   unsigned path_len_{0};
 
-  DurationHistogram jitter_{};
-  DurationHistogram compute_{};
-  DurationHistogram update_{};
-  DurationHistogram work_{};  // wake-up (or state arrival) to command encoded: everything but lcm_publish
+  NodeTiming timing_{};
   int64_t work_start_ns_{0};
-  DurationHistogram state_to_command_{};
-  int64_t cycles_{0};
-  int64_t overruns_{0};
   int64_t loop_allocations_{0};
   double last_state_age_s_{-1.0};
   CommandStatus last_status_{CommandStatus::NoState};

@@ -75,11 +75,11 @@ StateVerdict CommandPolicy::on_state(const StateSample& s, const PolicyTime& now
     const int64_t age_us = saturating_sub(now.wall_us, s.stamp_us);
     if (age_us > timeout_us_) {
       ++counters_.states_too_old;
-      return StateVerdict::TooOld;
+      return ignore(StateVerdict::TooOld, now);
     }
     if (age_us < -future_us_) {
       ++counters_.states_from_future;
-      return StateVerdict::FromFuture;
+      return ignore(StateVerdict::FromFuture, now);
     }
   }
   if (in_stream_ && now.monotonic_ns - arrival_ns_ > timeout_ns_) in_stream_ = false;  // timed out: a new stream
@@ -87,7 +87,7 @@ StateVerdict CommandPolicy::on_state(const StateSample& s, const PolicyTime& now
   // message replayed with a frozen seq never refreshes the held state.
   if ((in_stream_ && s.seq < last_seq_) || (has_state_ && s.seq == last_seq_)) {
     ++counters_.states_replayed;
-    return StateVerdict::Replayed;
+    return ignore(StateVerdict::Replayed, now);
   }
   if (in_stream_) {
     const int64_t gap = saturating_sub(s.seq, last_seq_) - 1;
@@ -105,6 +105,13 @@ StateVerdict CommandPolicy::on_state(const StateSample& s, const PolicyTime& now
   return StateVerdict::Accepted;
 }
 
+StateVerdict CommandPolicy::ignore(StateVerdict verdict, const PolicyTime& now) noexcept {
+  ignored_once_ = true;
+  ignored_ns_ = now.monotonic_ns;
+  ignored_reason_ = verdict == StateVerdict::Replayed ? StaleReason::Replay : StaleReason::Stamp;
+  return verdict;
+}
+
 void CommandPolicy::on_undecodable() noexcept {
   ++counters_.states_received;
   ++counters_.states_undecodable;
@@ -113,8 +120,13 @@ void CommandPolicy::on_undecodable() noexcept {
 
 Decision CommandPolicy::decide(const PolicyTime& now) const noexcept {
   if (input_bad_) return {CommandStatus::InvalidState, StaleReason::None};
-  if (!has_state_) return {CommandStatus::NoState, StaleReason::None};
-  if (now.monotonic_ns - arrival_ns_ > timeout_ns_) return {CommandStatus::StaleState, StaleReason::Arrival};
+  const bool ignoring = ignored_once_ && now.monotonic_ns - ignored_ns_ <= timeout_ns_;
+  if (!has_state_) {
+    return ignoring ? Decision{CommandStatus::StaleState, ignored_reason_} : Decision{CommandStatus::NoState, StaleReason::None};
+  }
+  if (now.monotonic_ns - arrival_ns_ > timeout_ns_) {
+    return {CommandStatus::StaleState, ignoring ? ignored_reason_ : StaleReason::Arrival};
+  }
   if (!config_.trust_arrival_time && saturating_sub(now.wall_us, state_.stamp_us) > timeout_us_) {
     return {CommandStatus::StaleState, StaleReason::Stamp};
   }
@@ -135,6 +147,8 @@ Command CommandPolicy::hover(const Decision& d) noexcept {
   if (d.status == CommandStatus::StaleState) {
     if (d.stale == StaleReason::Stamp) {
       ++counters_.stale_by_stamp;
+    } else if (d.stale == StaleReason::Replay) {
+      ++counters_.stale_by_replay;
     } else {
       ++counters_.stale_by_arrival;
     }

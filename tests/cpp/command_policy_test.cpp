@@ -285,7 +285,11 @@ TEST(CommandPolicy, ReplayedSeqIsIgnoredAndCountedSoTheWatchdogStillFires) {
   }
   EXPECT_EQ(p.counters().states_replayed, 30);
   EXPECT_DOUBLE_EQ(p.state().pose(0), 8.1);  // the held state is the accepted one
-  EXPECT_EQ(p.decide(clock.now()).status, CommandStatus::StaleState);
+  const Decision d = p.decide(clock.now());
+  EXPECT_EQ(d.status, CommandStatus::StaleState);
+  EXPECT_EQ(d.stale, StaleReason::Replay);  // the reason counted: only replays arrive
+  (void)p.hover(d);
+  EXPECT_EQ(p.counters().stale_by_replay, 1);
   // A lower seq is a replay too.
   EXPECT_EQ(p.on_state(sample(clock, 3), clock.now()), StateVerdict::Accepted);  // the stream had timed out
   EXPECT_EQ(p.on_state(sample(clock, 2), clock.now()), StateVerdict::Replayed);
@@ -313,7 +317,10 @@ TEST(CommandPolicy, OldStampIsRefusedAndDoesNotRefreshTheWatchdog) {
   EXPECT_EQ(p.counters().states_too_old, 2);
   EXPECT_EQ(cycle(p, clock).status, CommandStatus::Tracking);  // the held state is still fresh
   clock.advance_ms(60);
+  EXPECT_EQ(p.decide(clock.now()).stale, StaleReason::Stamp);  // old states arrived within the timeout
   EXPECT_EQ(cycle(p, clock).status, CommandStatus::StaleState);
+  clock.advance_ms(200);
+  EXPECT_EQ(p.decide(clock.now()).stale, StaleReason::Arrival);  // and then nothing at all
   EXPECT_EQ(p.on_state(sample(clock, 3, -199.0), clock.now()), StateVerdict::Accepted);  // within the timeout
 }
 
@@ -323,7 +330,13 @@ TEST(CommandPolicy, FutureStampBeyondTheToleranceIsRefused) {
   EXPECT_EQ(p.on_state(sample(clock, 0, 50.001), clock.now()), StateVerdict::FromFuture);
   EXPECT_EQ(p.on_state(sample(clock, 1, 3.15e13), clock.now()), StateVerdict::FromFuture);  // a year ahead
   EXPECT_EQ(p.counters().states_from_future, 2);
-  EXPECT_EQ(cycle(p, clock).status, CommandStatus::NoState);
+  const Decision d = p.decide(clock.now());  // states keep arriving, none usable: stale, not "no state yet"
+  EXPECT_EQ(d.status, CommandStatus::StaleState);
+  EXPECT_EQ(d.stale, StaleReason::Stamp);
+  (void)p.hover(d);
+  EXPECT_EQ(p.counters().stale_by_stamp, 1);
+  clock.advance_ms(201);  // and once they stop, nothing was ever accepted: no state yet
+  EXPECT_EQ(p.decide(clock.now()).status, CommandStatus::NoState);
   EXPECT_EQ(p.on_state(sample(clock, 2, 49.0), clock.now()), StateVerdict::Accepted);  // within the tolerance
   EXPECT_EQ(cycle(p, clock).status, CommandStatus::Tracking);
 }

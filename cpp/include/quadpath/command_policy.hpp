@@ -82,8 +82,10 @@ enum class StateVerdict : uint8_t {
 /// Why a decision is a stale hover.
 enum class StaleReason : uint8_t {
   None,     ///< Not stale.
-  Arrival,  ///< No state arrived (accepted) within state_timeout.
-  Stamp,    ///< The held state's own stamp is older than state_timeout.
+  Arrival,  ///< Nothing arrived within state_timeout (or nothing usable, for no reason below).
+  Stamp,    ///< The held state's stamp is older than state_timeout, or the states arriving are stamped too old
+            ///< or in the future.
+  Replay,   ///< The states arriving within state_timeout are replays (seq not advancing).
 };
 
 /// What the cycle at one instant may do.
@@ -110,7 +112,8 @@ struct CommandPolicyCounters {
   int64_t states_lost{0};         ///< Gaps in seq within a stream.
   int64_t streams{0};             ///< State streams begun: the first accepted state, and the first after each timeout.
   int64_t stale_by_arrival{0};    ///< Stale hovers for want of an arrival within state_timeout.
-  int64_t stale_by_stamp{0};      ///< Stale hovers because the held state's stamp is too old.
+  int64_t stale_by_stamp{0};      ///< Stale hovers for stamps too old (held or arriving) or in the future.
+  int64_t stale_by_replay{0};     ///< Stale hovers while only replays arrive.
   int64_t commands{0};            ///< Commands yielded (the stopping one included).
   int64_t hover_commands{0};      ///< Hover commands, the final stopping one excepted.
   int64_t commands_nonfinite{0};  ///< Controller outputs that were not finite, replaced by a hover.
@@ -141,7 +144,9 @@ class CommandPolicy {
   /// A message on the state channel did not decode: hover (InvalidState) until a state is accepted.
   void on_undecodable() noexcept;
 
-  /// What the cycle at `now` may do. Pure: counts nothing.
+  /// What the cycle at `now` may do. Pure: counts nothing. A stale hover says why: no arrival, stamps, or
+  /// replays (states that keep arriving but are ignored make it stale, not NoState, even before the first
+  /// accepted one).
   [[nodiscard]] Decision decide(const PolicyTime& now) const noexcept;
   /// The command for the controller's result on state() (after decide() said Tracking): the controller's
   /// command under the status its Status maps to, or a hover (InvalidState) when anything is not finite.
@@ -171,6 +176,7 @@ class CommandPolicy {
 
  private:
   Command yield(CommandStatus status, const Vector4d& velocity_body) noexcept;
+  StateVerdict ignore(StateVerdict verdict, const PolicyTime& now) noexcept;
 
   CommandPolicyConfig config_;
   int64_t timeout_ns_;
@@ -183,6 +189,9 @@ class CommandPolicy {
   bool input_bad_{false};
   bool in_stream_{false};
   int64_t last_seq_{0};
+  bool ignored_once_{false};   // a state was ignored (too old, from the future, replayed)...
+  int64_t ignored_ns_{0};      // ...last at this arrival time...
+  StaleReason ignored_reason_{StaleReason::None};  // ...for this reason
   bool request_pending_{false};
   bool answered_once_{false};
   int64_t last_answer_ns_{0};

@@ -1,0 +1,123 @@
+#include "node_path.hpp"
+
+#include <poll.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <exception>
+
+#include "app_util.hpp"
+#include "msg_guard.hpp"
+#include "path_spec.hpp"
+#include "quadpath/controller.hpp"
+#include "quadpath_msgs/controller_status_t.hpp"
+
+namespace quadpath::apps {
+
+using StatusMsg = quadpath_msgs::controller_status_t;
+
+quadpath_msgs::path_t path_message(const Path& path, const std::string& name) {
+  quadpath_msgs::path_t m;
+  m.utime = 0;
+  m.num_points = path.size();
+  const auto n = static_cast<std::size_t>(path.size());
+  m.x.resize(n);
+  m.y.resize(n);
+  m.z.resize(n);
+  m.yaw.resize(n);
+  for (int i = 0; i < path.size(); ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    m.x[k] = path.points()(0, i);
+    m.y[k] = path.points()(1, i);
+    m.z[k] = path.points()(2, i);
+    m.yaw[k] = path.yaw()(i);
+  }
+  m.has_yaw = path.has_yaw();
+  m.closed = path.closed();
+  m.name = name.substr(0, kPathNameChars);
+  return m;
+}
+
+void take_path(const void* data, std::size_t size, const NodeOptions& o, PathIntake& in) {
+  auto refuse = [&in](int8_t code, const std::string& why) {
+    ++in.refused;
+    in.last_refusal = code;
+    in.last_reason = why;
+  };
+  int32_t n = 0;
+  const WireCheck check = check_path(data, size, o.max_path_points, kPathNameChars, n);
+  if (check == WireCheck::TooLarge) {
+    return refuse(StatusMsg::PATH_TOO_LARGE, "a path_t of " + std::to_string(n) + " points (or a name over " +
+                                                 std::to_string(kPathNameChars) + " characters) was refused: more than --max-path-points " +
+                                                 std::to_string(o.max_path_points));
+  }
+  if (check != WireCheck::Ok) {
+    return refuse(StatusMsg::PATH_UNDECODABLE, std::string("a message on the path channel is not a path_t (") + to_string(check) + ")");
+  }
+  quadpath_msgs::path_t m;
+  if (m.decode(data, 0, static_cast<int>(size)) < 0) {
+    return refuse(StatusMsg::PATH_UNDECODABLE, "a message on the path channel does not decode as path_t");
+  }
+  Waypoints w;
+  w.xyz.resize(m.num_points, 3);
+  double length = 0.0;
+  for (int i = 0; i < m.num_points; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    w.xyz.row(i) << m.x[k], m.y[k], m.z[k];
+    if (m.has_yaw) w.yaw.push_back(m.yaw[k]);
+    if (i > 0) length += (w.xyz.row(i) - w.xyz.row(i - 1)).norm();
+  }
+  const bool yaw_finite = std::all_of(w.yaw.begin(), w.yaw.end(), [](double y) { return std::isfinite(y); });
+  if (!w.xyz.allFinite() || !yaw_finite || !std::isfinite(length)) {
+    return refuse(StatusMsg::PATH_INVALID, "a path_t with NaN/inf coordinates was refused");
+  }
+  if (m.closed && m.num_points > 1) length += (w.xyz.row(0) - w.xyz.row(m.num_points - 1)).norm();
+  // Bounded before the resampling allocates: about length / spacing points.
+  if (length / o.spacing + 2.0 > static_cast<double>(o.max_path_points)) {
+    return refuse(StatusMsg::PATH_TOO_LARGE, "a path_t " + format_number(length) + " m long was refused: at --spacing " +
+                                                 format_number(o.spacing) + " m it would have more than --max-path-points " +
+                                                 std::to_string(o.max_path_points) + " points");
+  }
+  try {
+    PathOptions po;
+    po.spacing = o.spacing;
+    po.closed = m.closed;
+    Path path(w.xyz, po, w.yaw);
+    PathFollowingController check_config(path, o.controller);  // e.g. --yaw-mode waypoint needs its yaw
+    (void)check_config;
+    in.path.emplace(std::move(path));
+  } catch (const std::exception& e) {
+    refuse(StatusMsg::PATH_INVALID, std::string("a path_t was refused: ") + e.what());
+  }
+}
+
+PathIntake receive_path(lcm_t* lcm, const NodeOptions& o, StopSignals& signals) {
+  struct Ctx {
+    const NodeOptions* o;
+    PathIntake in;
+  } ctx{&o, {}};
+  auto handler = [](const lcm_recv_buf_t* rbuf, const char*, void* user) {
+    auto* c = static_cast<Ctx*>(user);
+    if (!c->in.path) take_path(rbuf->data, rbuf->data_size, *c->o, c->in);
+  };
+  lcm_subscription_t* sub = lcm_subscribe(lcm, o.path_channel.c_str(), handler, &ctx);
+  const int64_t until = monotonic_ns() + static_cast<int64_t>(o.path_wait_s * 1e9);
+  std::array<pollfd, 2> fds{{{lcm_get_fileno(lcm), POLLIN, 0}, {signals.fd(), POLLIN, 0}}};
+  while (!ctx.in.path && monotonic_ns() < until) {
+    const int left_ms = static_cast<int>(std::max<int64_t>(1, (until - monotonic_ns()) / 1000000));
+    const int n = poll(fds.data(), fds.size(), std::min(left_ms, 100));
+    if (n < 0 && errno != EINTR) break;
+    if (n <= 0) continue;
+    if (fds[1].revents & POLLIN) {
+      ctx.in.signal = signals.take();
+      if (ctx.in.signal != 0) break;
+    }
+    if (fds[0].revents & POLLIN) drain_lcm(lcm, kMaxMessagesPerWake);
+  }
+  lcm_unsubscribe(lcm, sub);
+  return std::move(ctx.in);
+}
+
+}  // namespace quadpath::apps

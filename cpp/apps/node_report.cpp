@@ -1,0 +1,141 @@
+#include "node_report.hpp"
+
+#include <cstdarg>
+#include <cstdio>
+
+#include "event_loop.hpp"
+#include "json_writer.hpp"
+
+namespace quadpath::apps {
+namespace {
+
+std::string printf_string(const char* format, ...) __attribute__((format(printf, 1, 2)));
+std::string printf_string(const char* format, ...) {
+  va_list args;
+  va_start(args, format);
+  va_list copy;
+  va_copy(copy, args);
+  const int n = std::vsnprintf(nullptr, 0, format, copy);
+  va_end(copy);
+  std::string s(n > 0 ? static_cast<std::size_t>(n) : 0, '\0');
+  if (n > 0) std::vsnprintf(&s[0], s.size() + 1, format, args);
+  va_end(args);
+  return s;
+}
+
+long long ll(int64_t v) { return static_cast<long long>(v); }
+
+}  // namespace
+
+double NodeTiming::wake_rate() const noexcept {
+  const double span = static_cast<double>(last_wake_ns - first_wake_ns) * 1e-9;
+  return span > 0.0 && cycles > 1 ? static_cast<double>(cycles - 1) / span : 0.0;
+}
+
+double NodeTiming::deadline_rate() const noexcept {
+  const double span = static_cast<double>((deadlines - 1) * period_ns) * 1e-9;
+  return span > 0.0 && cycles > 1 ? static_cast<double>(cycles - 1) / span : 0.0;
+}
+
+void fill_status(quadpath_msgs::controller_status_t& m, const NodeReport& r, CommandStatus status, double state_age_s,
+                 int64_t wall_us) noexcept {
+  const NodeTiming& t = r.timing;
+  const CommandPolicyCounters& k = r.counters;
+  m.utime = wall_us;
+  m.target_rate_hz = r.options.rate_hz;
+  m.rate_hz = t.wake_rate();
+  m.jitter_p50_us = t.jitter.percentile(0.50);
+  m.jitter_p99_us = t.jitter.percentile(0.99);
+  m.jitter_max_us = t.jitter.max();
+  m.compute_p99_us = t.compute.percentile(0.99);
+  m.cycles = t.cycles;
+  m.overruns = t.overruns;
+  m.state_age_s = state_age_s;
+  m.states_received = k.states_received;
+  m.states_rejected = k.states_refused();
+  m.states_lost = k.states_lost;
+  m.hover_cycles = k.hover_commands;
+  m.status = static_cast<int8_t>(status);
+  m.states_replayed = k.states_replayed;
+  m.states_untimely = k.states_too_old + k.states_from_future;
+  m.path_requests = k.path_requests;
+  m.path_answers = k.path_answers;
+  m.paths_refused = r.paths_refused;
+  m.path_refusal = r.path_refusal;
+}
+
+std::string report_text(const NodeReport& r) {
+  const NodeTiming& t = r.timing;
+  const CommandPolicyCounters& k = r.counters;
+  const auto& o = r.options;
+  std::string s = printf_string(
+      "quadpath-node: stopped (%s) after %.3f s\n"
+      "  loop: %lld cycles at %.3f Hz (target %.3f Hz; measured by wake-up times, %.3f Hz by deadlines served), overruns %lld\n"
+      "  jitter (wake-up after deadline): p50 %.1f us, p99 %.1f us, max %.1f us\n"
+      "  compute (wake-up to command sent): p50 %.1f us, p99 %.1f us, max %.1f us; controller update p50 %.1f us, p99 %.1f us\n"
+      "  state-to-command (state received to command sent): p50 %.1f us, p99 %.1f us, max %.1f us\n",
+      stop_name(r.stop_signal), r.elapsed_s, ll(t.cycles), t.wake_rate(), o.rate_hz, t.deadline_rate(), ll(t.overruns),
+      t.jitter.percentile(0.5), t.jitter.percentile(0.99), t.jitter.max(), t.compute.percentile(0.5),
+      t.compute.percentile(0.99), t.compute.max(), t.update.percentile(0.5), t.update.percentile(0.99),
+      t.state_to_command.percentile(0.5), t.state_to_command.percentile(0.99), t.state_to_command.max());
+  s += printf_string(
+      "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld dropped (gaps in seq)\n"
+      "  states ignored: %lld replayed (seq not advancing), %lld too old and %lld from the future by their utime%s\n"
+      "  stale hovers: %lld for want of an arrival, %lld by the states' utime, %lld while only replays came; %lld state streams\n"
+      "  commands: %lld sent, %lld hover (besides the final stopping one), %lld non-finite replaced by hover\n"
+      "  path: %lld requests, %lld answers (at most one per %.3g s), %lld path_t refused\n"
+      "  heap allocations inside the loop (malloc/new of the loop thread, liblcm included): %lld\n",
+      ll(k.states_received), ll(k.states_invalid), ll(k.states_undecodable), ll(k.states_lost), ll(k.states_replayed),
+      ll(k.states_too_old), ll(k.states_from_future), o.policy.trust_arrival_time ? " (not judged: --trust-arrival-time)" : "",
+      ll(k.stale_by_arrival), ll(k.stale_by_stamp), ll(k.stale_by_replay), ll(k.streams), ll(k.commands), ll(k.hover_commands),
+      ll(k.commands_nonfinite), ll(k.path_requests), ll(k.path_answers), o.policy.path_request_interval,
+      ll(r.paths_refused), ll(r.loop_allocations));
+  return s;
+}
+
+std::string report_json(const NodeReport& r) {
+  const NodeTiming& t = r.timing;
+  const CommandPolicyCounters& k = r.counters;
+  JsonWriter js;
+  js.field("stopped_by", stop_name(r.stop_signal))
+      .field("elapsed_s", r.elapsed_s)
+      .field("target_rate_hz", r.options.rate_hz)
+      .field("rate_hz", t.wake_rate())
+      .field("deadline_rate_hz", t.deadline_rate())
+      .field("cycles", t.cycles)
+      .field("overruns", t.overruns);
+  write_summary(js, "jitter_us", t.jitter);
+  write_summary(js, "compute_us", t.compute);
+  write_summary(js, "work_us", t.work);
+  write_summary(js, "update_us", t.update);
+  write_summary(js, "state_to_command_us", t.state_to_command);
+  js.field("states_received", k.states_received)
+      .field("states_accepted", k.states_accepted)
+      .field("states_invalid", k.states_invalid)
+      .field("states_undecodable", k.states_undecodable)
+      .field("states_replayed", k.states_replayed)
+      .field("states_too_old", k.states_too_old)
+      .field("states_from_future", k.states_from_future)
+      .field("states_lost", k.states_lost)
+      .field("state_streams", k.streams)
+      .field("stale_by_arrival", k.stale_by_arrival)
+      .field("stale_by_stamp", k.stale_by_stamp)
+      .field("stale_by_replay", k.stale_by_replay)
+      .field("trust_arrival_time", r.options.policy.trust_arrival_time)
+      .field("commands_sent", k.commands)
+      .field("hover_commands", k.hover_commands)
+      .field("commands_nonfinite", k.commands_nonfinite);
+  js.begin("commands_by_status");
+  for (int s = 0; s < kCommandStatusCount; ++s) {
+    js.field(to_string(static_cast<CommandStatus>(s)), k.by_status[static_cast<std::size_t>(s)]);
+  }
+  js.end()
+      .field("path_requests", k.path_requests)
+      .field("path_answers", k.path_answers)
+      .field("paths_refused", r.paths_refused)
+      .field("path_refusal", static_cast<int64_t>(r.path_refusal))
+      .field("loop_heap_allocations", r.loop_allocations);
+  return js.str();
+}
+
+}  // namespace quadpath::apps
