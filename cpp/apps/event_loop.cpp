@@ -55,6 +55,7 @@ const char* stop_name(int signo) noexcept {
   if (signo < 0) return "poll error";
   if (signo >= SIGRTMIN && signo <= SIGRTMAX) {
     static char rt[32];
+    if (signo == SIGRTMIN) return "SIGRTMIN";
     std::snprintf(rt, sizeof(rt), "SIGRTMIN+%d", signo - SIGRTMIN);
     return rt;
   }

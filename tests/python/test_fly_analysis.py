@@ -34,7 +34,7 @@ def write_flight(path, n_states=200, cut_after_s=2.0, hold_s=1.0, tamper=None):
             i = min(int((c.utime - T0_US) // 10_000), last.seq)
             c.state_seq, c.state_utime = i, T0_US + i * 10_000
             if (c.utime - c.state_utime) * 1e-6 > TIMEOUT:
-                c.status = 3
+                c.status = msgs.velocity_command_t.STATUS_STALE_STATE
             else:
                 c.status, c.velocity_body, c.desired_speed = 0, [1.0, 0.0, 0.0, 0.0], 1.0
                 c.reference, c.progress = [i * 0.01, 0.0, 1.0, 0.0], i * 0.01

@@ -10,6 +10,11 @@ import pytest
 
 from lcm_fixtures import lcm_scenario, private_netns  # noqa: F401 (fixtures)
 from quadpath.apps import find_executable
+from quadpath.msgs import velocity_command_t as _C
+
+# velocity_command_t.status codes, the STATUS_* constants of lcm_types/velocity_command_t.lcm
+TRACKING, END_REACHED, INVALID = _C.STATUS_TRACKING, _C.STATUS_END_REACHED, _C.STATUS_INVALID_STATE
+STALE, NO_STATE, STOPPING = _C.STATUS_STALE_STATE, _C.STATUS_NO_STATE, _C.STATUS_STOPPING
 
 RATE = 50.0
 TIMEOUT = 0.2  # --state-timeout used below [s]
@@ -31,14 +36,14 @@ def answering(res, i, max_age=None):
     """Commands computed from a state sent in phase i (by the state_seq the node stamped on them), optionally
     only those computed while that state was younger than max_age [s]; never the final stopping hover."""
     ph = res["phases"][i]
-    return [c for c in res["commands"] if c["status"] != 5 and ph["first_seq"] is not None
+    return [c for c in res["commands"] if c["status"] != STOPPING and ph["first_seq"] is not None
             and ph["first_seq"] <= c["state_seq"] <= ph["last_seq"] and (max_age is None or age(c) < max_age)]
 
 
 def computed_during(res, i, skip=0.0):
     """Commands the node computed (by its own utime) in phase i, later than `skip` s after it began."""
     ph = res["phases"][i]
-    return [c for c in res["commands"] if c["status"] != 5
+    return [c for c in res["commands"] if c["status"] != STOPPING
             and ph["start_us"] + skip * 1e6 <= c["utime"] <= ph["end_us"]]
 
 
@@ -106,16 +111,16 @@ def test_tracks_a_fresh_state_then_hovers_when_it_goes_stale(lcm_scenario):
     # answering the last state once it is well past the timeout must hover (no harness arrival times used).
     tracking = answering(res, 0, max_age=TIMEOUT)
     assert len(tracking) > 30
-    assert all(c["status"] == 0 for c in tracking)
+    assert all(c["status"] == TRACKING for c in tracking)
     assert all(math.hypot(c["v"][0], c["v"][1]) > 0.5 for c in tracking)  # V_d > 0: it moves along the path
     last = res["phases"][0]["last_seq"]
-    stale = [c for c in res["commands"] if c["state_seq"] == last and c["status"] != 5 and age(c) > TIMEOUT + 0.1]
+    stale = [c for c in res["commands"] if c["state_seq"] == last and c["status"] != STOPPING and age(c) > TIMEOUT + 0.1]
     assert len(stale) > 20
-    assert all(c["status"] == 3 and is_hover(c) for c in stale)
+    assert all(c["status"] == STALE and is_hover(c) for c in stale)
     # Once stale, it stays stale until a new state comes (none does), and never before the timeout.
-    cmds = [c for c in res["commands"] if c["status"] != 5]
-    first = next(k for k, c in enumerate(cmds) if c["status"] == 3)
-    assert all(c["status"] == 3 for c in cmds[first:])
+    cmds = [c for c in res["commands"] if c["status"] != STOPPING]
+    first = next(k for k, c in enumerate(cmds) if c["status"] == STALE)
+    assert all(c["status"] == STALE for c in cmds[first:])
     assert cmds[first]["state_seq"] == last and age(cmds[first]) > TIMEOUT
     # The watchdog fires within a period of the timeout (generous margin for a loaded machine).
     assert age(cmds[first]) < TIMEOUT + 0.25
@@ -125,9 +130,9 @@ def test_hover_with_status_4_before_any_state(lcm_scenario):
     res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
                         "phases": [{"kind": "silence", "duration": 0.6}]})
     assert res["rc"] == 0
-    cmds = [c for c in res["commands"] if c["status"] != 5]
+    cmds = [c for c in res["commands"] if c["status"] != STOPPING]
     assert len(cmds) >= 20
-    assert all(c["status"] == 4 and is_hover(c) for c in cmds)
+    assert all(c["status"] == NO_STATE and is_hover(c) for c in cmds)
 
 
 def test_nan_state_gives_hover_and_is_counted(lcm_scenario):
@@ -139,10 +144,10 @@ def test_nan_state_gives_hover_and_is_counted(lcm_scenario):
     # Commands computed well into the NaN phase that still answer the last good state must hover.
     last_good = res["phases"][0]["last_seq"]
     bad = [c for c in computed_during(res, 1, skip=0.15) if c["state_seq"] == last_good]
-    assert len(bad) >= 10 and all(c["status"] == 2 and is_hover(c) for c in bad)
-    assert all(c["status"] == 2 and is_hover(c) for c in res["commands"] if c["status"] == 2)
+    assert len(bad) >= 10 and all(c["status"] == INVALID and is_hover(c) for c in bad)
+    assert all(c["status"] == INVALID and is_hover(c) for c in res["commands"] if c["status"] == INVALID)
     after = answering(res, 2, max_age=TIMEOUT)
-    assert len(after) >= 10 and all(c["status"] == 0 for c in after)
+    assert len(after) >= 10 and all(c["status"] == TRACKING for c in after)
     assert all(math.isfinite(v) for c in res["commands"] for v in c["v"])
     assert res["stats"]["states_invalid"] == res["sent"]["nan"]
     assert res["stats"]["states_received"] == res["sent"]["states"] + res["sent"]["nan"]
@@ -156,9 +161,9 @@ def test_garbage_bytes_on_the_state_channel_give_hover_and_are_counted(lcm_scena
     assert res["rc"] == 0, res["stderr"]
     last_good = res["phases"][0]["last_seq"]
     bad = [c for c in computed_during(res, 1, skip=0.15) if c["state_seq"] == last_good]
-    assert len(bad) >= 10 and all(c["status"] == 2 and is_hover(c) for c in bad)
+    assert len(bad) >= 10 and all(c["status"] == INVALID and is_hover(c) for c in bad)
     after = answering(res, 2, max_age=TIMEOUT)
-    assert len(after) >= 10 and all(c["status"] == 0 for c in after)
+    assert len(after) >= 10 and all(c["status"] == TRACKING for c in after)
     assert res["stats"]["states_undecodable"] == res["sent"]["garbage"]
     assert res["stats"]["loop_heap_allocations"] == 0
 
@@ -169,7 +174,7 @@ def test_signal_publishes_hover_prints_stats_and_exits_0(lcm_scenario, sig):
                         "phases": [{"kind": "states", "duration": 0.8, "pose": ON_PATH}]})
     assert res["rc"] == 0
     last = res["commands"][-1]
-    assert last["status"] == 5 and is_hover(last)
+    assert last["status"] == STOPPING and is_hover(last)
     out = res["stdout"]
     assert f"stopped ({sig})" in out
     for needle in ("Hz (target 50.000 Hz;", "jitter", "p50", "p99", "max", "overruns", "received", "dropped",
@@ -215,7 +220,7 @@ def test_path_from_a_csv_file(lcm_scenario, tmp_path):
     res = lcm_scenario({"args": ["--path", str(f), "--rate", str(RATE), "--status-rate", "5"], "signal": "SIGINT",
                         "phases": [{"kind": "states", "duration": 0.6, "pose": (3.0, 0.5, 2.0, 0.0)}]})
     cmds = answering(res, 0, max_age=TIMEOUT)
-    assert cmds and all(c["status"] == 0 for c in cmds)
+    assert cmds and all(c["status"] == TRACKING for c in cmds)
     assert cmds[-1]["ref"][0] == pytest.approx(3.0, abs=0.06)
     assert cmds[-1]["ref"][1] == pytest.approx(0.0, abs=1e-9)
     assert cmds[-1]["err"][1] == pytest.approx(-0.5, abs=1e-9)
@@ -230,7 +235,7 @@ def test_path_from_a_path_message(lcm_scenario):
                         "phases": [{"kind": "path", "points": pts, "duration": 1.0, "rate": 50,
                                     "then_states": (0.4, 5.0, 1.5, 1.5707963)}]})
     assert res["rc"] == 0, res["stderr"]
-    cmds = [c for c in res["commands"] if c["status"] == 0]
+    cmds = [c for c in res["commands"] if c["status"] == TRACKING]
     assert cmds, res["stderr"]
     assert cmds[-1]["ref"][0] == pytest.approx(0.0, abs=1e-9)
     assert cmds[-1]["ref"][1] == pytest.approx(5.0, abs=0.06)
@@ -254,7 +259,7 @@ def test_config_file_and_flags_on_top(lcm_scenario, tmp_path):
                         "phases": [{"kind": "states", "duration": 1.0, "pose": ON_PATH}]})
     assert res["rc"] == 0
     assert "QUADPATH_COMMAND" not in res["channels_seen"]
-    cmds = [c for c in res["commands"] if c["status"] == 0]
+    cmds = [c for c in res["commands"] if c["status"] == TRACKING]
     assert 20 <= len(cmds) <= 28  # 25 Hz (the flag beats the file's 20) for about 1 s
     assert all(c["vd"] == pytest.approx(1.0) for c in cmds)  # constant V_d = vmax from the file
 
@@ -287,7 +292,7 @@ def test_realtime_request_runs_and_warns_clearly_when_refused(lcm_scenario):
     assert res["rc"] == 0
     warnings = [ln for ln in res["stderr"].splitlines() if "warning" in ln]
     assert all(("SCHED_FIFO" in w) or ("mlockall" in w) for w in warnings)
-    assert len([c for c in res["commands"] if c["status"] == 0]) > 15
+    assert len([c for c in res["commands"] if c["status"] == TRACKING]) > 15
 
 
 def test_trigger_on_state_answers_every_state_and_still_watches(lcm_scenario):
@@ -296,11 +301,11 @@ def test_trigger_on_state_answers_every_state_and_still_watches(lcm_scenario):
                         "phases": [{"kind": "states", "duration": 1.0, "rate": 80, "pose": ON_PATH},
                                    {"kind": "silence", "duration": 0.8}]})
     assert res["rc"] == 0
-    answered = [c["state_seq"] for c in res["commands"] if c["status"] == 0]
+    answered = [c["state_seq"] for c in res["commands"] if c["status"] == TRACKING]
     assert answered == list(range(res["sent"]["states"]))  # one command per state, in order, none skipped
     last = res["phases"][0]["last_seq"]
-    stale = [c for c in res["commands"] if c["state_seq"] == last and c["status"] != 5 and age(c) > TIMEOUT + 0.1]
-    assert len(stale) > 10 and all(c["status"] == 3 and is_hover(c) for c in stale)
+    stale = [c for c in res["commands"] if c["state_seq"] == last and c["status"] != STOPPING and age(c) > TIMEOUT + 0.1]
+    assert len(stale) > 10 and all(c["status"] == STALE and is_hover(c) for c in stale)
     assert res["stats"]["loop_heap_allocations"] == 0
 
 
@@ -344,8 +349,8 @@ def test_source_longer_than_the_reserved_capacity_is_refused_without_allocating(
     assert st["loop_heap_allocations"] == 0
     last_good = res["phases"][0]["last_seq"]
     bad = [c for c in computed_during(res, 1, skip=0.15) if c["state_seq"] == last_good]
-    assert len(bad) >= 10 and all(c["status"] == 2 and is_hover(c) for c in bad)
-    assert not [c for c in res["commands"] if c["status"] == 0 and
+    assert len(bad) >= 10 and all(c["status"] == INVALID and is_hover(c) for c in bad)
+    assert not [c for c in res["commands"] if c["status"] == TRACKING and
                 res["phases"][0]["last_seq"] < c["state_seq"] < res["phases"][2]["first_seq"]]
 
 
@@ -360,7 +365,7 @@ def test_a_finite_state_that_overflows_the_controller_still_gives_no_nan_command
     assert len(cmds) >= 10
     for c in res["commands"]:
         assert all(math.isfinite(v) for v in [*c["v"], *c["ref"], *c["err"], c["vd"], c["progress"]]), c
-    assert all(c["status"] in (0, 1) or (c["status"] == 2 and is_hover(c)) for c in cmds)
+    assert all(c["status"] in (TRACKING, END_REACHED) or (c["status"] == INVALID and is_hover(c)) for c in cmds)
 
 
 def test_sigterm_while_waiting_for_the_path_is_an_orderly_stop(lcm_scenario):
@@ -399,5 +404,5 @@ def test_reported_rate_is_measured_and_hover_count_excludes_the_stop(lcm_scenari
     # rate_hz from the wake-up times (cycles - 1 over first-to-last wake), deadline_rate_hz from deadlines
     assert "deadline_rate_hz" in st and abs(st["rate_hz"] - RATE) / RATE < 0.05
     assert st["rate_hz"] != st["deadline_rate_hz"]  # a measured figure is never exactly the nominal one
-    hovers = [c for c in res["commands"] if c["status"] != 5]
+    hovers = [c for c in res["commands"] if c["status"] != STOPPING]
     assert st["hover_commands"] == len(hovers) == st["commands_sent"] - 1

@@ -109,3 +109,52 @@ def test_bad_flags_exit_2_naming_the_problem(args, names):
     r = subprocess.run([find_executable("quadpath-sim-vehicle"), *args], capture_output=True, text=True, timeout=10)
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and names in r.stderr
+
+
+HOSTILE = r'''
+import json, random, subprocess, sys, time, lcm
+from quadpath.apps import find_executable
+from quadpath.msgs import vehicle_state_t, velocity_command_t
+lc = lcm.LCM()
+states = []
+lc.subscribe("QUADPATH_STATE", lambda c, d: states.append(vehicle_state_t.decode(d).seq))
+sim = subprocess.Popen([find_executable("quadpath-sim-vehicle"), "--duration", "2.5", "--stats-json", sys.argv[1],
+                        "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+deadline = time.monotonic() + 15.0
+while not states and time.monotonic() < deadline:
+    lc.handle_timeout(20)
+rng = random.Random(3)
+good = velocity_command_t().encode()
+sent = 0
+end = time.monotonic() + 1.5
+while time.monotonic() < end:  # about 1 kHz of commands that must all be rejected
+    kind = sent % 4
+    if kind == 0:
+        data = bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 200)))
+    elif kind == 1:
+        data = good[:rng.randint(0, len(good) - 1)]
+    elif kind == 2:
+        data = good + bytes(rng.randint(1, 100))
+    else:
+        data = vehicle_state_t().encode()  # another type on the command channel
+    lc.publish("QUADPATH_COMMAND", data)
+    sent += 1
+    lc.handle_timeout(1)
+out, err = sim.communicate(timeout=15)
+print(json.dumps({"rc": sim.returncode, "err": err, "sent": sent, "states": len(states)}))
+'''
+
+
+def test_hostile_commands_are_rejected_counted_and_the_vehicle_keeps_its_rate(private_netns, tmp_path):  # noqa: F811
+    from quadpath.netns import netns_command
+
+    stats = tmp_path / "stats.json"
+    r = subprocess.run(netns_command([sys.executable, "-c", HOSTILE, str(stats)]), capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    assert res["rc"] == 0, res["err"]
+    st = json.loads(stats.read_text())
+    assert st["commands_rejected"] == st["commands_received"] == res["sent"] > 300
+    assert st["ticks"] == 250  # 2.5 s at 100 Hz, every tick run through the flood
+    assert st["hold_ticks"] == st["ticks"]  # no command accepted: it held a hover throughout

@@ -43,6 +43,7 @@ TEST(StopSignals, NamesAreTheUsualOnes) {
   EXPECT_STREQ(quadpath::apps::stop_name(SIGHUP), "SIGHUP");
   EXPECT_STREQ(quadpath::apps::stop_name(SIGTERM), "SIGTERM");
   EXPECT_STREQ(quadpath::apps::stop_name(SIGUSR1), "SIGUSR1");
+  EXPECT_STREQ(quadpath::apps::stop_name(SIGRTMIN), "SIGRTMIN");
   EXPECT_STREQ(quadpath::apps::stop_name(SIGRTMIN + 2), "SIGRTMIN+2");
   EXPECT_STREQ(quadpath::apps::stop_name(0), "duration");
 }
