@@ -50,6 +50,24 @@ int StopSignals::take() noexcept {
   return static_cast<int>(info.ssi_signo);
 }
 
+std::optional<StopSignals> block_stop_signals(const char* program) noexcept {
+  std::optional<StopSignals> signals;
+  try {
+    signals.emplace();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: error: %s\n", program, e.what());
+  }
+  return signals;
+}
+
+lcm_t* open_lcm(const std::string& url, const char* program) noexcept {
+  lcm_t* lcm = lcm_create(url.empty() ? nullptr : url.c_str());
+  if (lcm == nullptr) std::fprintf(stderr, "%s: error: cannot open LCM at '%s'\n", program, url_text(url));
+  return lcm;
+}
+
+const char* url_text(const std::string& url) noexcept { return url.empty() ? "(liblcm default)" : url.c_str(); }
+
 const char* stop_name(int signo) noexcept {
   if (signo == 0) return "duration";
   if (signo < 0) return "poll error";

@@ -6,6 +6,8 @@
 #include <signal.h>
 
 #include <cstdint>
+#include <optional>
+#include <string>
 
 #include <lcm/lcm.h>
 
@@ -22,8 +24,10 @@ class StopSignals {
   /// liblcm's included, inherit the mask), ignores SIGPIPE and opens the signalfd. Throws std::runtime_error.
   StopSignals();
   ~StopSignals();
+  StopSignals(StopSignals&& other) noexcept : fd_(other.fd_) { other.fd_ = -1; }
   StopSignals(const StopSignals&) = delete;
   StopSignals& operator=(const StopSignals&) = delete;
+  StopSignals& operator=(StopSignals&&) = delete;
 
   [[nodiscard]] int fd() const noexcept { return fd_; }
   /// The signal waiting on the signalfd, 0 when none (never blocks).
@@ -34,6 +38,16 @@ class StopSignals {
  private:
   int fd_{-1};
 };
+
+/// StopSignals for `program`'s main(), first thing: on failure prints "<program>: error: ..." and returns none.
+[[nodiscard]] std::optional<StopSignals> block_stop_signals(const char* program) noexcept;
+
+/// The LCM instance at `url` ("" for liblcm's default); on failure prints "<program>: error: cannot open LCM
+/// at ..." and returns nullptr.
+[[nodiscard]] lcm_t* open_lcm(const std::string& url, const char* program) noexcept;
+
+/// `url` as the apps print it: "(liblcm default)" when empty.
+[[nodiscard]] const char* url_text(const std::string& url) noexcept;
 
 /// "SIGHUP" for SIGHUP, "SIGRTMIN+3", ...; "duration" for 0 (the loop ended by itself), "poll error" for -1.
 [[nodiscard]] const char* stop_name(int signo) noexcept;

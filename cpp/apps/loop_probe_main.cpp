@@ -138,13 +138,8 @@ const char* kHelp =
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::optional<StopSignals> signals;
-  try {
-    signals.emplace();
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "quadpath-loop-probe: error: %s\n", e.what());
-    return 3;
-  }
+  std::optional<StopSignals> signals = block_stop_signals("quadpath-loop-probe");
+  if (!signals) return 3;
   ProbeOptions o;
   try {
     OptionParser p;
@@ -167,11 +162,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string url = resolve_lcm_url(o.lcm_url);
-  lcm_t* lcm = lcm_create(url.empty() ? nullptr : url.c_str());
-  if (lcm == nullptr) {
-    std::fprintf(stderr, "quadpath-loop-probe: error: cannot open LCM at '%s'\n", url.c_str());
-    return 3;
-  }
+  lcm_t* lcm = open_lcm(url, "quadpath-loop-probe");
+  if (lcm == nullptr) return 3;
   if (o.realtime) {  // before the first subscription: liblcm's receive thread inherits the policy
     for (const auto& w : try_realtime(70)) std::fprintf(stderr, "quadpath-loop-probe: warning: %s\n", w.c_str());
   }

@@ -344,12 +344,8 @@ int fail(const char* what, int code) {
 int main(int argc, char** argv) {
   // The stop signals are blocked first thing (every thread, liblcm's included, inherits the mask) and read
   // from a signalfd: while the path loads or is awaited, and in the loop, a signal is an orderly stop.
-  std::optional<StopSignals> signals;
-  try {
-    signals.emplace();
-  } catch (const std::exception& e) {
-    return fail(e.what(), 3);
-  }
+  std::optional<StopSignals> signals = block_stop_signals("quadpath-node");
+  if (!signals) return 3;
   NodeOptions options;
   try {
     const ParseResult r = parse_node_options(argc, argv, options);
@@ -392,11 +388,8 @@ int main(int argc, char** argv) {
   }
 
   const std::string url = resolve_lcm_url(options.lcm_url);
-  lcm_t* lcm = lcm_create(url.empty() ? nullptr : url.c_str());
-  if (lcm == nullptr) {
-    std::fprintf(stderr, "quadpath-node: error: cannot open LCM at '%s'\n", url.empty() ? "(liblcm default)" : url.c_str());
-    return 3;
-  }
+  lcm_t* lcm = open_lcm(url, "quadpath-node");
+  if (lcm == nullptr) return 3;
   int code = 0;
   try {
     PathIntake intake;
@@ -420,7 +413,7 @@ int main(int argc, char** argv) {
     if (!options.quiet) {
       std::fprintf(stderr, "quadpath-node: path %s, %.1f Hz, state '%s' -> command '%s', LCM %s\n", options.path_spec.c_str(),
                    options.rate_hz, options.state_channel.c_str(), options.command_channel.c_str(),
-                   url.empty() ? "(liblcm default)" : url.c_str());
+                   url_text(url));
     }
     code = node.run();
   } catch (const std::exception& e) {

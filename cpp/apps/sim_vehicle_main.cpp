@@ -131,8 +131,9 @@ class SimVehicleLoop final : public LoopHandler {
   }
 
   bool on_tick(const Tick& t) noexcept override {
-    // A late tick integrates every missed period, so simulated time keeps pace with the wall clock.
-    for (int64_t k = 0; k < t.expirations; ++k) tick();
+    // A late tick integrates every missed period, so simulated time keeps pace with the wall clock (never
+    // past --duration: a late last wake-up does not add ticks beyond it).
+    for (int64_t k = 0; k < t.expirations && (max_ticks_ < 0 || ticks_ < max_ticks_); ++k) tick();
     overruns_ += t.expirations - 1;
     publish_state();
     if (ticks_ % battery_every_ == 0) publish_battery();
@@ -258,13 +259,8 @@ class SimVehicleLoop final : public LoopHandler {
 int main(int argc, char** argv) {
   // The stop signals blocked first thing (liblcm's thread inherits the mask); the loop reads them from a
   // signalfd, so a signal during start-up is an orderly stop too, never a kill by the default action.
-  std::optional<StopSignals> signals;
-  try {
-    signals.emplace();
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "quadpath-sim-vehicle: error: %s\n", e.what());
-    return 3;
-  }
+  std::optional<StopSignals> signals = block_stop_signals("quadpath-sim-vehicle");
+  if (!signals) return 3;
   SimOptions o;
   SimulatedVehicleConfig config;
   try {
@@ -289,18 +285,15 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string url = resolve_lcm_url(o.lcm_url);
-  lcm_t* lcm = lcm_create(url.empty() ? nullptr : url.c_str());
-  if (lcm == nullptr) {
-    std::fprintf(stderr, "quadpath-sim-vehicle: error: cannot open LCM at '%s'\n", url.empty() ? "(liblcm default)" : url.c_str());
-    return 3;
-  }
+  lcm_t* lcm = open_lcm(url, "quadpath-sim-vehicle");
+  if (lcm == nullptr) return 3;
   int code = 0;
   try {
     SimVehicleLoop loop(o, config, lcm, *signals);
     if (!o.quiet) {
       std::fprintf(stderr, "quadpath-sim-vehicle: %s + %s at (%.2f, %.2f, %.2f) m, state %.0f Hz, physics %.0f Hz, LCM %s\n",
                    o.vehicle.c_str(), o.battery.c_str(), o.start(0), o.start(1), o.start(2), o.rate_hz, o.physics_rate_hz,
-                   url.empty() ? "(liblcm default)" : url.c_str());
+                   url_text(url));
     }
     code = loop.run();
   } catch (const std::exception& e) {
