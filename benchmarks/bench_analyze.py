@@ -150,7 +150,7 @@ def write_ros2(f, out: Path):
 
 def write_lcm(f, out: Path):
     import lcm
-    from quadpath.analysis.writers import _lcm_classes
+    from quadpath.io.writers import _lcm_classes
 
     classes, _ = _lcm_classes()
     VS, BS = classes["vehicle_state_t"], classes["battery_state_t"]

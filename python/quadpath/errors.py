@@ -7,3 +7,44 @@ class QuadpathError(Exception):
 
 class PathFileError(QuadpathError, ValueError):
     """A path file that cannot be read or does not describe a valid path."""
+
+
+# ---- logs (quadpath.io, quadpath.analysis) ----
+class LogError(QuadpathError):
+    """A log that cannot be read or analyzed."""
+
+
+class UnknownFormatError(LogError, ValueError):
+    """A file whose content is none of the supported log formats."""
+
+
+class UnreadableLogError(LogError, OSError):
+    """A file of a known format that cannot be opened at all (missing, empty, special file, corrupt header)."""
+
+
+class LimitExceeded(LogError):
+    """An input over one of the documented reading limits (:class:`quadpath.io.Limits`).
+
+    ``limit`` names the limit (the key of ``--limit NAME=VALUE``), ``value`` is what the input asked for.
+    Readers catch it, skip that part of the file with a warning naming the limit, and read on."""
+
+    def __init__(self, limit: str, value: int, allowed: int, what: str = ""):
+        self.limit, self.value, self.allowed = limit, int(value), int(allowed)
+        super().__init__(f"{what + ': ' if what else ''}{self.value} over the limit {limit}={self.allowed} "
+                         f"(raise it with --limit {limit}=N)")
+
+
+class DecodeError(LogError):
+    """A channel whose messages cannot be decoded (unknown type, bad schema)."""
+
+
+class SchemaError(DecodeError, ValueError):
+    """A message schema (e.g. an ``.lcm`` definition) that does not parse or breaks a limit."""
+
+
+class NoSignalError(LogError):
+    """A log that was read but holds no signal the analyzer can use."""
+
+
+class MappingError(LogError, ValueError):
+    """A bad signal mapping (command line or config file)."""

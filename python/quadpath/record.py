@@ -1,5 +1,8 @@
 """Flight recording: LCM traffic into MCAP (quadpath's LCM-in-MCAP convention) and/or an LCM eventlog.
 
+Built on quadpath.io: its writers (:class:`McapLcmWriter`, :class:`LcmLogWriter`) and its bounded
+readers (:func:`iter_log`).
+
 The LCM-in-MCAP convention (``../shared/reference/log-formats.md``): message encoding ``lcm``, schema
 encoding ``lcm``, schema name = the LCM type's full name (``quadpath_msgs.vehicle_state_t``), schema data
 = the ``.lcm`` source text; each message's data is the LCM-encoded bytes, so the 8-byte fingerprint at
@@ -20,21 +23,14 @@ import argparse
 import dataclasses
 import os
 import signal
-import struct
 import sys
 import time
 from typing import Iterator, Optional
 
-from .errors import QuadpathError
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-LCM_LOG_SYNC = b"\xed\xa1\xda\x01"
-MESSAGE_ENCODING = "lcm"
-SCHEMA_ENCODING = "lcm"
-
-
-class RecordError(QuadpathError, ValueError):
-    """A recording that cannot be written or read."""
+from .errors import LogError
+from .io import detect_format as _detect_format
+from .io import open_log
+from .io.writers import MESSAGE_ENCODING, LcmLogWriter, McapLcmWriter, RecordError  # noqa: F401 (re-exported)
 
 
 @dataclasses.dataclass
@@ -51,122 +47,31 @@ class RecordedMessage:
         return msgs.decode(self.data)
 
 
-def _utime_ns(data: bytes) -> Optional[int]:
-    # Every quadpath type starts with `int64_t utime` right after the fingerprint.
-    if len(data) >= 16:
-        (utime,) = struct.unpack(">q", data[8:16])
-        if utime > 0:
-            return utime * 1000
-    return None
-
-
-class McapLcmWriter:
-    """Writes LCM messages into an MCAP file per the LCM-in-MCAP convention. Refuses an existing file
-    unless ``overwrite``. Use as a context manager, or call :meth:`close`."""
-
-    def __init__(self, path: str | os.PathLike, overwrite: bool = False, library: str = "quadpath-record"):
-        from mcap.writer import Writer
-
-        from . import msgs
-
-        self.path = os.fspath(path)
-        try:  # exclusive create: no window between a check and the create
-            self._file = open(self.path, "wb" if overwrite else "xb")
-        except FileExistsError:
-            raise RecordError(f"{self.path!r} exists: refusing to overwrite it (use --force)") from None
-        self._writer = Writer(self._file)
-        self._writer.start(profile="", library=library)
-        self._known = msgs.by_fingerprint()
-        self._schemas: dict[bytes, int] = {}
-        self._channels: dict[tuple[str, bytes], int] = {}
-        self._seq: dict[int, int] = {}
-        self.counts: dict[str, int] = {}
-        self._msgs = msgs
-
-    def _channel_id(self, channel: str, fingerprint: bytes) -> int:
-        key = (channel, fingerprint)
-        cid = self._channels.get(key)
-        if cid is not None:
-            return cid
-        cls = self._known.get(fingerprint)
-        if cls is not None:
-            sid = self._schemas.get(fingerprint)
-            if sid is None:
-                sid = self._writer.register_schema(name=self._msgs.full_name(cls), encoding=SCHEMA_ENCODING,
-                                                   data=self._msgs.type_source(cls).encode())
-                self._schemas[fingerprint] = sid
-            metadata = {}
-        else:
-            sid = 0
-            metadata = {"lcm_fingerprint": fingerprint.hex()}
-        cid = self._writer.register_channel(topic=channel, message_encoding=MESSAGE_ENCODING, schema_id=sid,
-                                            metadata=metadata)
-        self._channels[key] = cid
-        return cid
-
-    def write(self, channel: str, data: bytes, log_time_ns: int) -> None:
-        """Adds one LCM message received on `channel` at `log_time_ns` [ns since the epoch]."""
-        data = bytes(data)
-        fingerprint = data[:8]
-        cid = self._channel_id(channel, fingerprint)
-        seq = self._seq.get(cid, 0)
-        self._seq[cid] = seq + 1
-        self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=data,
-                                 publish_time=self._publish_time(fingerprint, data, log_time_ns), sequence=seq)
-        self.counts[channel] = self.counts.get(channel, 0) + 1
-
-    def _publish_time(self, fingerprint: bytes, data: bytes, log_time_ns: int) -> int:
-        # Only quadpath's own types are known to start with `int64_t utime`; any other type's first bytes
-        # mean something else, so its publish time is the receive time.
-        if fingerprint in self._known:
-            return _utime_ns(data) or log_time_ns
-        return log_time_ns
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._writer.finish()
-            self._file.close()
-            self._file = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
 def detect_format(path: str | os.PathLike) -> str:
-    """"mcap" or "lcm" from the file's first bytes (not its name); RecordError otherwise."""
-    with open(path, "rb") as f:
-        head = f.read(8)
-    if head.startswith(MCAP_MAGIC):
-        return "mcap"
-    if head.startswith(LCM_LOG_SYNC):
-        return "lcm"
-    raise RecordError(f"{os.fspath(path)!r} is neither MCAP nor an LCM eventlog (first bytes {head.hex()})")
+    """"mcap" or "lcm" from the file's content (not its name), by quadpath.io's one detector; RecordError
+    for anything else."""
+    try:
+        fmt = _detect_format(path)
+    except LogError as e:
+        raise RecordError(f"{os.fspath(path)!r} is neither MCAP nor an LCM eventlog ({e})") from None
+    if fmt not in ("mcap", "lcm"):
+        raise RecordError(f"{os.fspath(path)!r} is neither MCAP nor an LCM eventlog (it is {fmt})")
+    return fmt
 
 
-def iter_log(path: str | os.PathLike) -> Iterator[RecordedMessage]:
-    """Streams the messages of an MCAP (LCM-in-MCAP) file or an LCM eventlog, in file order."""
-    fmt = detect_format(path)
-    if fmt == "lcm":
-        import lcm
-
-        log = lcm.EventLog(os.fspath(path), "r")
-        try:
-            for ev in log:
-                yield RecordedMessage(ev.channel, int(ev.timestamp) * 1000, bytes(ev.data))
-        finally:
-            log.close()
-        return
-    from mcap.reader import make_reader
-
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        for _schema, channel, message in reader.iter_messages(log_time_order=False):
-            if channel.message_encoding != MESSAGE_ENCODING:
-                continue
-            yield RecordedMessage(channel.topic, int(message.log_time), bytes(message.data))
+def iter_log(path: str | os.PathLike, topics=None, warnings: Optional[list] = None) -> Iterator[RecordedMessage]:
+    """Streams the LCM messages of an MCAP (LCM-in-MCAP) file or an LCM eventlog, in file order, through
+    quadpath.io's bounded readers; ``topics`` routes (channel names or a predicate); damage found on the
+    way is appended to ``warnings`` when given."""
+    detect_format(path)
+    log = open_log(path)
+    try:
+        for ch, t, data in log.iter_messages(topics=topics):
+            if ch.encoding == MESSAGE_ENCODING:
+                yield RecordedMessage(ch.topic, int(t), bytes(data))
+    finally:
+        if warnings is not None:
+            warnings.extend(log.warnings)
 
 
 def convert_lcm_log(src: str | os.PathLike, dst: str | os.PathLike, overwrite: bool = False) -> dict:
@@ -190,43 +95,25 @@ class _Stop:
 def _open_outputs(output: Optional[str], lcm_log: Optional[str], overwrite: bool):
     """Creates both outputs (exclusively unless `overwrite`); on any failure removes what it created and
     raises an error naming the path, so no partial output is ever left behind."""
-    import lcm
-
-    created: list[str] = []
-    mcap_writer = event_log = None
-    current = None
+    mcap_writer = None
     try:
         if output is not None:
-            current = output
             mcap_writer = McapLcmWriter(output, overwrite=overwrite)
-            created.append(output)
-        if lcm_log is not None:
-            current = lcm_log
-            if not overwrite:
-                try:
-                    open(lcm_log, "xb").close()  # exclusive create; the EventLog then writes into our file
-                except FileExistsError:
-                    raise RecordError(f"{lcm_log!r} exists: refusing to overwrite it (use --force)") from None
-                created.append(lcm_log)
-            try:
-                event_log = lcm.EventLog(lcm_log, "w", overwrite=True)
-            except Exception as exc:  # the lcm wheel raises IOError/ValueError with no path in it
-                raise OSError(f"cannot create LCM log {lcm_log!r}: {exc}") from None
-            if lcm_log not in created:
-                created.append(lcm_log)
+        event_log = LcmLogWriter(lcm_log, overwrite=overwrite) if lcm_log is not None else None
     except BaseException as exc:
         if mcap_writer is not None:
             try:
                 mcap_writer.close()
             except Exception:
                 pass
-        for p in created:
             try:
-                os.remove(p)
+                os.remove(output)
             except OSError:
                 pass
-        if isinstance(exc, OSError) and not isinstance(exc, RecordError) and current and current not in str(exc):
-            raise OSError(f"cannot create {current!r}: {exc}") from None
+        if isinstance(exc, OSError) and not isinstance(exc, RecordError):
+            where = output if mcap_writer is None and output is not None else lcm_log
+            if where and where not in str(exc):
+                raise OSError(f"cannot create {where!r}: {exc}") from None
         raise
     return mcap_writer, event_log
 
@@ -251,7 +138,7 @@ def record(output: Optional[str], lcm_log: Optional[str], channels: str = ".*", 
         if mcap_writer is not None:
             mcap_writer.write(channel, data, now)
         if event_log is not None:
-            event_log.write_event(now // 1000, channel, data)
+            event_log.write(channel, data, now)
         counts[channel] = counts.get(channel, 0) + 1
 
     lc.subscribe(channels, on_message)

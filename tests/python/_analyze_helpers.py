@@ -27,7 +27,7 @@ def kinematic_flight(shape: str = "ellipse", speed: float = 1.5, dt: float = 0.0
     """A flight of the core's controller under perfect velocity tracking (quadpath.simulate_kinematic),
     with a synthetic constant-current battery record (3S: voltage sagging linearly)."""
     import quadpath
-    from quadpath.analysis.writers import record_from_kinematic
+    from quadpath.io.writers import record_from_kinematic
 
     path = quadpath.paths.from_spec(shape)
     c = quadpath.PathFollowingController(
@@ -65,7 +65,7 @@ def sim_flight(shape: str = "ellipse", speed: float = 1.5, duration: float = 40.
     import types
 
     import quadpath
-    from quadpath.analysis.writers import record_from_simulation
+    from quadpath.io.writers import record_from_simulation
 
     if not hasattr(quadpath, "simulate"):
         pytest.skip("quadpath.simulate (the sim, issue 3) is not in this build")

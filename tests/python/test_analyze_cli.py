@@ -6,7 +6,7 @@ import json
 import pytest
 from _analyze_helpers import kinematic_flight, record_metrics
 from quadpath.analysis.cli import main
-from quadpath.analysis.writers import write_log
+from quadpath.io.writers import write_log
 
 
 @pytest.fixture(scope="module")

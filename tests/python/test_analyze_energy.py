@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 from _analyze_helpers import sim_flight
 from quadpath.analysis import AnalyzeOptions, EnergyOptions, analyze_file
-from quadpath.analysis.writers import write_log
+from quadpath.io.writers import write_log
 
 
 def _analyze(tmp_path, rec, name, fmt="lcm", **energy):

@@ -4,7 +4,7 @@ import pytest
 from _analyze_helpers import NAVDATA_MSG, kinematic_flight
 from quadpath.analysis import extract, open_log
 from quadpath.analysis.fastdecode import parse_lcm_struct
-from quadpath.analysis.writers import WRITE_FORMATS, write_log
+from quadpath.io.writers import WRITE_FORMATS, write_log
 
 kTolYaw = 1e-12  # numpy's and math's atan2 differ in the last bit
 

@@ -10,7 +10,7 @@ import pytest
 from _analyze_helpers import SAMPLES, kinematic_flight
 from quadpath.analysis import AnalyzeOptions, analyze_file
 from quadpath.analysis.cli import main
-from quadpath.analysis.writers import write_log
+from quadpath.io.writers import write_log
 
 CASES = int(os.environ.get("QUADPATH_FAULT_CASES", "40"))
 ALLOWED = {0, 3, 4, 5}  # never 1 (internal error) or an exception

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from _analyze_helpers import NAVDATA_MSG, kinematic_flight, needs_navdata, record_metrics
 from quadpath.analysis import AnalyzeOptions, analyze_file
-from quadpath.analysis.writers import write_log
+from quadpath.io.writers import write_log
 
 #: Positions are float64 in every format: TD / RMSE / time agree to rounding.
 kTolPosition = 1e-6  # [m]
@@ -56,7 +56,7 @@ def test_lcm_logs_carry_desired_speed_and_the_reference_path(tmp_path, fmt):
 
 def test_a_speed_profile_is_reported_as_profile(tmp_path):
     import quadpath
-    from quadpath.analysis.writers import record_from_kinematic
+    from quadpath.io.writers import record_from_kinematic
 
     path = quadpath.paths.hyperellipse()
     c = quadpath.PathFollowingController(path, quadpath.ControllerConfig(
@@ -169,7 +169,7 @@ def test_simulated_flight_metrics_match_the_simulators_own(tmp_path, fmt):
 def test_recordings_of_quadpath_record_are_analysed(tmp_path):
     """quadpath-record's LCM-in-MCAP files (the node helper's recorder, if in this build)."""
     record = pytest.importorskip("quadpath.record", reason="quadpath.record (node helper) not in this build")
-    from quadpath.analysis.writers import _lcm_classes, _lcm_events
+    from quadpath.io.writers import _lcm_classes, _lcm_events
 
     path, rec = kinematic_flight("ellipse", 1.5)
     truth = record_metrics(path, rec)

@@ -4,6 +4,7 @@ from .analyze import AnalyzeOptions, analyze_file  # noqa: F401
 from .energy import EnergyOptions, consumed_energy  # noqa: F401
 from .errors import (  # noqa: F401
     DecodeError,
+    LimitExceeded,
     LogError,
     MappingError,
     NoSignalError,
@@ -13,6 +14,6 @@ from .errors import (  # noqa: F401
 from .extract import extract  # noqa: F401
 from .flight import Flight, FlightOptions, assemble  # noqa: F401
 from .metrics import flight_metrics  # noqa: F401
-from .readers import FORMATS, detect_format, open_log  # noqa: F401
+from ..io import FORMATS, Limits, detect_format, open_log  # noqa: F401
 from .reconstruction import dead_reckon  # noqa: F401
 from .signals import MappingSpec, load_mapping_file, parse_mapping  # noqa: F401

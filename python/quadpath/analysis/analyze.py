@@ -19,11 +19,11 @@ from .errors import (
     UnknownFormatError,
     UnreadableLogError,
 )
+from ..io import DEFAULT_LIMITS, LcmTypeRegistry, Limits, open_log, open_regular
+from ..io.lcmtypes import looks_like_lcm_source
 from .extract import extract
 from .flight import FlightOptions, assemble
-from .lcmtypes import LcmTypeRegistry, looks_like_lcm_source
 from .metrics import flight_metrics
-from .readers import open_log
 from .signals import MappingSpec
 
 EXIT_OK = 0
@@ -45,6 +45,7 @@ class AnalyzeOptions:
     progress: object = None  #: callable(bytes_read, size) or None
     fast: bool = True
     debug: bool = False
+    limits: Limits = DEFAULT_LIMITS  #: what reading one file may cost (--limit NAME=VALUE)
 
 
 def load_reference_path(spec: str):
@@ -70,11 +71,11 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
     log = None
     try:
         try:
-            log = open_log(path)
+            log = open_log(path, opt.limits)
         except UnknownFormatError as e:
             msg = str(e)
             try:
-                with open(path, "rb") as f:
+                with open_regular(path) as f:
                     head = f.read(4096)
                 if looks_like_lcm_source(head):
                     msg = (f"{path}: this is an LCM type definition (.lcm source), not a log: "
@@ -82,7 +83,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
             except OSError:
                 pass
             raise UnknownFormatError(msg) from None
-        registry = LcmTypeRegistry()
+        registry = LcmTypeRegistry(opt.limits)
         registry.add_quadpath_types()
         if opt.lcm_types:
             registry.add_paths(opt.lcm_types)

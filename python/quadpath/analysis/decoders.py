@@ -1,69 +1,60 @@
 """Per-channel decoders: raw message bytes -> an object with attributes (or a dict for JSON).
 
-A decoder is built once per channel; building it may fail (unknown type, bad schema), and then only
-that channel is skipped with a note. Encodings: ROS 2 CDR (mcap_ros2, falling back to a rosbags
-typestore for schemas mcap_ros2 rejects, e.g. camelCase fields), ROS 1 (rosbags), JSON, protobuf
-(mcap_protobuf when installed), LCM (by the 8-byte fingerprint, types from lcm-gen).
+A decoder is built once per channel; building it may fail (unknown type, bad schema, a limit), and then
+only that channel is skipped with a note. Every schema is data (:mod:`quadpath.io.rosmsg`,
+:mod:`quadpath.io.lcmtypes`): nothing from a file is compiled, imported or executed. Encodings: ROS 2 CDR
+and ROS 1 (definitions from the log, else the standard types), JSON, protobuf (mcap_protobuf when
+installed: descriptors are data too), LCM (by the 8-byte fingerprint).
 """
 from __future__ import annotations
 
-import contextlib
-import io
+import functools
 import json
-import re
 from typing import Callable
 
-from .errors import DecodeError
-from .lcmtypes import LcmTypeRegistry
+from ..io.lcmtypes import LcmTypeRegistry
+from ..io.limits import DEFAULT_LIMITS, Limits
+from ..io.rosmsg import RosTypes, normalize_ros_type, split_msgdef  # noqa: F401 (split_msgdef: API)
+from .errors import DecodeError, LimitExceeded, SchemaError
 
 Decoder = Callable[[bytes], object]
 
-_SPLIT = re.compile(r"^=+\s*$", re.MULTILINE)
+#: ROS 2 releases tried, in order, for CDR messages without an embedded definition (a type may differ
+#: between releases, log-formats.md).
+ROS2_STORES = ("ROS2_HUMBLE", "ROS2_FOXY", "ROS2_GALACTIC", "ROS2_IRON", "ROS2_JAZZY")
 
 
-def split_msgdef(text: str, type_name: str) -> dict[str, str]:
-    """A concatenated ROS message definition (main type, then ``===`` / ``MSG: pkg/Type`` blocks)."""
-    parts = _SPLIT.split(text)
-    out = {normalize_ros_type(type_name, msg=True): parts[0]}
-    for part in parts[1:]:
-        part = part.strip("\n")
-        m = re.match(r"\s*MSG:\s*(\S+)\s*\n", part)
-        if m:
-            out[normalize_ros_type(m.group(1), msg=True)] = part[m.end():]
-    return out
+@functools.lru_cache(maxsize=None)
+def builtin_types(store: str, limits: Limits = DEFAULT_LIMITS) -> RosTypes:
+    """rosbags' shipped definitions of one release (cached: they never change)."""
+    return RosTypes.builtin(store, limits)
 
 
-def normalize_ros_type(name: str, msg: bool = False) -> str:
-    """``pkg/msg/Type`` (msg=True) or ``pkg/Type`` (msg=False)."""
-    parts = name.split("/")
-    if len(parts) == 2:
-        pkg, t = parts
-    elif len(parts) == 3:
-        pkg, _, t = parts
-    else:
-        return name
-    return f"{pkg}/msg/{t}" if msg else f"{pkg}/{t}"
-
-
-def _rosbags_typestore_from_msgdef(text: str, type_name: str, ros1: bool):
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
-    types = {}
-    for name, body in split_msgdef(text, type_name).items():
-        types.update(get_types_from_msg(body, name))
-    ts.register(types)
-    return ts
-
-
-def make_decoder(log, channel, lcm_registry: LcmTypeRegistry | None = None) -> Decoder:
-    """The decoder for one channel of ``log``; raises DecodeError naming the channel and reason."""
+def ros_types_for(channel, limits: Limits = DEFAULT_LIMITS) -> RosTypes | None:
+    """The definitions that decode a ROS channel: its own schema when it has one, else the standard types
+    (None for a channel that is not ROS)."""
     enc = (channel.encoding or "").lower()
     senc = (channel.schema_encoding or "").lower()
+    if enc not in ("cdr", "ros1"):
+        return None
+    if senc in ("ros2msg", "ros1msg") and channel.schema_data:
+        return RosTypes.from_msgdef(bytes(channel.schema_data).decode("utf-8", "replace"), channel.type_name,
+                                    ros1=enc == "ros1", limits=limits)
+    if senc in ("", "rosbags"):
+        return builtin_types("ROS1_NOETIC" if enc == "ros1" else ROS2_STORES[0], limits)
+    raise DecodeError(f"{enc} with schema encoding {senc!r} is not supported")
+
+
+def make_decoder(log, channel, lcm_registry: LcmTypeRegistry | None = None,
+                 limits: Limits | None = None) -> Decoder:
+    """The decoder for one channel of ``log``; raises DecodeError naming the channel and reason."""
+    limits = limits or getattr(log, "limits", None) or DEFAULT_LIMITS
+    enc = (channel.encoding or "").lower()
     where = f"channel {channel.topic!r} ({channel.type_name or 'no type'}, encoding {enc or 'none'})"
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # mcap_ros2 prints parse errors
-            return _make_decoder(log, channel, lcm_registry, enc, senc)
+        return _make_decoder(channel, lcm_registry, enc, limits)
+    except LimitExceeded as e:
+        raise DecodeError(f"{where}: schema over a limit: {e}") from e
     except DecodeError as e:
         raise DecodeError(f"{where}: {_first_line(e)}") from e
     except Exception as e:
@@ -75,104 +66,96 @@ def _first_line(e: Exception) -> str:
     return lines[0] if lines else type(e).__name__
 
 
-def _make_decoder(log, channel, lcm_registry, enc, senc) -> Decoder:
-    if senc == "rosbags":  # a bag read by rosbags: its typestore knows the types
-        return _rosbags_reader_decoder(log, channel)
-    if enc == "cdr":
-        return _cdr_decoder(channel)
-    if enc == "ros1":
-        text = channel.schema_data.decode("utf-8", "replace")
-        ts = _rosbags_typestore_from_msgdef(text, channel.type_name, ros1=True)
-        t = normalize_ros_type(channel.type_name, msg=True)
-        return lambda data: ts.deserialize_ros1(data, t)
+def _make_decoder(channel, lcm_registry, enc: str, limits: Limits) -> Decoder:
+    if enc in ("cdr", "ros1"):
+        return _ros_decoder(channel, enc, limits)
     if enc == "json":
         return json.loads
     if enc == "protobuf":
         try:
+            from mcap.records import Schema
             from mcap_protobuf.decoder import DecoderFactory
         except ImportError as e:
             raise DecodeError("protobuf channels need the mcap-protobuf-support package") from e
-        return _factory_decoder(DecoderFactory(), channel)
+        schema = Schema(id=1, name=channel.type_name, encoding=channel.schema_encoding, data=channel.schema_data)
+        fn = DecoderFactory().decoder_for(channel.encoding, schema)
+        if fn is None:
+            raise DecodeError(f"no decoder for schema encoding {channel.schema_encoding!r}")
+        return fn
     if enc == "lcm":
-        return _lcm_decoder(channel, lcm_registry)
+        return _lcm_decoder(channel, lcm_registry or _default_registry(limits))
     raise DecodeError("unsupported message encoding")
 
 
-def _factory_decoder(factory, channel) -> Decoder:
-    from mcap.records import Schema
-
-    schema = Schema(id=1, name=channel.type_name, encoding=channel.schema_encoding, data=channel.schema_data)
-    fn = factory.decoder_for(channel.encoding, schema)
-    if fn is None:
-        raise DecodeError(f"no decoder for schema encoding {channel.schema_encoding!r}")
-    return fn
-
-
-def _cdr_decoder(channel) -> Decoder:
-    if channel.schema_encoding != "ros2msg":
-        raise DecodeError(f"CDR with schema encoding {channel.schema_encoding!r} is not supported")
-    text = channel.schema_data.decode("utf-8", "replace")
+def _ros_decoder(channel, enc: str, limits: Limits) -> Decoder:
+    t = normalize_ros_type(channel.type_name, msg=True)
     try:
-        from mcap_ros2.decoder import DecoderFactory
-
-        return _factory_decoder(DecoderFactory(), channel)
-    except Exception as first:  # e.g. camelCase field names, which mcap_ros2 rejects
+        types = ros_types_for(channel, limits)
+    except SchemaError as e:
+        raise DecodeError(str(e)) from None
+    cdr = enc == "cdr"
+    own = bool(channel.schema_data) and (channel.schema_encoding or "").lower() in ("ros2msg", "ros1msg")
+    if own:
         try:
-            ts = _rosbags_typestore_from_msgdef(text, channel.type_name, ros1=False)
-        except Exception as e:
-            raise DecodeError(f"schema not parsable by mcap_ros2 ({first}) nor rosbags ({e})") from e
-        t = normalize_ros_type(channel.type_name, msg=True)
-        return lambda data: ts.deserialize_cdr(data, t)
-
-
-def _rosbags_reader_decoder(log, channel) -> Decoder:
-    reader = (channel.source or log).reader
-    t = channel.type_name
-    if channel.encoding == "ros1":
-        return lambda data: reader.deserialize(data, t)
-    from rosbags.typesys import Stores, get_typestore
-
-    state = {"fallback": None}
+            types.check(t)
+        except SchemaError as e:
+            raise DecodeError(str(e)) from None
+    if not cdr:
+        return lambda data: types.decode(data, t, False)
+    # CDR: the log's own definition, then the standard types of each ROS 2 release (a type may differ between
+    # releases, and some logs embed wrong definitions); the first that decodes a message is kept
+    candidates = ([types] if own else []) + [lambda s=s: builtin_types(s, limits) for s in ROS2_STORES]
+    state = {"types": None}
 
     def decode(data):
-        if state["fallback"] is not None:
-            return state["fallback"].deserialize_cdr(data, t)
-        try:
-            return reader.deserialize(data, t)
-        except Exception:
-            # A .db3 without definitions: the type may differ between ROS 2 releases (log-formats.md).
-            for store in (Stores.ROS2_FOXY, Stores.ROS2_GALACTIC, Stores.ROS2_IRON, Stores.ROS2_JAZZY):
-                ts = get_typestore(store)
-                try:
-                    msg = ts.deserialize_cdr(data, t)
-                except Exception:
-                    continue
-                state["fallback"] = ts
-                return msg
-            raise
+        if state["types"] is not None:
+            return state["types"].decode(data, t, True)
+        first = None
+        for c in candidates:
+            ts = c if isinstance(c, RosTypes) else c()
+            if t not in ts.fielddefs:
+                continue
+            try:
+                msg = ts.decode(data, t, True)
+            except LimitExceeded:
+                raise
+            except Exception as e:
+                first = first or e
+                continue
+            state["types"] = ts
+            return msg
+        raise first or DecodeError(f"type {t} is not a standard ROS 2 type and the log has no definition")
     return decode
 
 
-def _lcm_decoder(channel, registry: LcmTypeRegistry | None) -> Decoder:
-    registry = registry if registry is not None else LcmTypeRegistry()
+def _default_registry(limits: Limits) -> LcmTypeRegistry:
+    reg = LcmTypeRegistry(limits)
+    reg.add_quadpath_types()
+    return reg
+
+
+def _lcm_decoder(channel, registry: LcmTypeRegistry) -> Decoder:
     if channel.schema_encoding == "lcm" and channel.schema_data:  # LCM-in-MCAP: schema = .lcm source
-        registry.add_sources([channel.schema_data.decode("utf-8", "replace")], label=channel.type_name)
+        try:
+            registry.add_source(bytes(channel.schema_data).decode("utf-8", "replace"), label=channel.type_name)
+        except (SchemaError, LimitExceeded) as e:
+            raise DecodeError(f"its LCM schema is refused: {e}") from None
     cache: dict[bytes, object] = {}
 
     def decode(data):
         fp = bytes(data[:8])
-        cls = cache.get(fp)
-        if cls is None:
-            cls = registry.lookup(fp)
-            if cls is None:
+        t = cache.get(fp)
+        if t is None:
+            t = registry.lookup(fp)
+            if t is None:
                 raise DecodeError(f"unknown LCM fingerprint {fp.hex()}: pass its .lcm file with --lcm-types")
-            cache[fp] = cls
-        return cls.decode(data)
+            cache[fp] = t
+        return t.decode(data)
 
     if channel.schema_encoding == "lcm-fingerprint":  # eventlog: one fingerprint per channel key
-        cls = registry.lookup(channel.schema_data)
-        if cls is None:
+        t = registry.lookup(channel.schema_data)
+        if t is None:
             raise DecodeError(f"unknown LCM type (fingerprint {bytes(channel.schema_data).hex()}): "
                               "pass its .lcm definition with --lcm-types DIR")
-        channel.type_name = f"{cls.__module__.rpartition('.')[0]}.{cls.__name__}".lstrip(".")
+        channel.type_name = t.name
     return decode

@@ -1,6 +1,7 @@
 """One streaming pass over a log: decode only the channels that map to signals, collect arrays.
 
-Channels with no mapping are counted (for the summary) but never decoded. A channel whose decoder
+The routing is the reader's own (``iter_messages(topics=...)``): a channel is set up once, when the reader
+first sees it; channels with no mapping are counted (for the summary) but never yielded nor decoded. A channel whose decoder
 cannot be built, or whose messages fail to decode, is skipped with a note; the rest goes on.
 """
 from __future__ import annotations
@@ -8,10 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ..io import Channel, LcmTypeRegistry, LogReader
 from .decoders import make_decoder
 from .errors import DecodeError
-from .lcmtypes import LcmTypeRegistry
-from .readers import Channel, LogFile
 from .signals import (
     PATH_TYPES,
     MappingSpec,
@@ -22,13 +22,12 @@ from .signals import (
     path_from_message,
 )
 
-_UNSET = object()
 _MAX_DECODE_FAILURES = 20  # consecutive failures before a channel is given up
 
 
 @dataclass
 class Extraction:
-    log: LogFile
+    log: LogReader
     groups: list[SignalGroup] = field(default_factory=list)
     path: ReferencePathMsg | None = None
     notes: list[str] = field(default_factory=list)
@@ -49,14 +48,14 @@ class _ChannelState:
         self.fast = None
 
 
-def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
+def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
             lcm_registry: LcmTypeRegistry | None = None,
             progress: Callable[[int, int], None] | None = None,
             fast: bool = True) -> Extraction:
     """Reads ``log`` once and returns the mapped signals. ``progress(bytes_read, size)`` is called now and then."""
     mapping = mapping or []
     if lcm_registry is None:
-        lcm_registry = LcmTypeRegistry()
+        lcm_registry = LcmTypeRegistry(log.limits)
         lcm_registry.add_quadpath_types()
     by_topic: dict[str, list[MappingSpec]] = {}
     for spec in mapping:
@@ -64,20 +63,16 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
     out = Extraction(log=log)
     log.progress = progress
     states: dict[object, _ChannelState | None] = {}
-    n = 0
-    for ch, t, data in log.messages():
-        n += 1
-        st = states.get(ch.key, _UNSET)
-        if st is _UNSET:
-            st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
-            if st is not None and st.fast is not None:
-                st.fast.add(t, data)
-                # from now on the reader appends this channel's messages to the batch itself
-                log.sinks[ch.key] = [st.fast.t, st.fast.data, st.fast, st.fast.batch]
-                continue
-        if st is None:
+
+    def route(ch: Channel) -> bool:  # once per channel: decode it only if it maps to a signal or a path
+        st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
+        return st is not None
+
+    for ch, t, data in log.iter_messages(topics=route):
+        st = states[ch.key]
+        if st is None:  # given up after too many decode failures
             continue
-        if st.fast is not None:  # a reader that does not use the sinks (e.g. the ROS 1 record scan)
+        if st.fast is not None:
             st.fast.add(t, data)
             continue
         try:
@@ -114,10 +109,9 @@ def extract(log: LogFile, mapping: list[MappingSpec] | None = None,
         if st.group is not None and st.group.errors:
             out.notes.append(f"channel {topic!r}: {st.group.errors} messages lacked a mapped field "
                              f"({st.group.first_error})")
-    log.sinks.clear()  # the collectors hold the groups: let the groups go when the caller drops them
     if progress is not None:
         progress(log.size, log.size)
-    out.message_count = max(n, log.message_total)
+    out.message_count = log.message_total
     out.notes = list(dict.fromkeys(out.notes))
     return out
 

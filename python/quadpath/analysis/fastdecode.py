@@ -11,133 +11,43 @@ the tests check both paths give the same numbers.
 """
 from __future__ import annotations
 
-import re
 import struct
 
 import numpy as np
 
+from ..errors import LimitExceeded, SchemaError
+from ..io.lcmtypes import parse as lcm_parse
+from ..io.limits import DEFAULT_LIMITS
+from ..io.rosmsg import PRIMITIVES as _PRIM
+from ..io.rosmsg import Layout, Unsupported, _walk
 from .signals import FLYING_NAVDATA_STATES, SignalGroup, known_specs
 
 BATCH = 16384
 #: Bytes of raw messages buffered per channel before a batch is decoded (bounds the memory of big messages).
 BATCH_BYTES = 1 << 21
 
-_PRIM = {  # name -> (size, numpy kind)
-    "bool": (1, "u1"), "byte": (1, "u1"), "char": (1, "u1"), "int8": (1, "i1"), "uint8": (1, "u1"),
-    "int16": (2, "i2"), "uint16": (2, "u2"), "int32": (4, "i4"), "uint32": (4, "u4"),
-    "int64": (8, "i8"), "uint64": (8, "u8"), "float32": (4, "f4"), "float64": (8, "f8"),
-}
 _LCM_PRIM = {"int8_t": "int8", "int16_t": "int16", "int32_t": "int32", "int64_t": "int64", "float": "float32",
              "double": "float64", "boolean": "int8", "byte": "uint8"}
 
 
-class Unsupported(Exception):
-    pass
-
-
-class Layout:
-    """Offsets of the numeric leaves of one message shape, and the bytes that determine the shape."""
-
-    __slots__ = ("leaves", "sig", "sigval", "size")
-
-    def __init__(self):
-        self.leaves: dict[str, tuple[int, str]] = {}
-        self.sig: list[tuple[int, int]] = []
-        self.sigval: list[bytes] = []
-        self.size = 0
-
-
-# ---- ROS (CDR little-endian and ROS 1) over rosbags field definitions ----
-def _ros_walk(data: bytes, typestore, msgtype: str, cdr: bool, want: set[str]) -> Layout:
-    lay = Layout()
-    base = 4 if cdr else 0
-    if cdr:
-        if len(data) < 4 or data[1] != 1:
-            raise Unsupported("not little-endian CDR")
-    endian = "<"
-    pos = base
-
-    def align(n):
-        nonlocal pos
-        if cdr and n > 1:
-            pos += (-(pos - base)) % n
-
-    def prim(name, path):
-        nonlocal pos
-        size, kind = _PRIM[name]
-        align(size)
-        if path in want:
-            lay.leaves[path] = (pos, endian + kind)
-        pos += size
-
-    def u32(path_for_sig=True):
-        nonlocal pos
-        align(4)
-        if pos + 4 > len(data):
-            raise Unsupported("message shorter than its layout")
-        (n,) = struct.unpack_from("<I", data, pos)
-        lay.sig.append((pos, 4))
-        pos += 4
-        return n
-
-    def node(nt, detail, path):
-        nonlocal pos
-        kind = int(nt)
-        if kind == 1:  # BASE
-            name = detail[0]
-            if name == "string":
-                n = u32()
-                pos += n
-            elif name in _PRIM:
-                prim(name, path)
-            else:
-                raise Unsupported(f"base type {name}")
-        elif kind == 2:  # NAME: nested message
-            msg(detail, path)
-        elif kind in (3, 4):  # ARRAY / SEQUENCE
-            (snt, sdetail), length = detail
-            n = length if kind == 3 else u32()
-            if n > len(data):
-                raise Unsupported("sequence longer than the message")
-            if int(snt) == 1 and sdetail[0] in _PRIM and not any(k.startswith(path + "[") for k in want):
-                size, _ = _PRIM[sdetail[0]]
-                align(size)
-                pos += size * n
-            else:
-                for i in range(n):
-                    node(snt, sdetail, f"{path}[{i}]")
-        else:
-            raise Unsupported(f"node type {nt}")
-
-    def msg(t, prefix):
-        for name, (nt, detail) in typestore.fielddefs[t][1]:
-            node(nt, detail, f"{prefix}.{name}" if prefix else name)
-
-    msg(msgtype, "")
-    if pos > len(data):
-        raise Unsupported("message shorter than its layout")
-    lay.size = len(data)
-    return lay
+# ---- ROS (CDR little-endian and ROS 1): the walk over the definitions lives with them ----
+def _ros_walk(data: bytes, types, msgtype: str, cdr: bool, want: set[str]) -> Layout:
+    """Layout of one ROS message (``types``: anything with ``fielddefs``, e.g. :class:`RosTypes`)."""
+    return _walk(data, types, msgtype, cdr, want)
 
 
 # ---- LCM (big-endian, 8-byte fingerprint) over the .lcm source ----
 def parse_lcm_struct(source: str, struct_name: str):
-    """[(type, name, [dims])] of one struct in .lcm source; dims are ints or field names."""
-    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", source, flags=re.DOTALL)
-    m = re.search(r"\bstruct\s+" + re.escape(struct_name) + r"\s*\{(.*?)\}", text, flags=re.DOTALL)
-    if not m:
-        raise Unsupported(f"struct {struct_name} not in source")
-    fields = []
-    for stmt in m.group(1).split(";"):
-        stmt = stmt.strip()
-        if not stmt or stmt.startswith("const "):
-            continue
-        mm = re.fullmatch(r"([\w.]+)\s+(\w+)\s*((?:\[\s*\w+\s*\])*)", stmt)
-        if not mm:
-            raise Unsupported(f"cannot parse {stmt!r}")
-        dims = [int(d) if d.isdigit() else d for d in re.findall(r"\[\s*(\w+)\s*\]", mm.group(3))]
-        fields.append((mm.group(1), mm.group(2), dims))
-    return fields
+    """[(type, name, [dims])] of one struct in .lcm source (dims are ints or member names), from the one
+    LCM grammar parser (:mod:`quadpath.io.lcmtypes`)."""
+    try:
+        structs = lcm_parse(source)
+    except (SchemaError, LimitExceeded) as e:
+        raise Unsupported(str(e)) from None
+    for st in structs:
+        if st.name == struct_name:
+            return [(m.type, m.name, list(m.dims)) for m in st.members]
+    raise Unsupported(f"struct {struct_name} not in source")
 
 
 def _lcm_walk(data: bytes, fields, want: set[str]) -> Layout:
@@ -304,14 +214,13 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
     enc = (channel.encoding or "").lower()
     try:
         if enc in ("cdr", "ros1"):
-            ts = _typestore_for(channel, log)
-            if ts is None:
-                return None
-            from .decoders import normalize_ros_type
+            from .decoders import normalize_ros_type, ros_types_for
 
+            ts = ros_types_for(channel, getattr(log, "limits", None) or DEFAULT_LIMITS)
             t = normalize_ros_type(channel.type_name, msg=True)
-            if t not in ts.fielddefs:
+            if ts is None or t not in ts.fielddefs:
                 return None
+            ts.check(t)
             cdr = enc == "cdr"
             return FastCollector(group, specs, lambda data, want: _ros_walk(data, ts, t, cdr, want))
         if enc == "lcm":
@@ -328,16 +237,4 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
         return None
     except Exception:
         return None
-    return None
-
-
-def _typestore_for(channel, log):
-    if channel.schema_encoding == "rosbags":
-        reader = getattr(channel.source or log, "reader", None)
-        return getattr(reader, "typestore", None)
-    if channel.schema_encoding in ("ros2msg", "ros1msg") and channel.schema_data:
-        from .decoders import _rosbags_typestore_from_msgdef
-
-        return _rosbags_typestore_from_msgdef(channel.schema_data.decode("utf-8", "replace"),
-                                              channel.type_name, ros1=channel.encoding == "ros1")
     return None

@@ -1,7 +1,16 @@
-"""Write a flight record through the real writers (mcap, mcap_ros2, rosbags ROS 1 / ROS 2, lcm.EventLog).
+"""The writers: LCM traffic into MCAP (quadpath's LCM-in-MCAP convention) and into LCM eventlogs, and a
+flight record into any format through the real writers (mcap, mcap_ros2, rosbags ROS 1 / ROS 2, lcm).
 
-Used by the round-trip tests and the benchmark, and handy to export a simulated flight for other tools.
-Formats (:data:`WRITE_FORMATS`):
+- :class:`McapLcmWriter`: LCM messages into MCAP per the LCM-in-MCAP convention (log-formats.md): message
+  encoding ``lcm``, schema encoding ``lcm``, schema name = the LCM type's full name, schema data = the
+  ``.lcm`` source text. A type quadpath does not know is kept on a channel without schema (schema id 0)
+  whose metadata holds the fingerprint. ``quadpath-record`` writes with it.
+- :class:`LcmLogWriter`: an LCM eventlog (the format of ``lcm-logger``) through ``lcm.EventLog``.
+Both create their file exclusively: an existing file (or a symlink, even a dangling one) is never
+overwritten unless ``overwrite`` is given.
+
+:func:`write_log` exports a :class:`FlightRecord` (used by the round-trip tests and the benchmark, and
+handy to give a simulated flight to other tools). Formats (:data:`WRITE_FORMATS`):
 
 - ``mcap-ros2``: nav_msgs/Odometry ``/odom`` + sensor_msgs/BatteryState ``/battery`` (+ std_msgs/Float64
   ``/desired_speed``), CDR via ``mcap_ros2.writer``.
@@ -18,10 +27,148 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ..errors import QuadpathError
+from .files import create_exclusive
+
+MESSAGE_ENCODING = "lcm"
+SCHEMA_ENCODING = "lcm"
+
+
+class RecordError(QuadpathError, ValueError):
+    """A recording that cannot be written or read."""
+
+
+def _utime_ns(data: bytes) -> int | None:
+    # Every quadpath type starts with `int64_t utime` right after the fingerprint.
+    if len(data) >= 16:
+        (utime,) = struct.unpack(">q", data[8:16])
+        if utime > 0:
+            return utime * 1000
+    return None
+
+
+def _create(path: str, overwrite: bool):
+    try:
+        return open(path, "wb") if overwrite else create_exclusive(path)
+    except FileExistsError:
+        raise RecordError(f"{path!r} exists: refusing to overwrite it (use --force)") from None
+
+
+class McapLcmWriter:
+    """Writes LCM messages into an MCAP file per the LCM-in-MCAP convention. Refuses an existing file
+    unless ``overwrite``. Use as a context manager, or call :meth:`close`."""
+
+    def __init__(self, path: str | os.PathLike, overwrite: bool = False, library: str = "quadpath-record",
+                 chunk_size: int | None = None):
+        from mcap.writer import Writer
+
+        from .. import msgs
+
+        self.path = os.fspath(path)
+        self._file = _create(self.path, overwrite)
+        self._writer = Writer(self._file, **({"chunk_size": chunk_size} if chunk_size else {}))
+        self._writer.start(profile="", library=library)
+        self._known = msgs.by_fingerprint()
+        self._schemas: dict[bytes, int] = {}
+        self._channels: dict[tuple[str, bytes], int] = {}
+        self._seq: dict[int, int] = {}
+        self.counts: dict[str, int] = {}
+        self._msgs = msgs
+
+    def _channel_id(self, channel: str, fingerprint: bytes) -> int:
+        key = (channel, fingerprint)
+        cid = self._channels.get(key)
+        if cid is not None:
+            return cid
+        cls = self._known.get(fingerprint)
+        if cls is not None:
+            sid = self._schemas.get(fingerprint)
+            if sid is None:
+                sid = self._writer.register_schema(name=self._msgs.full_name(cls), encoding=SCHEMA_ENCODING,
+                                                   data=self._msgs.type_source(cls).encode())
+                self._schemas[fingerprint] = sid
+            metadata = {}
+        else:
+            sid = 0
+            metadata = {"lcm_fingerprint": fingerprint.hex()}
+        cid = self._writer.register_channel(topic=channel, message_encoding=MESSAGE_ENCODING, schema_id=sid,
+                                            metadata=metadata)
+        self._channels[key] = cid
+        return cid
+
+    def write(self, channel: str, data: bytes, log_time_ns: int) -> None:
+        """Adds one LCM message received on `channel` at `log_time_ns` [ns since the epoch]."""
+        data = bytes(data)
+        fingerprint = data[:8]
+        cid = self._channel_id(channel, fingerprint)
+        seq = self._seq.get(cid, 0)
+        self._seq[cid] = seq + 1
+        self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=data,
+                                 publish_time=self._publish_time(fingerprint, data, log_time_ns), sequence=seq)
+        self.counts[channel] = self.counts.get(channel, 0) + 1
+
+    def _publish_time(self, fingerprint: bytes, data: bytes, log_time_ns: int) -> int:
+        # Only quadpath's own types are known to start with `int64_t utime`; any other type's first bytes
+        # mean something else, so its publish time is the receive time.
+        if fingerprint in self._known:
+            return _utime_ns(data) or log_time_ns
+        return log_time_ns
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._writer.finish()
+            self._file.close()
+            self._file = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class LcmLogWriter:
+    """Writes an LCM eventlog with ``lcm.EventLog`` (what lcm-logger writes), into a file created
+    exclusively unless ``overwrite``. Use as a context manager, or call :meth:`close`."""
+
+    def __init__(self, path: str | os.PathLike, overwrite: bool = False):
+        import lcm
+
+        self.path = os.fspath(path)
+        created = False
+        if not overwrite:
+            _create(self.path, False).close()  # exclusive create; the EventLog then writes into our file
+            created = True
+        try:
+            self._log = lcm.EventLog(self.path, "w", overwrite=True)
+        except Exception as exc:  # the lcm wheel raises IOError/ValueError with no path in it
+            if created:
+                os.remove(self.path)
+            raise OSError(f"cannot create LCM log {self.path!r}: {exc}") from None
+        self.counts: dict[str, int] = {}
+
+    def write(self, channel: str, data: bytes, log_time_ns: int) -> None:
+        """Adds one event received on `channel` at `log_time_ns` [ns since the epoch] (stored in us)."""
+        self._log.write_event(log_time_ns // 1000, channel, data)
+        self.counts[channel] = self.counts.get(channel, 0) + 1
+
+    def close(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 #: MCAP chunk size of the writers [bytes]: small chunks lose little when a file is truncated.
 MCAP_CHUNK_SIZE = 64 * 1024
@@ -232,20 +379,11 @@ def _to_dict(msg):
 
 # ---- LCM ----
 def _lcm_classes():
-    from .lcmtypes import LcmTypeRegistry, quadpath_lcm_dirs
+    """quadpath's generated LCM classes by name, and their .lcm sources by name."""
+    from .. import msgs
 
-    reg = LcmTypeRegistry()
-    reg.add_quadpath_types()
-    if not len(reg):
-        raise RuntimeError("quadpath's LCM types (lcm_types/*.lcm) not found")
-    by_name = {}
-    for cls in reg._by_fp.values():
-        by_name[cls.__name__] = cls
-    sources = {}
-    for d in quadpath_lcm_dirs():
-        for f in d.glob("*.lcm"):
-            sources[f.stem] = f.read_text()
-    return by_name, sources
+    return ({cls.__name__: cls for cls in msgs.MESSAGE_TYPES},
+            {cls.__name__: msgs.type_source(cls) for cls in msgs.MESSAGE_TYPES})
 
 
 def _at(a, i: int) -> float:
@@ -299,32 +437,17 @@ def _lcm_events(record: FlightRecord, classes):
 
 
 def _write_lcm(record: FlightRecord, path: Path) -> None:
-    import lcm
-
     classes, _ = _lcm_classes()
-    log = lcm.EventLog(str(path), "w", overwrite=False)
-    try:
+    with LcmLogWriter(path) as w:
         for ut, channel, _, data in _lcm_events(record, classes):
-            log.write_event(ut, channel, data)
-    finally:
-        log.close()
+            w.write(channel, data, ut * 1000)
 
 
 def _write_mcap_lcm(record: FlightRecord, path: Path) -> None:
-    from mcap.writer import Writer
-
-    classes, sources = _lcm_classes()
-    with open(path, "wb") as f:
-        w = Writer(f, chunk_size=MCAP_CHUNK_SIZE)
-        w.start(profile="", library="quadpath")
-        chans = {}
-        for ut, channel, tname, data in _lcm_events(record, classes):
-            if channel not in chans:
-                sid = w.register_schema(name=f"quadpath_msgs.{tname}", encoding="lcm",
-                                        data=sources[tname].encode())
-                chans[channel] = w.register_channel(topic=channel, message_encoding="lcm", schema_id=sid)
-            w.add_message(chans[channel], log_time=ut * 1000, data=data, publish_time=ut * 1000)
-        w.finish()
+    classes, _ = _lcm_classes()
+    with McapLcmWriter(path, library="quadpath", chunk_size=MCAP_CHUNK_SIZE) as w:
+        for ut, channel, _, data in _lcm_events(record, classes):
+            w.write(channel, data, ut * 1000)
 
 
 def _write_mcap_json(record: FlightRecord, path: Path) -> None:

@@ -1,0 +1,24 @@
+"""quadpath's one log-I/O layer: readers chosen by content, the writers, the LCM type registry, the limits.
+
+Used by the analyzer (``quadpath.analysis``) and the onboard tools (``quadpath-record``, ``quadpath-fly``).
+
+    from quadpath.io import open_log
+    log = open_log("flight.mcap")                      # MCAP, ROS 1 bag, ROS 2 bag (folder/.db3), LCM eventlog
+    for channel, t_ns, data in log.iter_messages(topics=["/odom"]):
+        ...
+    log.channels, log.warnings                          # every channel counted; damage, without aborting
+
+What an untrusted log can make quadpath spend is bounded by :class:`Limits` (see the README's threat model).
+A new format is one :class:`LogReader` subclass registered with :func:`register_reader` (see
+:mod:`quadpath.io.base`).
+"""
+from .base import Channel, LogReader, detect_format, formats, open_log, reader_class, register_reader  # noqa: F401
+from .files import create_exclusive, create_unique, open_regular, read_limited  # noqa: F401
+from .lcmtypes import LcmMessage, LcmType, LcmTypeRegistry  # noqa: F401
+from .limits import DEFAULT_LIMITS, Limits, parse_size  # noqa: F401
+
+# the readers, in detection order (importing a reader module registers it)
+from . import mcapfile, ros1, ros2, lcmlog  # noqa: F401,E402,I001
+
+#: The formats open_log recognises.
+FORMATS = formats()

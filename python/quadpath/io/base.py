@@ -1,0 +1,257 @@
+"""The one reader entry and the base every format's reader derives from.
+
+:func:`open_log` picks the reader from the file's first bytes (or a folder's structure), never from its
+name, like ``mcap``'s ``make_reader`` and rosbags' ``AnyReader``. A reader yields
+``(channel, log_time_ns, data)`` lazily with :meth:`LogReader.iter_messages`; ``topics=`` routes: only the
+channels it selects are yielded (and, where the format allows, only their chunks are decompressed), every
+channel is still counted. The per-message bookkeeping (counts, first/last time, progress, the ``records``
+limit) is done here once, for every format.
+
+A new format is one class::
+
+    @register_reader
+    class UlogReader(LogReader):
+        format = "ulog"
+        extensions = (".ulg",)
+
+        @classmethod
+        def detect(cls, path, head):           # head: the first bytes (None for a folder)
+            return head is not None and head.startswith(b"ULog\\x01\\x12\\x35")
+
+        def _messages(self):                   # every message in file order
+            ch = self.add_channel(key, Channel(topic=..., type_name=..., encoding="ulog"))
+            yield ch, t_ns, data               # data: bytes (or any object its decoder takes)
+
+and a decoder for its ``encoding`` (``quadpath.analysis.decoders``). Damage is reported with
+:meth:`LogReader.warn` and reading goes on; sizes are checked against ``self.limits``.
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Union
+
+from ..errors import LimitExceeded, UnknownFormatError, UnreadableLogError
+from .files import check_input, open_regular
+from .limits import DEFAULT_LIMITS, Budget, Limits
+
+#: Bytes of the file's start handed to the readers' ``detect``.
+HEAD_BYTES = 64
+
+
+@dataclass(eq=False)
+class Channel:
+    """One stream of messages of one type (an MCAP channel, a bag topic, an LCM channel)."""
+
+    topic: str
+    type_name: str = ""  #: message type as the log names it ("" when unknown, e.g. LCM without types)
+    encoding: str = ""  #: message encoding: cdr, ros1, json, protobuf, lcm, ...
+    schema_encoding: str = ""  #: ros2msg, ros1msg, lcm, lcm-fingerprint, rosbags, ...
+    schema_data: bytes = b""
+    count: int = 0
+    first_ns: int | None = None
+    last_ns: int | None = None
+    key: object = None  #: reader-specific identity
+    source: object = None  #: the reader that read it (decoders may need its typestore)
+    wanted: bool | None = None  #: the routing decision of the current iter_messages (None: not made yet)
+
+    def seen(self, t_ns: int, count: int = 1) -> None:
+        self.count += count
+        if self.first_ns is None or t_ns < self.first_ns:
+            self.first_ns = t_ns
+        if self.last_ns is None or t_ns > self.last_ns:
+            self.last_ns = t_ns
+
+    @property
+    def rate_hz(self) -> float:
+        if self.count < 2 or self.first_ns is None or self.last_ns == self.first_ns:
+            return 0.0
+        return (self.count - 1) / ((self.last_ns - self.first_ns) * 1e-9)
+
+
+Topics = Optional[Union[Iterable[str], Callable[[Channel], bool]]]
+
+
+def _router(topics: Topics) -> Callable[[Channel], bool]:
+    if topics is None:
+        return lambda ch: True
+    if callable(topics):
+        return topics
+    names = frozenset([topics] if isinstance(topics, str) else topics)
+    return lambda ch: ch.topic in names
+
+
+class LogReader:
+    """Base of the readers. ``channels`` fills in as the file is read; ``warnings`` collects damage
+    (truncation, corrupt parts, limits), ``notes`` what is merely worth knowing."""
+
+    format: str = ""
+    #: Extensions files of this format usually have (only to note a misnamed file).
+    extensions: tuple[str, ...] = ()
+
+    def __init__(self, path: str | os.PathLike, limits: Limits | None = None):
+        self.path = Path(path)
+        self.limits = limits or DEFAULT_LIMITS
+        self.budget = Budget(self.limits)
+        self.profile = ""
+        self.channels: dict = {}
+        self.warnings: list[str] = []
+        self.notes: list[str] = []
+        self.size = _size(self.path)
+        self.bytes_read = 0  #: progress: readers advance it as they go
+        self.message_total = 0  #: every message read, yielded or not
+        self.progress: Callable[[int, int], None] | None = None  #: called with (bytes_read, size) now and then
+        self._route: Callable[[Channel], bool] = _router(None)
+
+    # ---- what a format implements ----
+    @classmethod
+    def detect(cls, path: Path, head: bytes | None) -> bool:  # pragma: no cover - abstract
+        """True when the file (its first bytes ``head``) or folder (``head`` None) is of this format."""
+        raise NotImplementedError
+
+    def _messages(self) -> Iterator[tuple[Channel, int, object]]:  # pragma: no cover - abstract
+        """Every message of the file in file order, as (channel, log time [ns], data)."""
+        raise NotImplementedError
+
+    # ---- what readers use ----
+    def add_channel(self, key, channel: Channel) -> Channel:
+        """Registers a channel the reader found (once per key) and makes the routing decision for it."""
+        have = self.channels.get(key)
+        if have is not None:
+            return have
+        if len(self.channels) >= self.limits.channels:
+            raise LimitExceeded("channels", len(self.channels) + 1, self.limits.channels, "channels in the file")
+        channel.key = key
+        if channel.source is None:
+            channel.source = self
+        self.channels[key] = channel
+        channel.wanted = bool(self._route(channel))
+        return channel
+
+    def wants(self, channel: Channel) -> bool:
+        """The routing decision for a channel (made once per iter_messages)."""
+        if channel.wanted is None:
+            channel.wanted = bool(self._route(channel))
+        return channel.wanted
+
+    def warn(self, text: str) -> None:
+        if text not in self.warnings:
+            self.warnings.append(text)
+
+    # ---- what users call ----
+    def iter_messages(self, topics: Topics = None) -> Iterator[tuple[Channel, int, object]]:
+        """Yields (channel, log time [ns], data) in file order for the channels ``topics`` selects: None
+        (all), topic names, or a predicate called once per channel. Call it once per reader."""
+        self._route = _router(topics)
+        for ch in list(self.channels.values()):  # channels known before the first message (an index)
+            ch.wanted = bool(self._route(ch))
+        limit = self.limits.records
+        n = 0
+        mark = min(1024, limit + 1)
+        progress = self.progress
+        try:
+            for ch, t, data in self._messages():
+                ch.count += 1
+                if ch.first_ns is None or t < ch.first_ns:
+                    ch.first_ns = t
+                if ch.last_ns is None or t > ch.last_ns:
+                    ch.last_ns = t
+                n += 1
+                if n >= mark:
+                    if n > limit:
+                        ch.count -= 1
+                        n -= 1
+                        self.warn(f"stopped after {limit} messages: limit records={limit} "
+                                  f"(raise it with --limit records=N)")
+                        break
+                    mark = min(n + 1024, limit + 1)
+                    self.message_total = n
+                    if progress is not None:
+                        progress(self.bytes_read, self.size)
+                if ch.wanted:
+                    yield ch, t, data
+        finally:
+            self.message_total = n
+            self.bytes_read = self.size
+
+    def messages(self) -> Iterator[tuple[Channel, int, object]]:
+        """Every message: ``iter_messages()`` without routing."""
+        return self.iter_messages()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({str(self.path)!r}, format={self.format!r})"
+
+
+# ---- the registry of formats ----
+_READERS: list[type[LogReader]] = []
+
+
+def register_reader(cls: type[LogReader]) -> type[LogReader]:
+    """Class decorator: makes ``cls`` one of the formats :func:`open_log` recognises (in registration order)."""
+    if not cls.format or any(r.format == cls.format for r in _READERS):
+        raise ValueError(f"reader {cls.__name__}: format {cls.format!r} empty or taken")
+    _READERS.append(cls)
+    return cls
+
+
+def formats() -> tuple[str, ...]:
+    """The registered formats, in detection order."""
+    return tuple(r.format for r in _READERS)
+
+
+def reader_class(fmt: str) -> type[LogReader]:
+    for r in _READERS:
+        if r.format == fmt:
+            return r
+    raise ValueError(f"unknown log format {fmt!r}; known: {', '.join(formats())}")
+
+
+def _detect(p: Path) -> type[LogReader]:
+    p = check_input(p, "log")
+    if p.is_dir():
+        for r in _READERS:
+            if r.detect(p, None):
+                return r
+        raise UnknownFormatError(f"{p}: a folder that is no log this tool reads (a ROS 2 bag folder holds "
+                                 "metadata.yaml or .db3 / .mcap files)")
+    with open_regular(p, "log") as f:
+        head = f.read(HEAD_BYTES)
+    if not head:
+        raise UnreadableLogError(f"{p}: empty file (0 bytes), nothing to analyze")
+    for r in _READERS:
+        if r.detect(p, head):
+            return r
+    raise UnknownFormatError(
+        f"{p}: not a log this tool reads (first bytes {head[:8]!r}); expected one of: "
+        + ", ".join(r.format for r in _READERS))
+
+
+def detect_format(path: str | os.PathLike) -> str:
+    """The log format of ``path`` from its content: one of :func:`formats`.
+
+    Raises UnreadableLogError (missing, empty, special file) or UnknownFormatError (not a log)."""
+    return _detect(Path(path)).format
+
+
+def open_log(path: str | os.PathLike, limits: Limits | None = None) -> LogReader:
+    """Opens a log with the reader its content calls for; notes an extension that disagrees with it."""
+    p = Path(path)
+    cls = _detect(p)
+    log = cls(p, limits)
+    ext = p.suffix.lower()
+    if not p.is_dir() and ext not in cls.extensions:
+        other = next((r.format for r in _READERS if ext in r.extensions), None)
+        if other is not None:
+            log.notes.append(f"extension {ext} but the content is {cls.format}: read as {cls.format}")
+    return log
+
+
+def _size(path: Path) -> int:
+    try:
+        if path.is_dir():
+            return sum(f.stat().st_size for f in path.iterdir() if f.is_file())
+        return path.stat().st_size
+    except OSError:
+        return 0

@@ -1,0 +1,151 @@
+"""LCM eventlogs (the format of ``lcm-logger``), read by quadpath's own bounded reader.
+
+An event on disk: sync word 0xEDA1DA01, event number (int64), timestamp (int64, us), channel length
+(int32), data length (int32), channel name, data; all big-endian. liblcm's reader trusts the lengths (an
+event whose data length is near 2^31 crashes it); this one checks every length against what is left of the
+file and against ``limits.message_bytes``, and after damage (a bad sync word, a length that does not fit,
+garbage in the middle of the file) it resynchronises on the next sync word that starts a plausible event,
+with a warning saying which bytes were skipped.
+Channels are keyed by (channel name, 8-byte fingerprint): one channel name may carry several types.
+"""
+from __future__ import annotations
+
+import struct
+
+from .base import Channel, LogReader, register_reader
+from .files import open_regular
+from .limits import LimitExceeded
+
+SYNC = 0xEDA1DA01
+SYNC_BYTES = struct.pack(">I", SYNC)
+_HEAD = struct.Struct(">Iqqii")
+HEAD_SIZE = _HEAD.size  # 28
+#: Longest channel name accepted [bytes] (liblcm's own maximum is 63).
+MAX_CHANNEL_NAME = 255
+#: Bytes read per block.
+BLOCK = 4 << 20
+#: Damaged regions reported one by one; further ones are only counted.
+MAX_DAMAGE_WARNINGS = 20
+
+
+@register_reader
+class LcmLogReader(LogReader):
+    """An LCM eventlog; channels keyed by (channel, fingerprint), types found by fingerprint."""
+
+    format = "lcm"
+    extensions = (".lcmlog", ".lcm")
+
+    @classmethod
+    def detect(cls, path, head):
+        return head is not None and head.startswith(SYNC_BYTES)
+
+    def _messages(self):
+        size = self.size
+        lim = self.limits
+        msg_limit = lim.message_bytes
+        unpack = _HEAD.unpack_from
+        last: dict[bytes, tuple[bytes, Channel]] = {}  # channel name -> (fingerprint, Channel) of its last event
+        damage = {"regions": 0, "bytes": 0, "start": None}
+        with open_regular(self.path, "log") as f:
+            buf = f.read(BLOCK)
+            off = 0  # file offset of buf[0]
+            p = 0
+            eof = len(buf) < BLOCK
+            while True:
+                if len(buf) - p < HEAD_SIZE:
+                    if eof:
+                        break
+                    buf, off, p = buf[p:] + f.read(BLOCK), off + p, 0
+                    eof = off + len(buf) >= size
+                    self.bytes_read = off
+                    continue
+                sync, _num, utime, clen, dlen = unpack(buf, p)
+                total = HEAD_SIZE + clen + dlen
+                if sync != SYNC or not 0 < clen <= MAX_CHANNEL_NAME or dlen < 0 or off + p + total > size:
+                    if damage["start"] is None:
+                        damage["start"] = off + p
+                    k = buf.find(SYNC_BYTES, p + 1)
+                    if k < 0:  # not in this block: keep its last 3 bytes, a sync word may straddle
+                        if eof:
+                            p = len(buf)
+                            break
+                        keep = max(p + 1, len(buf) - 3)
+                        buf, off, p = buf[keep:] + f.read(BLOCK), off + keep, 0
+                        eof = off + len(buf) >= size
+                        continue
+                    p = k
+                    continue
+                if (damage["start"] is not None or dlen > msg_limit) and not self._sync_at(f, buf, off, p + total):
+                    if damage["start"] is None:
+                        damage["start"] = off + p
+                    p += 1  # resynchronising: an event must end where the next one (or the file) begins
+                    continue
+                if len(buf) - p < total:  # the event continues in the next block(s)
+                    if dlen > msg_limit:
+                        self._damage_end(damage, off + p)
+                        self.warn(str(LimitExceeded("message_bytes", dlen, msg_limit,
+                                                    f"event at byte {off + p} skipped: its data")))
+                        f.seek(off + p + total)
+                        buf, off, p = f.read(BLOCK), off + p + total, 0
+                        eof = off + len(buf) >= size
+                        continue
+                    buf, off, p = buf[p:] + f.read(max(BLOCK, total - (len(buf) - p))), off + p, 0
+                    eof = off + len(buf) >= size
+                    continue
+                name = buf[p + HEAD_SIZE:p + HEAD_SIZE + clen]
+                if b"\x00" in name:  # not a channel name: a false sync word inside damage
+                    if damage["start"] is None:
+                        damage["start"] = off + p
+                    p += 1
+                    continue
+                self._damage_end(damage, off + p)
+                start = p + HEAD_SIZE + clen
+                p += total
+                if dlen > msg_limit:
+                    self.warn(str(LimitExceeded("message_bytes", dlen, msg_limit,
+                                                f"event at byte {off + p - total} skipped: its data")))
+                    continue
+                hit = last.get(name)
+                if hit is not None and buf.startswith(hit[0], start):
+                    ch = hit[1]
+                else:
+                    fp = bytes(buf[start:start + 8])
+                    key = (name.decode("utf-8", "replace"), fp)
+                    ch = self.channels.get(key)
+                    if ch is None:
+                        ch = self.add_channel(key, Channel(topic=key[0], encoding="lcm",
+                                                           schema_encoding="lcm-fingerprint", schema_data=fp))
+                    last[name] = (fp, ch)
+                yield ch, utime * 1000, buf[start:p] if ch.wanted else None
+            end = off + p
+        if damage["start"] is not None:  # damage up to the end of the file
+            self.warn(f"file truncated or corrupt: {size - damage['start']} bytes from byte {damage['start']} "
+                      f"of {size} hold no complete event")
+        elif end < size:
+            self.warn(f"file truncated or corrupt: {size - end} bytes after the last complete event "
+                      f"(byte {end} of {size}) could not be read")
+        if damage["regions"] > MAX_DAMAGE_WARNINGS:
+            self.warn(f"{damage['regions']} damaged regions in all, {damage['bytes']} bytes skipped")
+
+    def _sync_at(self, f, buf, off: int, q: int) -> bool:
+        """True when a sync word (or the end of the file) is at buffer index ``q``."""
+        if off + q >= self.size:
+            return off + q == self.size
+        if q + 4 <= len(buf):
+            return buf[q:q + 4] == SYNC_BYTES
+        here = f.tell()
+        f.seek(off + q)
+        word = f.read(4)
+        f.seek(here)
+        return word == SYNC_BYTES or (len(word) < 4 and off + q + len(word) == self.size)
+
+    def _damage_end(self, damage: dict, at: int) -> None:
+        start = damage["start"]
+        if start is None:
+            return
+        damage["start"] = None
+        damage["regions"] += 1
+        damage["bytes"] += at - start
+        if damage["regions"] <= MAX_DAMAGE_WARNINGS:
+            self.warn(f"corrupt data at bytes {start}-{at} ({at - start} bytes) skipped: resynchronised on "
+                      "the next event's sync word")

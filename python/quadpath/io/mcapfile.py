@@ -1,0 +1,358 @@
+"""MCAP, read linearly by quadpath's own bounded record parser (the format: mcap.dev/spec).
+
+Why not ``mcap``'s StreamReader: it inflates a chunk to whatever size the chunk declares and gives up at
+the first bad record. Here
+- a chunk over ``limits.chunk_bytes`` (declared, or found while inflating: zstd / lz4 are streamed) is
+  skipped with a warning; every chunk's CRC is checked and a chunk that fails it is skipped;
+- after damage (a record running past the end, a broken chunk header) reading resumes at the next chunk
+  the summary's chunk index knows, or, without a summary, at the next plausible chunk record;
+- channels whose Channel record sat in a lost chunk are taken from the summary (writers repeat them there).
+Messages come in file order; their data is copied only for the channels routed to the caller.
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+
+from ..errors import LimitExceeded, UnreadableLogError
+from .base import Channel, LogReader, register_reader
+from .files import open_regular
+from .limits import decompress
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_CHUNK_INDEX, OP_DATA_END = 0x08, 0x0F
+_COMPRESSIONS = ("", "zstd", "lz4")
+_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+_REC = struct.Struct("<BQ")
+_MSG = struct.Struct("<HIQQ")
+_CHUNK_HEAD = struct.Struct("<QQQI")
+#: Bytes read ahead when looking for the next chunk after damage.
+_SCAN_WINDOW = 1 << 20
+
+
+class _Corrupt(Exception):
+    pass
+
+
+def _string(buf, p: int, end: int) -> tuple[str, int]:
+    if p + 4 > end:
+        raise _Corrupt("string length past the end of its record")
+    (n,) = _U32.unpack_from(buf, p)
+    p += 4
+    if n > end - p:
+        raise _Corrupt(f"string of {n} bytes runs past the end of its record")
+    return bytes(buf[p:p + n]).decode("utf-8", "replace"), p + n
+
+
+def _bytes32(buf, p: int, end: int) -> tuple[bytes, int]:
+    if p + 4 > end:
+        raise _Corrupt("length past the end of its record")
+    (n,) = _U32.unpack_from(buf, p)
+    p += 4
+    if n > end - p:
+        raise _Corrupt(f"field of {n} bytes runs past the end of its record")
+    return bytes(buf[p:p + n]), p + n
+
+
+def _schema(buf, p: int, end: int):
+    if p + 2 > end:
+        raise _Corrupt("schema record too short")
+    (sid,) = _U16.unpack_from(buf, p)
+    name, p = _string(buf, p + 2, end)
+    enc, p = _string(buf, p, end)
+    data, p = _bytes32(buf, p, end)
+    return sid, name, enc, data
+
+
+def _channel(buf, p: int, end: int):
+    if p + 4 > end:
+        raise _Corrupt("channel record too short")
+    cid, sid = struct.unpack_from("<HH", buf, p)
+    topic, p = _string(buf, p + 4, end)
+    enc, p = _string(buf, p, end)
+    if p + 4 > end:
+        raise _Corrupt("channel metadata past the end of its record")
+    (mlen,) = _U32.unpack_from(buf, p)
+    p += 4
+    mend = p + mlen
+    if mend > end:
+        raise _Corrupt("channel metadata runs past the end of its record")
+    meta = {}
+    while p < mend:
+        k, p = _string(buf, p, mend)
+        v, p = _string(buf, p, mend)
+        meta[k] = v
+    return cid, sid, topic, enc, meta
+
+
+@register_reader
+class McapReader(LogReader):
+    """An MCAP file (any profile: ros2, ros1, json, protobuf, quadpath's LCM-in-MCAP)."""
+
+    format = "mcap"
+    extensions = (".mcap",)
+
+    @classmethod
+    def detect(cls, path, head):
+        return head is not None and head.startswith(MAGIC[:5])
+
+    def __init__(self, path, limits=None):
+        super().__init__(path, limits)
+        self._schemas: dict[int, tuple] = {}
+        self._summary_channels: dict[int, tuple] = {}
+        self._chunk_offsets: list[int] = []
+        self._unknown_ids: set[int] = set()
+
+    # ---- records that describe channels ----
+    def _add_schema(self, rec) -> None:
+        self._schemas[rec[0]] = rec
+
+    def _add_channel_record(self, rec) -> Channel:
+        cid, sid, topic, enc, meta = rec
+        s = self._schemas.get(sid)
+        ch = Channel(topic=topic, type_name=s[1] if s else "", encoding=enc,
+                     schema_encoding=s[2] if s else "", schema_data=s[3] if s else b"")
+        fp = meta.get("lcm_fingerprint")
+        if s is None and enc == "lcm" and fp:
+            # quadpath-record's channel of a type it did not know: only the fingerprint
+            try:
+                ch.schema_encoding, ch.schema_data = "lcm-fingerprint", bytes.fromhex(fp)
+            except ValueError:
+                pass
+        return self.add_channel(cid, ch)
+
+    def _channel_for(self, cid: int) -> Channel | None:
+        ch = self.channels.get(cid)
+        if ch is not None:
+            return ch
+        rec = self._summary_channels.get(cid)
+        if rec is not None:  # its Channel record was in a chunk that was lost: the summary repeats it
+            return self._add_channel_record(rec)
+        if cid not in self._unknown_ids:
+            self._unknown_ids.add(cid)
+            self.warn(f"messages on channel id {cid}, which no Channel record defines, skipped")
+        return None
+
+    # ---- the summary (footer -> summary section): chunk offsets, repeated schemas and channels ----
+    def _read_summary(self, f) -> None:
+        size = self.size
+        if size < 8 + 9 + 20 + 8:
+            return
+        f.seek(size - 8 - 29)
+        tail = f.read(29 + 8)
+        if tail[-8:] != MAGIC or tail[0] != OP_FOOTER:
+            return
+        summary_start, _offsets, _crc = struct.unpack_from("<QQI", tail, 9)
+        end = size - 8 - 29
+        if not (8 <= summary_start < end) or end - summary_start > self.limits.message_bytes:
+            return
+        f.seek(summary_start)
+        buf = f.read(end - summary_start)
+        p = 0
+        schemas = {}
+        try:
+            while p + 9 <= len(buf):
+                op, ln = _REC.unpack_from(buf, p)
+                q = p + 9 + ln
+                if q > len(buf):
+                    break
+                if op == OP_SCHEMA:
+                    rec = _schema(buf, p + 9, q)
+                    schemas[rec[0]] = rec
+                elif op == OP_CHANNEL:
+                    rec = _channel(buf, p + 9, q)
+                    self._summary_channels[rec[0]] = rec
+                elif op == OP_CHUNK_INDEX and ln >= 32:
+                    (off,) = _U64.unpack_from(buf, p + 9 + 16)
+                    if 8 <= off < size:
+                        self._chunk_offsets.append(off)
+                p = q
+        except _Corrupt:
+            pass
+        for sid, rec in schemas.items():
+            self._schemas.setdefault(sid, rec)
+        self._chunk_offsets.sort()
+
+    def _next_chunk(self, f, pos: int) -> int | None:
+        """Offset of the next chunk record after ``pos``: from the chunk index, else by scanning."""
+        for off in self._chunk_offsets:
+            if off > pos:
+                return off
+        if self._chunk_offsets:
+            return None
+        size = self.size
+        start = pos + 1
+        while start < size:
+            f.seek(start)
+            win = f.read(_SCAN_WINDOW + 64)
+            if not win:
+                return None
+            k = win.find(b"\x06")
+            while 0 <= k < _SCAN_WINDOW:
+                if self._plausible_chunk(win, k, start + k):
+                    return start + k
+                k = win.find(b"\x06", k + 1)
+            start += _SCAN_WINDOW
+        return None
+
+    def _plausible_chunk(self, win: bytes, k: int, offset: int) -> bool:
+        if k + 9 + 28 + 4 > len(win):
+            return False
+        op, ln = _REC.unpack_from(win, k)
+        if offset + 9 + ln > self.size or ln < 28 + 4 + 8:
+            return False
+        t0, t1, usize, _crc = _CHUNK_HEAD.unpack_from(win, k + 9)
+        (clen,) = _U32.unpack_from(win, k + 9 + 28)
+        if t0 > t1 or clen > 8 or k + 9 + 32 + clen + 8 > len(win):
+            return False
+        comp = win[k + 9 + 32:k + 9 + 32 + clen]
+        if comp.decode("latin-1") not in _COMPRESSIONS:
+            return False
+        (rlen,) = _U64.unpack_from(win, k + 9 + 32 + clen)
+        return rlen == ln - (32 + clen + 8) and (comp or rlen == usize)
+
+    # ---- the data section ----
+    def _messages(self):
+        size = self.size
+        with open_regular(self.path, "log") as f:
+            magic = f.read(8)
+            if magic[:5] != MAGIC[:5]:
+                raise UnreadableLogError(f"{self.path}: not an MCAP file")
+            self._read_summary(f)
+            pos = 8
+            f.seek(pos)
+            while pos < size:
+                self.bytes_read = pos
+                head = f.read(9)
+                if len(head) < 9:
+                    self.warn(f"file truncated: {size - pos} bytes at byte {pos} are no whole record")
+                    break
+                op, ln = _REC.unpack_from(head)
+                end = pos + 9 + ln
+                if end > size or op == 0:
+                    why = (f"a record (opcode 0x{op:02x}) of {ln} bytes runs past the end of the file"
+                           if end > size else "opcode 0x00 is not a record")
+                    nxt = self._next_chunk(f, pos)
+                    if nxt is None:
+                        self.warn(f"file truncated or corrupt at byte {pos} of {size}: {why}; "
+                                  "no later chunk found, the rest is not read")
+                        break
+                    self.warn(f"corrupt record at byte {pos} ({why}): skipped to the next chunk at byte {nxt}")
+                    pos = nxt
+                    f.seek(pos)
+                    continue
+                if op == OP_CHUNK:
+                    yield from self._chunk(f, pos, ln)
+                elif op == OP_MESSAGE:
+                    if ln > self.limits.message_bytes or ln < 22:
+                        if ln >= 22:
+                            self.warn(str(LimitExceeded("message_bytes", ln, self.limits.message_bytes,
+                                                        f"message at byte {pos} skipped")))
+                        f.seek(end)
+                    else:
+                        body = f.read(ln)
+                        cid, _seq, t, _pt = _MSG.unpack_from(body)
+                        ch = self._channel_for(cid)
+                        if ch is not None:
+                            yield ch, t, body[22:] if ch.wanted else None
+                elif op in (OP_SCHEMA, OP_CHANNEL, OP_HEADER):
+                    if ln > self.limits.schema_bytes:
+                        self.warn(str(LimitExceeded("schema_bytes", ln, self.limits.schema_bytes,
+                                                    f"record at byte {pos} skipped")))
+                        f.seek(end)
+                    else:
+                        body = f.read(ln)
+                        try:
+                            self._meta_record(op, body, 0, ln)
+                        except (_Corrupt, LimitExceeded) as e:
+                            self.warn(f"record at byte {pos} skipped: {e}")
+                elif op in (OP_DATA_END, OP_FOOTER):
+                    break
+                else:  # indexes, attachments, metadata, statistics, unknown: not needed here
+                    f.seek(end)
+                pos = end
+                if f.tell() != pos:
+                    f.seek(pos)
+
+    def _meta_record(self, op: int, buf, p: int, end: int) -> None:
+        if op == OP_SCHEMA:
+            self._add_schema(_schema(buf, p, end))
+        elif op == OP_CHANNEL:
+            rec = _channel(buf, p, end)
+            if rec[0] not in self.channels:
+                self._add_channel_record(rec)
+        elif op == OP_HEADER:
+            self.profile, _ = _string(buf, p, end)
+
+    def _chunk(self, f, pos: int, ln: int):
+        lim = self.limits
+        where = f"chunk at byte {pos}"
+        if ln > lim.chunk_bytes + 64:
+            self.warn(str(LimitExceeded("chunk_bytes", ln, lim.chunk_bytes, f"{where} skipped: it holds")))
+            f.seek(pos + 9 + ln)
+            return
+        body = f.read(ln)
+        try:
+            if ln < 32 + 4 + 8:
+                raise _Corrupt("chunk header too short")
+            _t0, _t1, usize, crc = _CHUNK_HEAD.unpack_from(body)
+            comp, p = _string(body, 28, ln)
+            if p + 8 > ln:
+                raise _Corrupt("chunk header too short")
+            (rlen,) = _U64.unpack_from(body, p)
+            p += 8
+            if rlen != ln - p:
+                raise _Corrupt(f"records length {rlen} disagrees with the chunk's {ln - p} bytes")
+            if comp not in _COMPRESSIONS:
+                raise _Corrupt(f"unknown compression {comp!r}")
+            buf = decompress(comp or "none", memoryview(body)[p:], usize, self.budget, where)
+            del body
+            if crc and zlib.crc32(buf) != crc:
+                raise _Corrupt("CRC mismatch (the chunk's data is damaged)")
+        except LimitExceeded as e:
+            self.warn(f"{where} skipped: {e}")
+            if e.limit == "total_bytes":
+                self.warn("the limit total_bytes stops the read here")
+                f.seek(self.size)
+            return
+        except (_Corrupt, UnreadableLogError) as e:
+            self.warn(f"{where} skipped: {e}")
+            return
+        # the records of the chunk; the data of a message is copied only for a routed channel
+        mv = memoryview(buf)
+        n = len(buf)
+        q = 0
+        chans = self.channels
+        unpack_rec, unpack_msg = _REC.unpack_from, _MSG.unpack_from
+        msg_limit = lim.message_bytes
+        try:
+            while q + 9 <= n:
+                op, rl = unpack_rec(buf, q)
+                e = q + 9 + rl
+                if e > n:
+                    raise _Corrupt(f"a record of {rl} bytes runs past the end of the chunk")
+                if op == OP_MESSAGE:
+                    if rl < 22:
+                        raise _Corrupt("message record too short")
+                    cid, _seq, t, _pt = unpack_msg(buf, q + 9)
+                    ch = chans.get(cid)
+                    if ch is None:
+                        ch = self._channel_for(cid)
+                    if ch is not None:
+                        if rl > msg_limit:
+                            self.warn(str(LimitExceeded("message_bytes", rl, msg_limit,
+                                                        f"message in the {where} skipped")))
+                        else:
+                            yield ch, t, bytes(mv[q + 31:e]) if ch.wanted else None
+                elif op in (OP_SCHEMA, OP_CHANNEL):
+                    if rl > lim.schema_bytes:
+                        self.warn(str(LimitExceeded("schema_bytes", rl, lim.schema_bytes,
+                                                    f"record in the {where} skipped")))
+                    else:
+                        self._meta_record(op, buf, q + 9, e)
+                q = e
+            if q != n:
+                raise _Corrupt(f"{n - q} stray bytes at its end")
+        except (_Corrupt, LimitExceeded) as exc:
+            self.warn(f"{where}: the rest of it skipped: {exc}")

@@ -1,0 +1,322 @@
+"""ROS message definitions as data, and a decoder for ROS 2 CDR and ROS 1 serialisation that walks them.
+
+A definition found in a log (an MCAP ``ros2msg``/``ros1msg`` schema, a ROS 1 connection header, a rosbag2
+``message_definitions`` row) is parsed by rosbags' msg grammar parser, which only returns data; it is
+*never* registered into a rosbags typestore, because registering generates Python source from the
+definition and executes it. The standard types come from rosbags' built-in stores (definitions shipped
+with rosbags, not from a file), as data too. Decoding and the vectorised decoders' layout walk are done
+here, bounded: fixed array lengths (multiplied through nesting) are checked when the definition is
+loaded, sequence lengths and strings against the message and the limits as it is decoded.
+"""
+from __future__ import annotations
+
+import re
+import struct
+
+import numpy as np
+
+from ..errors import LimitExceeded, SchemaError
+from .limits import DEFAULT_LIMITS, Limits
+
+_BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
+#: Primitive -> (size [bytes], numpy kind).
+PRIMITIVES = {
+    "bool": (1, "u1"), "byte": (1, "u1"), "char": (1, "u1"), "int8": (1, "i1"), "uint8": (1, "u1"),
+    "int16": (2, "i2"), "uint16": (2, "u2"), "int32": (4, "i4"), "uint32": (4, "u4"),
+    "int64": (8, "i8"), "uint64": (8, "u8"), "float32": (4, "f4"), "float64": (8, "f8"),
+}
+_STRUCT_FMT = {"u1": "B", "i1": "b", "i2": "h", "u2": "H", "i4": "i", "u4": "I", "i8": "q", "u8": "Q",
+               "f4": "f", "f8": "d"}
+#: Deepest nesting of messages decoded.
+MAX_DEPTH = 32
+_SPLIT = re.compile(r"^=+\s*$", re.MULTILINE)
+
+
+class Unsupported(Exception):
+    """A message this walker cannot lay out (the caller falls back or skips)."""
+
+
+def normalize_ros_type(name: str, msg: bool = False) -> str:
+    """``pkg/msg/Type`` (msg=True) or ``pkg/Type`` (msg=False)."""
+    parts = name.split("/")
+    if len(parts) == 2:
+        pkg, t = parts
+    elif len(parts) == 3:
+        pkg, _, t = parts
+    else:
+        return name
+    return f"{pkg}/msg/{t}" if msg else f"{pkg}/{t}"
+
+
+def split_msgdef(text: str, type_name: str) -> dict[str, str]:
+    """A concatenated ROS message definition (main type, then ``===`` / ``MSG: pkg/Type`` blocks)."""
+    parts = _SPLIT.split(text)
+    out = {normalize_ros_type(type_name, msg=True): parts[0]}
+    for part in parts[1:]:
+        part = part.strip("\n")
+        m = re.match(r"\s*MSG:\s*(\S+)\s*\n", part)
+        if m:
+            out[normalize_ros_type(m.group(1), msg=True)] = part[m.end():]
+    return out
+
+
+class RosMessage:
+    """A decoded ROS message: fields as attributes (primitive arrays as numpy arrays), ``_type`` its name."""
+
+    def __init__(self, type_name: str, values: dict):
+        self.__dict__.update(values)
+        self._type = type_name
+
+    def __repr__(self) -> str:
+        return f"{self._type}({', '.join(k for k in self.__dict__ if k != '_type')})"
+
+
+class Layout:
+    """Offsets of the numeric leaves of one message shape, and the bytes that determine the shape."""
+
+    __slots__ = ("leaves", "sig", "sigval", "size")
+
+    def __init__(self):
+        self.leaves: dict[str, tuple[int, str]] = {}
+        self.sig: list[tuple[int, int]] = []
+        self.sigval: list[bytes] = []
+        self.size = 0
+
+
+class RosTypes:
+    """Message definitions (name -> (constants, fields), rosbags' parse-tree form) and their decoder."""
+
+    def __init__(self, fielddefs: dict, limits: Limits | None = None):
+        self.fielddefs = fielddefs
+        self.limits = limits or DEFAULT_LIMITS
+        self._checked: set[str] = set()
+
+    @classmethod
+    def builtin(cls, store: str = "ROS2_HUMBLE", limits: Limits | None = None) -> "RosTypes":
+        """The standard types of one ROS distribution as rosbags ships them (``Stores`` member name)."""
+        from rosbags.typesys import Stores, get_typestore
+
+        return cls(dict(get_typestore(getattr(Stores, store)).fielddefs), limits)
+
+    @classmethod
+    def from_msgdef(cls, text: str, type_name: str, ros1: bool, limits: Limits | None = None) -> "RosTypes":
+        """The standard types plus those of a (concatenated) message definition, parsed as data."""
+        from rosbags.typesys import get_types_from_msg
+
+        lim = limits or DEFAULT_LIMITS
+        if len(text) > lim.schema_bytes:
+            raise LimitExceeded("schema_bytes", len(text), lim.schema_bytes, "message definition")
+        types = cls.builtin("ROS1_NOETIC" if ros1 else "ROS2_HUMBLE", lim)
+        for name, body in split_msgdef(text, type_name).items():
+            try:
+                types.fielddefs.update(get_types_from_msg(body, name))
+            except Exception as e:
+                raise SchemaError(f"message definition of {name} does not parse: {str(e).splitlines()[0][:200]}") from None
+        return types
+
+    # ---- the definition's own bounds, checked once per type ----
+    def check(self, t: str) -> None:
+        """Raises SchemaError (unknown or unsupported type) or LimitExceeded (a fixed array, multiplied
+        through the nesting, over ``array_length``) for type ``t``."""
+        if t in self._checked:
+            return
+        self._elements(t, 1, ())
+        self._checked.add(t)
+
+    def _elements(self, t: str, mult: int, parents: tuple) -> None:
+        if t in parents:
+            raise SchemaError(f"type {t} contains itself")
+        if len(parents) > MAX_DEPTH:
+            raise SchemaError(f"types nested deeper than {MAX_DEPTH}")
+        if t not in self.fielddefs:
+            raise SchemaError(f"type {t} is not defined")
+        for name, (nt, detail) in self.fielddefs[t][1]:
+            self._node(int(nt), detail, mult, parents + (t,), f"{t}.{name}")
+
+    def _node(self, kind: int, detail, mult: int, parents: tuple, where: str) -> None:
+        if kind == _BASE:
+            if detail[0] not in PRIMITIVES and detail[0] != "string":
+                raise SchemaError(f"{where}: type {detail[0]} is not supported")
+        elif kind == _NAME:
+            self._elements(detail, mult, parents)
+        elif kind in (_ARRAY, _SEQUENCE):
+            (snt, sdetail), length = detail
+            if kind == _ARRAY:
+                mult *= int(length)
+                if mult > self.limits.array_length:
+                    raise LimitExceeded("array_length", mult, self.limits.array_length, f"{where}: fixed array of")
+            self._node(int(snt), sdetail, mult, parents, where)
+        else:
+            raise SchemaError(f"{where}: node type {kind} is not supported")
+
+    # ---- decoding ----
+    def decode(self, data, t: str, cdr: bool) -> RosMessage:
+        """One message of type ``t`` (CDR with its 4-byte encapsulation header, or ROS 1); ValueError when
+        the bytes do not fit the definition, LimitExceeded when a length is over a limit."""
+        self.check(t)
+        d = _Reader(data, cdr, self.limits)
+        msg = d.message(self.fielddefs, t, 0)
+        if len(data) - d.pos > (3 if cdr else 0):
+            raise ValueError(f"{t}: {len(data) - d.pos} bytes left after the message (another definition?)")
+        return msg
+
+    # ---- layout of the numeric leaves (the vectorised decoders) ----
+    def walk(self, data, t: str, cdr: bool, want: set[str]) -> Layout:
+        """Offsets of the fields in ``want`` in this message, and the length bytes that shape it."""
+        return _walk(data, self, t, cdr, want)
+
+
+class _Reader:
+    __slots__ = ("buf", "pos", "base", "end", "cdr", "limits", "endian")
+
+    def __init__(self, data, cdr: bool, limits: Limits):
+        self.buf = memoryview(data)
+        self.cdr, self.limits = cdr, limits
+        if cdr:
+            if len(data) < 4 or data[1] not in (0, 1):
+                raise ValueError("not CDR: bad encapsulation header")
+            self.endian = "<" if data[1] == 1 else ">"
+            self.pos = self.base = 4
+        else:
+            self.endian, self.pos, self.base = "<", 0, 0
+
+    def align(self, n: int) -> None:
+        if self.cdr and n > 1:
+            self.pos += (-(self.pos - self.base)) % n
+
+    def take(self, n: int) -> int:
+        p = self.pos
+        if n > len(self.buf) - p:
+            raise ValueError(f"message ends at byte {len(self.buf)}, {n} more bytes needed at byte {p}")
+        self.pos = p + n
+        return p
+
+    def u32(self) -> int:
+        self.align(4)
+        return struct.unpack_from(self.endian + "I", self.buf, self.take(4))[0]
+
+    def string(self) -> str:
+        n = self.u32()
+        if n > self.limits.string_bytes:
+            raise LimitExceeded("string_bytes", n, self.limits.string_bytes, "string")
+        p = self.take(n)
+        raw = bytes(self.buf[p:p + n])
+        if self.cdr and raw.endswith(b"\x00"):
+            raw = raw[:-1]
+        return raw.decode("utf-8", "replace")
+
+    def node(self, defs, kind: int, detail, depth: int):
+        if kind == _BASE:
+            name = detail[0]
+            if name == "string":
+                return self.string()
+            size, k = PRIMITIVES[name]
+            self.align(size)
+            v = struct.unpack_from(self.endian + _STRUCT_FMT[k], self.buf, self.take(size))[0]
+            return bool(v) if name == "bool" else v
+        if kind == _NAME:
+            return self.message(defs, detail, depth + 1)
+        (snt, sdetail), length = detail
+        n = int(length) if kind == _ARRAY else self.u32()
+        if n > self.limits.array_length:
+            raise LimitExceeded("array_length", n, self.limits.array_length, "sequence")
+        snt = int(snt)
+        if snt == _BASE and sdetail[0] in PRIMITIVES:
+            size, k = PRIMITIVES[sdetail[0]]
+            self.align(size)
+            p = self.take(size * n)
+            arr = np.frombuffer(self.buf, dtype=self.endian + k, count=n, offset=p).copy()
+            return arr.astype(bool) if sdetail[0] == "bool" else arr
+        if n > len(self.buf) - self.pos and not (snt == _NAME and not defs[sdetail][1]):
+            raise ValueError(f"sequence of {n} elements is longer than the message")
+        return [self.node(defs, snt, sdetail, depth) for _ in range(n)]
+
+    def message(self, defs, t: str, depth: int) -> RosMessage:
+        if depth > MAX_DEPTH:
+            raise ValueError(f"nested deeper than {MAX_DEPTH} messages")
+        values = {}
+        fields = defs[t][1]
+        if not fields and self.cdr:  # an empty ROS 2 message is one padding byte on the wire
+            self.take(1)
+        for name, (nt, detail) in fields:
+            values[name] = self.node(defs, int(nt), detail, depth)
+        return RosMessage(t, values)
+
+
+def _walk(data, types, msgtype: str, cdr: bool, want: set[str]) -> Layout:
+    lay = Layout()
+    base = 4 if cdr else 0
+    if cdr:
+        if len(data) < 4 or data[1] != 1:
+            raise Unsupported("not little-endian CDR")
+    endian = "<"
+    pos = base
+    defs = types.fielddefs
+    max_n = types.limits.array_length if hasattr(types, "limits") else len(data)
+
+    def align(n):
+        nonlocal pos
+        if cdr and n > 1:
+            pos += (-(pos - base)) % n
+
+    def prim(name, path):
+        nonlocal pos
+        size, kind = PRIMITIVES[name]
+        align(size)
+        if path in want:
+            lay.leaves[path] = (pos, endian + kind)
+        pos += size
+
+    def u32():
+        nonlocal pos
+        align(4)
+        if pos + 4 > len(data):
+            raise Unsupported("message shorter than its layout")
+        (n,) = struct.unpack_from("<I", data, pos)
+        lay.sig.append((pos, 4))
+        pos += 4
+        return n
+
+    def node(nt, detail, path):
+        nonlocal pos
+        kind = int(nt)
+        if kind == _BASE:
+            name = detail[0]
+            if name == "string":
+                n = u32()
+                pos += n
+            elif name in PRIMITIVES:
+                prim(name, path)
+            else:
+                raise Unsupported(f"base type {name}")
+        elif kind == _NAME:
+            msg(detail, path)
+        elif kind in (_ARRAY, _SEQUENCE):
+            (snt, sdetail), length = detail
+            n = length if kind == _ARRAY else u32()
+            if n > len(data) or n > max_n:
+                raise Unsupported("sequence longer than the message")
+            if int(snt) == _BASE and sdetail[0] in PRIMITIVES and not any(k.startswith(path + "[") for k in want):
+                size, _ = PRIMITIVES[sdetail[0]]
+                align(size)
+                pos += size * n
+            else:
+                for i in range(n):
+                    node(snt, sdetail, f"{path}[{i}]")
+                    if pos > len(data):
+                        raise Unsupported("message shorter than its layout")
+        else:
+            raise Unsupported(f"node type {nt}")
+
+    def msg(t, prefix):
+        nonlocal pos
+        if not defs[t][1] and cdr:  # an empty ROS 2 message is one padding byte on the wire
+            pos += 1
+        for name, (nt, detail) in defs[t][1]:
+            node(nt, detail, f"{prefix}.{name}" if prefix else name)
+
+    msg(msgtype, "")
+    if pos > len(data):
+        raise Unsupported("message shorter than its layout")
+    lay.size = len(data)
+    return lay
