@@ -84,22 +84,33 @@ def _stop(proc: Optional[subprocess.Popen], sig=signal.SIGINT, timeout: float = 
 
 def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, state_timeout_s: float,
                    settle_s: float = 5.0) -> dict:
-    """Metrics of a recorded flight (LCM-in-MCAP) from the recording alone."""
-    import quadpath
+    """Metrics of a recorded flight (LCM-in-MCAP) from the recording alone.
 
+    The flight metrics (RMSE, travelled distance, airborne time, mean speed, energy) are the analyzer's,
+    computed by its own code on the same file: they are the numbers ``quadpath-analyze`` prints for it.
+    The converged RMSE is the analyzer's path error over the states between ``settle_s`` after the node's
+    first command and the cut. What is left here is node-specific: command rate, losses, NaNs, statuses and
+    the hover after the cut, judged from the node's own stamps."""
     from . import msgs
+    from .analysis import AnalyzeOptions, analyze_file
+    from .analysis.metrics import path_errors, rmse
     from .record import iter_log
 
-    states, commands, batteries, path_msg, status_msgs = [], [], [], None, []
-    undecodable = 0
-    for m in iter_log(mcap_path):
+    commands, batteries, path_msg, status_msgs, last_state = [], [], None, [], None
+    undecodable = n_states = nan_states = 0
+    read_warnings: list[str] = []
+    for m in iter_log(mcap_path, warnings=read_warnings):
         try:
             msg = m.decode()
         except ValueError:
             undecodable += 1
             continue
         if isinstance(msg, msgs.vehicle_state_t):
-            states.append((m.log_time_ns, msg))
+            n_states += 1
+            nan_states += sum(not math.isfinite(v) for v in (*msg.position, msg.yaw, *msg.velocity_body,
+                                                              msg.yaw_rate))
+            if last_state is None or m.log_time_ns >= last_state[0]:
+                last_state = (m.log_time_ns, msg)
         elif isinstance(msg, msgs.velocity_command_t):
             commands.append((m.log_time_ns, msg))
         elif isinstance(msg, msgs.battery_state_t):
@@ -108,31 +119,23 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
             path_msg = msg
         elif isinstance(msg, msgs.controller_status_t):
             status_msgs.append(msg)
-    if not states or not commands:
+    if last_state is None or not commands:
         raise FlightError(f"{mcap_path}: no states or no commands were recorded")
     if path_msg is None:
         raise FlightError(f"{mcap_path}: the node's path message (QUADPATH_PATH) was not recorded")
-    states.sort(key=lambda x: x[0])
     commands.sort(key=lambda x: x[0])
 
-    pts = np.column_stack([path_msg.x, path_msg.y, path_msg.z])
-    spacing = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
-    path = quadpath.Path(pts, spacing=spacing, closed=bool(path_msg.closed))
-
-    t_s = np.array([t for t, _ in states], dtype=np.int64)
-    pos = np.array([s.position for _, s in states], dtype=float)
-    state_finite = np.isfinite(np.array([[*s.position, s.yaw, *s.velocity_body, s.yaw_rate] for _, s in states]))
-    before_cut = t_s < cut_time_ns
+    keep: dict = {}
+    res = analyze_file(mcap_path, AnalyzeOptions(), keep=keep)  # the path comes from the log, as for the user
+    if res.get("error"):
+        raise FlightError(f"{mcap_path}: the analyzer could not analyse the flight: {res['error']}")
+    metrics, flight, path = res["metrics"], keep["flight"], keep["path"]
     first_cmd_ns = commands[0][0]
-    flying = before_cut & (t_s >= first_cmd_ns)
-    converged = flying & (t_s >= first_cmd_ns + int(settle_s * 1e9))
-    d = np.asarray(quadpath.closest_points(path, pos)["distance"], dtype=float)
-    rmse_all = float(np.sqrt(np.mean(d[flying] ** 2))) if flying.any() else float("nan")
-    rmse_conv = float(np.sqrt(np.mean(d[converged] ** 2))) if converged.any() else float("nan")
-    max_conv = float(np.max(d[converged])) if converged.any() else float("nan")
-    p_fly = pos[flying]
-    travelled = float(np.sum(np.linalg.norm(np.diff(p_fly, axis=0), axis=1))) if len(p_fly) > 1 else 0.0
-    flight_time = (t_s[flying][-1] - t_s[flying][0]) * 1e-9 if flying.sum() > 1 else 0.0
+    t_ns = flight.t0_ns + np.round(flight.t * 1e9).astype(np.int64)
+    converged = (t_ns >= first_cmd_ns + int(settle_s * 1e9)) & (t_ns < cut_time_ns)
+    d_conv = path_errors(path, flight.position[converged]) if converged.any() else np.zeros(0)
+    rmse_conv = rmse(d_conv)
+    max_conv = float(np.nanmax(d_conv)) if np.any(np.isfinite(d_conv)) else float("nan")
 
     t_c = np.array([t for t, _ in commands], dtype=np.int64)
     vel = np.array([c.velocity_body for _, c in commands], dtype=float)
@@ -154,26 +157,31 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     after_stream = (age_s > state_timeout_s + 1.0 / target_rate_hz + 0.1) & (status != 5)
     hover_ok = bool(after_stream.any() and np.all(status[after_stream] == 3)
                     and np.all(vel[after_stream] == 0.0))
-    last_seq = int(states[-1][1].seq)
+    last_seq = int(last_state[1].seq)
     first_hover = next((c for _, c in commands if c.status == 3 and c.state_seq == last_seq), None)
     soc = [b.soc for _, b in batteries if _ < cut_time_ns]
     energy = [b.energy_wh for _, b in batteries if _ < cut_time_ns]
     power = [b.power for _, b in batteries if _ < cut_time_ns]
     statuses, counts = np.unique(status, return_counts=True)
     return {
-        "states": len(states),
+        "states": n_states,
         "commands": len(commands),
         "battery_messages": len(batteries),
         "undecodable_messages": undecodable,
+        "read_warnings": read_warnings + [w for w in res.get("warnings", []) if w not in read_warnings],
         "path_points": int(path_msg.num_points),
         "path_length_m": float(path.length),
-        "flight_time_s": float(flight_time),
-        "rmse_m": rmse_all,
+        # the analyzer's metrics of the file (quadpath-analyze prints the same numbers)
+        "flight_time_s": float(metrics["airborne_s"]),
+        "rmse_m": float(metrics["rmse_m"]),
+        "travelled_m": float(metrics["distance_m"]),
+        "mean_speed_mps": float(metrics["mean_speed_mps"]),
+        "analyzer_energy_wh": metrics.get("energy_wh"),
+        "analyzer_energy_source": metrics.get("energy_source"),
+        "position_source": res.get("position_source"),
         "rmse_converged_m": rmse_conv,
         "max_error_converged_m": max_conv,
         "settle_s": settle_s,
-        "travelled_m": travelled,
-        "mean_speed_mps": travelled / flight_time if flight_time > 0 else float("nan"),
         "command_rate_hz": float(rate),
         "target_rate_hz": target_rate_hz,
         "command_rate_error": float(abs(rate - target_rate_hz) / target_rate_hz),
@@ -182,7 +190,7 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
                                 "max": float(np.nanmax(intervals))},
         "commands_lost": lost_commands,
         "nan_in_commands": int(np.sum(~np.isfinite(cmd_numbers))),
-        "nan_in_states": int(np.sum(~state_finite)),
+        "nan_in_states": int(nan_states),
         "status_counts": {msgs.STATUS.get(int(s), str(s)): int(n) for s, n in zip(statuses, counts)},
         "hover_after_cut": hover_ok,
         "hover_commands_after_cut": int(after_stream.sum()),
@@ -198,11 +206,15 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
 
 
 def _count_lcm_log(path: str) -> dict:
-    from .record import iter_log
+    """Events per channel of an eventlog: counted by the reader, none routed out (nothing is copied)."""
+    from .io import open_log
 
+    log = open_log(path)
+    for _ in log.iter_messages(topics=()):
+        pass
     counts: dict[str, int] = {}
-    for m in iter_log(path):
-        counts[m.channel] = counts.get(m.channel, 0) + 1
+    for ch in log.channels.values():
+        counts[ch.topic] = counts.get(ch.topic, 0) + ch.count
     return counts
 
 

@@ -75,3 +75,29 @@ def test_a_command_still_moving_long_after_the_last_state_fails_the_hover_check(
     f = tmp_path / "f.mcap"
     fl = analyze_flight(str(f), write_flight(f, tamper=tamper), RATE, TIMEOUT, settle_s=0.5)
     assert not fl["hover_after_cut"]
+
+
+def test_flight_metrics_are_the_analyzers_on_the_same_file(tmp_path):
+    """One flight-metrics implementation: quadpath-fly reports what quadpath-analyze computes for the file."""
+    from quadpath.analysis import analyze_file
+
+    f = tmp_path / "f.mcap"
+    fl = analyze_flight(str(f), write_flight(f), RATE, TIMEOUT, settle_s=0.5)
+    m = analyze_file(str(f))["metrics"]
+    assert fl["rmse_m"] == m["rmse_m"] and math.isfinite(fl["rmse_m"])
+    assert fl["travelled_m"] == m["distance_m"] > 1.0
+    assert fl["flight_time_s"] == m["airborne_s"]
+    assert fl["mean_speed_mps"] == m["mean_speed_mps"]
+    assert fl["rmse_converged_m"] <= fl["max_error_converged_m"]
+
+
+def test_eventlog_counts_come_from_the_reader_without_routing(tmp_path):
+    import lcm
+    from quadpath.fly import _count_lcm_log
+
+    src = tmp_path / "f.lcmlog"
+    log = lcm.EventLog(str(src), "w", overwrite=True)
+    for i in range(7):
+        log.write_event(T0_US + i, "A" if i % 2 else "B", msgs.vehicle_state_t().encode())
+    log.close()
+    assert _count_lcm_log(str(src)) == {"A": 3, "B": 4}

@@ -64,8 +64,11 @@ def _path_from_log(ref):
     return quadpath.Path(pts, spacing=0.05, closed=bool(ref.closed))
 
 
-def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_path=None) -> dict:
-    """Analyses one log; returns a result dict (never raises for a bad input)."""
+def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_path=None,
+                 keep: dict | None = None) -> dict:
+    """Analyses one log; returns a result dict (never raises for a bad input). ``keep``, when given, receives
+    the assembled ``Flight`` (``keep["flight"]``) and the reference path used (``keep["path"]``), for
+    callers that compute more from the same arrays (``quadpath-fly``'s node checks)."""
     opt = options or AnalyzeOptions()
     res: dict = {"file": str(path), "warnings": [], "notes": [], "exit_code": EXIT_OK}
     log = None
@@ -112,6 +115,8 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         else:
             res["notes"].append("no reference path (--path or a path message in the log): RMSE not computed")
         metrics = flight_metrics(flight, ref)
+        if keep is not None:
+            keep.update(flight=flight, path=ref)
         energy = consumed_energy(flight, opt.energy, want_series=bool(opt.plot_dir))
         series = energy.pop("_series", None) if opt.plot_dir else None
         energy.pop("_series", None)
