@@ -37,9 +37,10 @@ class Extraction:
 
 
 class _ChannelState:
-    __slots__ = ("decode", "fails", "fast", "group", "is_path", "ok")
+    __slots__ = ("decode", "fails", "fast", "group", "is_path", "ok", "sink")
 
     def __init__(self):
+        self.sink = None
         self.decode = None
         self.group: SignalGroup | None = None
         self.is_path = False
@@ -72,8 +73,16 @@ def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
         st = states[ch.key]
         if st is None:  # given up after too many decode failures
             continue
-        if st.fast is not None:
+        sink = st.sink
+        if sink is not None:  # the vectorised decoders' hot path: append to the batch, decode it when full
+            sink[0](t)
+            sink[1](data)
+            if len(sink[2]) >= sink[3]:
+                st.fast.flush()
+            continue
+        if st.fast is not None:  # the first message sizes the batch
             st.fast.add(t, data)
+            st.sink = (st.fast.t.append, st.fast.data.append, st.fast.data, st.fast.batch)
             continue
         try:
             msg = st.decode(data)

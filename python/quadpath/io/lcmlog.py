@@ -39,93 +39,106 @@ class LcmLogReader(LogReader):
     def detect(cls, path, head):
         return head is not None and head.startswith(SYNC_BYTES)
 
+    def _channel(self, name: bytes, fp: bytes) -> Channel:
+        key = (name.decode("utf-8", "replace"), bytes(fp))
+        ch = self.channels.get(key)
+        if ch is None:
+            ch = self.add_channel(key, Channel(topic=key[0], encoding="lcm", schema_encoding="lcm-fingerprint",
+                                               schema_data=key[1]))
+        return ch
+
     def _messages(self):
         size = self.size
-        lim = self.limits
-        msg_limit = lim.message_bytes
+        msg_limit = self.limits.message_bytes
         unpack = _HEAD.unpack_from
         last: dict[bytes, tuple[bytes, Channel]] = {}  # channel name -> (fingerprint, Channel) of its last event
-        damage = {"regions": 0, "bytes": 0, "start": None}
+        self._regions = self._skipped = 0
+        damage = None  # file offset where the current damaged region began
         with open_regular(self.path, "log") as f:
             buf = f.read(BLOCK)
             off = 0  # file offset of buf[0]
             p = 0
-            eof = len(buf) < BLOCK
             while True:
-                if len(buf) - p < HEAD_SIZE:
-                    if eof:
+                blen = len(buf)
+                # the common case: whole, plausible events inside the block, no damage pending
+                while damage is None and blen - p >= HEAD_SIZE:
+                    sync, _num, utime, clen, dlen = unpack(buf, p)
+                    q = p + HEAD_SIZE + clen
+                    e = q + dlen
+                    if sync != SYNC or not 0 < clen <= MAX_CHANNEL_NAME or not 0 <= dlen <= msg_limit or e > blen:
+                        break
+                    name = buf[p + HEAD_SIZE:q]
+                    hit = last.get(name)
+                    if hit is not None and buf.startswith(hit[0], q):
+                        ch = hit[1]
+                    else:
+                        if b"\x00" in name:
+                            break
+                        fp = buf[q:q + 8]
+                        ch = self._channel(name, fp)
+                        last[name] = (fp, ch)
+                    p = e
+                    yield ch, utime * 1000, buf[q:e] if ch.wanted else None
+                # everything else, one step at a time: refills, damage, events longer than a block or a limit
+                self.bytes_read = off + p
+                if blen - p < HEAD_SIZE:
+                    if off + blen >= size:
                         break
                     buf, off, p = buf[p:] + f.read(BLOCK), off + p, 0
-                    eof = off + len(buf) >= size
-                    self.bytes_read = off
                     continue
                 sync, _num, utime, clen, dlen = unpack(buf, p)
                 total = HEAD_SIZE + clen + dlen
                 if sync != SYNC or not 0 < clen <= MAX_CHANNEL_NAME or dlen < 0 or off + p + total > size:
-                    if damage["start"] is None:
-                        damage["start"] = off + p
+                    if damage is None:
+                        damage = off + p
                     k = buf.find(SYNC_BYTES, p + 1)
                     if k < 0:  # not in this block: keep its last 3 bytes, a sync word may straddle
-                        if eof:
-                            p = len(buf)
+                        if off + blen >= size:
+                            p = blen
                             break
-                        keep = max(p + 1, len(buf) - 3)
+                        keep = max(p + 1, blen - 3)
                         buf, off, p = buf[keep:] + f.read(BLOCK), off + keep, 0
-                        eof = off + len(buf) >= size
                         continue
                     p = k
                     continue
-                if (damage["start"] is not None or dlen > msg_limit) and not self._sync_at(f, buf, off, p + total):
-                    if damage["start"] is None:
-                        damage["start"] = off + p
+                if (damage is not None or dlen > msg_limit) and not self._sync_at(f, buf, off, p + total):
+                    if damage is None:
+                        damage = off + p
                     p += 1  # resynchronising: an event must end where the next one (or the file) begins
                     continue
-                if len(buf) - p < total:  # the event continues in the next block(s)
-                    if dlen > msg_limit:
-                        self._damage_end(damage, off + p)
-                        self.warn(str(LimitExceeded("message_bytes", dlen, msg_limit,
-                                                    f"event at byte {off + p} skipped: its data")))
-                        f.seek(off + p + total)
-                        buf, off, p = f.read(BLOCK), off + p + total, 0
-                        eof = off + len(buf) >= size
-                        continue
-                    buf, off, p = buf[p:] + f.read(max(BLOCK, total - (len(buf) - p))), off + p, 0
-                    eof = off + len(buf) >= size
+                if blen - p < total and dlen <= msg_limit:  # the event continues in the next block(s)
+                    buf, off, p = buf[p:] + f.read(max(BLOCK, total - (blen - p))), off + p, 0
                     continue
                 name = buf[p + HEAD_SIZE:p + HEAD_SIZE + clen]
                 if b"\x00" in name:  # not a channel name: a false sync word inside damage
-                    if damage["start"] is None:
-                        damage["start"] = off + p
+                    if damage is None:
+                        damage = off + p
                     p += 1
                     continue
-                self._damage_end(damage, off + p)
-                start = p + HEAD_SIZE + clen
-                p += total
+                if damage is not None:
+                    self._damage_end(damage, off + p)
+                    damage = None
                 if dlen > msg_limit:
                     self.warn(str(LimitExceeded("message_bytes", dlen, msg_limit,
-                                                f"event at byte {off + p - total} skipped: its data")))
+                                                f"event at byte {off + p} skipped: its data")))
+                    f.seek(off + p + total)
+                    buf, off, p = f.read(BLOCK), off + p + total, 0
                     continue
-                hit = last.get(name)
-                if hit is not None and buf.startswith(hit[0], start):
-                    ch = hit[1]
-                else:
-                    fp = bytes(buf[start:start + 8])
-                    key = (name.decode("utf-8", "replace"), fp)
-                    ch = self.channels.get(key)
-                    if ch is None:
-                        ch = self.add_channel(key, Channel(topic=key[0], encoding="lcm",
-                                                           schema_encoding="lcm-fingerprint", schema_data=fp))
-                    last[name] = (fp, ch)
+                start = p + HEAD_SIZE + clen
+                p += total
+                fp = buf[start:start + 8]
+                ch = self._channel(name, fp)
+                last[name] = (fp, ch)
                 yield ch, utime * 1000, buf[start:p] if ch.wanted else None
             end = off + p
-        if damage["start"] is not None:  # damage up to the end of the file
-            self.warn(f"file truncated or corrupt: {size - damage['start']} bytes from byte {damage['start']} "
+        if damage is not None:  # damage up to the end of the file
+            self.warn(f"file truncated or corrupt: {size - damage} bytes from byte {damage} "
                       f"of {size} hold no complete event")
         elif end < size:
             self.warn(f"file truncated or corrupt: {size - end} bytes after the last complete event "
                       f"(byte {end} of {size}) could not be read")
-        if damage["regions"] > MAX_DAMAGE_WARNINGS:
-            self.warn(f"{damage['regions']} damaged regions in all, {damage['bytes']} bytes skipped")
+        if self._regions > MAX_DAMAGE_WARNINGS:
+            self.warn(f"{self._regions} damaged regions in all, {self._skipped} bytes skipped")
 
     def _sync_at(self, f, buf, off: int, q: int) -> bool:
         """True when a sync word (or the end of the file) is at buffer index ``q``."""
@@ -139,13 +152,9 @@ class LcmLogReader(LogReader):
         f.seek(here)
         return word == SYNC_BYTES or (len(word) < 4 and off + q + len(word) == self.size)
 
-    def _damage_end(self, damage: dict, at: int) -> None:
-        start = damage["start"]
-        if start is None:
-            return
-        damage["start"] = None
-        damage["regions"] += 1
-        damage["bytes"] += at - start
-        if damage["regions"] <= MAX_DAMAGE_WARNINGS:
+    def _damage_end(self, start: int, at: int) -> None:
+        self._regions += 1
+        self._skipped += at - start
+        if self._regions <= MAX_DAMAGE_WARNINGS:
             self.warn(f"corrupt data at bytes {start}-{at} ({at - start} bytes) skipped: resynchronised on "
                       "the next event's sync word")
