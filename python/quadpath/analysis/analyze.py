@@ -100,6 +100,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         flight = assemble(ex, opt.flight, keep_reconstructed=bool(opt.plot_dir))
         ex.groups = []  # the flight holds what it needs: free the raw columns before the metrics
         res["notes"] += flight.notes
+        res["warnings"] += flight.warnings
         res["sources"] = flight.sources
         res["position_source"] = flight.position_source
         res["airborne_source"] = flight.airborne_source

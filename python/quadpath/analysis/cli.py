@@ -11,16 +11,20 @@ Exit codes (the worst over all files):
   2  usage error (bad option, mapping or path spec)
   3  a file had warnings (truncated, corrupt parts) and --strict was given
   4  a file was read but holds no usable signal (or could not be decoded)
-  5  a file could not be read at all (missing, empty, not a log)
-Inputs are only ever opened for reading; plots never overwrite an existing file.
+  5  a file could not be read at all (missing, empty, special file, not a log)
+Inputs are only ever opened for reading (regular files only); plots never overwrite an existing file nor
+follow a symlink. Warnings (damaged parts, limits hit, rejected samples) turn into exit 3 with --strict.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+
+from ..io.limits import DEFAULT_LIMITS, Limits
 
 from .analyze import (
     EXIT_INTERNAL,
@@ -80,6 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     p.add_argument("--no-fast", dest="fast", action="store_false",
                    help="decode every message with the generic decoders (slower; for checking)")
+    d = DEFAULT_LIMITS
+    p.add_argument("--limit", action="append", default=[], metavar="NAME=VALUE",
+                   help="raise (or lower) a reading limit; VALUE may end in K, M, G. Limits and defaults: "
+                        + ", ".join(f"{n}={getattr(d, n)}" for n in Limits.names())
+                        + " (what an untrusted log may make the analyzer spend: see the README)")
     return p
 
 
@@ -100,9 +109,61 @@ class _Progress:
         self.stream.flush()
 
 
-def _worker(args):
-    path, opt = args
-    return analyze_file(path, opt)
+def _child(conn, path: str, opt: AnalyzeOptions) -> None:
+    try:
+        res = analyze_file(path, opt)
+        conn.send_bytes(json.dumps(res, default=_plain).encode())
+    finally:
+        conn.close()
+
+
+def _plain(obj):
+    return obj.item() if hasattr(obj, "item") else str(obj)
+
+
+def run_isolated(files: list[str], opt: AnalyzeOptions, jobs: int) -> list[dict]:
+    """Analyses each file in its own child process, ``jobs`` at a time; results in the order of ``files``.
+
+    A child that dies (a signal, an exit without a result) costs only its own file, which gets an internal
+    error result naming how it died. Results come back as JSON (plain data: nothing is unpickled)."""
+    import multiprocessing as mp
+    from multiprocessing.connection import wait
+
+    ctx = mp.get_context("fork")
+    results: list[dict | None] = [None] * len(files)
+    pending = list(enumerate(files))
+    running: dict = {}  # sentinel -> (index, process, connection)
+    while pending or running:
+        while pending and len(running) < jobs:
+            i, f = pending.pop(0)
+            recv, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_child, args=(send, f, opt), daemon=True)
+            proc.start()
+            send.close()
+            running[proc.sentinel] = (i, proc, recv, [])
+        ready = wait(list(running) + [r[2] for r in running.values()])
+        for key in list(running):
+            i, proc, recv, chunks = running[key]
+            if recv in ready or key in ready:
+                try:
+                    while recv.poll():
+                        chunks.append(recv.recv_bytes())
+                except (EOFError, OSError):
+                    pass
+            if key in ready:
+                proc.join()
+                recv.close()
+                del running[key]
+                if chunks:
+                    results[i] = json.loads(b"".join(chunks))
+                else:
+                    code = proc.exitcode
+                    how = (f"signal {signal.Signals(-code).name}" if code is not None and code < 0
+                           else f"exit code {code}")
+                    results[i] = {"file": files[i], "warnings": [], "notes": [], "exit_code": EXIT_INTERNAL,
+                                  "error": f"internal error: the analysis process died ({how}); the other files "
+                                           "are not affected; please report it"}
+    return results  # type: ignore[return-value]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -131,11 +192,12 @@ def main(argv: list[str] | None = None) -> int:
         _check_presets(energy_opt)
         if a.jobs < 0:
             raise ValueError(f"--jobs must be >= 0, got {a.jobs}")
+        limits = DEFAULT_LIMITS.with_overrides(a.limit)
     except (MappingError, ValueError) as e:
         err.write(f"quadpath-analyze: error: {e}\n")
         return EXIT_USAGE
     opt = AnalyzeOptions(mapping=mapping, lcm_types=a.lcm_types, path_spec=a.path_spec, flight=flight_opt,
-                         energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug)
+                         energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug, limits=limits)
     jobs = a.jobs or os.cpu_count() or 1
     jobs = min(jobs, len(a.logs))
     results = []
@@ -145,8 +207,7 @@ def main(argv: list[str] | None = None) -> int:
             opt.progress = _Progress(os.path.basename(f.rstrip("/")), err) if show else None
             results.append(analyze_file(f, opt))
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
-            results = list(ex.map(_worker, [(f, opt) for f in a.logs]))
+        results = run_isolated(a.logs, opt, jobs)
     out = sys.stdout
     if a.info:
         for r in results:

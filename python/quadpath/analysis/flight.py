@@ -14,7 +14,7 @@ import numpy as np
 from .errors import NoSignalError
 from .extract import Extraction
 from .reconstruction import dead_reckon, drift, unwrap, unwrap_interp
-from .signals import ReferencePathMsg, SignalGroup, normalize_type
+from .signals import PHYSICAL_RANGES, SIGNAL_UNITS, ReferencePathMsg, SignalGroup, normalize_type
 
 _BLOCK = 65536
 
@@ -68,6 +68,7 @@ class Flight:
     sources: dict = field(default_factory=dict)      #: signal -> topic
     path: ReferencePathMsg | None = None
     notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)  #: rejected samples (timestamps, non-physical values)
 
 
 def _rank(g: SignalGroup) -> tuple:
@@ -235,13 +236,19 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     else:
         yg = _best(groups, "yaw")
         yaw_out = unwrap_interp(t_used, (yg[1] - t0) * 1e-9, yg[2]["yaw"]) if yg else None
+    warnings: list[str] = []
     for g in groups:
         if g.outliers:
-            notes.append(f"channel {g.topic!r}: {g.outliers} samples with implausible timestamps dropped")
+            warnings.append(f"channel {g.topic!r}: {g.outliers} of {len(g)} samples with implausible timestamps "
+                            f"(outside the bulk of the channel's times) dropped")
+        for name, k in g.rejected.items():
+            lo, hi = PHYSICAL_RANGES[name]
+            warnings.append(f"channel {g.topic!r}: {k} samples of {name} outside [{lo:g}, {hi:g}] "
+                            f"{SIGNAL_UNITS[name]} (not physical) rejected")
     return Flight(t0_ns=t0, t=t_used, position=p_used, position_source=psrc, airborne=airborne,
                   airborne_source=asrc, speed=speed, yaw=yaw_out, reconstructed=reconstructed,
                   logged_t=logged_t, logged=logged, drift=d, electrical=electrical, desired_speed=desired,
-                  sources=sources, path=ex.path, notes=notes)
+                  sources=sources, path=ex.path, notes=notes, warnings=warnings)
 
 
 def _speed_from_positions(t: np.ndarray, p: np.ndarray, block: int = 65536) -> np.ndarray:

@@ -14,22 +14,24 @@ def _safe(name: str) -> str:
 
 def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) -> list[str]:
     """Writes the PNGs for one flight into ``out_dir`` (created); returns their paths. Never overwrites:
-    an existing name gets a numeric suffix."""
+    an existing name (or a symlink) gets a numeric suffix."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from ..io.files import create_unique
 
     os.makedirs(out_dir, exist_ok=True)
     stem = _safe(stem)
     written = []
 
     def save(fig, kind):
-        base = os.path.join(out_dir, f"{stem}_{kind}")
-        name, k = base + ".png", 1
-        while os.path.exists(name):
-            name, k = f"{base}_{k}.png", k + 1
-        fig.savefig(name, dpi=110, bbox_inches="tight")
+        # created exclusively: never over an existing file, never through a symlink (dangling or not), and
+        # two workers (-j) plotting inputs of the same name each get their own file
+        name, f = create_unique(out_dir, f"{stem}_{kind}", ".png")
+        with f:
+            fig.savefig(f, format="png", dpi=110, bbox_inches="tight")
         plt.close(fig)
         written.append(name)
 

@@ -237,11 +237,16 @@ def validate_spec(spec: MappingSpec, where: str) -> MappingSpec:
 
 def load_mapping_file(path: str | Path) -> list[MappingSpec]:
     """A JSON or TOML file: ``{"signals": {"vx": {"topic": ..., "field": ..., "unit": ..., "scale": ...}}}``."""
+    from ..errors import LimitExceeded, UnreadableLogError
+    from ..io.files import read_limited
+    from ..io.limits import DEFAULT_LIMITS
+
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise MappingError(f"--mapping {p}: cannot read: {e.strerror or e}") from e
+    try:  # a regular file only (a FIFO would hang the tool), of bounded size
+        text = read_limited(p, DEFAULT_LIMITS.schema_bytes, "mapping file").decode("utf-8", "replace")
+    except (UnreadableLogError, LimitExceeded) as e:
+        msg = str(e).replace(f"{p}: ", "", 1)
+        raise MappingError(f"--mapping {p}: cannot read: {msg}") from None
     try:
         if p.suffix.lower() == ".toml":
             import tomllib
@@ -286,7 +291,8 @@ class SignalGroup:
     cols: list[array] = field(default_factory=list)
     errors: int = 0
     first_error: str = ""
-    outliers: int = 0
+    outliers: int = 0  #: samples dropped for an implausible timestamp
+    rejected: dict = field(default_factory=dict)  #: signal -> samples outside PHYSICAL_RANGES (set to NaN)
 
     def __post_init__(self):
         self.cols = [array("d") for _ in self.names]
@@ -338,21 +344,54 @@ class SignalGroup:
             self.outliers = int(len(t) - np.count_nonzero(keep))
             t = t[keep]
             cols = {n: v[keep] for n, v in cols.items()}
+        self.rejected = {}
+        for n, v in cols.items():
+            rng = PHYSICAL_RANGES.get(n)
+            if rng is None or not len(v):
+                continue
+            with np.errstate(invalid="ignore"):
+                bad = (v < rng[0]) | (v > rng[1])
+            k = int(np.count_nonzero(bad))
+            if k:
+                v = cols[n] = v.copy()
+                v[bad] = np.nan  # a missing sample: the energy and the metrics skip it
+                self.rejected[n] = k
         return t, cols
 
 
-#: Margin around the bulk of a channel's times beyond which a timestamp is taken as corrupt [ns].
+#: A gap between consecutive (sorted) timestamps of one channel longer than this splits it into segments [ns].
 TIME_OUTLIER_MARGIN_NS = 600 * 10**9
+#: A segment with fewer than this fraction of the channel's samples (and not the largest) is corrupt time.
+MIN_SEGMENT_FRACTION = 0.1
+
+#: Values no multirotor log holds (SI units): samples outside are rejected (NaN) with a counted warning.
+#: Wide on purpose: they catch corrupt numbers (a voltage of 1e30), not unusual flights.
+PHYSICAL_RANGES = {
+    "voltage": (0.0, 1000.0), "current": (-1000.0, 1000.0), "soc": (-5.0, 105.0), "power": (-1e6, 1e6),
+    "energy_wh": (-1e6, 1e6), "charge_mah": (-1e8, 1e8),
+    "x": (-1e7, 1e7), "y": (-1e7, 1e7), "z": (-1e5, 1e5), "altitude": (-1e4, 1e5),
+    "vx": (-500.0, 500.0), "vy": (-500.0, 500.0), "vz": (-500.0, 500.0), "yaw": (-1e4, 1e4),
+    "yaw_rate": (-1e3, 1e3), "desired_speed": (-500.0, 500.0),
+    "cmd_vx": (-500.0, 500.0), "cmd_vy": (-500.0, 500.0), "cmd_vz": (-500.0, 500.0), "cmd_yaw_rate": (-1e3, 1e3),
+}
 
 
 def plausible_times(t: np.ndarray) -> np.ndarray | None:
-    """Mask of timestamps near the bulk of the channel (1st-99th percentile +- their span + 10 min);
-    None when all are plausible. A corrupt timestamp (a flipped byte) is years away from the rest."""
+    """Mask of the plausible timestamps of a channel (``t`` sorted); None when all are plausible.
+
+    The sorted times are split into segments at gaps longer than :data:`TIME_OUTLIER_MARGIN_NS`; the largest
+    segment is kept, and so is any other holding at least :data:`MIN_SEGMENT_FRACTION` of the samples (a
+    recording paused and resumed). Corrupt stamps (flipped bytes put them years away) make small segments,
+    however many of them there are, as long as together they are fewer than the largest segment."""
     if len(t) < 3:
         return None
-    lo, hi = np.percentile(t, [1.0, 99.0])
-    margin = (hi - lo) + TIME_OUTLIER_MARGIN_NS
-    keep = (t >= lo - margin) & (t <= hi + margin)
+    cut = np.flatnonzero(np.diff(t) > TIME_OUTLIER_MARGIN_NS) + 1
+    if not len(cut):
+        return None
+    bounds = np.concatenate([[0], cut, [len(t)]])
+    sizes = np.diff(bounds)
+    keep_seg = (sizes >= MIN_SEGMENT_FRACTION * len(t)) | (sizes == sizes.max())
+    keep = np.repeat(keep_seg, sizes)
     return None if keep.all() else keep
 
 
