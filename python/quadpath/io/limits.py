@@ -31,8 +31,10 @@ class Limits:
     array_length: int = 1_000_000
     #: One decoded string [bytes].
     string_bytes: int = 1 * MiB
-    #: Messages read from one file (each costs memory once its channel is mapped to a signal).
-    records: int = 10_000_000
+    #: Records (messages, and any other record of the format) read from one file. A message of a channel
+    #: mapped to signals costs ~100 bytes of memory: the default bounds that to ~500 MB (7 h of a 200 Hz
+    #: state and battery).
+    records: int = 5_000_000
     #: Channels (topics, connections) of one file.
     channels: int = 10_000
     #: One schema, message definition or small side file (metadata.yaml, mapping, .lcm) [bytes].

@@ -103,6 +103,7 @@ class McapReader(LogReader):
         self._summary_channels: dict[int, tuple] = {}
         self._chunk_offsets: list[int] = []
         self._unknown_ids: set[int] = set()
+        self._stop = False  #: a file-wide limit was reached
 
     # ---- records that describe channels ----
     def _add_schema(self, rec) -> None:
@@ -230,6 +231,11 @@ class McapReader(LogReader):
                     break
                 op, ln = _REC.unpack_from(head)
                 end = pos + 9 + ln
+                self.budget.records += 1
+                if self.budget.records > self.limits.records:
+                    self.warn(f"stopped after {self.limits.records} records: limit records={self.limits.records} "
+                              "(raise it with --limit records=N)")
+                    break
                 if end > size or op == 0:
                     why = (f"a record (opcode 0x{op:02x}) of {ln} bytes runs past the end of the file"
                            if end > size else "opcode 0x00 is not a record")
@@ -244,6 +250,8 @@ class McapReader(LogReader):
                     continue
                 if op == OP_CHUNK:
                     yield from self._chunk(f, pos, ln)
+                    if self._stop:
+                        break
                 elif op == OP_MESSAGE:
                     if ln > self.limits.message_bytes or ln < 22:
                         if ln >= 22:
@@ -294,7 +302,7 @@ class McapReader(LogReader):
             return
         body = f.read(ln)
         try:
-            if ln < 32 + 4 + 8:
+            if ln < 28 + 4 + 8:
                 raise _Corrupt("chunk header too short")
             _t0, _t1, usize, crc = _CHUNK_HEAD.unpack_from(body)
             comp, p = _string(body, 28, ln)
@@ -306,7 +314,7 @@ class McapReader(LogReader):
                 raise _Corrupt(f"records length {rlen} disagrees with the chunk's {ln - p} bytes")
             if comp not in _COMPRESSIONS:
                 raise _Corrupt(f"unknown compression {comp!r}")
-            buf = decompress(comp or "none", memoryview(body)[p:], usize, self.budget, where)
+            buf = decompress(comp or "none", memoryview(body)[p:], usize, self.budget, "the chunk")
             del body
             if crc and zlib.crc32(buf) != crc:
                 raise _Corrupt("CRC mismatch (the chunk's data is damaged)")
@@ -314,7 +322,7 @@ class McapReader(LogReader):
             self.warn(f"{where} skipped: {e}")
             if e.limit == "total_bytes":
                 self.warn("the limit total_bytes stops the read here")
-                f.seek(self.size)
+                self._stop = True
             return
         except (_Corrupt, UnreadableLogError) as e:
             self.warn(f"{where} skipped: {e}")
@@ -326,12 +334,24 @@ class McapReader(LogReader):
         chans = self.channels
         unpack_rec, unpack_msg = _REC.unpack_from, _MSG.unpack_from
         msg_limit = lim.message_bytes
+        budget = self.budget
+        left = lim.records - budget.records
+        count = 0
         try:
             while q + 9 <= n:
                 op, rl = unpack_rec(buf, q)
                 e = q + 9 + rl
                 if e > n:
                     raise _Corrupt(f"a record of {rl} bytes runs past the end of the chunk")
+                if op == 0:
+                    raise _Corrupt("opcode 0x00 is not a record")
+                count += 1
+                if count > left:
+                    budget.records += count
+                    self.warn(f"stopped after {lim.records} records: limit records={lim.records} "
+                              "(raise it with --limit records=N)")
+                    self._stop = True
+                    return
                 if op == OP_MESSAGE:
                     if rl < 22:
                         raise _Corrupt("message record too short")
@@ -356,3 +376,4 @@ class McapReader(LogReader):
                 raise _Corrupt(f"{n - q} stray bytes at its end")
         except (_Corrupt, LimitExceeded) as exc:
             self.warn(f"{where}: the rest of it skipped: {exc}")
+        budget.records += count

@@ -176,7 +176,7 @@ class Ros1Reader(LogReader):
     def _chunk_messages(self, fields: dict, payload, where: str, partial: bool = False):
         comp = fields.get("compression", b"none").decode("latin-1")
         size = None if partial else _u32(fields, "size")
-        inner = decompress("none" if comp == "none" else comp, payload, size, self.budget, where)
+        inner = decompress("none" if comp == "none" else comp, payload, size, self.budget, "the chunk")
         out = []
         pos, n = 0, len(inner)
         mv = memoryview(inner)
@@ -251,7 +251,13 @@ class Ros1Reader(LogReader):
                 fields, payload, end = self._record(f, pos, lim.chunk_bytes, "chunk_bytes", partial_chunk=True)
                 op = fields.get("op", b"\0")[0]
                 if op == OP_CHUNK:
-                    msgs = self._chunk_messages(fields, payload, f"chunk at byte {pos}", partial=end is None)
+                    try:
+                        msgs = self._chunk_messages(fields, payload, f"chunk at byte {pos}", partial=end is None)
+                    except (_Corrupt, UnreadableLogError, LimitExceeded) as e:  # the record is whole: go on
+                        if end is None or getattr(e, "limit", "") == "total_bytes":
+                            raise
+                        self.warn(f"chunk at byte {pos} skipped: {e}")
+                        msgs = []
                 elif op == OP_CONNECTION:
                     self._connection(fields, payload)
                     msgs = []
@@ -266,7 +272,7 @@ class Ros1Reader(LogReader):
                 self.warn(f"record at byte {pos} skipped: {e}")
                 if e.limit == "total_bytes":
                     return
-                pos = f.tell()
+                pos = f.tell()  # _record has moved past the record
                 continue
             except (_Corrupt, UnreadableLogError, struct.error) as e:
                 self.warn(f"file truncated or corrupt after {n} messages (near byte {pos} of {self.size}): {e}")
