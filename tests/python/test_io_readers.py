@@ -1,0 +1,118 @@
+"""quadpath.io: one entry by content, routing in the readers, the bookkeeping once, a format as one class."""
+import bz2
+
+import pytest
+from _analyze_helpers import kinematic_flight
+
+from quadpath.errors import LimitExceeded, UnreadableLogError
+from quadpath.io import Channel, Limits, LogReader, formats, open_log, register_reader
+from quadpath.io.base import _READERS
+from quadpath.io.limits import Budget, decompress
+from quadpath.io.writers import write_log
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("logs")
+    _path, rec = kinematic_flight("ellipse", 1.5, 0.05, 300)
+    return {fmt: write_log(rec, d / f"f.{fmt}", fmt) for fmt in ("mcap-ros2", "mcap-lcm", "ros1", "ros2-sqlite3",
+                                                                   "lcm")}, len(rec)
+
+
+@pytest.mark.parametrize("fmt", ["mcap-ros2", "mcap-lcm", "ros1", "ros2-sqlite3", "lcm"])
+def test_topics_route_and_every_channel_is_still_counted(logs, fmt):
+    files, n = logs
+    every = open_log(files[fmt])
+    all_msgs = list(every.iter_messages())
+    topics = sorted({c.topic for c in every.channels.values()})
+    one = topics[0]
+    log = open_log(files[fmt])
+    got = list(log.iter_messages(topics=[one]))
+    assert got and all(ch.topic == one for ch, _, _ in got)
+    assert len(got) == sum(1 for ch, _, _ in all_msgs if ch.topic == one)
+    assert {c.topic: c.count for c in log.channels.values()} == {c.topic: c.count for c in every.channels.values()}
+    assert log.message_total == every.message_total == len(all_msgs)
+    seen = []
+    pred = list(open_log(files[fmt]).iter_messages(topics=lambda ch: seen.append(ch.topic) or False))
+    assert pred == [] and sorted(set(seen)) == topics and len(seen) == len(set(seen))  # asked once per channel
+
+
+def test_records_limit_stops_the_read_with_a_warning(logs):
+    files, n = logs
+    log = open_log(files["lcm"], Limits(records=50))
+    assert sum(1 for _ in log.iter_messages()) == 50
+    assert any("records=50" in w for w in log.warnings)
+
+
+def test_a_new_format_is_one_registered_class(tmp_path):
+    @register_reader
+    class ToyReader(LogReader):
+        format = "toy"
+        extensions = (".toy",)
+
+        @classmethod
+        def detect(cls, path, head):
+            return head is not None and head.startswith(b"TOY1")
+
+        def _messages(self):
+            with open(self.path, "rb") as f:
+                lines = f.read().splitlines()[1:]
+            for k, line in enumerate(lines):
+                topic, _, value = line.partition(b"=")
+                ch = self.add_channel(topic, Channel(topic=topic.decode(), type_name="toy", encoding="toy"))
+                yield ch, k * 1000, value
+
+    try:
+        f = tmp_path / "x.mcap"  # misnamed on purpose: detected by content, noted
+        f.write_bytes(b"TOY1\na=1\nb=2\na=3\n")
+        assert "toy" in formats()
+        log = open_log(f)
+        assert isinstance(log, ToyReader) and any("content is toy" in n for n in log.notes)
+        assert [d for _, _, d in log.iter_messages(topics=["a"])] == [b"1", b"3"]
+        assert log.channels[b"b"].count == 1 and log.channels[b"a"].rate_hz == pytest.approx(1e6 / 2)
+    finally:
+        _READERS.remove(ToyReader)
+
+
+def test_limits_parse_and_refuse_bad_overrides():
+    lim = Limits().with_overrides(["chunk_bytes=64M", "records=10"])
+    assert lim.chunk_bytes == 64 << 20 and lim.records == 10
+    for bad in ("chunk=1", "records=-1", "records=ten", "records"):
+        with pytest.raises(ValueError):
+            Limits().with_overrides([bad])
+
+
+def test_decompression_stops_at_the_limits_while_streaming():
+    import lz4.frame
+    import zstandard
+
+    zeros = b"\0" * (8 << 20)
+    lim = Limits(chunk_bytes=1 << 20, total_bytes=3 << 20)
+    for comp, data in (("zstd", zstandard.ZstdCompressor().compress(zeros)), ("lz4", lz4.frame.compress(zeros)),
+                       ("bz2", bz2.compress(zeros))):
+        with pytest.raises(LimitExceeded, match="chunk_bytes"):
+            decompress(comp, data, None, Budget(lim))
+        with pytest.raises(LimitExceeded, match="chunk_bytes"):
+            decompress(comp, data, 8 << 20, Budget(lim))  # declared over the limit: refused before inflating
+        with pytest.raises(UnreadableLogError, match="declared"):
+            decompress(comp, data, 1000, Budget(lim))  # lies about its size
+        small = decompress(comp, (zstandard.ZstdCompressor().compress(b"x" * 1000) if comp == "zstd" else
+                                  lz4.frame.compress(b"x" * 1000) if comp == "lz4" else bz2.compress(b"x" * 1000)),
+                           1000, Budget(lim))
+        assert bytes(small) == b"x" * 1000
+    b = Budget(Limits(chunk_bytes=1 << 20, total_bytes=(1 << 20) + 10))
+    one = zstandard.ZstdCompressor().compress(b"\0" * (1 << 20))
+    decompress("zstd", one, 1 << 20, b)
+    with pytest.raises(LimitExceeded, match="total_bytes"):
+        decompress("zstd", one, 1 << 20, b)
+
+
+def test_special_files_are_refused_before_they_are_opened(tmp_path):
+    import os
+
+    fifo = tmp_path / "p"
+    os.mkfifo(fifo)
+    with pytest.raises(UnreadableLogError, match="FIFO"):
+        open_log(fifo)
+    with pytest.raises(UnreadableLogError, match="character device"):
+        open_log("/dev/zero")
