@@ -13,10 +13,7 @@ A new format is one class::
     class UlogReader(LogReader):
         format = "ulog"
         extensions = (".ulg",)
-
-        @classmethod
-        def detect(cls, path, head):           # head: the first bytes (None for a folder)
-            return head is not None and head.startswith(b"ULog\\x01\\x12\\x35")
+        magic = b"ULog\\x01\\x12\\x35"        # or a classmethod detect(path, head) for anything subtler
 
         def _messages(self):                   # every message in file order
             ch = self.add_channel(key, Channel(topic=..., type_name=..., encoding="ulog"))
@@ -105,11 +102,15 @@ class LogReader:
         self.progress: Callable[[int, int], None] | None = None  #: called with (bytes_read, size) now and then
         self._route: Callable[[Channel], bool] = _router(None)
 
+    #: The bytes files of this format start with (the default :meth:`detect` looks for them).
+    magic: bytes = b""
+
     # ---- what a format implements ----
     @classmethod
-    def detect(cls, path: Path, head: bytes | None) -> bool:  # pragma: no cover - abstract
-        """True when the file (its first bytes ``head``) or folder (``head`` None) is of this format."""
-        raise NotImplementedError
+    def detect(cls, path: Path, head: bytes | None) -> bool:
+        """True when the file (its first bytes ``head``) or folder (``head`` None) is of this format;
+        by default, when the file starts with :attr:`magic`."""
+        return bool(cls.magic) and head is not None and head.startswith(cls.magic)
 
     def _messages(self) -> Iterator[tuple[Channel, int, object]]:  # pragma: no cover - abstract
         """Every message of the file in file order, as (channel, log time [ns], data)."""

@@ -35,9 +35,7 @@ class LcmLogReader(LogReader):
     format = "lcm"
     extensions = (".lcmlog", ".lcm")
 
-    @classmethod
-    def detect(cls, path, head):
-        return head is not None and head.startswith(SYNC_BYTES)
+    magic = SYNC_BYTES
 
     def _channel(self, name: bytes, fp: bytes) -> Channel:
         key = (name.decode("utf-8", "replace"), bytes(fp))

@@ -35,17 +35,8 @@ class _Corrupt(Exception):
     pass
 
 
-def _string(buf, p: int, end: int) -> tuple[str, int]:
-    if p + 4 > end:
-        raise _Corrupt("string length past the end of its record")
-    (n,) = _U32.unpack_from(buf, p)
-    p += 4
-    if n > end - p:
-        raise _Corrupt(f"string of {n} bytes runs past the end of its record")
-    return bytes(buf[p:p + n]).decode("utf-8", "replace"), p + n
-
-
 def _bytes32(buf, p: int, end: int) -> tuple[bytes, int]:
+    """A u32-length-prefixed field inside [p, end)."""
     if p + 4 > end:
         raise _Corrupt("length past the end of its record")
     (n,) = _U32.unpack_from(buf, p)
@@ -53,6 +44,11 @@ def _bytes32(buf, p: int, end: int) -> tuple[bytes, int]:
     if n > end - p:
         raise _Corrupt(f"field of {n} bytes runs past the end of its record")
     return bytes(buf[p:p + n]), p + n
+
+
+def _string(buf, p: int, end: int) -> tuple[str, int]:
+    raw, p = _bytes32(buf, p, end)
+    return raw.decode("utf-8", "replace"), p
 
 
 def _schema(buf, p: int, end: int):
@@ -93,9 +89,7 @@ class McapReader(LogReader):
     format = "mcap"
     extensions = (".mcap",)
 
-    @classmethod
-    def detect(cls, path, head):
-        return head is not None and head.startswith(MAGIC[:5])
+    magic = MAGIC[:5]
 
     def __init__(self, path, limits=None):
         super().__init__(path, limits)

@@ -16,6 +16,7 @@ from ..errors import LimitExceeded, UnreadableLogError
 from .base import Channel, LogReader, register_reader
 from .files import open_regular
 from .limits import decompress
+from .rosmsg import normalize_ros_type
 
 MAGIC = b"#ROSBAG V2.0\n"
 OP_MSG, OP_BAG_HEADER, OP_INDEX, OP_CHUNK, OP_CHUNK_INFO, OP_CONNECTION = 2, 3, 4, 5, 6, 7
@@ -24,18 +25,6 @@ _U32 = struct.Struct("<I")
 
 class _Corrupt(Exception):
     pass
-
-
-def normalize_ros_type(name: str, msg: bool = False) -> str:
-    """``pkg/msg/Type`` (msg=True) or ``pkg/Type`` (msg=False)."""
-    parts = name.split("/")
-    if len(parts) == 2:
-        pkg, t = parts
-    elif len(parts) == 3:
-        pkg, _, t = parts
-    else:
-        return name
-    return f"{pkg}/msg/{t}" if msg else f"{pkg}/{t}"
 
 
 def header_fields(buf, start: int = 0, end: int | None = None) -> dict[str, bytes]:
@@ -84,9 +73,7 @@ class Ros1Reader(LogReader):
     format = "ros1"
     extensions = (".bag",)
 
-    @classmethod
-    def detect(cls, path, head):
-        return head is not None and head.startswith(MAGIC[:12])
+    magic = MAGIC[:12]
 
     def __init__(self, path, limits=None):
         super().__init__(path, limits)

@@ -32,9 +32,7 @@ class Ros2Db3Reader(LogReader):
     format = "ros2-db3"
     extensions = (".db3",)
 
-    @classmethod
-    def detect(cls, path, head):
-        return head is not None and head.startswith(SQLITE_MAGIC)
+    magic = SQLITE_MAGIC
 
     def _messages(self):
         import sqlite3

@@ -61,7 +61,20 @@ def _create(path: str, overwrite: bool):
         raise RecordError(f"{path!r} exists: refusing to overwrite it (use --force)") from None
 
 
-class McapLcmWriter:
+class _Writer:
+    """A context manager that closes the writer."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:  # pragma: no cover - each writer closes its own file
+        raise NotImplementedError
+
+
+class McapLcmWriter(_Writer):
     """Writes LCM messages into an MCAP file per the LCM-in-MCAP convention. Refuses an existing file
     unless ``overwrite``. Use as a context manager, or call :meth:`close`."""
 
@@ -127,14 +140,8 @@ class McapLcmWriter:
             self._file.close()
             self._file = None
 
-    def __enter__(self):
-        return self
 
-    def __exit__(self, *exc):
-        self.close()
-
-
-class LcmLogWriter:
+class LcmLogWriter(_Writer):
     """Writes an LCM eventlog with ``lcm.EventLog`` (what lcm-logger writes), into a file created
     exclusively unless ``overwrite``. Use as a context manager, or call :meth:`close`."""
 
@@ -163,12 +170,6 @@ class LcmLogWriter:
         if self._log is not None:
             self._log.close()
             self._log = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 #: MCAP chunk size of the writers [bytes]: small chunks lose little when a file is truncated.
 MCAP_CHUNK_SIZE = 64 * 1024
