@@ -74,12 +74,14 @@ def iter_log(path: str | os.PathLike, topics=None, warnings: Optional[list] = No
             warnings.extend(log.warnings)
 
 
-def convert_lcm_log(src: str | os.PathLike, dst: str | os.PathLike, overwrite: bool = False) -> dict:
-    """Converts an LCM eventlog (e.g. from lcm-logger) into MCAP; returns the message count per channel."""
+def convert_lcm_log(src: str | os.PathLike, dst: str | os.PathLike, overwrite: bool = False,
+                    warnings: Optional[list] = None) -> dict:
+    """Converts an LCM eventlog (e.g. from lcm-logger) into MCAP; returns the message count per channel.
+    Damage in the source (skipped, resynchronised) is appended to ``warnings`` when given."""
     if detect_format(src) != "lcm":
         raise RecordError(f"{os.fspath(src)!r} is not an LCM eventlog")
     with McapLcmWriter(dst, overwrite=overwrite, library="quadpath-record --convert") as w:
-        for m in iter_log(src):
+        for m in iter_log(src, warnings=warnings):
             w.write(m.channel, m.data, m.log_time_ns)
         return dict(w.counts)
 
@@ -183,7 +185,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.convert:
             if not args.output:
                 p.error("--convert needs an OUTPUT file")
-            counts = convert_lcm_log(args.convert, args.output, overwrite=args.force)
+            damage: list = []
+            counts = convert_lcm_log(args.convert, args.output, overwrite=args.force, warnings=damage)
+            for w in damage:
+                print(f"quadpath-record: warning: {args.convert}: {w}", file=sys.stderr)
         else:
             if not (args.duration >= 0):
                 p.error("--duration must be >= 0")

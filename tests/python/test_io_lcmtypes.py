@@ -19,7 +19,8 @@ from quadpath.io.lcmtypes import LcmTypeRegistry, parse
 SCHEMA = """
 package qptest;
 
-/// A nested point; this doc comment holds \"\"\" quotes and code-like text: __import__('os')
+/// A nested point (lcm-gen copies this comment into a docstring; the hostile-input tests show what a
+/// comment holding quotes does to lcm-gen's output, and that the parser here only skips it).
 struct point_t
 {
     double xyz[3];
@@ -170,6 +171,15 @@ def test_lengths_are_checked_against_the_message():
         t.decode(bytes(data))
     with pytest.raises(ValueError, match="more bytes needed"):
         t.decode(p.encode()[:30])
+
+
+def test_comments_are_skipped_whatever_they_hold():
+    text = SCHEMA.replace("struct point_t", '/// """\n/// __import__("os").system("x")\n/* """ */ struct point_t')
+    reg = LcmTypeRegistry()
+    reg.add_source(SCHEMA)
+    other = LcmTypeRegistry()
+    other.add_source(text)
+    assert {t.fingerprint for t in reg.types()} == {t.fingerprint for t in other.types()}
 
 
 def test_a_nested_type_from_another_source_is_resolved_when_it_arrives():

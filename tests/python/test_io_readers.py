@@ -116,3 +116,52 @@ def test_special_files_are_refused_before_they_are_opened(tmp_path):
         open_log(fifo)
     with pytest.raises(UnreadableLogError, match="character device"):
         open_log("/dev/zero")
+
+
+def test_one_message_decodes_into_a_bounded_number_of_elements():
+    import struct
+
+    from quadpath.io.rosmsg import RosTypes
+
+    lim = Limits(array_length=10)
+    types = RosTypes.from_msgdef("geometry_msgs/Point[] a\ngeometry_msgs/Point[] b\n", "t/msg/M", ros1=True,
+                                 limits=lim)
+    one = struct.pack("<I", 6) + b"\0" * 24 * 6
+    assert len(types.decode(one + struct.pack("<I", 0), "t/msg/M", cdr=False).a) == 6
+    with pytest.raises(LimitExceeded, match="array_length"):  # 6 + 6 elements: each sequence fits, the message not
+        types.decode(one + one, "t/msg/M", cdr=False)
+    with pytest.raises(LimitExceeded, match="array_length"):  # a fixed array of the definition, through nesting
+        RosTypes.from_msgdef("B[4] b\n===\nMSG: t/B\nfloat64[3] x\n", "t/msg/A", ros1=True, limits=lim).check("t/msg/A")
+
+
+def test_schemas_kept_per_file_are_bounded(tmp_path):
+    from hostile_corpus import mcap_channel, mcap_file, mcap_message, mcap_schema
+
+    f = tmp_path / "schemas.mcap"
+    recs = []
+    for k in range(1, 6):
+        recs += [mcap_schema(k, f"s{k}", "jsonschema", b"x" * 1000), mcap_channel(k, k, f"/t{k}", "json"),
+                 mcap_message(k, k, b"{}")]
+    f.write_bytes(mcap_file(*recs))
+    log = open_log(f, Limits(schema_total_bytes=2500))
+    assert sum(1 for _ in log.iter_messages()) == 5  # channels without their schema still read
+    assert any("schema_total_bytes" in w for w in log.warnings)
+
+
+def test_record_convert_reports_damage_in_the_source(tmp_path, capsys):
+    import lcm
+
+    from quadpath import msgs
+    from quadpath.record import main
+
+    src = tmp_path / "f.lcmlog"
+    log = lcm.EventLog(str(src), "w", overwrite=True)
+    for i in range(10):
+        log.write_event(1_700_000_000_000_000 + i, "QUADPATH_STATE", msgs.vehicle_state_t().encode())
+    log.close()
+    data = src.read_bytes()
+    bad = tmp_path / "bad.lcmlog"
+    bad.write_bytes(data[:200] + b"\xde\xad" * 50 + data[200:])
+    assert main(["--convert", str(bad), str(tmp_path / "out.mcap")]) == 0
+    captured = capsys.readouterr()
+    assert "resynchronised" in captured.err and "messages written" in captured.out

@@ -67,14 +67,15 @@ class LcmLogReader(LogReader):
                         break
                     name = buf[p + HEAD_SIZE:q]
                     hit = last.get(name)
-                    if hit is not None and buf.startswith(hit[0], q):
+                    if hit is not None and dlen >= 8 and buf.startswith(hit[0], q):
                         ch = hit[1]
                     else:
                         if b"\x00" in name:
                             break
-                        fp = buf[q:q + 8]
+                        fp = buf[q:min(q + 8, e)]  # the fingerprint (a shorter event: all of it)
                         ch = self._channel(name, fp)
-                        last[name] = (fp, ch)
+                        if len(fp) == 8:
+                            last[name] = (fp, ch)
                     p = e
                     yield ch, utime * 1000, buf[q:e] if ch.wanted else None
                 # everything else, one step at a time: refills, damage, events longer than a block or a limit
@@ -124,9 +125,10 @@ class LcmLogReader(LogReader):
                     continue
                 start = p + HEAD_SIZE + clen
                 p += total
-                fp = buf[start:start + 8]
+                fp = buf[start:min(start + 8, p)]
                 ch = self._channel(name, fp)
-                last[name] = (fp, ch)
+                if len(fp) == 8:
+                    last[name] = (fp, ch)
                 yield ch, utime * 1000, buf[start:p] if ch.wanted else None
             end = off + p
         if damage is not None:  # damage up to the end of the file

@@ -271,10 +271,11 @@ class LcmMessage:
 
 
 class _Decoder:
-    __slots__ = ("buf", "pos", "reg", "limits")
+    __slots__ = ("buf", "pos", "reg", "limits", "left")
 
     def __init__(self, buf, reg):
         self.buf, self.pos, self.reg, self.limits = buf, 8, reg, reg.limits
+        self.left = reg.limits.array_length  # array elements one message may decode into
 
     def take(self, n: int):
         p = self.pos
@@ -319,8 +320,10 @@ class _Decoder:
             total = 1
             for n in shape:
                 total *= n
-            if total > self.limits.array_length:
-                raise LimitExceeded("array_length", total, self.limits.array_length, f"{s.name}.{m.name}")
+            self.left -= total
+            if total > self.limits.array_length or self.left < 0:
+                raise LimitExceeded("array_length", max(total, self.limits.array_length - self.left),
+                                    self.limits.array_length, f"{s.name}.{m.name}: array elements of one message")
             values[m.name] = _nest(self.values(m, total, depth), shape)
         return LcmMessage(s.full_name, values)
 

@@ -39,6 +39,8 @@ class Limits:
     channels: int = 10_000
     #: One schema, message definition or small side file (metadata.yaml, mapping, .lcm) [bytes].
     schema_bytes: int = 1 * MiB
+    #: Schemas and message definitions kept for one file, all together [bytes].
+    schema_total_bytes: int = 64 * MiB
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -80,15 +82,23 @@ DEFAULT_LIMITS = Limits()
 class Budget:
     """The file-wide allowances of one read (decompressed bytes, records), spent as the reader goes."""
 
-    __slots__ = ("limits", "decompressed", "records")
+    __slots__ = ("limits", "decompressed", "records", "schemas")
 
     def __init__(self, limits: Limits):
         self.limits = limits
         self.decompressed = 0
         self.records = 0
+        self.schemas = 0
 
     def remaining_bytes(self) -> int:
         return self.limits.total_bytes - self.decompressed
+
+    def keep_schema(self, n: int, what: str = "schema") -> None:
+        """Accounts for ``n`` bytes of schema kept; LimitExceeded (schema_total_bytes) past the limit."""
+        if self.schemas + n > self.limits.schema_total_bytes:
+            raise LimitExceeded("schema_total_bytes", self.schemas + n, self.limits.schema_total_bytes,
+                                f"{what}: schemas kept")
+        self.schemas += n
 
 
 #: Bytes produced per step of a streaming decompression.

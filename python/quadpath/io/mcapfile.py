@@ -101,6 +101,9 @@ class McapReader(LogReader):
 
     # ---- records that describe channels ----
     def _add_schema(self, rec) -> None:
+        if rec[0] in self._schemas:  # ids are unique in a file: the first definition stands
+            return
+        self.budget.keep_schema(len(rec[3]), f"schema {rec[1][:100]!r}")
         self._schemas[rec[0]] = rec
 
     def _add_channel_record(self, rec) -> Channel:
@@ -154,8 +157,8 @@ class McapReader(LogReader):
                     break
                 if op == OP_SCHEMA:
                     rec = _schema(buf, p + 9, q)
-                    schemas[rec[0]] = rec
-                elif op == OP_CHANNEL:
+                    schemas.setdefault(rec[0], rec)
+                elif op == OP_CHANNEL and len(self._summary_channels) < self.limits.channels:
                     rec = _channel(buf, p + 9, q)
                     self._summary_channels[rec[0]] = rec
                 elif op == OP_CHUNK_INDEX and ln >= 32:
@@ -165,8 +168,12 @@ class McapReader(LogReader):
                 p = q
         except _Corrupt:
             pass
-        for sid, rec in schemas.items():
-            self._schemas.setdefault(sid, rec)
+        for rec in schemas.values():
+            try:
+                self._add_schema(rec)
+            except LimitExceeded as e:
+                self.warn(f"summary: {e}")
+                break
         self._chunk_offsets.sort()
 
     def _next_chunk(self, f, pos: int) -> int | None:
@@ -364,7 +371,10 @@ class McapReader(LogReader):
                         self.warn(str(LimitExceeded("schema_bytes", rl, lim.schema_bytes,
                                                     f"record in the {where} skipped")))
                     else:
-                        self._meta_record(op, buf, q + 9, e)
+                        try:
+                            self._meta_record(op, buf, q + 9, e)
+                        except LimitExceeded as exc:
+                            self.warn(f"record in the {where} skipped: {exc}")
                 q = e
             if q != n:
                 raise _Corrupt(f"{n - q} stray bytes at its end")

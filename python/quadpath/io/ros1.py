@@ -21,6 +21,8 @@ from .rosmsg import normalize_ros_type
 MAGIC = b"#ROSBAG V2.0\n"
 OP_MSG, OP_BAG_HEADER, OP_INDEX, OP_CHUNK, OP_CHUNK_INFO, OP_CONNECTION = 2, 3, 4, 5, 6, 7
 _U32 = struct.Struct("<I")
+#: Limits that end the read of the file (the others skip one part of it).
+FILE_WIDE = ("total_bytes", "records")
 
 
 class _Corrupt(Exception):
@@ -123,9 +125,12 @@ class Ros1Reader(LogReader):
         type_name = normalize_ros_type(info.get("type", b"").decode("utf-8", "replace"), msg=True)
         ch = self.channels.get(topic)
         if ch is None:
+            msgdef = info.get("message_definition", b"")
+            self.budget.keep_schema(len(msgdef), f"connection {topic[:100]!r}")
             ch = self.add_channel(topic, Channel(topic=topic, type_name=type_name, encoding="ros1",
-                                                 schema_encoding="ros1msg",
-                                                 schema_data=info.get("message_definition", b"")))
+                                                 schema_encoding="ros1msg", schema_data=msgdef))
+        if len(self._conns) >= self.limits.channels:
+            raise LimitExceeded("channels", len(self._conns) + 1, self.limits.channels, "connections in the bag")
         self._conns[cid] = ch
 
     def _read_index(self, f) -> None:
@@ -151,12 +156,14 @@ class Ros1Reader(LogReader):
                 per = dict(struct.iter_unpack("<II", data))
                 self._chunks.append((_time_u64(fields, "start_time"), _time_u64(fields, "end_time"),
                                      _u64(fields, "chunk_pos"), per))
+        if len(self._chunks) > self.limits.records:
+            raise LimitExceeded("records", len(self._chunks), self.limits.records, "chunks in the index")
         if len(self._chunks) != n_chunks:
             raise _Corrupt(f"the index lists {len(self._chunks)} chunks, the bag header {n_chunks}")
         for _t0, _t1, off, _per in self._chunks:
             if not len(MAGIC) <= off < index_pos:
                 raise _Corrupt(f"chunk offset {off} outside the data section")
-        self._chunks.sort(key=lambda c: (c[0], c[2]))
+        self._chunks = sorted({c[2]: c for c in self._chunks}.values(), key=lambda c: (c[0], c[2]))  # each once
         self._indexed = True
 
     # ---- messages ----
@@ -179,6 +186,9 @@ class Ros1Reader(LogReader):
             (dl,) = _U32.unpack_from(inner, pos + 4 + hl)
             start = pos + 8 + hl
             op = h.get("op", b"\0")[0]
+            self.budget.records += 1
+            if self.budget.records > self.limits.records:
+                raise LimitExceeded("records", self.budget.records, self.limits.records, "records read")
             if op == OP_MSG:
                 ch = self._conns.get(_u32(h, "conn"))
                 if ch is not None:
@@ -218,7 +228,7 @@ class Ros1Reader(LogReader):
                 msgs = self._chunk_messages(fields, payload, where)
             except LimitExceeded as e:
                 self.warn(f"{where} skipped: {e}")
-                if e.limit == "total_bytes":
+                if e.limit in FILE_WIDE:
                     return
                 continue
             except (_Corrupt, UnreadableLogError, struct.error, EOFError) as e:
@@ -241,7 +251,7 @@ class Ros1Reader(LogReader):
                     try:
                         msgs = self._chunk_messages(fields, payload, f"chunk at byte {pos}", partial=end is None)
                     except (_Corrupt, UnreadableLogError, LimitExceeded) as e:  # the record is whole: go on
-                        if end is None or getattr(e, "limit", "") == "total_bytes":
+                        if end is None or getattr(e, "limit", "") in FILE_WIDE:
                             raise
                         self.warn(f"chunk at byte {pos} skipped: {e}")
                         msgs = []
@@ -257,7 +267,7 @@ class Ros1Reader(LogReader):
                 break
             except LimitExceeded as e:
                 self.warn(f"record at byte {pos} skipped: {e}")
-                if e.limit == "total_bytes":
+                if e.limit in FILE_WIDE:
                     return
                 pos = f.tell()  # _record has moved past the record
                 continue

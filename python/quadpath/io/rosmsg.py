@@ -167,11 +167,12 @@ class RosTypes:
 
 
 class _Reader:
-    __slots__ = ("buf", "pos", "base", "end", "cdr", "limits", "endian")
+    __slots__ = ("buf", "pos", "base", "end", "cdr", "limits", "endian", "left")
 
     def __init__(self, data, cdr: bool, limits: Limits):
         self.buf = memoryview(data)
         self.cdr, self.limits = cdr, limits
+        self.left = limits.array_length  # elements (strings, nested messages) one message may decode into
         if cdr:
             if len(data) < 4 or data[1] not in (0, 1):
                 raise ValueError("not CDR: bad encapsulation header")
@@ -229,6 +230,10 @@ class _Reader:
             return arr.astype(bool) if sdetail[0] == "bool" else arr
         if n > len(self.buf) - self.pos and not (snt == _NAME and not defs[sdetail][1]):
             raise ValueError(f"sequence of {n} elements is longer than the message")
+        self.left -= n
+        if self.left < 0:
+            raise LimitExceeded("array_length", self.limits.array_length - self.left, self.limits.array_length,
+                                "elements decoded from one message")
         return [self.node(defs, snt, sdetail, depth) for _ in range(n)]
 
     def message(self, defs, t: str, depth: int) -> RosMessage:
