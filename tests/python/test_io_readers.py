@@ -165,3 +165,11 @@ def test_record_convert_reports_damage_in_the_source(tmp_path, capsys):
     assert main(["--convert", str(bad), str(tmp_path / "out.mcap")]) == 0
     captured = capsys.readouterr()
     assert "resynchronised" in captured.err and "messages written" in captured.out
+
+
+def test_sizes_print_the_way_they_parse():
+    from quadpath.io.limits import format_size, parse_size
+
+    for n in (1, 1000, 1 << 10, 256 << 20, 4 << 30, (1 << 20) + 1):
+        assert parse_size(format_size(n)) == n
+    assert format_size(256 << 20) == "256M"

@@ -24,7 +24,7 @@ import signal
 import sys
 import time
 
-from ..io.limits import DEFAULT_LIMITS, Limits
+from ..io.limits import DEFAULT_LIMITS, Limits, format_size
 
 from .analyze import (
     EXIT_INTERNAL,
@@ -87,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = DEFAULT_LIMITS
     p.add_argument("--limit", action="append", default=[], metavar="NAME=VALUE",
                    help="raise (or lower) a reading limit; VALUE may end in K, M, G. Limits and defaults: "
-                        + ", ".join(f"{n}={getattr(d, n)}" for n in Limits.names())
+                        + ", ".join(f"{n}={format_size(getattr(d, n)) if n.endswith('bytes') else getattr(d, n)}"
+                                    for n in Limits.names())
                         + " (what an untrusted log may make the analyzer spend: see the README)")
     return p
 

@@ -11,6 +11,10 @@ Used by the analyzer (``quadpath.analysis``) and the onboard tools (``quadpath-r
 What an untrusted log can make quadpath spend is bounded by :class:`Limits` (see the README's threat model).
 A new format is one :class:`LogReader` subclass registered with :func:`register_reader` (see
 :mod:`quadpath.io.base`).
+
+Layering: this package imports only ``quadpath.errors``, the core (``_core``, for a simulated record) and,
+to write quadpath's own LCM types, ``quadpath.msgs``; never ``quadpath.analysis`` or the onboard tools,
+which import it.
 """
 from .base import Channel, LogReader, detect_format, formats, open_log, reader_class, register_reader  # noqa: F401
 from .files import create_exclusive, create_unique, open_regular, read_limited  # noqa: F401

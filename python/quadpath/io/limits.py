@@ -76,6 +76,14 @@ def parse_size(text: str, where: str = "size") -> int:
     return int(m.group(1)) * {"": 1, "K": KiB, "M": MiB, "G": GiB}[m.group(2).upper()]
 
 
+def format_size(n: int) -> str:
+    """The shortest exact form :func:`parse_size` reads back: 268435456 -> "256M"."""
+    for unit, size in (("G", GiB), ("M", MiB), ("K", KiB)):
+        if n >= size and n % size == 0:
+            return f"{n // size}{unit}"
+    return str(n)
+
+
 DEFAULT_LIMITS = Limits()
 
 
