@@ -146,6 +146,9 @@ class Ros1Reader(LogReader):
         pos = index_pos
         while pos < self.size:
             fields, data, pos = self._record(f, pos, self.limits.schema_bytes, "schema_bytes")
+            self.budget.records += 1
+            if self.budget.records > self.limits.records:
+                raise LimitExceeded("records", self.budget.records, self.limits.records, "index records")
             op = fields.get("op", b"\0")[0]
             if op == OP_CONNECTION:
                 self._connection(fields, data)
