@@ -249,6 +249,9 @@ class Ros1Reader(LogReader):
             self.bytes_read = pos
             try:
                 fields, payload, end = self._record(f, pos, lim.chunk_bytes, "chunk_bytes", partial_chunk=True)
+                self.budget.records += 1
+                if self.budget.records > lim.records:
+                    raise LimitExceeded("records", self.budget.records, lim.records, "records read")
                 op = fields.get("op", b"\0")[0]
                 if op == OP_CHUNK:
                     try:
