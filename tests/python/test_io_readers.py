@@ -173,3 +173,24 @@ def test_sizes_print_the_way_they_parse():
     for n in (1, 1000, 1 << 10, 256 << 20, 4 << 30, (1 << 20) + 1):
         assert parse_size(format_size(n)) == n
     assert format_size(256 << 20) == "256M"
+
+
+def test_lcm_events_are_keyed_by_channel_and_fingerprint_like_liblcm_reads_them(tmp_path):
+    """Channels of equal name length alternating, types changing on one channel, events shorter than a
+    fingerprint: every event lands on the (channel, fingerprint) liblcm's own reader gives it."""
+    import lcm
+
+    f = tmp_path / "mix.lcmlog"
+    log = lcm.EventLog(str(f), "w", overwrite=True)
+    events = []
+    for i in range(300):
+        name = ("AAAA", "BBBB", "CCCC")[i % 3]
+        data = (bytes([i % 2]) * 8 + b"payload") if i % 7 else b"abc"
+        events.append((name, data))
+        log.write_event(1000 + i, name, data)
+    log.close()
+    ref = [(e.channel, bytes(e.data)) for e in lcm.EventLog(str(f), "r")]
+    assert ref == events
+    got = [(ch.topic, bytes(ch.schema_data), bytes(d)) for ch, _, d in open_log(f).iter_messages()]
+    assert [(t, d) for t, _, d in got] == events
+    assert all(fp == d[:8] for _, fp, d in got)

@@ -23,7 +23,7 @@ HEAD_SIZE = _HEAD.size  # 28
 #: Longest channel name accepted [bytes] (liblcm's own maximum is 63).
 MAX_CHANNEL_NAME = 255
 #: Bytes read per block.
-BLOCK = 4 << 20
+BLOCK = 1 << 20
 #: Damaged regions reported one by one; further ones are only counted.
 MAX_DAMAGE_WARNINGS = 20
 
@@ -49,7 +49,7 @@ class LcmLogReader(LogReader):
         size = self.size
         msg_limit = self.limits.message_bytes
         unpack = _HEAD.unpack_from
-        last: dict[bytes, tuple[bytes, Channel]] = {}  # channel name -> (fingerprint, Channel) of its last event
+        last: dict[int, tuple[bytes, bytes, Channel]] = {}  # name length -> (name, fingerprint, Channel) last seen
         self._regions = self._skipped = 0
         damage = None  # file offset where the current damaged region began
         with open_regular(self.path, "log") as f:
@@ -65,17 +65,19 @@ class LcmLogReader(LogReader):
                     e = q + dlen
                     if sync != SYNC or not 0 < clen <= MAX_CHANNEL_NAME or not 0 <= dlen <= msg_limit or e > blen:
                         break
-                    name = buf[p + HEAD_SIZE:q]
-                    hit = last.get(name)
-                    if hit is not None and dlen >= 8 and buf.startswith(hit[0], q):
-                        ch = hit[1]
+                    # the channel of the last event with this name length, name and fingerprint, compared in place
+                    hit = last.get(clen)
+                    if (hit is not None and dlen >= 8 and buf.startswith(hit[0], p + HEAD_SIZE)
+                            and buf.startswith(hit[1], q)):
+                        ch = hit[2]
                     else:
+                        name = buf[p + HEAD_SIZE:q]
                         if b"\x00" in name:
                             break
                         fp = buf[q:min(q + 8, e)]  # the fingerprint (a shorter event: all of it)
                         ch = self._channel(name, fp)
                         if len(fp) == 8:
-                            last[name] = (fp, ch)
+                            last[clen] = (name, fp, ch)
                     p = e
                     yield ch, utime * 1000, buf[q:e] if ch.wanted else None
                 # everything else, one step at a time: refills, damage, events longer than a block or a limit
@@ -128,7 +130,7 @@ class LcmLogReader(LogReader):
                 fp = buf[start:min(start + 8, p)]
                 ch = self._channel(name, fp)
                 if len(fp) == 8:
-                    last[name] = (fp, ch)
+                    last[clen] = (name, fp, ch)
                 yield ch, utime * 1000, buf[start:p] if ch.wanted else None
             end = off + p
         if damage is not None:  # damage up to the end of the file
