@@ -20,7 +20,10 @@ A new format is one class::
             yield ch, t_ns, data               # data: bytes (or any object its decoder takes)
 
 and a decoder for its ``encoding`` (``quadpath.analysis.decoders``). Damage is reported with
-:meth:`LogReader.warn` and reading goes on; sizes are checked against ``self.limits``.
+:meth:`LogReader.warn` and reading goes on. The limits hold for every reader: this base enforces
+``records``, ``channels`` and ``message_bytes``; compressed data goes through
+:func:`quadpath.io.limits.decompress` (``chunk_bytes``, ``total_bytes``); a reader checks every length it
+reads against what is left of its file or buffer, and lengths it allocates for against ``self.limits``.
 """
 from __future__ import annotations
 
@@ -149,6 +152,7 @@ class LogReader:
         for ch in list(self.channels.values()):  # channels known before the first message (an index)
             ch.wanted = bool(self._route(ch))
         limit = self.limits.records
+        msg_limit = self.limits.message_bytes
         n = 0
         mark = min(1024, limit + 1)
         progress = self.progress
@@ -172,6 +176,10 @@ class LogReader:
                     if progress is not None:
                         progress(self.bytes_read, self.size)
                 if ch.wanted:
+                    if type(data) is bytes and len(data) > msg_limit:  # every format, whatever its reader checks
+                        self.warn(f"messages on {ch.topic!r} over the limit message_bytes={msg_limit} skipped "
+                                  "(raise it with --limit message_bytes=N)")
+                        continue
                     yield ch, t, data
         finally:
             self.message_total = n
