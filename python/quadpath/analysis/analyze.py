@@ -19,11 +19,11 @@ from .errors import (
     UnknownFormatError,
     UnreadableLogError,
 )
+from ..io import DEFAULT_LIMITS, LcmTypeRegistry, Limits, open_log, open_regular
+from ..io.lcmtypes import looks_like_lcm_source
 from .extract import extract
 from .flight import FlightOptions, assemble
-from .lcmtypes import LcmTypeRegistry, looks_like_lcm_source
 from .metrics import flight_metrics
-from .readers import open_log
 from .signals import MappingSpec
 
 EXIT_OK = 0
@@ -45,6 +45,7 @@ class AnalyzeOptions:
     progress: object = None  #: callable(bytes_read, size) or None
     fast: bool = True
     debug: bool = False
+    limits: Limits = DEFAULT_LIMITS  #: what reading one file may cost (--limit NAME=VALUE)
 
 
 def load_reference_path(spec: str):
@@ -63,18 +64,21 @@ def _path_from_log(ref):
     return quadpath.Path(pts, spacing=0.05, closed=bool(ref.closed))
 
 
-def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_path=None) -> dict:
-    """Analyses one log; returns a result dict (never raises for a bad input)."""
+def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_path=None,
+                 keep: dict | None = None) -> dict:
+    """Analyses one log; returns a result dict (never raises for a bad input). ``keep``, when given, receives
+    the assembled ``Flight`` (``keep["flight"]``) and the reference path used (``keep["path"]``), for
+    callers that compute more from the same arrays (``quadpath-fly``'s node checks)."""
     opt = options or AnalyzeOptions()
     res: dict = {"file": str(path), "warnings": [], "notes": [], "exit_code": EXIT_OK}
     log = None
     try:
         try:
-            log = open_log(path)
+            log = open_log(path, opt.limits)
         except UnknownFormatError as e:
             msg = str(e)
             try:
-                with open(path, "rb") as f:
+                with open_regular(path) as f:
                     head = f.read(4096)
                 if looks_like_lcm_source(head):
                     msg = (f"{path}: this is an LCM type definition (.lcm source), not a log: "
@@ -82,7 +86,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
             except OSError:
                 pass
             raise UnknownFormatError(msg) from None
-        registry = LcmTypeRegistry()
+        registry = LcmTypeRegistry(opt.limits)
         registry.add_quadpath_types()
         if opt.lcm_types:
             registry.add_paths(opt.lcm_types)
@@ -96,6 +100,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         flight = assemble(ex, opt.flight, keep_reconstructed=bool(opt.plot_dir))
         ex.groups = []  # the flight holds what it needs: free the raw columns before the metrics
         res["notes"] += flight.notes
+        res["warnings"] += flight.warnings
         res["sources"] = flight.sources
         res["position_source"] = flight.position_source
         res["airborne_source"] = flight.airborne_source
@@ -111,6 +116,8 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         else:
             res["notes"].append("no reference path (--path or a path message in the log): RMSE not computed")
         metrics = flight_metrics(flight, ref)
+        if keep is not None:
+            keep.update(flight=flight, path=ref)
         energy = consumed_energy(flight, opt.energy, want_series=bool(opt.plot_dir))
         series = energy.pop("_series", None) if opt.plot_dir else None
         energy.pop("_series", None)

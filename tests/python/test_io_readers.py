@@ -1,0 +1,196 @@
+"""quadpath.io: one entry by content, routing in the readers, the bookkeeping once, a format as one class."""
+import bz2
+
+import pytest
+from _analyze_helpers import kinematic_flight
+
+from quadpath.errors import LimitExceeded, UnreadableLogError
+from quadpath.io import Channel, Limits, LogReader, formats, open_log, register_reader
+from quadpath.io.base import _READERS
+from quadpath.io.limits import Budget, decompress
+from quadpath.io.writers import write_log
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("logs")
+    _path, rec = kinematic_flight("ellipse", 1.5, 0.05, 300)
+    return {fmt: write_log(rec, d / f"f.{fmt}", fmt) for fmt in ("mcap-ros2", "mcap-lcm", "ros1", "ros2-sqlite3",
+                                                                   "lcm")}, len(rec)
+
+
+@pytest.mark.parametrize("fmt", ["mcap-ros2", "mcap-lcm", "ros1", "ros2-sqlite3", "lcm"])
+def test_topics_route_and_every_channel_is_still_counted(logs, fmt):
+    files, n = logs
+    every = open_log(files[fmt])
+    all_msgs = list(every.iter_messages())
+    topics = sorted({c.topic for c in every.channels.values()})
+    one = topics[0]
+    log = open_log(files[fmt])
+    got = list(log.iter_messages(topics=[one]))
+    assert got and all(ch.topic == one for ch, _, _ in got)
+    assert len(got) == sum(1 for ch, _, _ in all_msgs if ch.topic == one)
+    assert {c.topic: c.count for c in log.channels.values()} == {c.topic: c.count for c in every.channels.values()}
+    assert log.message_total == every.message_total == len(all_msgs)
+    seen = []
+    pred = list(open_log(files[fmt]).iter_messages(topics=lambda ch: seen.append(ch.topic) or False))
+    assert pred == [] and sorted(set(seen)) == topics and len(seen) == len(set(seen))  # asked once per channel
+
+
+def test_records_limit_stops_the_read_with_a_warning(logs):
+    files, n = logs
+    log = open_log(files["lcm"], Limits(records=50))
+    assert sum(1 for _ in log.iter_messages()) == 50
+    assert any("records=50" in w for w in log.warnings)
+
+
+def test_a_new_format_is_one_registered_class(tmp_path):
+    @register_reader
+    class ToyReader(LogReader):
+        format = "toy"
+        extensions = (".toy",)
+
+        @classmethod
+        def detect(cls, path, head):
+            return head is not None and head.startswith(b"TOY1")
+
+        def _messages(self):
+            with open(self.path, "rb") as f:
+                lines = f.read().splitlines()[1:]
+            for k, line in enumerate(lines):
+                topic, _, value = line.partition(b"=")
+                ch = self.add_channel(topic, Channel(topic=topic.decode(), type_name="toy", encoding="toy"))
+                yield ch, k * 1000, value
+
+    try:
+        f = tmp_path / "x.mcap"  # misnamed on purpose: detected by content, noted
+        f.write_bytes(b"TOY1\na=1\nb=2\na=3\n")
+        assert "toy" in formats()
+        log = open_log(f)
+        assert isinstance(log, ToyReader) and any("content is toy" in n for n in log.notes)
+        assert [d for _, _, d in log.iter_messages(topics=["a"])] == [b"1", b"3"]
+        assert log.channels[b"b"].count == 1 and log.channels[b"a"].rate_hz == pytest.approx(1e6 / 2)
+    finally:
+        _READERS.remove(ToyReader)
+
+
+def test_limits_parse_and_refuse_bad_overrides():
+    lim = Limits().with_overrides(["chunk_bytes=64M", "records=10"])
+    assert lim.chunk_bytes == 64 << 20 and lim.records == 10
+    for bad in ("chunk=1", "records=-1", "records=ten", "records"):
+        with pytest.raises(ValueError):
+            Limits().with_overrides([bad])
+
+
+def test_decompression_stops_at_the_limits_while_streaming():
+    import lz4.frame
+    import zstandard
+
+    zeros = b"\0" * (8 << 20)
+    lim = Limits(chunk_bytes=1 << 20, total_bytes=3 << 20)
+    for comp, data in (("zstd", zstandard.ZstdCompressor().compress(zeros)), ("lz4", lz4.frame.compress(zeros)),
+                       ("bz2", bz2.compress(zeros))):
+        with pytest.raises(LimitExceeded, match="chunk_bytes"):
+            decompress(comp, data, None, Budget(lim))
+        with pytest.raises(LimitExceeded, match="chunk_bytes"):
+            decompress(comp, data, 8 << 20, Budget(lim))  # declared over the limit: refused before inflating
+        with pytest.raises(UnreadableLogError, match="declared"):
+            decompress(comp, data, 1000, Budget(lim))  # lies about its size
+        small = decompress(comp, (zstandard.ZstdCompressor().compress(b"x" * 1000) if comp == "zstd" else
+                                  lz4.frame.compress(b"x" * 1000) if comp == "lz4" else bz2.compress(b"x" * 1000)),
+                           1000, Budget(lim))
+        assert bytes(small) == b"x" * 1000
+    b = Budget(Limits(chunk_bytes=1 << 20, total_bytes=(1 << 20) + 10))
+    one = zstandard.ZstdCompressor().compress(b"\0" * (1 << 20))
+    decompress("zstd", one, 1 << 20, b)
+    with pytest.raises(LimitExceeded, match="total_bytes"):
+        decompress("zstd", one, 1 << 20, b)
+
+
+def test_special_files_are_refused_before_they_are_opened(tmp_path):
+    import os
+
+    fifo = tmp_path / "p"
+    os.mkfifo(fifo)
+    with pytest.raises(UnreadableLogError, match="FIFO"):
+        open_log(fifo)
+    with pytest.raises(UnreadableLogError, match="character device"):
+        open_log("/dev/zero")
+
+
+def test_one_message_decodes_into_a_bounded_number_of_elements():
+    import struct
+
+    from quadpath.io.rosmsg import RosTypes
+
+    lim = Limits(array_length=10)
+    types = RosTypes.from_msgdef("geometry_msgs/Point[] a\ngeometry_msgs/Point[] b\n", "t/msg/M", ros1=True,
+                                 limits=lim)
+    one = struct.pack("<I", 6) + b"\0" * 24 * 6
+    assert len(types.decode(one + struct.pack("<I", 0), "t/msg/M", cdr=False).a) == 6
+    with pytest.raises(LimitExceeded, match="array_length"):  # 6 + 6 elements: each sequence fits, the message not
+        types.decode(one + one, "t/msg/M", cdr=False)
+    with pytest.raises(LimitExceeded, match="array_length"):  # a fixed array of the definition, through nesting
+        RosTypes.from_msgdef("B[4] b\n===\nMSG: t/B\nfloat64[3] x\n", "t/msg/A", ros1=True, limits=lim).check("t/msg/A")
+
+
+def test_schemas_kept_per_file_are_bounded(tmp_path):
+    from hostile_corpus import mcap_channel, mcap_file, mcap_message, mcap_schema
+
+    f = tmp_path / "schemas.mcap"
+    recs = []
+    for k in range(1, 6):
+        recs += [mcap_schema(k, f"s{k}", "jsonschema", b"x" * 1000), mcap_channel(k, k, f"/t{k}", "json"),
+                 mcap_message(k, k, b"{}")]
+    f.write_bytes(mcap_file(*recs))
+    log = open_log(f, Limits(schema_total_bytes=2500))
+    assert sum(1 for _ in log.iter_messages()) == 5  # channels without their schema still read
+    assert any("schema_total_bytes" in w for w in log.warnings)
+
+
+def test_record_convert_reports_damage_in_the_source(tmp_path, capsys):
+    import lcm
+
+    from quadpath import msgs
+    from quadpath.record import main
+
+    src = tmp_path / "f.lcmlog"
+    log = lcm.EventLog(str(src), "w", overwrite=True)
+    for i in range(10):
+        log.write_event(1_700_000_000_000_000 + i, "QUADPATH_STATE", msgs.vehicle_state_t().encode())
+    log.close()
+    data = src.read_bytes()
+    bad = tmp_path / "bad.lcmlog"
+    bad.write_bytes(data[:200] + b"\xde\xad" * 50 + data[200:])
+    assert main(["--convert", str(bad), str(tmp_path / "out.mcap")]) == 0
+    captured = capsys.readouterr()
+    assert "resynchronised" in captured.err and "messages written" in captured.out
+
+
+def test_sizes_print_the_way_they_parse():
+    from quadpath.io.limits import format_size, parse_size
+
+    for n in (1, 1000, 1 << 10, 256 << 20, 4 << 30, (1 << 20) + 1):
+        assert parse_size(format_size(n)) == n
+    assert format_size(256 << 20) == "256M"
+
+
+def test_lcm_events_are_keyed_by_channel_and_fingerprint_like_liblcm_reads_them(tmp_path):
+    """Channels of equal name length alternating, types changing on one channel, events shorter than a
+    fingerprint: every event lands on the (channel, fingerprint) liblcm's own reader gives it."""
+    import lcm
+
+    f = tmp_path / "mix.lcmlog"
+    log = lcm.EventLog(str(f), "w", overwrite=True)
+    events = []
+    for i in range(300):
+        name = ("AAAA", "BBBB", "CCCC")[i % 3]
+        data = (bytes([i % 2]) * 8 + b"payload") if i % 7 else b"abc"
+        events.append((name, data))
+        log.write_event(1000 + i, name, data)
+    log.close()
+    ref = [(e.channel, bytes(e.data)) for e in lcm.EventLog(str(f), "r")]
+    assert ref == events
+    got = [(ch.topic, bytes(ch.schema_data), bytes(d)) for ch, _, d in open_log(f).iter_messages()]
+    assert [(t, d) for t, _, d in got] == events
+    assert all(fp == d[:8] for _, fp, d in got)
