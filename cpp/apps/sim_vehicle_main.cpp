@@ -59,7 +59,7 @@ const char* kHelp =
     "  --physics-rate HZ     dynamics integration rate, a multiple of --rate (default 1000)\n"
     "  --battery-rate HZ     battery_state_t rate (default 10)\n"
     "  --start X,Y,Z,YAW     initial hover pose [m, m, m, rad] (default 0,0,1,0)\n"
-    "  --vehicle NAME        vehicle preset (default ardrone2)\n"
+    "  --vehicle NAME        vehicle preset: ardrone2 (default), ardrone2_identified, ardrone2_tum\n"
     "  --battery NAME        battery preset (default ardrone2_3s1050)\n"
     "  --noise STD           velocity-sensor noise [m/s] (default 0); --seed N\n"
     "  --wind WX,WY,WZ       constant wind [m/s] (default 0,0,0)\n"

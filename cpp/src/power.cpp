@@ -75,13 +75,14 @@ void PowerParams::validate() const {
 }
 
 PowerParams power_preset(const std::string& name) {
-  if (name == "ardrone2") return PowerParams{};
-  throw std::invalid_argument("power preset: unknown name '" + name + "' (known: ardrone2)");
+  // The power model follows the airframe, whichever response model flies it.
+  if (name == "ardrone2" || name == "ardrone2_identified" || name == "ardrone2_tum") return PowerParams{};
+  throw std::invalid_argument("power preset: unknown name '" + name +
+                              "' (known: ardrone2, ardrone2_identified, ardrone2_tum)");
 }
 
 LevelFlightTrim level_flight_trim(const VehicleParams& vehicle, double speed) noexcept {
-  const double v = std::abs(speed);
-  const double drag = vehicle.mass * vehicle.rotor_drag * v + 0.5 * vehicle.air_density * vehicle.body_drag_area * v * v;
+  const double drag = horizontal_drag(vehicle, speed);
   const double weight = vehicle.mass * vehicle.gravity;
   return LevelFlightTrim{std::atan2(drag, weight), std::hypot(weight, drag)};
 }

@@ -62,11 +62,33 @@ void VehicleParams::validate() const {
     if (!std::isfinite(wind_world[i])) bad_field("wind_world", "finite", wind_world[i]);
   }
   require_non_negative("velocity_noise_std", velocity_noise_std);
+  identified.validate();
+  tum_ardrone.validate();
 }
 
 VehicleParams vehicle_preset(const std::string& name) {
-  if (name == "ardrone2") return ardrone2_params();
-  throw std::invalid_argument("vehicle preset: unknown name '" + name + "' (known: ardrone2)");
+  VehicleParams p = ardrone2_params();
+  if (name == "ardrone2") return p;
+  if (name == "ardrone2_identified") {
+    p.model = VehicleModel::Identified;
+    return p;
+  }
+  if (name == "ardrone2_tum") {
+    p.model = VehicleModel::TumArdrone;
+    return p;
+  }
+  throw std::invalid_argument("vehicle preset: unknown name '" + name +
+                              "' (known: ardrone2, ardrone2_identified, ardrone2_tum)");
+}
+
+double horizontal_drag(const VehicleParams& p, double speed) noexcept {
+  const double v = std::abs(speed);
+  switch (p.model) {
+    case VehicleModel::Identified: return p.mass * p.identified.kv[0] * v;
+    case VehicleModel::TumArdrone: return p.mass * p.tum_ardrone.drag * v;
+    case VehicleModel::RigidBody: break;
+  }
+  return p.mass * p.rotor_drag * v + 0.5 * p.air_density * p.body_drag_area * v * v;
 }
 
 void Vehicle::SinCos::set(double a) noexcept {
@@ -143,10 +165,7 @@ Vector4d Vehicle::velocity_body() const noexcept {
   return u;
 }
 
-double Vehicle::drag_force(double speed) const noexcept {
-  const double v = std::abs(speed);
-  return params_.mass * params_.rotor_drag * v + 0.5 * params_.air_density * params_.body_drag_area * v * v;
-}
+double Vehicle::drag_force(double speed) const noexcept { return horizontal_drag(params_, speed); }
 
 double Vehicle::steady_tilt(double speed) const noexcept {
   return std::atan2(drag_force(speed), params_.mass * params_.gravity);
@@ -169,6 +188,7 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   const double pitch_c = clamp_abs(command.pitch, p.max_tilt);
   const double vz_c = clamp_abs(command.vertical_speed, p.max_vertical_speed);
   const double r_c = clamp_abs(command.yaw_rate, p.max_yaw_rate);
+  if (p.model != VehicleModel::RigidBody) return step_response_model(AttitudeCommand{roll_c, pitch_c, vz_c, r_c}, dt);
 
   if (dt != cached_dt_) {
     attitude_factor_ = 1.0 - std::exp(-dt / p.attitude_time_constant);
@@ -209,13 +229,27 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   // Semi-implicit Euler: velocity first, then position with the new velocity.
   state_.velocity_world += accel * dt;
   state_.position_world += state_.velocity_world * dt;
+  return finish_step(dt);
+}
+
+VehicleStatus Vehicle::step_response_model(const AttitudeCommand& command, double dt) noexcept {
+  state_.thrust_saturated = params_.model == VehicleModel::Identified
+                                ? identified_model_step(params_, command, dt, state_, model_cache_)
+                                : tum_ardrone_model_step(params_, command, dt, state_, model_cache_);
+  roll_sc_.update(state_.roll);
+  pitch_sc_.update(state_.pitch);
+  yaw_sc_.update(state_.yaw);
+  return finish_step(dt);
+}
+
+VehicleStatus Vehicle::finish_step(double dt) noexcept {
   state_.on_ground = false;
   if (state_.position_world.z() <= 0.0 && state_.velocity_world.z() <= 0.0) {
     state_.position_world.z() = 0.0;
     state_.velocity_world.setZero();
     state_.on_ground = true;
   }
-  state_.airspeed_world = state_.velocity_world - p.wind_world;
+  state_.airspeed_world = state_.velocity_world - params_.wind_world;
   state_.time += dt;
   update_measurement();
   return state_.thrust_saturated ? VehicleStatus::ThrustSaturated : VehicleStatus::Ok;

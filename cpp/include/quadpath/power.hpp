@@ -49,7 +49,7 @@ struct LevelFlightTrim {
   double thrust{0.0};  ///< T [N].
 };
 
-/// Steady level-flight trim of a vehicle at horizontal airspeed `speed` [m/s] (its linear + body drag).
+/// Steady level-flight trim of a vehicle at horizontal airspeed `speed` [m/s] (the drag of its model, horizontal_drag()).
 [[nodiscard]] LevelFlightTrim level_flight_trim(const VehicleParams& vehicle, double speed) noexcept;
 
 /// The power model. Construct once (validates); evaluations allocate nothing and throw nothing.

@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 
 #include "quadpath/kinematics.hpp"
+#include "quadpath/vehicle_models.hpp"
 
 namespace quadpath {
 
@@ -43,14 +44,25 @@ struct VehicleParams {
   Vector3d wind_world{Vector3d::Zero()};  ///< Constant wind velocity, world frame [m/s].
   double velocity_noise_std{0.0};       ///< Std. dev. of white noise on the measured body velocities [m/s] (0 = exact; off by default).
   std::uint64_t seed{1};                ///< Seed of the velocity-noise generator.
+  /// Which response step() integrates (vehicle_models.hpp). RigidBody uses the fields above; Identified and
+  /// TumArdrone use their coefficients below plus mass, gravity, max_thrust (reported only), the command limits
+  /// and the wind.
+  VehicleModel model{VehicleModel::RigidBody};
+  IdentifiedModelParams identified{};   ///< Santana et al. ICUAS 2014 coefficients (model == Identified), models.md section 2.
+  TumArdroneModelParams tum_ardrone{};  ///< tum_ardrone coefficients (model == TumArdrone), models.md section 2.
 
   /// Throws std::invalid_argument naming the first bad field (non-finite, non-positive where required, ...).
   void validate() const;
 };
 
-/// Preset parameters by name: "ardrone2" (AR.Drone 2.0, 0.38 kg outdoor hull, models.md section 2).
-/// Throws std::invalid_argument for an unknown name.
+/// Preset parameters by name (all the AR.Drone 2.0, 0.38 kg outdoor hull, models.md section 2):
+/// "ardrone2" (the rigid-body model), "ardrone2_identified" (Santana et al. ICUAS 2014, the paper's group) and
+/// "ardrone2_tum" (tum_ardrone's model). Throws std::invalid_argument for an unknown name.
 [[nodiscard]] VehicleParams vehicle_preset(const std::string& name);
+
+/// Drag force opposing steady level flight along x_body at horizontal airspeed `speed` [m/s], by model [N]:
+/// RigidBody m k_d V + 0.5 rho CdA V^2; Identified m Kv_x V; TumArdrone m c1 V.
+[[nodiscard]] double horizontal_drag(const VehicleParams& params, double speed) noexcept;
 
 /// The AR.Drone 2.0 preset (the defaults of VehicleParams).
 [[nodiscard]] inline VehicleParams ardrone2_params() { return VehicleParams{}; }
@@ -100,7 +112,7 @@ class Vehicle {
   [[nodiscard]] const Vector4d& measured_velocity_body() const noexcept { return measured_; }
   /// Steady level-flight tilt for a horizontal airspeed [rad]: tan(alpha) = D / (m g) with this vehicle's drag.
   [[nodiscard]] double steady_tilt(double speed) const noexcept;
-  /// Total drag force magnitude at a horizontal airspeed [N]: m k_d V + 0.5 rho CdA V^2.
+  /// Total drag force magnitude at a horizontal airspeed [N]: horizontal_drag() of this vehicle's model.
   [[nodiscard]] double drag_force(double speed) const noexcept;
 
   /// Puts the vehicle in `initial` (thrust set to hover when it is zero and the vehicle is airborne).
@@ -112,6 +124,10 @@ class Vehicle {
 
  private:
   void update_measurement() noexcept;
+  /// step() of the Identified / TumArdrone models (command already clamped to the limits).
+  VehicleStatus step_response_model(const AttitudeCommand& command, double dt) noexcept;
+  /// Common end of a step: ground contact, airspeed, time, measurement, status.
+  VehicleStatus finish_step(double dt) noexcept;
 
   VehicleParams params_;
   VehicleState state_;
@@ -130,6 +146,7 @@ class Vehicle {
   double cached_dt_{-1.0};       // dt of the cached first-order factors below
   double attitude_factor_{0.0};  // 1 - exp(-dt / tau_attitude)
   double yaw_factor_{0.0};       // 1 - exp(-dt / tau_yaw)
+  ModelStepCache model_cache_{};  // factors of the Identified / TumArdrone responses
   std::mt19937_64 rng_;
   std::normal_distribution<double> noise_{0.0, 1.0};
 };

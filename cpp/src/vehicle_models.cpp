@@ -1,0 +1,172 @@
+#include "quadpath/vehicle_models.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+#include "quadpath/vehicle.hpp"
+
+namespace quadpath {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+[[noreturn]] void bad_field(const std::string& field, const char* requirement, double value) {
+  std::ostringstream os;
+  os << field << " must be " << requirement << ", got " << value;
+  throw std::invalid_argument(os.str());
+}
+
+void require(bool ok, const std::string& field, const char* requirement, double value) {
+  if (!ok) bad_field(field, requirement, value);
+}
+
+/// Exact step of x_dot = a - k x over dt with a held (decay = exp(-k dt), k >= 0): returns the new x and adds the
+/// integral of x over the step to `displacement`.
+double first_order_exact(double x, double a, double k, double decay, double dt, double& displacement) noexcept {
+  if (k <= 0.0) {
+    displacement += x * dt + 0.5 * a * dt * dt;
+    return x + a * dt;
+  }
+  const double steady = a / k;
+  displacement += steady * dt + (x - steady) * (1.0 - decay) / k;
+  return steady + (x - steady) * decay;
+}
+
+/// Roll and pitch of a thrust direction n (unit, world) seen in the yaw frame (yaw psi): n_b = (sp cr, -sr, cp cr).
+void attitude_from_thrust_direction(const Vector3d& n, double cy, double sy, double& roll, double& pitch) noexcept {
+  const double nbx = cy * n.x() + sy * n.y();
+  const double nby = -sy * n.x() + cy * n.y();
+  roll = std::asin(std::clamp(-nby, -1.0, 1.0));
+  pitch = std::atan2(nbx, n.z());
+}
+
+}  // namespace
+
+void IdentifiedModelParams::validate() const {
+  const char* axes[4] = {"[0] (x_b)", "[1] (y_b)", "[2] (z)", "[3] (psi)"};
+  for (int i = 0; i < 4; ++i) {
+    require(std::isfinite(ku[i]) && ku[i] > 0.0, std::string("IdentifiedModelParams.ku") + axes[i], "finite and > 0", ku[i]);
+    require(std::isfinite(kv[i]) && kv[i] >= 0.0, std::string("IdentifiedModelParams.kv") + axes[i], "finite and >= 0", kv[i]);
+    require(std::isfinite(command_per_unit[i]) && command_per_unit[i] > 0.0,
+            std::string("IdentifiedModelParams.command_per_unit") + axes[i], "finite and > 0", command_per_unit[i]);
+  }
+}
+
+void TumArdroneModelParams::validate() const {
+  auto positive = [](const char* f, double v) {
+    require(std::isfinite(v) && v > 0.0, std::string("TumArdroneModelParams.") + f, "finite and > 0", v);
+  };
+  positive("drag", drag);
+  positive("force_gain", force_gain);
+  positive("attitude_rate", attitude_rate);
+  positive("tilt_per_unit", tilt_per_unit);
+  positive("tilt_command_limit", tilt_command_limit);
+  positive("yaw_rate_response", yaw_rate_response);
+  positive("yaw_rate_per_unit", yaw_rate_per_unit);
+  positive("vertical_rate", vertical_rate);
+  positive("vertical_speed_per_unit", vertical_speed_per_unit);
+  positive("descent_factor", descent_factor);
+  require(tilt_per_unit * tilt_command_limit < kPi / 2.0, "TumArdroneModelParams.tilt_per_unit * tilt_command_limit",
+          "< pi/2", tilt_per_unit * tilt_command_limit);
+}
+
+Eigen::Vector4d identified_model_command(const IdentifiedModelParams& p, const AttitudeCommand& c) noexcept {
+  Eigen::Vector4d u(c.pitch, c.roll, c.vertical_speed, c.yaw_rate);
+  u = u.cwiseQuotient(p.command_per_unit);
+  return u.cwiseMax(-1.0).cwiseMin(1.0);
+}
+
+bool identified_model_step(const VehicleParams& p, const AttitudeCommand& command, double dt, VehicleState& s,
+                           ModelStepCache& cache) noexcept {
+  const IdentifiedModelParams& m = p.identified;
+  if (dt != cache.dt) {
+    for (int i = 0; i < 4; ++i) cache.decay[i] = std::exp(-m.kv[i] * dt);
+    cache.dt = dt;
+  }
+  const Eigen::Vector4d u = identified_model_command(m, command);
+  // +roll accelerates toward -y_body (vehicle.hpp), so the y_b acceleration is -Ku_y u_roll.
+  const Eigen::Vector4d a(m.ku[0] * u[0], -m.ku[1] * u[1], m.ku[2] * u[2], m.ku[3] * u[3]);
+
+  const double cy = std::cos(s.yaw), sy = std::sin(s.yaw);
+  const Vector3d v_air = s.velocity_world - p.wind_world;
+  double vbx = cy * v_air.x() + sy * v_air.y();
+  double vby = -sy * v_air.x() + cy * v_air.y();
+  double dx = 0.0, dy = 0.0, dz = 0.0, dpsi = 0.0;
+  vbx = first_order_exact(vbx, a[0], m.kv[0], cache.decay[0], dt, dx);
+  vby = first_order_exact(vby, a[1], m.kv[1], cache.decay[1], dt, dy);
+  const double vz_old = s.velocity_world.z();
+  const double vz = first_order_exact(vz_old, a[2], m.kv[2], cache.decay[2], dt, dz);
+  s.yaw_rate = first_order_exact(s.yaw_rate, a[3], m.kv[3], cache.decay[3], dt, dpsi);
+
+  s.velocity_world.x() = cy * vbx - sy * vby + p.wind_world.x();
+  s.velocity_world.y() = sy * vbx + cy * vby + p.wind_world.y();
+  s.velocity_world.z() = vz;
+  s.position_world.x() += cy * dx - sy * dy + p.wind_world.x() * dt;
+  s.position_world.y() += sy * dx + cy * dy + p.wind_world.y() * dt;
+  s.position_world.z() += dz;
+  s.yaw = wrap_angle(s.yaw + dpsi);
+
+  // Quasi-static thrust: its horizontal part gives the identified acceleration Ku u (Kv v is the aerodynamic
+  // damping, not thrust); its vertical part holds the weight plus the vertical acceleration of the step.
+  const double az = (vz - vz_old) / dt;
+  const Vector3d thrust_world(p.mass * (cy * a[0] - sy * a[1]), p.mass * (sy * a[0] + cy * a[1]),
+                              p.mass * (p.gravity + az));
+  const double thrust = thrust_world.norm();
+  s.thrust = thrust;
+  s.thrust_direction_world = thrust > 0.0 ? Vector3d(thrust_world / thrust) : Vector3d(Vector3d::UnitZ());
+  const double cy_new = std::cos(s.yaw), sy_new = std::sin(s.yaw);
+  attitude_from_thrust_direction(s.thrust_direction_world, cy_new, sy_new, s.roll, s.pitch);
+  return thrust > p.max_thrust || thrust_world.z() < 0.0;
+}
+
+bool tum_ardrone_model_step(const VehicleParams& p, const AttitudeCommand& command, double dt, VehicleState& s,
+                            ModelStepCache& cache) noexcept {
+  const TumArdroneModelParams& m = p.tum_ardrone;
+  if (dt != cache.dt) {
+    cache.decay[0] = std::exp(-m.attitude_rate * dt);
+    cache.decay[1] = std::exp(-m.yaw_rate_response * dt);
+    cache.decay[2] = std::exp(-m.drag * dt);
+    cache.decay[3] = std::exp(-m.vertical_rate * dt);
+    cache.dt = dt;
+  }
+  auto unit = [](double v, double per_unit, double limit) { return std::clamp(v / per_unit, -limit, limit); };
+  const double roll_target = m.tilt_per_unit * unit(command.roll, m.tilt_per_unit, m.tilt_command_limit);
+  const double pitch_target = m.tilt_per_unit * unit(command.pitch, m.tilt_per_unit, m.tilt_command_limit);
+  const double yaw_rate_target = m.yaw_rate_per_unit * unit(command.yaw_rate, m.yaw_rate_per_unit, 1.0);
+  // u_z is the command over c8 for a climb and over 2 c8 for a descent, so the target equals the command.
+  const double uz_scale = command.vertical_speed < 0.0 ? m.descent_factor * m.vertical_speed_per_unit
+                                                       : m.vertical_speed_per_unit;
+  const double vz_target = uz_scale * unit(command.vertical_speed, uz_scale, 1.0);
+
+  s.roll = roll_target + (s.roll - roll_target) * cache.decay[0];
+  s.pitch = pitch_target + (s.pitch - pitch_target) * cache.decay[0];
+  const double r_prev = s.yaw_rate;
+  s.yaw_rate = yaw_rate_target + (s.yaw_rate - yaw_rate_target) * cache.decay[1];
+  s.yaw = wrap_angle(s.yaw + 0.5 * (r_prev + s.yaw_rate) * dt);
+
+  const double sr = std::sin(s.roll), cr = std::cos(s.roll);
+  const double sp = std::sin(s.pitch), cp = std::cos(s.pitch);
+  const double sy = std::sin(s.yaw), cy = std::cos(s.yaw);
+  const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+  s.thrust_direction_world = n;
+
+  // v_dot = c1 (c2 f - v) on the air-relative horizontal velocity, f = (n_x, n_y); exact with f held.
+  const Vector3d v_air = s.velocity_world - p.wind_world;
+  double dx = 0.0, dy = 0.0, dz = 0.0;
+  const double vx = first_order_exact(v_air.x(), m.drag * m.force_gain * n.x(), m.drag, cache.decay[2], dt, dx);
+  const double vy = first_order_exact(v_air.y(), m.drag * m.force_gain * n.y(), m.drag, cache.decay[2], dt, dy);
+  const double vz_old = s.velocity_world.z();
+  const double vz = first_order_exact(vz_old, m.vertical_rate * vz_target, m.vertical_rate, cache.decay[3], dt, dz);
+  s.velocity_world = Vector3d(vx + p.wind_world.x(), vy + p.wind_world.y(), vz);
+  s.position_world += Vector3d(dx + p.wind_world.x() * dt, dy + p.wind_world.y() * dt, dz);
+
+  const double az = (vz - vz_old) / dt;
+  const double thrust_wanted = p.mass * (p.gravity + az) / (cp * cr);
+  s.thrust = std::max(0.0, thrust_wanted);
+  return thrust_wanted > p.max_thrust || thrust_wanted < 0.0;
+}
+
+}  // namespace quadpath
