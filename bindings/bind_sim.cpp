@@ -14,9 +14,13 @@
 
 #include "quadpath/adaptation.hpp"
 #include "quadpath/battery.hpp"
+#include "quadpath/dead_reckoning.hpp"
+#include "quadpath/navdata.hpp"
 #include "quadpath/power.hpp"
+#include "quadpath/simulation_setup.hpp"
 #include "quadpath/simulator.hpp"
 #include "quadpath/vehicle.hpp"
+#include "quadpath/vehicle_models.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;
@@ -134,6 +138,38 @@ void bind_sim(py::module_& m) {
       .def_readwrite("yaw_rate", &AttitudeCommand::yaw_rate, "[rad/s]");
   def_fields_repr(ac, "AttitudeCommand", {"roll", "pitch", "vertical_speed", "yaw_rate"});
 
+  py::enum_<VehicleModel>(m, "VehicleModel", "Which response a Vehicle integrates (vehicle_models.hpp).")
+      .value("RigidBody", VehicleModel::RigidBody)
+      .value("Identified", VehicleModel::Identified)
+      .value("TumArdrone", VehicleModel::TumArdrone);
+
+  py::class_<IdentifiedModelParams> imp(m, "IdentifiedModelParams",
+                                        "Santana et al. ICUAS 2014: v_dot_b = Ku u - Kv v_b (models.md section 2).");
+  def_kwargs_init(imp, "IdentifiedModelParams");
+  imp.def_readwrite("ku", &IdentifiedModelParams::ku, "Ku per axis (x_b, y_b, z, psi) [m/s^2 | rad/s^2 per unit]")
+      .def_readwrite("kv", &IdentifiedModelParams::kv, "Kv per axis [1/s]")
+      .def_readwrite("command_per_unit", &IdentifiedModelParams::command_per_unit,
+                     "Physical command of u = 1: pitch [rad], roll [rad], vertical speed [m/s], yaw rate [rad/s]")
+      .def("validate", &IdentifiedModelParams::validate);
+  def_fields_repr(imp, "IdentifiedModelParams", {"ku", "kv", "command_per_unit"});
+
+  py::class_<TumArdroneModelParams> tmp(m, "TumArdroneModelParams",
+                                        "tum_ardrone's prediction model, constants c1..c8 (models.md section 2).");
+  def_kwargs_init(tmp, "TumArdroneModelParams");
+  tmp.def_readwrite("drag", &TumArdroneModelParams::drag, "c1 [1/s]")
+      .def_readwrite("force_gain", &TumArdroneModelParams::force_gain, "c2 [m/s]")
+      .def_readwrite("attitude_rate", &TumArdroneModelParams::attitude_rate, "c3 [1/s]")
+      .def_readwrite("tilt_per_unit", &TumArdroneModelParams::tilt_per_unit, "c4 [rad]")
+      .def_readwrite("tilt_command_limit", &TumArdroneModelParams::tilt_command_limit, "|u| clamp on roll/pitch")
+      .def_readwrite("yaw_rate_response", &TumArdroneModelParams::yaw_rate_response, "c5 [1/s]")
+      .def_readwrite("yaw_rate_per_unit", &TumArdroneModelParams::yaw_rate_per_unit, "c6 [rad/s]")
+      .def_readwrite("vertical_rate", &TumArdroneModelParams::vertical_rate, "c7 [1/s]")
+      .def_readwrite("vertical_speed_per_unit", &TumArdroneModelParams::vertical_speed_per_unit, "c8 [m/s]")
+      .def_readwrite("descent_factor", &TumArdroneModelParams::descent_factor, "descent target factor")
+      .def("validate", &TumArdroneModelParams::validate);
+  def_fields_repr(tmp, "TumArdroneModelParams", {"drag", "force_gain", "attitude_rate", "tilt_per_unit",
+                                                 "yaw_rate_per_unit", "vertical_rate", "vertical_speed_per_unit"});
+
   py::class_<VehicleParams> vp(m, "VehicleParams", "Multirotor parameters; defaults = ardrone2 (models.md section 2).");
   def_kwargs_init(vp, "VehicleParams");
   vp.def_readwrite("mass", &VehicleParams::mass, "[kg]")
@@ -152,11 +188,17 @@ void bind_sim(py::module_& m) {
       .def_readwrite("wind_world", &VehicleParams::wind_world, "Constant wind [m/s]")
       .def_readwrite("velocity_noise_std", &VehicleParams::velocity_noise_std, "[m/s]")
       .def_readwrite("seed", &VehicleParams::seed)
+      .def_readwrite("model", &VehicleParams::model, "VehicleModel integrated by Vehicle.step")
+      .def_readwrite("identified", &VehicleParams::identified, "Coefficients of VehicleModel.Identified")
+      .def_readwrite("tum_ardrone", &VehicleParams::tum_ardrone, "Coefficients of VehicleModel.TumArdrone")
       .def("validate", &VehicleParams::validate, "Raises ValueError naming the first bad field.");
   def_fields_repr(vp, "VehicleParams", {"mass", "rotor_drag", "body_drag_area", "max_thrust", "max_tilt",
                                         "attitude_time_constant", "vertical_time_constant", "wind_world",
-                                        "velocity_noise_std"});
-  m.def("vehicle_preset", &vehicle_preset, "name"_a, "VehicleParams by name ('ardrone2').");
+                                        "velocity_noise_std", "model"});
+  m.def("vehicle_preset", &vehicle_preset, "name"_a,
+        "VehicleParams by name ('ardrone2', 'ardrone2_identified', 'ardrone2_tum').");
+  m.def("horizontal_drag", &horizontal_drag, "params"_a, "speed"_a,
+        "Drag force opposing level flight at a horizontal airspeed [N], by the vehicle's model.");
 
   py::class_<VehicleState> vs(m, "VehicleState", "State of the simulated vehicle.");
   vs.def(py::init<>())
@@ -387,14 +429,78 @@ void bind_sim(py::module_& m) {
         return os.str();
       });
 
+  // ---- navdata measurement and dead reckoning (Section V) ----
+  py::class_<NavdataParams> np(m, "NavdataParams", "Navdata-like measurement of the AR.Drone (navdata.hpp).");
+  def_kwargs_init(np, "NavdataParams");
+  np.def_readwrite("enabled", &NavdataParams::enabled)
+      .def_readwrite("rate", &NavdataParams::rate, "[Hz]")
+      .def_readwrite("latency", &NavdataParams::latency, "[s]")
+      .def_readwrite("velocity_resolution", &NavdataParams::velocity_resolution, "[m/s]")
+      .def_readwrite("velocity_noise_std", &NavdataParams::velocity_noise_std, "[m/s]")
+      .def_readwrite("velocity_bias_std", &NavdataParams::velocity_bias_std, "Per-flight bias std [m/s]")
+      .def_readwrite("velocity_scale_std", &NavdataParams::velocity_scale_std, "Per-flight scale error std [-]")
+      .def_readwrite("altitude_resolution", &NavdataParams::altitude_resolution, "[m]")
+      .def_readwrite("altitude_noise_std", &NavdataParams::altitude_noise_std, "[m]")
+      .def_readwrite("yaw_resolution", &NavdataParams::yaw_resolution, "[rad]")
+      .def_readwrite("yaw_noise_std", &NavdataParams::yaw_noise_std, "[rad]")
+      .def_readwrite("yaw_offset_std", &NavdataParams::yaw_offset_std, "Per-flight offset std [rad]")
+      .def_readwrite("yaw_drift_std", &NavdataParams::yaw_drift_std, "Per-flight drift-rate std [rad/s]")
+      .def_readwrite("seed", &NavdataParams::seed)
+      .def("validate", &NavdataParams::validate);
+  def_fields_repr(np, "NavdataParams", {"enabled", "rate", "latency", "velocity_resolution", "velocity_noise_std",
+                                        "velocity_bias_std", "velocity_scale_std", "yaw_offset_std", "yaw_drift_std",
+                                        "seed"});
+
+  py::class_<NavdataSample> ns(m, "NavdataSample", "One navdata sample as the PC receives it.");
+  ns.def(py::init<>())
+      .def_readwrite("sequence", &NavdataSample::sequence)
+      .def_readwrite("time", &NavdataSample::time, "[s]")
+      .def_readwrite("arrival", &NavdataSample::arrival, "[s]")
+      .def_readwrite("velocity_body", &NavdataSample::velocity_body, "[v_ax, v_ay, v_az] [m/s]")
+      .def_readwrite("yaw_rate", &NavdataSample::yaw_rate, "[rad/s]")
+      .def_readwrite("altitude", &NavdataSample::altitude, "[m]")
+      .def_readwrite("yaw", &NavdataSample::yaw, "[rad]");
+  def_fields_repr(ns, "NavdataSample", {"sequence", "time", "velocity_body", "altitude", "yaw"});
+
+  py::class_<NavdataSensor>(m, "NavdataSensor", "Samples a VehicleState into navdata (navdata.hpp).")
+      .def(py::init<const NavdataParams&>(), "params"_a = NavdataParams{})
+      .def("reset", &NavdataSensor::reset, "truth"_a, "Starts a flight (draws the per-flight errors again).")
+      .def("update", &NavdataSensor::update, "truth"_a, "Samples when due; returns how many samples arrived.")
+      .def_property_readonly("latest", &NavdataSensor::latest, py::return_value_policy::copy)
+      .def_property_readonly("velocity_bias", &NavdataSensor::velocity_bias, "[m/s]")
+      .def_property_readonly("velocity_scale_error", &NavdataSensor::velocity_scale_error)
+      .def_property_readonly("yaw_offset", &NavdataSensor::yaw_offset, "[rad]")
+      .def_property_readonly("yaw_drift", &NavdataSensor::yaw_drift, "[rad/s]")
+      .def_property_readonly("params", &NavdataSensor::params, py::return_value_policy::copy)
+      .def("__repr__", [](const NavdataSensor& n) {
+        std::ostringstream os;
+        os << "NavdataSensor(rate=" << n.params().rate << " Hz, latency=" << n.params().latency
+           << " s, latest=" << n.latest().sequence << ")";
+        return os.str();
+      });
+
+  py::class_<DeadReckoning>(m, "DeadReckoning", "Section V: position integrated from the navdata body velocities.")
+      .def(py::init<>())
+      .def("reset", &DeadReckoning::reset, "pose"_a, "Start at [x, y, z, psi].")
+      .def("update", &DeadReckoning::update, "sample"_a, "Integrates a newer sample; returns whether it was used.")
+      .def_property_readonly("pose", &DeadReckoning::pose, "[x, y, z, psi]")
+      .def_property_readonly("velocity_world", &DeadReckoning::velocity_world, "[m/s]")
+      .def_property_readonly("samples", &DeadReckoning::samples)
+      .def("__repr__", [](const DeadReckoning& d) {
+        std::ostringstream os;
+        os << "DeadReckoning(pose=[" << d.pose().transpose() << "], samples=" << d.samples() << ")";
+        return os.str();
+      });
+
   // ---- closed-loop simulator ----
   py::class_<SimulatedVehicleConfig> svc(m, "SimulatedVehicleConfig", "Vehicle + adaptation + power + battery.");
   def_kwargs_init(svc, "SimulatedVehicleConfig");
   svc.def_readwrite("vehicle", &SimulatedVehicleConfig::vehicle)
       .def_readwrite("adaptation", &SimulatedVehicleConfig::adaptation)
       .def_readwrite("power", &SimulatedVehicleConfig::power)
-      .def_readwrite("battery", &SimulatedVehicleConfig::battery);
-  def_fields_repr(svc, "SimulatedVehicleConfig", {"vehicle", "adaptation", "power", "battery"});
+      .def_readwrite("battery", &SimulatedVehicleConfig::battery)
+      .def_readwrite("navdata", &SimulatedVehicleConfig::navdata);
+  def_fields_repr(svc, "SimulatedVehicleConfig", {"vehicle", "adaptation", "power", "battery", "navdata"});
 
   py::class_<SimulatedVehicleStatus> svs(m, "SimulatedVehicleStatus", "Vehicle and battery status of one step.");
   svs.def_readonly("vehicle", &SimulatedVehicleStatus::vehicle).def_readonly("battery", &SimulatedVehicleStatus::battery);
@@ -407,6 +513,11 @@ void bind_sim(py::module_& m) {
       .def("reset", &SimulatedVehicle::reset, "pose"_a, "Hover at [x, y, z, psi], battery at its initial SOC.")
       .def_property_readonly("vehicle", &SimulatedVehicle::vehicle, py::return_value_policy::reference_internal)
       .def_property_readonly("battery", &SimulatedVehicle::battery, py::return_value_policy::reference_internal)
+      .def_property_readonly("navdata", &SimulatedVehicle::navdata, py::return_value_policy::reference_internal)
+      .def_property_readonly("measured_velocity_body", &SimulatedVehicle::measured_velocity_body,
+                             "What the adaptation stage is fed (navdata when enabled) [m/s, rad/s]")
+      .def("drain_hover", &SimulatedVehicle::drain_hover, "duration"_a, "dt"_a,
+           "Draws hover power from the battery for duration [s] without moving; returns the BatteryStatus.")
       .def_property_readonly("power", &SimulatedVehicle::power, "Power of the last step [W].")
       .def_property_readonly("attitude_command", &SimulatedVehicle::attitude_command, py::return_value_policy::copy)
       .def("__repr__", [](const SimulatedVehicle& v) {
@@ -415,6 +526,10 @@ void bind_sim(py::module_& m) {
            << " W, soc=" << v.battery().state().soc << ")";
         return os.str();
       });
+
+  py::enum_<PoseFeedback>(m, "PoseFeedback", "Which pose the controller is fed.")
+      .value("Truth", PoseFeedback::Truth)
+      .value("DeadReckoned", PoseFeedback::DeadReckoned);
 
   py::enum_<StopReason>(m, "StopReason", "Why a simulated flight stopped.")
       .value("Duration", StopReason::Duration)
@@ -438,9 +553,14 @@ void bind_sim(py::module_& m) {
       .def_readwrite("start_on_path", &SimulationConfig::start_on_path)
       .def_readwrite("initial_pose", &SimulationConfig::initial_pose, "[x, y, z, psi]")
       .def_readwrite("record_every", &SimulationConfig::record_every)
+      .def_readwrite("pose_feedback", &SimulationConfig::pose_feedback, "PoseFeedback fed to the controller")
+      .def_readwrite("start_offset", &SimulationConfig::start_offset, "Start left of the first tangent [m]")
+      .def_readwrite("error_check_after_reaching_path", &SimulationConfig::error_check_after_reaching_path)
+      .def_readwrite("hover_overhead", &SimulationConfig::hover_overhead, "Hover drawn before the flight [s]")
       .def("validate", &SimulationConfig::validate);
   def_fields_repr(sc, "SimulationConfig", {"dynamics_rate", "controller_rate", "command_delay", "duration", "max_distance",
-                                           "max_tracking_error", "error_check_delay", "start_on_path"});
+                                           "max_tracking_error", "error_check_delay", "start_on_path", "pose_feedback",
+                                           "start_offset", "hover_overhead"});
 
   py::class_<FlightMetrics> fm(m, "FlightMetrics", "The paper's table columns plus time and mean speed.");
   fm.def_readonly("time", &FlightMetrics::time, "[s]")
@@ -448,6 +568,11 @@ void bind_sim(py::module_& m) {
       .def_readonly("mean_speed", &FlightMetrics::mean_speed, "[m/s]")
       .def_readonly("rmse", &FlightMetrics::rmse, "[m]")
       .def_readonly("max_error", &FlightMetrics::max_error, "[m]")
+      .def_readonly("max_error_on_path", &FlightMetrics::max_error_on_path,
+                    "Largest distance to the path once the tracking-error stop was armed [m]")
+      .def_readonly("true_rmse", &FlightMetrics::true_rmse, "True position's RMS distance to the path [m]")
+      .def_readonly("true_max_error", &FlightMetrics::true_max_error, "[m]")
+      .def_readonly("overhead_soc", &FlightMetrics::overhead_soc, "Part of consumed_soc drawn by the overhead [0-1]")
       .def_readonly("consumed_soc", &FlightMetrics::consumed_soc, "[0-1]")
       .def_readonly("consumed_energy", &FlightMetrics::consumed_energy, "[Wh]")
       .def_readonly("consumed_charge", &FlightMetrics::consumed_charge, "[mAh]")
@@ -456,8 +581,17 @@ void bind_sim(py::module_& m) {
       .def_readonly("controller_rate", &FlightMetrics::controller_rate,
                     "Controller rate flown [Hz]: dynamics_rate / round(dynamics_rate / requested rate)")
       .def_readonly("stop_reason", &FlightMetrics::stop_reason);
-  def_fields_repr(fm, "FlightMetrics", {"time", "distance", "mean_speed", "rmse", "max_error", "consumed_soc",
+  def_fields_repr(fm, "FlightMetrics", {"time", "distance", "mean_speed", "rmse", "max_error", "true_rmse", "consumed_soc",
                                         "consumed_energy", "consumed_charge", "controller_rate", "stop_reason"});
+
+  py::class_<SimulationSetup> ss(m, "SimulationSetup", "A vehicle and a simulation configuration (simulation_setup.hpp).");
+  def_kwargs_init(ss, "SimulationSetup");
+  ss.def_readwrite("vehicle", &SimulationSetup::vehicle)
+      .def_readwrite("simulation", &SimulationSetup::simulation);
+  def_fields_repr(ss, "SimulationSetup", {"vehicle", "simulation"});
+  m.def("simulation_setup", &simulation_setup, "name"_a,
+        "SimulationSetup by name: 'default' (the structs' defaults) or 'paper' (the paper's set-up, every estimate\n"
+        "labelled in simulation_setup.hpp).");
 
   m.attr("RECORD_COLUMNS") = [] {
     py::list l;

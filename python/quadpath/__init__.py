@@ -62,4 +62,18 @@ from ._core import (  # noqa: F401,E402
     simulate_flight,
     vehicle_preset,
 )
+# ---- the paper's vehicle and measurement (issue 14): identified models, navdata, dead reckoning, set-ups ----
+from ._core import (  # noqa: F401,E402
+    DeadReckoning,
+    IdentifiedModelParams,
+    NavdataParams,
+    NavdataSample,
+    NavdataSensor,
+    PoseFeedback,
+    SimulationSetup,
+    TumArdroneModelParams,
+    VehicleModel,
+    horizontal_drag,
+    simulation_setup,
+)
 from .sim import FlightResult, battery_discharge, power_from_speed, simulate  # noqa: F401,E402

@@ -178,6 +178,35 @@ class AttitudeCommand:
     def __init__(self, roll: float = 0.0, pitch: float = 0.0, vertical_speed: float = 0.0,
                  yaw_rate: float = 0.0) -> None: ...
 
+class VehicleModel:
+    RigidBody: "VehicleModel"
+    Identified: "VehicleModel"
+    TumArdrone: "VehicleModel"
+    def __int__(self) -> int: ...
+    @property
+    def name(self) -> str: ...
+
+class IdentifiedModelParams:
+    ku: NDArray
+    kv: NDArray
+    command_per_unit: NDArray
+    def __init__(self, **kwargs: Any) -> None: ...
+    def validate(self) -> None: ...
+
+class TumArdroneModelParams:
+    drag: float
+    force_gain: float
+    attitude_rate: float
+    tilt_per_unit: float
+    tilt_command_limit: float
+    yaw_rate_response: float
+    yaw_rate_per_unit: float
+    vertical_rate: float
+    vertical_speed_per_unit: float
+    descent_factor: float
+    def __init__(self, **kwargs: Any) -> None: ...
+    def validate(self) -> None: ...
+
 class VehicleParams:
     mass: float
     gravity: float
@@ -195,10 +224,14 @@ class VehicleParams:
     wind_world: NDArray
     velocity_noise_std: float
     seed: int
+    model: VehicleModel
+    identified: IdentifiedModelParams
+    tum_ardrone: TumArdroneModelParams
     def __init__(self, **kwargs: Any) -> None: ...
     def validate(self) -> None: ...
 
 def vehicle_preset(name: str) -> VehicleParams: ...
+def horizontal_drag(params: VehicleParams, speed: float) -> float: ...
 
 class VehicleState:
     time: float
@@ -354,11 +387,68 @@ class Battery:
     def discharge_current(self, time: ArrayLike, current: ArrayLike, reset: bool = True) -> dict[str, np.ndarray]: ...
     def discharge_power(self, time: ArrayLike, power: ArrayLike, reset: bool = True) -> dict[str, np.ndarray]: ...
 
+class NavdataParams:
+    enabled: bool
+    rate: float
+    latency: float
+    velocity_resolution: float
+    velocity_noise_std: float
+    velocity_bias_std: float
+    velocity_scale_std: float
+    altitude_resolution: float
+    altitude_noise_std: float
+    yaw_resolution: float
+    yaw_noise_std: float
+    yaw_offset_std: float
+    yaw_drift_std: float
+    seed: int
+    def __init__(self, **kwargs: Any) -> None: ...
+    def validate(self) -> None: ...
+
+class NavdataSample:
+    sequence: int
+    time: float
+    arrival: float
+    velocity_body: NDArray
+    yaw_rate: float
+    altitude: float
+    yaw: float
+    def __init__(self) -> None: ...
+
+class NavdataSensor:
+    def __init__(self, params: NavdataParams = ...) -> None: ...
+    def reset(self, truth: VehicleState) -> None: ...
+    def update(self, truth: VehicleState) -> int: ...
+    @property
+    def latest(self) -> NavdataSample: ...
+    @property
+    def velocity_bias(self) -> NDArray: ...
+    @property
+    def velocity_scale_error(self) -> float: ...
+    @property
+    def yaw_offset(self) -> float: ...
+    @property
+    def yaw_drift(self) -> float: ...
+    @property
+    def params(self) -> NavdataParams: ...
+
+class DeadReckoning:
+    def __init__(self) -> None: ...
+    def reset(self, pose: ArrayLike) -> None: ...
+    def update(self, sample: NavdataSample) -> bool: ...
+    @property
+    def pose(self) -> NDArray: ...
+    @property
+    def velocity_world(self) -> NDArray: ...
+    @property
+    def samples(self) -> int: ...
+
 class SimulatedVehicleConfig:
     vehicle: VehicleParams
     adaptation: PidAdaptationParams
     power: PowerParams
     battery: BatteryParams
+    navdata: NavdataParams
     def __init__(self, **kwargs: Any) -> None: ...
 
 class SimulatedVehicleStatus:
@@ -374,9 +464,21 @@ class SimulatedVehicle:
     @property
     def battery(self) -> Battery: ...
     @property
+    def navdata(self) -> NavdataSensor: ...
+    @property
+    def measured_velocity_body(self) -> NDArray: ...
+    def drain_hover(self, duration: float, dt: float) -> BatteryStatus: ...
+    @property
     def power(self) -> float: ...
     @property
     def attitude_command(self) -> AttitudeCommand: ...
+
+class PoseFeedback:
+    Truth: "PoseFeedback"
+    DeadReckoned: "PoseFeedback"
+    def __int__(self) -> int: ...
+    @property
+    def name(self) -> str: ...
 
 class StopReason:
     Duration: "StopReason"
@@ -402,6 +504,10 @@ class SimulationConfig:
     start_on_path: bool
     initial_pose: NDArray
     record_every: int
+    pose_feedback: PoseFeedback
+    start_offset: float
+    error_check_after_reaching_path: bool
+    hover_overhead: float
     def __init__(self, **kwargs: Any) -> None: ...
     def validate(self) -> None: ...
 
@@ -411,6 +517,10 @@ class FlightMetrics:
     mean_speed: float
     rmse: float
     max_error: float
+    max_error_on_path: float
+    true_rmse: float
+    true_max_error: float
+    overhead_soc: float
     consumed_soc: float
     consumed_energy: float
     consumed_charge: float
@@ -418,6 +528,13 @@ class FlightMetrics:
     mean_power: float
     controller_rate: float
     stop_reason: StopReason
+
+class SimulationSetup:
+    vehicle: SimulatedVehicleConfig
+    simulation: SimulationConfig
+    def __init__(self, **kwargs: Any) -> None: ...
+
+def simulation_setup(name: str) -> SimulationSetup: ...
 
 RECORD_COLUMNS: tuple[str, ...]
 

@@ -280,5 +280,175 @@ TEST(Simulate, AnEigenAllocationInsideTheFlightLoopAborts) {
       "heap allocation is forbidden");
 }
 
+// ---- navdata feedback, start offset, overhead (issue 14) ----
+
+SimulatedVehicleConfig with_navdata(const NavdataParams& n) {
+  SimulatedVehicleConfig v;
+  v.navdata = n;
+  v.navdata.enabled = true;
+  return v;
+}
+
+TEST(Simulate, DeadReckonedFeedbackNeedsNavdata) {
+  PathFollowingController c = constant_speed(ellipse(), 1.0);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.pose_feedback = PoseFeedback::DeadReckoned;
+  try {
+    (void)simulate(c, v, cfg);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("pose_feedback"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Simulate, TrueErrorEqualsTheFedBackOneWithTheTruePose) {
+  PathFollowingController c = constant_speed(ellipse(), 1.5);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 20.0;
+  const SimulationResult r = simulate(c, v, cfg);
+  EXPECT_EQ(r.metrics.true_rmse, r.metrics.rmse);
+  EXPECT_EQ(r.metrics.true_max_error, r.metrics.max_error);
+  const auto col = [&](RecordColumn k) { return r.record.col(static_cast<int>(k)); };
+  EXPECT_EQ((col(RecordColumn::XEstimate) - col(RecordColumn::X)).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((col(RecordColumn::TruePathDistance) - col(RecordColumn::PathDistance)).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(Simulate, DeadReckoningFromExactNavdataTracksLikeTheTruth) {
+  NavdataParams exact;
+  exact.velocity_resolution = exact.altitude_resolution = exact.yaw_resolution = 0.0;
+  exact.latency = 0.0;
+  exact.rate = 1000.0;
+  PathFollowingController a = constant_speed(ellipse(), 1.5), b = constant_speed(ellipse(), 1.5);
+  SimulatedVehicle truth_vehicle, nav_vehicle(with_navdata(exact));
+  SimulationConfig cfg;
+  cfg.duration = 40.0;
+  const SimulationResult truth = simulate(a, truth_vehicle, cfg);
+  cfg.pose_feedback = PoseFeedback::DeadReckoned;
+  const SimulationResult dr = simulate(b, nav_vehicle, cfg);
+  // Only the trapezoid's own error over 40 s of flight separates them.
+  EXPECT_NEAR(dr.metrics.rmse, truth.metrics.rmse, 5e-3);
+  EXPECT_NEAR(dr.metrics.true_rmse, truth.metrics.rmse, 5e-3);
+  const auto& rec = dr.record;
+  const long last = rec.rows() - 1;
+  EXPECT_NEAR(rec(last, static_cast<int>(RecordColumn::XEstimate)), rec(last, static_cast<int>(RecordColumn::X)), 0.02);
+}
+
+TEST(Simulate, NoisyNavdataDriftsTheTruePositionAwayFromTheMeasuredOne) {
+  NavdataParams n;
+  n.velocity_noise_std = 0.03;
+  n.velocity_bias_std = 0.02;
+  n.yaw_drift_std = 2e-4;
+  n.seed = 4;
+  PathFollowingController c = constant_speed(ellipse(), 1.5);
+  SimulatedVehicle v(with_navdata(n));
+  SimulationConfig cfg;
+  cfg.duration = 120.0;
+  cfg.pose_feedback = PoseFeedback::DeadReckoned;
+  const SimulationResult r = simulate(c, v, cfg);
+  EXPECT_EQ(r.metrics.stop_reason, StopReason::Duration);
+  // The controller follows its estimate closely; the truth wanders with the estimate's drift.
+  EXPECT_LT(r.metrics.rmse, 0.15);
+  EXPECT_GT(r.metrics.true_rmse, r.metrics.rmse);
+}
+
+TEST(Simulate, StartsOffsetToTheLeftOfTheFirstTangent) {
+  PathFollowingController c = constant_speed(ellipse(), 1.0);  // first point (8, 0, 1), tangent +y
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 1.0;
+  cfg.start_offset = 2.5;
+  cfg.max_tracking_error = 0.75;
+  cfg.error_check_after_reaching_path = true;
+  const SimulationResult r = simulate(c, v, cfg);
+  const PathPoint p0 = c.path().point_at(0.0);  // the first segment's tangent, ~+y
+  const Vector3d left = Vector3d(-p0.tangent.y(), p0.tangent.x(), 0.0).normalized();
+  const Vector3d start = p0.point + 2.5 * left;
+  EXPECT_NEAR(r.record(0, static_cast<int>(RecordColumn::X)), start.x(), 1e-9);
+  EXPECT_NEAR(r.record(0, static_cast<int>(RecordColumn::Y)), start.y(), 1e-9);
+  EXPECT_NEAR(start.x(), 5.5, 1e-3);  // inside the counter-clockwise ellipse
+  EXPECT_GT(r.record(0, static_cast<int>(RecordColumn::PathDistance)), 2.3);
+  EXPECT_EQ(r.metrics.stop_reason, StopReason::Duration);  // not armed before the path is reached
+  cfg.error_check_after_reaching_path = false;
+  PathFollowingController c2 = constant_speed(ellipse(), 1.0);
+  EXPECT_EQ(simulate(c2, v, cfg).metrics.stop_reason, StopReason::TrackingError);
+}
+
+TEST(Simulate, ArmsTheForcedLandingAtTheClosestApproachToThePath) {
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 40.0;
+  cfg.start_offset = 2.5;
+  cfg.error_check_after_reaching_path = true;
+  PathFollowingController slow = constant_speed(ellipse(), 1.0);
+  const SimulationResult r = simulate(slow, v, cfg);
+  EXPECT_EQ(r.metrics.stop_reason, StopReason::Duration);
+  EXPECT_NEAR(r.metrics.max_error, 2.5, 0.1);            // the start
+  EXPECT_GT(r.metrics.max_error_on_path, 0.0);           // armed ...
+  EXPECT_LT(r.metrics.max_error_on_path, 0.5);           // ... once on the path: the approach does not count
+  // Arriving too fast, the vehicle overshoots the path by more than the limit after reaching it: forced landing.
+  PathFollowingController fast = constant_speed(hyperellipse(), 3.0);
+  cfg.start_offset = 2.0;
+  const SimulationResult f = simulate(fast, v, cfg);
+  EXPECT_EQ(f.metrics.stop_reason, StopReason::TrackingError);
+  EXPECT_GT(f.metrics.max_error_on_path, cfg.max_tracking_error);
+  // Armed from the start (the default), the largest error once armed is the whole flight's.
+  SimulationConfig plain;
+  plain.duration = 20.0;
+  PathFollowingController c = constant_speed(ellipse(), 1.5);
+  const SimulationResult p = simulate(c, v, plain);
+  EXPECT_EQ(p.metrics.max_error_on_path, p.metrics.max_error);
+}
+
+TEST(Simulate, HoverOverheadIsDrawnFromTheBatteryButNotCountedAsFlight) {
+  PathFollowingController a = constant_speed(ellipse(), 1.0), b = constant_speed(ellipse(), 1.0);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.duration = 10.0;
+  const SimulationResult plain = simulate(a, v, cfg);
+  cfg.hover_overhead = 20.0;
+  const SimulationResult with = simulate(b, v, cfg);
+  const double hover_wh = v.power_model().hover_power(v.config().vehicle) * 20.0 / 3600.0;
+  EXPECT_GT(with.metrics.overhead_soc, 0.0);
+  // The flight after the overhead starts on a lower SOC (lower voltage, more current): it costs slightly more.
+  EXPECT_GE(with.metrics.consumed_soc, plain.metrics.consumed_soc + with.metrics.overhead_soc);
+  EXPECT_NEAR(with.metrics.consumed_soc, plain.metrics.consumed_soc + with.metrics.overhead_soc,
+              0.02 * with.metrics.consumed_soc);
+  EXPECT_NEAR(with.metrics.consumed_energy - plain.metrics.consumed_energy, hover_wh, 2e-3);
+  EXPECT_EQ(with.metrics.time, plain.metrics.time);
+  EXPECT_EQ(with.metrics.distance, plain.metrics.distance);
+  EXPECT_NEAR(with.metrics.mean_power, plain.metrics.mean_power, 0.05);
+}
+
+TEST(Simulate, InvalidNewFieldsNameTheField) {
+  PathFollowingController c = constant_speed(ellipse(), 1.0);
+  SimulatedVehicle v;
+  SimulationConfig cfg;
+  cfg.hover_overhead = -1.0;
+  try {
+    (void)simulate(c, v, cfg);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("hover_overhead"), std::string::npos) << e.what();
+  }
+  cfg.hover_overhead = 0.0;
+  cfg.start_offset = std::numeric_limits<double>::infinity();
+  EXPECT_THROW((void)simulate(c, v, cfg), std::invalid_argument);
+}
+
+TEST(Simulate, TheDeadReckonedFlightLoopRunsWithEigenMallocForbidden) {
+  NavdataParams n;
+  n.velocity_noise_std = 0.03;
+  PathFollowingController c = constant_speed(hyperellipse(), 2.0);
+  SimulatedVehicle v(with_navdata(n));
+  SimulationConfig cfg;
+  cfg.duration = 30.0;
+  cfg.pose_feedback = PoseFeedback::DeadReckoned;
+  cfg.hover_overhead = 5.0;
+  const SimulationResult r = simulate(c, v, cfg);  // asserts inside on any Eigen allocation (test build)
+  EXPECT_TRUE(r.record.allFinite());
+}
+
 }  // namespace
 }  // namespace quadpath

@@ -12,6 +12,8 @@
 #include "quadpath/adaptation.hpp"
 #include "quadpath/battery.hpp"
 #include "quadpath/controller.hpp"
+#include "quadpath/dead_reckoning.hpp"
+#include "quadpath/navdata.hpp"
 #include "quadpath/power.hpp"
 #include "quadpath/vehicle.hpp"
 
@@ -23,6 +25,7 @@ struct SimulatedVehicleConfig {
   PidAdaptationParams adaptation{};
   PowerParams power{};
   BatteryParams battery{};
+  NavdataParams navdata{};  ///< The navdata-like measurement (off by default), navdata.hpp.
 };
 
 /// Outcome of one SimulatedVehicle step.
@@ -50,13 +53,20 @@ class SimulatedVehicle {
   /// set_velocity_command(command_body, dt) then step(dt): one call per step for a real-time loop.
   [[nodiscard]] SimulatedVehicleStatus step(const Vector4d& command_body, double dt) noexcept;
 
-  /// Hover at pose [x, y, z, psi], battery back to its initial SOC, adaptation reset.
+  /// Hover at pose [x, y, z, psi], battery back to its initial SOC, adaptation reset, navdata restarted.
   void reset(const Vector4d& pose) noexcept;
+  /// Draws the hover power (thrust m g, still air) from the battery for `duration` [s] in steps of dt [s],
+  /// without moving the vehicle: the take-off, positioning and landing around a flight. Returns the last status.
+  BatteryStatus drain_hover(double duration, double dt) noexcept;
 
   [[nodiscard]] const Vehicle& vehicle() const noexcept { return vehicle_; }
   [[nodiscard]] const Battery& battery() const noexcept { return battery_; }
   [[nodiscard]] const PowerModel& power_model() const noexcept { return power_; }
   [[nodiscard]] const AdaptationStage& adaptation() const noexcept { return *adaptation_; }
+  [[nodiscard]] const NavdataSensor& navdata() const noexcept { return navdata_; }
+  /// The body velocity [v_ax, v_ay, v_az, w_az] the adaptation stage is fed: the latest navdata sample when
+  /// navdata is enabled, else Vehicle::measured_velocity_body() [m/s, rad/s].
+  [[nodiscard]] Vector4d measured_velocity_body() const noexcept;
   /// The low-level command currently held.
   [[nodiscard]] const AttitudeCommand& attitude_command() const noexcept { return attitude_command_; }
   /// Electrical power drawn in the last step [W].
@@ -68,10 +78,18 @@ class SimulatedVehicle {
   Vehicle vehicle_;
   PowerModel power_;
   Battery battery_;
+  NavdataSensor navdata_;
   std::unique_ptr<AdaptationStage> adaptation_;
   AttitudeCommand attitude_command_{};
   double power_w_{0.0};
   double induced_velocity_{-1.0};  // last v_i: warm start of the power model's solve
+};
+
+/// Which pose the controller is fed.
+enum class PoseFeedback {
+  Truth,         ///< The simulated vehicle's true pose (perfect localisation).
+  DeadReckoned,  ///< Section V: the position dead-reckoned from the navdata (dead_reckoning.hpp), z and yaw from
+                 ///< the navdata; needs SimulatedVehicleConfig::navdata.enabled.
 };
 
 /// Why a simulated flight stopped.
@@ -109,6 +127,21 @@ struct SimulationConfig {
   bool start_on_path{true};       ///< Start hovering at the path's first point, yaw along its tangent.
   Vector4d initial_pose{Vector4d::Zero()};  ///< Start pose [x, y, z, psi] when start_on_path is false [m, rad].
   int record_every{1};            ///< Record every n-th controller step (1 = at the controller rate).
+  /// The pose the controller is fed, and so the one FlightMetrics::rmse is computed on (the paper's RMSE is on
+  /// its dead-reckoned position); FlightMetrics::true_rmse is always on the true position.
+  PoseFeedback pose_feedback{PoseFeedback::Truth};
+  /// With start_on_path: start this far to the left of the path's tangent at its first point, horizontally
+  /// (inside a counter-clockwise closed path; < 0 = to the right) [m]. The paper's radio control brought the
+  /// vehicle to "a desired starting position" from which it converges to the path (Section VI).
+  double start_offset{0.0};
+  /// The tracking-error stop is armed only once the vehicle has reached the path ("once the quadrotor reaches the
+  /// path", Section VI): once its distance, having come within max_tracking_error, rises 5 cm above its closest
+  /// approach (usually the first crossing) or leaves the limit again; and after error_check_delay.
+  bool error_check_after_reaching_path{false};
+  /// Hover time drawn from the battery before the flight [s]: take-off, positioning and landing, which the
+  /// paper's consumed-energy figures include but its times, distances and RMSEs do not. Counted in the consumed
+  /// SOC / energy / charge (and reported apart in FlightMetrics::overhead_soc), not in time, TD or RMSE.
+  double hover_overhead{0.0};
 
   /// Throws std::invalid_argument naming the first bad field.
   void validate() const;
@@ -125,6 +158,8 @@ enum class RecordColumn : int {
   Roll, Pitch, RollCommand, PitchCommand, Thrust, Airspeed,
   Power, Current, Voltage, Soc, EnergyWh, ChargeMah, Travelled,
   ControllerStatus,
+  XEstimate, YEstimate, ZEstimate, YawEstimate,  ///< The pose fed to the controller (= x, y, z, yaw with PoseFeedback::Truth).
+  TruePathDistance,                              ///< Distance from the true position to the path [m].
   Count
 };
 /// Number of record columns.
@@ -141,11 +176,18 @@ struct FlightMetrics {
   /// final state when a stop condition ends the flight between two controller steps.
   double rmse{0.0};
   double max_error{0.0};        ///< Largest distance to the path over the same samples as rmse [m].
+  /// Largest distance to the path once the tracking-error stop was armed [m] (= max_error when armed from the start
+  /// except the first sample; 0 when never armed): how close a flight came to a forced landing.
+  double max_error_on_path{0.0};
+  /// RMS distance from the true position to the path [m], same samples (= rmse with PoseFeedback::Truth).
+  double true_rmse{0.0};
+  double true_max_error{0.0};   ///< Largest distance from the true position to the path [m].
   double consumed_soc{0.0};     ///< Consumed SOC [0-1] (x100 = the paper's "consumed energy [%]").
   double consumed_energy{0.0};  ///< Delivered energy [Wh].
   double consumed_charge{0.0};  ///< Delivered charge [mAh].
   double final_soc{0.0};        ///< SOC at the end [0-1].
-  double mean_power{0.0};       ///< Mean electrical power [W].
+  double overhead_soc{0.0};     ///< Part of consumed_soc drawn by SimulationConfig::hover_overhead [0-1].
+  double mean_power{0.0};       ///< Mean electrical power over the flight (overhead excluded) [W].
   double controller_rate{0.0};  ///< Controller rate actually flown, dynamics_rate / n (see SimulationConfig) [Hz].
   StopReason stop_reason{StopReason::Duration};
 };
