@@ -1,7 +1,9 @@
 """Closed-loop simulation from Python: ``quadpath.simulate(path, profile=..., duration=...)``.
 
 The flight runs entirely in C++ (controller of eq. (2) -> adaptation stage of Fig. 4 -> vehicle dynamics
--> power model -> LiPo battery); Python only assembles the configuration and wraps the record.
+-> power model -> LiPo battery, optionally navdata -> dead reckoning of Section V); Python only assembles the
+configuration and wraps the record. ``setup="paper"`` flies the paper's set-up (``quadpath.simulation_setup``,
+defined once in C++: simulation_setup.hpp), ``setup="default"`` the structs' defaults.
 Also the batch battery / power helpers used on logged flights (``battery_discharge``, ``power_from_speed``).
 """
 from __future__ import annotations
@@ -22,6 +24,7 @@ from ._core import (
     BatteryParams,
     ControllerConfig,
     ControllerGains,
+    NavdataParams,
     Path,
     PathFollowingController,
     PidAdaptationParams,
@@ -30,13 +33,17 @@ from ._core import (
     SimulatedVehicle,
     SimulatedVehicleConfig,
     SimulationConfig,
+    SimulationSetup,
     SpeedMode,
     SpeedProfileParams,
     VehicleParams,
 )
 
-__all__ = ["FlightResult", "simulate", "make_vehicle_config", "make_profile", "battery_discharge",
-           "power_from_speed", "RECORD_COLUMNS"]
+__all__ = ["FlightResult", "simulate", "make_vehicle_config", "make_profile", "make_setup", "battery_discharge",
+           "power_from_speed", "RECORD_COLUMNS", "SETUPS"]
+
+#: Names accepted by ``simulate(setup=...)`` and ``make_setup``.
+SETUPS: tuple[str, ...] = ("default", "paper")
 
 RECORD_COLUMNS: tuple[str, ...] = tuple(_core.RECORD_COLUMNS)
 
@@ -48,8 +55,12 @@ class FlightResult:
     """A simulated flight: the record (one row per controller step) and its metrics.
 
     ``metrics`` keys: time [s], distance (TD) [m], mean_speed [m/s], rmse and max_error [m] (over every controller
-    step, whatever ``record_every``), consumed_soc_percent [%], consumed_energy_wh [Wh], consumed_charge_mah [mAh],
-    final_soc_percent [%], mean_power_w [W], controller_rate_hz (the rate flown: ``dynamics_rate / n`` with whole
+    step, whatever ``record_every``; on the pose the controller was fed, max_error_on_path once the forced-landing
+    check was armed, i.e. the dead-reckoned one with
+    ``pose_feedback=DeadReckoned``, as the paper measured), true_rmse and true_max_error [m] (the true position's),
+    pose_feedback (str), consumed_soc_percent [%] (overhead included), overhead_soc_percent [%] (the part drawn by
+    ``hover_overhead``), consumed_energy_wh [Wh], consumed_charge_mah [mAh],
+    final_soc_percent [%], mean_power_w [W] (flight only), controller_rate_hz (the rate flown: ``dynamics_rate / n`` with whole
     n = round(dynamics_rate / controller_rate), e.g. 30 Hz at 1 kHz -> 30.3 Hz), stop_reason (str), failed (bool: stopped by the tracking-error limit, the paper's forced
     landing, or by the battery), wall_time_s and real_time_factor (how long the C++ run took here).
     """
@@ -118,17 +129,43 @@ def _copy_struct(obj):
     return out
 
 
-def make_vehicle_config(vehicle: Union[str, VehicleParams, SimulatedVehicleConfig, dict] = "ardrone2",
+def make_setup(setup: Union[str, SimulationSetup, None] = "default") -> SimulationSetup:
+    """A new SimulationSetup from a name in SETUPS (``quadpath.simulation_setup``) or a copy of one given."""
+    if setup is None:
+        setup = "default"
+    if isinstance(setup, SimulationSetup):
+        out = SimulationSetup()
+        out.vehicle = _copy_struct(setup.vehicle)
+        out.simulation = _copy_struct(setup.simulation)
+        return out
+    if isinstance(setup, str):
+        return _core.simulation_setup(setup)  # unknown names raise ValueError naming the known ones
+    raise ValueError(f"setup: expected one of {SETUPS} or a SimulationSetup, got {setup!r}")
+
+
+def make_vehicle_config(vehicle: Union[str, VehicleParams, SimulatedVehicleConfig, dict, None] = "ardrone2",
                         battery: Union[str, BatteryParams, dict, None] = None,
                         power: Union[str, PowerParams, dict, None] = None,
-                        adaptation: Union[PidAdaptationParams, dict, None] = None) -> SimulatedVehicleConfig:
+                        adaptation: Union[PidAdaptationParams, dict, None] = None,
+                        navdata: Union[NavdataParams, dict, None] = None,
+                        base: Optional[SimulatedVehicleConfig] = None) -> SimulatedVehicleConfig:
     """Assembles a new SimulatedVehicleConfig from presets / parameter objects / dicts of fields.
-    A full SimulatedVehicleConfig is copied (never modified) and keeps its own battery, power and adaptation unless
-    ``battery`` / ``power`` / ``adaptation`` are given. Otherwise ``battery`` defaults to '3s1050' (the paper's
-    pack) and ``power`` to the preset named like the vehicle (when it is a name) else 'ardrone2'."""
+    A full SimulatedVehicleConfig is copied (never modified) and keeps its own battery, power, adaptation and
+    navdata unless ``battery`` / ``power`` / ``adaptation`` / ``navdata`` are given. With ``base`` (a set-up's
+    vehicle, see ``make_setup``) the result is a copy of it with ``vehicle`` (when given) replacing its
+    VehicleParams and the adaptation's tilt clamp following the new vehicle's. Otherwise ``battery`` defaults to
+    '3s1050' (the paper's pack) and ``power`` to the preset named like the vehicle (when it is a name) else
+    'ardrone2'."""
     if isinstance(vehicle, SimulatedVehicleConfig):
         cfg = _copy_struct(vehicle)
+    elif base is not None:
+        cfg = _copy_struct(base)
+        if vehicle is not None:
+            cfg.vehicle = _params(vehicle, VehicleParams, _core.vehicle_preset, "vehicle")
+            cfg.adaptation.max_tilt = cfg.vehicle.max_tilt
     else:
+        if vehicle is None:
+            vehicle = "ardrone2"
         cfg = SimulatedVehicleConfig()
         cfg.vehicle = _params(vehicle, VehicleParams, _core.vehicle_preset, "vehicle")
         if power is None:
@@ -144,20 +181,40 @@ def make_vehicle_config(vehicle: Union[str, VehicleParams, SimulatedVehicleConfi
     if adaptation is not None:
         cfg.adaptation = adaptation if isinstance(adaptation, PidAdaptationParams) else \
             _params(adaptation, PidAdaptationParams, None, "adaptation")
+    if navdata is not None:
+        cfg.navdata = navdata if isinstance(navdata, NavdataParams) else _params(navdata, NavdataParams, None, "navdata")
     cfg.vehicle.validate()
     cfg.power.validate()
     cfg.battery.validate()
     cfg.adaptation.validate()
+    cfg.navdata.validate()
     return cfg
 
 
-def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", battery=None, power=None,
-             adaptation=None, duration: Optional[float] = None, distance: Optional[float] = None,
+#: simulate() keywords that default to the set-up's SimulationConfig field of the same name.
+_SETUP_FIELDS = ("controller_rate", "dynamics_rate", "command_delay", "max_tracking_error", "error_check_delay",
+                 "stop_when_battery_empty", "pose_feedback", "start_offset", "hover_overhead",
+                 "error_check_after_reaching_path")
+
+
+def simulate(path: Path, profile: ProfileLike = None, *, setup: Union[str, SimulationSetup] = "default",
+             vehicle=None, battery=None, power=None, adaptation=None, navdata=None,
+             duration: Optional[float] = None, distance: Optional[float] = None,
              gains: Optional[ControllerGains] = None, controller: Optional[ControllerConfig] = None,
-             controller_rate: float = 50.0, dynamics_rate: float = 1000.0, command_delay: float = 0.0,
-             max_tracking_error: float = 0.75, error_check_delay: float = 0.0, stop_when_battery_empty: bool = True,
+             controller_rate: Optional[float] = None, dynamics_rate: Optional[float] = None,
+             command_delay: Optional[float] = None, max_tracking_error: Optional[float] = None,
+             error_check_delay: Optional[float] = None, stop_when_battery_empty: Optional[bool] = None,
+             pose_feedback=None, start_offset: Optional[float] = None, hover_overhead: Optional[float] = None,
+             error_check_after_reaching_path: Optional[bool] = None,
              initial_pose=None, record_every: int = 1, vmax: Optional[float] = None) -> FlightResult:
     """Flies ``path`` in closed loop and returns a FlightResult.
+
+    setup: ``"default"`` (the C++ structs' defaults: the rigid-body ardrone2, 50 Hz controller, no link delay, the
+    true pose fed back, start on the path) or ``"paper"`` (the paper's set-up, simulation_setup.hpp: the AR.Drone
+    as its authors' group identified it, 30 Hz over a delayed link, navdata dead reckoning fed back and measured
+    as the paper did, a start off the path, take-off/landing overhead, an aged pack), or a SimulationSetup. Every
+    keyword left at None takes the set-up's value; a keyword given overrides it (``vehicle=`` replaces the
+    set-up's VehicleParams only, ``battery=`` / ``power=`` / ``adaptation=`` / ``navdata=`` their part).
 
     profile: None = the curvature profile of eq. (22) (V_max = ``vmax`` or 2 m/s, k_sc = 2, k_c = 0.8), a number
     = constant V_d [m/s], or SpeedProfileParams. With ``controller=`` (a ControllerConfig) its own profile and gains
@@ -165,8 +222,8 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     caller's ControllerConfig is never modified. ``vehicle`` = a preset name, VehicleParams, dict or a full
     SimulatedVehicleConfig (which keeps its own battery unless ``battery`` is given; default '3s1050'). Stop after ``duration`` [s] (default 60 s, or 3600 s when only
     ``distance`` is given) or when the travelled distance reaches ``distance`` [m]; also when the distance to the
-    path exceeds ``max_tracking_error`` [m] (the paper's forced landing; ``math.inf`` disables) or the battery is
-    empty. ``controller_rate`` [Hz] is rounded to ``dynamics_rate / n`` for a whole n (30 Hz at 1 kHz flies at
+    path exceeds ``max_tracking_error`` [m] (the paper's forced landing, on the pose the controller is fed; ``math.inf``
+    disables) or the battery is empty. ``controller_rate`` [Hz] is rounded to ``dynamics_rate / n`` for a whole n (30 Hz at 1 kHz flies at
     30.3 Hz); the rate flown is ``metrics["controller_rate_hz"]``. ``command_delay`` [s] models the PC -> vehicle link. ``initial_pose`` = [x, y, z, psi] (default: hover on
     the path's first point). Bad input raises ValueError naming the field.
     """
@@ -188,13 +245,27 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     prof = _copy_struct(controller.profile)
     if duration is None:
         duration = 60.0 if distance is None else 3600.0
-    cfg = SimulationConfig(
-        duration=float(duration),
-        max_distance=math.inf if distance is None else float(distance),
-        controller_rate=float(controller_rate), dynamics_rate=float(dynamics_rate),
-        command_delay=float(command_delay), max_tracking_error=float(max_tracking_error),
-        error_check_delay=float(error_check_delay), stop_when_battery_empty=bool(stop_when_battery_empty),
-        record_every=int(record_every))
+    chosen = make_setup(setup)
+    cfg = chosen.simulation
+    given = dict(controller_rate=controller_rate, dynamics_rate=dynamics_rate, command_delay=command_delay,
+                 max_tracking_error=max_tracking_error, error_check_delay=error_check_delay,
+                 stop_when_battery_empty=stop_when_battery_empty, pose_feedback=pose_feedback,
+                 start_offset=start_offset, hover_overhead=hover_overhead,
+                 error_check_after_reaching_path=error_check_after_reaching_path)
+    for name in _SETUP_FIELDS:
+        value = given[name]
+        if value is None:
+            continue
+        if name == "pose_feedback":
+            value = _pose_feedback(value)
+        elif name in ("stop_when_battery_empty", "error_check_after_reaching_path"):
+            value = bool(value)
+        else:
+            value = float(value)
+        setattr(cfg, name, value)
+    cfg.duration = float(duration)
+    cfg.max_distance = math.inf if distance is None else float(distance)
+    cfg.record_every = int(record_every)
     if initial_pose is not None:
         pose = np.asarray(initial_pose, dtype=float).reshape(-1)
         if pose.shape != (4,):
@@ -202,7 +273,11 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
         cfg.start_on_path = False
         cfg.initial_pose = pose
     cfg.validate()
-    vcfg = make_vehicle_config(vehicle, battery, power, adaptation)
+    if isinstance(setup, str) and setup == "default" and vehicle is None:
+        vehicle = "ardrone2"  # the default set-up builds its vehicle as make_vehicle_config always did
+        vcfg = make_vehicle_config(vehicle, battery, power, adaptation, navdata)
+    else:
+        vcfg = make_vehicle_config(vehicle, battery, power, adaptation, navdata, base=chosen.vehicle)
     ctrl = PathFollowingController(path, controller)
     sim_vehicle = SimulatedVehicle(vcfg)
     t0 = time.perf_counter()
@@ -219,10 +294,15 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
         "mean_speed": m.mean_speed,
         "rmse": m.rmse,
         "max_error": m.max_error,
+        "max_error_on_path": m.max_error_on_path,
+        "true_rmse": m.true_rmse,
+        "true_max_error": m.true_max_error,
+        "pose_feedback": cfg.pose_feedback.name,
         "consumed_soc_percent": 100.0 * m.consumed_soc,
         "consumed_energy_wh": m.consumed_energy,
         "consumed_charge_mah": m.consumed_charge,
         "final_soc_percent": 100.0 * m.final_soc,
+        "overhead_soc_percent": 100.0 * m.overhead_soc,
         "mean_power_w": m.mean_power,
         "controller_rate_hz": m.controller_rate,
         "stop_reason": stop,
@@ -232,6 +312,17 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
     }
     return FlightResult(record=frame, metrics=metrics, stop_reason=stop, path=path, profile=prof, config=cfg,
                         vehicle=vcfg)
+
+
+def _pose_feedback(value) -> "_core.PoseFeedback":
+    if isinstance(value, _core.PoseFeedback):
+        return value
+    if isinstance(value, str):
+        for member in _core.PoseFeedback.__members__.values():
+            if member.name.lower() == value.lower().replace("_", "").replace("-", ""):
+                return member
+    names = ", ".join(_core.PoseFeedback.__members__)
+    raise ValueError(f"pose_feedback: expected one of {names} (or a PoseFeedback), got {value!r}")
 
 
 def battery_discharge(time, current=None, power=None, battery: Union[str, BatteryParams, dict] = "3s1050",

@@ -170,3 +170,58 @@ def test_rmse_covers_every_controller_step_whatever_is_recorded(ellipse):
     b = q.simulate(ellipse, 1.5, duration=10.0, record_every=10)
     assert len(b.record) == 51
     assert b.metrics["rmse"] == a.metrics["rmse"]
+
+
+# ---- set-ups (issue 14): simulate(setup="paper") flies the paper's set-up, the default stays as it was ----
+
+def test_default_setup_is_the_structs_defaults(ellipse):
+    r = q.simulate(ellipse, 1.0, duration=5.0)
+    m = r.metrics
+    assert m["pose_feedback"] == "Truth" and m["true_rmse"] == m["rmse"]
+    assert m["controller_rate_hz"] == pytest.approx(50.0)
+    assert m["overhead_soc_percent"] == 0.0
+    assert r.vehicle.vehicle.model == q.VehicleModel.RigidBody and not r.vehicle.navdata.enabled
+    assert r.config.command_delay == q.SimulationConfig().command_delay
+
+
+def test_paper_setup_flies_the_identified_ardrone_on_dead_reckoned_navdata(ellipse):
+    paper = q.simulation_setup("paper")
+    r = q.simulate(ellipse, 1.5, setup="paper", duration=30.0)
+    m = r.metrics
+    assert r.vehicle.vehicle.model == q.VehicleModel.Identified and r.vehicle.navdata.enabled
+    assert m["pose_feedback"] == "DeadReckoned"
+    assert m["true_rmse"] != m["rmse"]
+    assert m["controller_rate_hz"] == pytest.approx(1000.0 / 33.0)
+    assert m["overhead_soc_percent"] > 0.0
+    assert r.config.start_offset == paper.simulation.start_offset > 0.0
+    assert r.vehicle.battery.capacity == pytest.approx(paper.vehicle.battery.capacity)
+    # The record starts off the path and carries the pose the controller was fed.
+    rec = r.record
+    assert rec["path_distance"].iloc[0] == pytest.approx(paper.simulation.start_offset, rel=0.05)
+    assert not np.allclose(rec["x_est"], rec["x"])
+    assert m["rmse"] == pytest.approx(float(np.sqrt(np.mean(rec["path_distance"] ** 2))), rel=1e-9)
+    assert m["true_rmse"] == pytest.approx(float(np.sqrt(np.mean(rec["true_path_distance"] ** 2))), rel=1e-9)
+
+
+def test_setup_keywords_override_and_vehicle_replaces_only_the_model(ellipse):
+    r = q.simulate(ellipse, 1.5, setup="paper", vehicle="ardrone2_tum", controller_rate=50.0,
+                   pose_feedback="truth", start_offset=0.0, hover_overhead=0.0, duration=10.0)
+    assert r.vehicle.vehicle.model == q.VehicleModel.TumArdrone
+    assert r.vehicle.navdata.enabled  # kept from the set-up
+    assert r.vehicle.adaptation.max_tilt == r.vehicle.vehicle.max_tilt
+    assert r.metrics["controller_rate_hz"] == pytest.approx(50.0)
+    assert r.metrics["pose_feedback"] == "Truth" and r.metrics["overhead_soc_percent"] == 0.0
+    custom = q.simulation_setup("paper")
+    custom.simulation.command_delay = 0.0
+    r2 = q.simulate(ellipse, 1.5, setup=custom, duration=5.0)
+    assert r2.config.command_delay == 0.0
+    assert q.simulation_setup("paper").simulation.command_delay > 0.0  # the given set-up was copied
+
+
+def test_bad_setup_and_feedback_are_named(ellipse):
+    with pytest.raises(ValueError, match="paper"):
+        q.simulate(ellipse, 1.0, setup="lab")
+    with pytest.raises(ValueError, match="pose_feedback"):
+        q.simulate(ellipse, 1.0, pose_feedback="gps")
+    with pytest.raises(ValueError, match="navdata"):  # dead reckoning needs the navdata
+        q.simulate(ellipse, 1.0, pose_feedback="dead_reckoned", duration=1.0)
