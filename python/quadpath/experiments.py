@@ -1,8 +1,15 @@
 """The paper's experiments (Gandolfo et al. 2017, Tables I-IV) reproduced in simulation.
 
-``quadpath-experiments table1|table2|table3|table4|all [--out DIR] [--quick]`` prints each table beside the
-paper's own numbers (models.md section 1) and writes PNG figures like Figs. 5-8. Every energy figure comes from
-the battery model integrating the simulated power draw; nothing is scaled to match the paper.
+``quadpath-experiments table1|table2|table3|table4|all [--out DIR] [--quick] [--format text|json|markdown]``
+prints each simulated row beside the paper's own numbers (models.md section 1) with the ratio simulated / paper,
+and writes PNG figures named after the paper's Figs. 5-8. The flights use the paper's set-up
+(``quadpath.simulation_setup("paper")``, defined once in C++, simulation_setup.hpp): the AR.Drone as the paper's
+group identified it (Santana et al., ICUAS 2014), fed back and measured on the position dead-reckoned from
+navdata-like body velocities as in Section V (the true error is printed beside it), a 30 Hz loop over a delayed
+link, a start off the path, the take-off/landing overhead and an aged pack. What the paper does not publish is
+an estimate, labelled in the output; the estimates that set the magnitudes were chosen once for all four tables
+by ``calibration/calibrate_paper.py``. Every energy figure comes from the battery model integrating the
+simulated power draw; nothing is scaled per table.
 
 Exit codes: 0 = ran and every trend of the paper was reproduced; 1 = ran, but at least one trend was not
 reproduced (the output says which); 2 = bad command line.
@@ -18,14 +25,14 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Optional
 
 from . import paths
-from .sim import FlightResult, simulate
+from .sim import FlightResult, make_setup, simulate
 
-__all__ = ["PAPER", "ExperimentSetup", "TableResult", "table1", "table2", "table3", "table4",
-           "equal_rmse_speed", "main"]
+__all__ = ["PAPER", "RATIO_GOAL", "ExperimentSetup", "TableResult", "table1", "table2", "table3", "table4",
+           "equal_rmse_speed", "ratio_summary", "format_table", "format_markdown", "to_json", "main"]
 
 # The paper's numbers, models.md section 1 (Tables I-IV). Energy = consumed SOC [%].
 PAPER: dict[str, Any] = {
-    "table1": [  # first experiment; the repeat gave 51 / 32 / 21 %
+    "table1": [  # first experiment; the repeat gave 51 / 32 / 21 % at 1.4 / 2.7 / 3.62 m/s
         {"speed": 1.38, "time": 360.0, "energy": 50.0},
         {"speed": 2.63, "time": 190.0, "energy": 30.0},
         {"speed": 3.57, "time": 140.0, "energy": 22.0},
@@ -40,36 +47,76 @@ PAPER: dict[str, Any] = {
                "profile": {"vd": "f(Vmax=2, Gamma)", "rmse": 0.13, "td": 500.0, "energy": 56.0}},
 }
 
+#: The issue's goal: every simulated RMSE, TD and energy within this factor of the paper's (either way).
+RATIO_GOAL = 1.5
+
+#: The quantities compared with the paper, per table, and their units.
+_COMPARED = {"table1": ("time", "energy"), "table2": ("rmse", "td", "energy"), "table3": ("rmse", "td", "energy"),
+             "table4": ("rmse", "energy")}
+_UNITS = {"rmse": "m", "td": "m", "energy": "%", "time": "s"}
+
 
 @dataclass
 class ExperimentSetup:
-    """How the paper's flights are simulated. The defaults stand for the paper's setup (Fig. 3): the
-    controller on a PC talking to the AR.Drone over WiFi."""
+    """How the paper's flights are simulated: a simulation set-up (``setup``, default ``"paper"``, see
+    ``quadpath.simulation_setup``) and the experiments' own choices. Left at None, ``controller_rate`` [Hz],
+    ``command_delay`` [s] and ``max_tracking_error`` [m] take the set-up's values (read from C++ when the object
+    is made); given, they override them for every flight. ``vehicle`` (a preset name, e.g. "ardrone2" or
+    "ardrone2_tum") replaces the set-up's vehicle model; None keeps it (the paper set-up's identified AR.Drone)."""
 
-    controller_rate: float = 30.0    # [Hz] estimate: MATLAB loop over WiFi (navdata 15-200 Hz, models.md section 2)
-    command_delay: float = 0.1       # [s] estimate: PC -> WiFi -> AR.Drone dead time
-    dynamics_rate: float = 1000.0    # [Hz]
-    # [m] "forced landing" when the distance to the path exceeds this. Estimate, tuned (the paper gives no abort
-    # threshold, only RMSEs, which are averages, not a distance at which to stop); Table III's 3 m/s failure verdict
-    # depends on it, and table3() prints the range of limits for which the verdict holds.
-    max_tracking_error: float = 0.75
-    vehicle: str = "ardrone2"        # models.md section 2
-    battery: str = "3s1050"          # the paper's 3S 1050 mAh pack, models.md section 4
-    vmax_ellipse: float = 2.0        # models.md section 1
+    setup: Any = "paper"  # a name in quadpath.sim.SETUPS or a SimulationSetup
+    vehicle: Optional[str] = None
+    controller_rate: Optional[float] = None
+    command_delay: Optional[float] = None
+    max_tracking_error: Optional[float] = None
+    vmax_ellipse: float = 2.0        # models.md section 1 (the text of Section VI-A)
     vmax_hyperellipse: float = 3.0   # models.md section 1
-    time_scale: float = 1.0          # < 1 shortens every duration / distance (quick runs, tests)
+    # < 1: a scaled-down experiment (quick runs, tests): every duration, distance and the start offset shrink by
+    # this factor, so the start transient keeps its weight in the RMSE; not compared with the paper's figures.
+    time_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        base = make_setup(self.setup).simulation
+        for name in ("controller_rate", "command_delay", "max_tracking_error"):
+            if getattr(self, name) is None:
+                setattr(self, name, float(getattr(base, name)))
+        self._start_offset = float(base.start_offset)
 
     def fly(self, path, profile, **kw) -> FlightResult:
-        options = dict(vehicle=self.vehicle, battery=self.battery, controller_rate=self.controller_rate,
-                       command_delay=self.command_delay, dynamics_rate=self.dynamics_rate,
-                       max_tracking_error=self.max_tracking_error)
+        options = dict(setup=self.setup, vehicle=self.vehicle, controller_rate=self.controller_rate,
+                       command_delay=self.command_delay, max_tracking_error=self.max_tracking_error,
+                       start_offset=self._start_offset * self.time_scale)
         options.update(kw)
         return simulate(path, profile, **options)
+
+    def describe(self) -> list[str]:
+        """The set-up's figures, each with where it comes from ([S] sourced, [E] estimate, [C] estimate chosen
+        once for all four tables by calibration/calibrate_paper.py)."""
+        s = make_setup(self.setup)
+        v, c = s.vehicle, s.simulation
+        nav = v.navdata
+        model = (self.vehicle or v.vehicle.model.name)
+        out = [f"vehicle: {model} (Identified = Santana et al. ICUAS 2014, the paper's group, models.md section 2 [S]);"
+               f" tilt clamp {v.adaptation.max_tilt:g} rad (the low end of the SDK defaults, 0.21-0.25 rad, models.md section 2 [E]);"
+               f" PID adaptation kp {v.adaptation.x.kp:g}, ki {v.adaptation.x.ki:g}, kd {v.adaptation.x.kd:g} [E]",
+               f"loop: controller {self.controller_rate:g} Hz [E], command delay {self.command_delay:g} s and navdata"
+               f" latency {nav.latency:g} s (tum_ardrone's 100 ms control / 40 ms navdata delays [S])",
+               f"measurement: {c.pose_feedback.name} pose fed back and measured (Section V); navdata {nav.rate:g} Hz"
+               f" (cvdrone [S]), {1000 * nav.velocity_resolution:g} mm/s steps [S], noise {nav.velocity_noise_std:g} m/s,"
+               f" bias {nav.velocity_bias_std:g} m/s, scale {100 * nav.velocity_scale_std:g} %, yaw drift"
+               f" {math.degrees(nav.yaw_drift_std) * 60:g} deg/min (1-sigma per flight, seed {nav.seed}) [E]"]
+        if c.start_offset or c.hover_overhead or v.battery.capacity != 1.05:
+            out.append(f"start {c.start_offset:g} m off the path [C]; take-off/landing overhead {c.hover_overhead:g} s of"
+                       f" hover [C]; pack capacity {1000 * v.battery.capacity:.0f} of 1050 mAh (ageing) [C]")
+        out.append(f"forced landing: distance to the path above {self.max_tracking_error:g} m once the path is reached"
+                   " [E: the paper gives no threshold]")
+        return out
 
 
 @dataclass
 class TableResult:
-    """One reproduced table: rows (simulated), the paper's rows, trend checks and the flights."""
+    """One reproduced table: rows (simulated, each with the paper's comparable values and the ratios), the
+    paper's rows, trend checks, the headline and the flights."""
 
     name: str
     title: str
@@ -78,70 +125,106 @@ class TableResult:
     trends: list[dict[str, Any]]
     flights: dict[str, FlightResult] = field(default_factory=dict, repr=False)
     notes: list[str] = field(default_factory=list)
+    headline: str = ""
+    scan: list[tuple[float, float]] = field(default_factory=list)  # (V_d, RMSE) of the equal-RMSE search
 
     @property
     def reproduced(self) -> bool:
         return all(t["ok"] for t in self.trends)
 
 
-def _row(label: str, r: FlightResult, **extra) -> dict[str, Any]:
+def _ratio(sim: Optional[float], paper: Optional[float]) -> Optional[float]:
+    if sim is None or paper is None or not math.isfinite(sim) or paper == 0:
+        return None
+    return sim / paper
+
+
+def _row(label: str, r: FlightResult, paper: Optional[dict[str, Any]] = None, paper_label: str = "",
+         info: bool = False, **extra) -> dict[str, Any]:
     m = r.metrics
-    return {"vd": label, "rmse": m["rmse"], "max_error": m["max_error"], "td": m["distance"], "time": m["time"],
-            "mean_speed": m["mean_speed"], "energy": m["consumed_soc_percent"], "wh": m["consumed_energy_wh"],
-            "mah": m["consumed_charge_mah"], "mean_power": m["mean_power_w"], "stop": m["stop_reason"],
-            "failed": r.failed, **extra}
+    row = {"vd": label, "rmse": m["rmse"], "true_rmse": m["true_rmse"], "max_error": m["max_error"],
+           "td": m["distance"], "time": m["time"], "mean_speed": m["mean_speed"],
+           "energy": m["consumed_soc_percent"], "overhead": m["overhead_soc_percent"],
+           "wh": m["consumed_energy_wh"], "mah": m["consumed_charge_mah"], "mean_power": m["mean_power_w"],
+           "stop": m["stop_reason"], "failed": r.failed, "info": info, **extra}
+    row["paper"] = dict(paper) if paper is not None else None
+    row["paper_row"] = paper_label
+    row["ratio"] = {}
+    if paper is not None:
+        for key in ("rmse", "td", "energy", "time", "mean_speed"):
+            if key in paper and not (r.failed and key in ("td", "energy")):
+                q = _ratio(row[key], paper[key])
+                if q is not None:
+                    row["ratio"][key] = q
+    return row
 
 
 def _rate_note(sim_rows: list[dict[str, Any]], paper_pairs: list[tuple[float, float]]) -> str:
-    """Consumption rate [%/s] simulated vs the paper's (energy % / time s), to show how far magnitudes are."""
+    """Consumption rate [%/s] simulated vs the paper's (energy % / time s), overhead included on both sides."""
     sim = [r["energy"] / r["time"] for r in sim_rows if not r["failed"] and r["time"] > 0.0]
     paper = [e / t for e, t in paper_pairs]
-    return (f"consumption rate: simulated {min(sim):.3f}-{max(sim):.3f} %/s, paper {min(paper):.3f}-{max(paper):.3f} %/s"
-            " (the paper's rates differ between its tables: I 0.14-0.16, II 0.16-0.17, III 0.18-0.19, IV 0.22-0.24 %/s)")
+    return (f"consumption rate (overhead included): simulated {min(sim):.3f}-{max(sim):.3f} %/s, paper"
+            f" {min(paper):.3f}-{max(paper):.3f} %/s (the paper's rates differ between its tables: I 0.14-0.16,"
+            " II 0.16-0.17, III 0.18-0.19, IV 0.22-0.24 %/s)")
 
 
 def equal_rmse_speed(fly_constant: Callable[[float], FlightResult], target_rmse: float, lo: float, hi: float,
-                     tol: float = 0.01, max_iter: int = 30) -> tuple[float, FlightResult]:
-    """The constant V_d whose flight has RMSE = target_rmse (bisection on V_d in [lo, hi] [m/s]; RMSE grows with
-    V_d, a failed flight counts as too fast). What the paper searched by hand for Table II. Returns (V_d, flight)."""
+                     tol: float = 0.01, max_iter: int = 30, scan_points: int = 8,
+                     scan: Optional[list] = None, speed_tol: float = 0.01) -> tuple[float, FlightResult]:
+    """The constant V_d whose flight has RMSE = target_rmse, searched in [lo, hi] [m/s]: what the paper did by
+    hand for Table II. A failed flight counts as too fast. RMSE(V_d) need not be monotonic (a start transient
+    flattens it, as the paper's own Tables II and IV imply), so the speeds are first scanned at ``scan_points``
+    points and the *fastest* crossing is refined by bisection: the fastest constant speed as accurate as the
+    target, the strongest rival of the profile. The bisection stops once the RMSE is within ``tol`` (relative) of
+    the target *and* the bracket is narrower than ``speed_tol`` [m/s] (a flat RMSE curve needs both), or after
+    ``max_iter`` steps. ``scan`` (a list) receives the (V_d, RMSE) pairs flown. Returns (V_d, flight)."""
     def rmse(v: float) -> tuple[float, FlightResult]:
         r = fly_constant(v)
-        return (math.inf if r.failed else r.metrics["rmse"]), r
+        e = math.inf if r.failed else r.metrics["rmse"]
+        if scan is not None:
+            scan.append((v, e))
+        return e, r
 
-    best: Optional[tuple[float, FlightResult]] = None
-    e_lo, r_lo = rmse(lo)
-    if e_lo >= target_rmse:
-        return lo, r_lo
-    e_hi, r_hi = rmse(hi)
-    if e_hi <= target_rmse:
-        return hi, r_hi
+    grid = [lo + (hi - lo) * i / (scan_points - 1) for i in range(scan_points)] if scan_points >= 2 else [lo, hi]
+    flown = [rmse(v) for v in grid]
+    below = [i for i, (e, _) in enumerate(flown) if e <= target_rmse]
+    if not below:
+        return lo, flown[0][1]
+    i = max(below)
+    if i == len(grid) - 1:
+        return hi, flown[-1][1]
+    a, b = grid[i], grid[i + 1]
+    best = (a, flown[i][1])
     for _ in range(max_iter):
-        mid = 0.5 * (lo + hi)
+        mid = 0.5 * (a + b)
         e, r = rmse(mid)
         best = (mid, r)
-        if abs(e - target_rmse) <= tol * target_rmse or hi - lo < 1e-3:
-            break
-        if e < target_rmse:
-            lo = mid
+        if e <= target_rmse:
+            a = mid
         else:
-            hi = mid
-    assert best is not None
+            b = mid
+        if (abs(e - target_rmse) <= tol * target_rmse and b - a < speed_tol) or b - a < 1e-3:
+            break
     return best
 
 
 def table1(setup: ExperimentSetup = ExperimentSetup(), speeds=(1.38, 2.63, 3.57), distance: float = 500.0) -> TableResult:
     """Table I: a 500 m straight path at three speeds. The paper flew it with the maker's app (no path
-    controller); here the same vehicle holds a constant V_d along a straight line (no link delay: the app)."""
+    controller, GPS recorded): here the same vehicle holds a constant V_d along a straight line, with no link
+    delay, the true pose and no forced landing; the take-off/landing overhead and the pack are the set-up's."""
     d = distance * setup.time_scale
     line = paths.line(end=(d + 50.0, 0.0, 1.0))
     app = replace(setup, command_delay=0.0)
     rows, flights = [], {}
-    for v in speeds:
-        r = app.fly(line, float(v), distance=d, duration=10.0 * d / v + 60.0, max_tracking_error=math.inf)
-        flights[f"{v:g}"] = r
-        rows.append(_row(f"{v:g}", r))
-    e = [row["energy"] for row in rows]
     paper = PAPER["table1"]
+    for i, v in enumerate(speeds):
+        r = app.fly(line, float(v), distance=d, duration=10.0 * d / v + 60.0, max_tracking_error=math.inf,
+                    pose_feedback="Truth", start_offset=0.0)
+        flights[f"{v:g}"] = r
+        p = paper[i] if i < len(paper) and setup.time_scale == 1.0 else None
+        ref = {"time": p["time"], "mean_speed": p["speed"], "energy": p["energy"]} if p else None
+        rows.append(_row(f"{v:g}", r, ref, f"{p['speed']:g} m/s" if p else ""))
+    e = [row["energy"] for row in rows]
     trends = [{
         "claim": "energy for the distance falls as speed rises (paper 50 / 30 / 22 %)",
         "ok": all(e[i] > e[i + 1] for i in range(len(e) - 1)),
@@ -151,62 +234,91 @@ def table1(setup: ExperimentSetup = ExperimentSetup(), speeds=(1.38, 2.63, 3.57)
     if len(e) == 3:
         trends.append({"claim": "slowest / fastest energy ratio", "ok": e[0] / e[2] > 1.0,
                        "sim": f"{e[0] / e[2]:.2f}x", "paper": f"{50.0 / 22.0:.2f}x"})
-    notes = [f"distance {d:g} m" + (" (shortened)" if setup.time_scale != 1.0 else ""),
-             "power stays near hover (55 W) at these speeds, so energy ~ time aloft (models.md section 3);"
-             " the paper's extra ~5 % (take-off, landing) is not simulated",
+    headline = (f"energy for {d:g} m: {' / '.join(f'{x:.1f}' for x in e)} % at "
+                f"{' / '.join(f'{v:g}' for v in speeds)} m/s (paper 50 / 30 / 22 %)")
+    notes = [f"distance {d:g} m" + (" (shortened: not compared with the paper)" if setup.time_scale != 1.0 else ""),
+             "power stays near hover (~55 W) at these speeds, so the energy follows the time aloft plus the fixed"
+             " take-off/landing overhead (models.md section 3)",
              _rate_note(rows, [(p["energy"], p["time"]) for p in paper])]
-    return TableResult("table1", f"TABLE I - {d:g} m straight path", rows, paper, trends, flights, notes)
+    return TableResult("table1", f"TABLE I - {d:g} m straight path", rows, paper, trends, flights, notes, headline)
 
 
 def table2(setup: ExperimentSetup = ExperimentSetup(), duration: float = 80.0) -> TableResult:
     """Table II: ellipse (a = 8, b = 4, z = 1 m) for a fixed time; the curvature profile (V_max = 2) against the
-    constant V_d of equal RMSE, found automatically, and against the paper's 1.5 m/s."""
+    constant V_d of equal RMSE, found automatically, and against the paper's 1.5 m/s. A row flies V_max = 3 too
+    (info): Fig. 6's caption says V_max = 3 m/s for the ellipse, and the paper's 160 m in 80 s (2.0 m/s on
+    average) is above what V_d <= 2 m/s allows."""
     t = duration * setup.time_scale
+    full = setup.time_scale == 1.0
     path = paths.ellipse()
+    p = PAPER["table2"]
     prof = setup.fly(path, None, vmax=setup.vmax_ellipse, duration=t)
+    prof3 = setup.fly(path, None, vmax=3.0, duration=t)
+    scan: list = []
     v_eq, const = equal_rmse_speed(lambda v: setup.fly(path, v, duration=t), prof.metrics["rmse"], 0.3,
-                                   setup.vmax_ellipse)
+                                   setup.vmax_ellipse, scan=scan)
     paper_const = setup.fly(path, 1.5, duration=t)
-    rows = [_row(f"{v_eq:.2f} (equal RMSE)", const), _row("1.5 (paper's)", paper_const),
-            _row(f"f(Vmax={setup.vmax_ellipse:g}, Gamma)", prof)]
+    pc = p["constant"] if full else None
+    pp = p["profile"] if full else None
+    rows = [_row(f"{v_eq:.2f} (equal RMSE)", const, pc, "1.5 (the paper's equal-RMSE speed)"),
+            _row("1.5 (paper's)", paper_const, pc, "1.5"),
+            _row(f"f(Vmax={setup.vmax_ellipse:g}, Gamma)", prof, pp, "f(Vmax=2, Gamma)"),
+            _row("f(Vmax=3, Gamma) [Fig. 6]", prof3, pp, "f(Vmax=2, Gamma)", info=True)]
     gain = 100.0 * (prof.metrics["distance"] / const.metrics["distance"] - 1.0)
+    gain15 = 100.0 * (prof.metrics["distance"] / paper_const.metrics["distance"] - 1.0)
+    e_c, e_p = const.metrics["consumed_soc_percent"], prof.metrics["consumed_soc_percent"]
     trends = [{"claim": "at equal RMSE the profile covers more distance in the same time (paper +36 %)",
-               "ok": gain > 0.0, "sim": f"{gain:+.1f} %", "paper": "+37.9 % (160 vs 116 m)"},
+               "ok": gain > 0.0, "sim": f"{gain:+.1f} % (against {v_eq:.2f} m/s)", "paper": "+37.9 % (160 vs 116 m)"},
+              {"claim": "... and against the paper's 1.5 m/s", "ok": gain15 > 0.0, "sim": f"{gain15:+.1f} %",
+               "paper": "+37.9 %"},
               {"claim": "energy about the same at fixed time (paper 13 vs 13.5 %)",
-               "ok": abs(prof.metrics["consumed_soc_percent"] - const.metrics["consumed_soc_percent"]) <
-               0.1 * const.metrics["consumed_soc_percent"],
-               "sim": f"{const.metrics['consumed_soc_percent']:.1f} vs {prof.metrics['consumed_soc_percent']:.1f} %",
-               "paper": "13 vs 13.5 %"}]
-    notes = [f"fixed time {t:g} s" + (" (shortened)" if setup.time_scale != 1.0 else ""),
-             f"equal-RMSE constant speed found by bisection: {v_eq:.3f} m/s (paper, by hand: 1.5 m/s)",
+               "ok": abs(e_p - e_c) < 0.1 * e_c, "sim": f"{e_c:.1f} vs {e_p:.1f} %", "paper": "13 vs 13.5 %"}]
+    headline = (f"the profile covers {gain:+.1f} % distance against the equal-RMSE constant {v_eq:.2f} m/s and"
+                f" {gain15:+.1f} % against the paper's 1.5 m/s (paper: +37.9 % against 1.5 m/s)")
+    notes = [f"fixed time {t:g} s" + ("" if full else " (shortened: not compared with the paper)"),
+             f"equal-RMSE constant speed: {v_eq:.3f} m/s, the fastest constant as accurate as the profile"
+             f" (paper, by hand: 1.5 m/s); RMSE by V_d: " + ", ".join(f"{v:.2f}: {e:.3f}" for v, e in sorted(scan)[:12]),
              _rate_note(rows, [(13.0, 80.0), (13.5, 80.0)]),
-             f"RMSE: simulated {prof.metrics['rmse']:.3f} m vs paper 0.30 m (the simulated loop tracks tighter than"
-             " the real AR.Drone: no dead-reckoning drift, no sensor noise by default)"]
-    return TableResult("table2", f"TABLE II - elliptical path and {t:g} s of navigation", rows, PAPER["table2"],
-                       trends, {"profile": prof, "constant": const, "paper_constant": paper_const}, notes)
+             "the V_max = 3 row [Fig. 6] is information: the caption of Fig. 6 gives V_max = 3 m/s for the ellipse, the"
+             " text V_max = 2 m/s; the trends use the text's"]
+    return TableResult("table2", f"TABLE II - elliptical path and {t:g} s of navigation", rows, p, trends,
+                       {"profile": prof, "constant": const, "paper_constant": paper_const, "profile_vmax3": prof3},
+                       notes, headline, scan)
 
 
 def table3(setup: ExperimentSetup = ExperimentSetup(), duration: float = 180.0, speeds=(1.0, 2.0, 3.0)) -> TableResult:
     """Table III: hyperellipse (a = b = 6 m, n = 4, z = 1.8 m) for a fixed time at constant 1, 2, 3 m/s and with
     the curvature profile (V_max = 3); plus the constant V_d of equal RMSE."""
     t = duration * setup.time_scale
+    full = setup.time_scale == 1.0
     path = paths.hyperellipse()
+    p = PAPER["table3"]
+    paper_by_speed = {c["vd"]: c for c in p["constant"]}
     rows, flights = [], {}
     for v in speeds:
         r = setup.fly(path, float(v), duration=t)
         flights[f"{v:g}"] = r
-        rows.append(_row(f"{v:g}", r))
+        pc = paper_by_speed.get(float(v)) if full else None
+        rows.append(_row(f"{v:g}", r, pc, f"{v:g}" if pc else ""))
     prof = setup.fly(path, None, vmax=setup.vmax_hyperellipse, duration=t)
     flights["profile"] = prof
+    scan: list = []
     v_eq, const = equal_rmse_speed(lambda v: setup.fly(path, v, duration=t), prof.metrics["rmse"], 0.3,
-                                   setup.vmax_hyperellipse)
+                                   setup.vmax_hyperellipse, scan=scan)
     flights["equal_rmse"] = const
-    rows.append(_row(f"{v_eq:.2f} (equal RMSE)", const))
-    rows.append(_row(f"f(Vmax={setup.vmax_hyperellipse:g}, Gamma)", prof))
+    p2 = paper_by_speed.get(2.0) if full else None
+    rows.append(_row(f"{v_eq:.2f} (equal RMSE)", const, p2, "2 (the paper's equal-RMSE speed)"))
+    rows.append(_row(f"f(Vmax={setup.vmax_hyperellipse:g}, Gamma)", prof, p["profile"] if full else None,
+                     "f(Vmax=3, Gamma)"))
     gain = 100.0 * (prof.metrics["distance"] / const.metrics["distance"] - 1.0)
+    two = flights.get("2")
+    gain2 = 100.0 * (prof.metrics["distance"] / two.metrics["distance"] - 1.0) if two is not None else None
     fast = flights.get("3")
     trends = [{"claim": "at equal RMSE the profile covers more distance (paper +12.5 %)", "ok": gain > 0.0,
-               "sim": f"{gain:+.1f} %", "paper": "+12.4 % (382 vs 340 m)"}]
+               "sim": f"{gain:+.1f} % (against {v_eq:.2f} m/s)", "paper": "+12.4 % (382 vs 340 m)"}]
+    if gain2 is not None:
+        trends.append({"claim": "... and against the paper's 2 m/s", "ok": gain2 > 0.0, "sim": f"{gain2:+.1f} %",
+                       "paper": "+12.4 %"})
     limit = setup.max_tracking_error
     if fast is not None:
         trends.append({"claim": f"constant 3 m/s fails: distance to the path above the {limit:g} m forced-landing "
@@ -223,10 +335,11 @@ def table3(setup: ExperimentSetup = ExperimentSetup(), duration: float = 180.0, 
                               f"{fm['stop_reason']} after {fm['time']:.0f} s",
                        "paper": "RMSE 1.25 m, forced landing"})
         # The verdict "3 m/s fails, every other flight flies" holds for limits in [lo, hi): above the largest
-        # distance to the path of the other flights, below the largest one of the unlimited 3 m/s flight.
+        # distance to the path of the other flights once the check was armed (from their closest approach, with
+        # the paper's set-up), below the largest one of the unlimited 3 m/s flight once armed.
         others = [r for k, r in flights.items() if k not in ("3", "3_unlimited")]
-        lo = max(r.metrics["max_error"] for r in others)
-        hi = fm["max_error"]
+        lo = max(_max_error_after_reaching(r) for r in others)
+        hi = _max_error_after_reaching(free)
         if lo < hi:
             window = (f"holds only for a limit in [{lo:.2f}, {hi:.2f}) m: at {hi:.2f} m or more (e.g. the paper's "
                       f"1.25 m, which is an RMSE, not a distance limit) 3 m/s would fly the whole {t:g} s here, "
@@ -239,48 +352,92 @@ def table3(setup: ExperimentSetup = ExperimentSetup(), duration: float = 180.0, 
                        "paper": "no limit given (RMSE 1.25 m reported)", "limit_window": (lo, hi)})
     trends.append({"claim": "the profile does not fail", "ok": not prof.failed,
                    "sim": prof.metrics["stop_reason"], "paper": "382 m flown"})
-    notes = [f"fixed time {t:g} s" + (" (shortened)" if setup.time_scale != 1.0 else ""),
-             f"forced landing = distance to the path above {setup.max_tracking_error:g} m (an estimate tuned for this"
-             " simulation; the paper reports RMSEs only)",
-             f"equal-RMSE constant speed found by bisection: {v_eq:.3f} m/s (paper compared with 2 m/s)",
+    headline = (f"the profile covers {gain:+.1f} % distance against the equal-RMSE constant {v_eq:.2f} m/s"
+                + (f" and {gain2:+.1f} % against the paper's 2 m/s" if gain2 is not None else "")
+                + " (paper: +12.4 % against 2 m/s); constant 3 m/s "
+                + (fast.metrics["stop_reason"] if fast is not None else "not flown"))
+    notes = [f"fixed time {t:g} s" + ("" if full else " (shortened: not compared with the paper)"),
+             f"forced landing = distance to the path (dead-reckoned, the paper's measure) above {limit:g} m once the"
+             " path has been reached (an estimate; the paper reports RMSEs only)",
+             f"equal-RMSE constant speed: {v_eq:.3f} m/s (paper compared with 2 m/s); RMSE by V_d: "
+             + ", ".join(f"{v:.2f}: {e:.3f}" for v, e in sorted(scan)[:12]),
              _rate_note(rows, [(33.5, 180.0), (34.5, 180.0), (33.0, 180.0)])]
     return TableResult("table3", f"TABLE III - hyperelliptical path and {t:g} s of navigation", rows,
-                       PAPER["table3"], trends, flights, notes)
+                       p, trends, flights, notes, headline, scan)
+
+
+def _max_error_after_reaching(r: FlightResult) -> float:
+    """Largest distance to the path (the pose fed back) once the forced-landing check was armed: from the start,
+    or from the vehicle's closest approach to the path (SimulationConfig.error_check_after_reaching_path)."""
+    return float(r.metrics["max_error_on_path"])
 
 
 def table4(setup: ExperimentSetup = ExperimentSetup(), distance: float = 500.0,
            constant_speed: Optional[float] = None, rmse_duration: float = 80.0) -> TableResult:
     """Table IV: ellipse until a fixed travelled distance of 500 m; the curvature profile against the constant
-    V_d of equal RMSE (Table II's speed, found again here unless given) and the paper's 1.5 m/s."""
+    V_d of equal RMSE (Table II's speed, found again here unless given) and the paper's 1.5 m/s, both in the
+    headline."""
     d = distance * setup.time_scale
+    full = setup.time_scale == 1.0
     path = paths.ellipse()
+    p = PAPER["table4"]
+    scan: list = []
     if constant_speed is None:
         t = rmse_duration * setup.time_scale
         target = setup.fly(path, None, vmax=setup.vmax_ellipse, duration=t).metrics["rmse"]
         constant_speed, _ = equal_rmse_speed(lambda v: setup.fly(path, v, duration=t), target, 0.3,
-                                             setup.vmax_ellipse)
+                                             setup.vmax_ellipse, scan=scan)
     limit = 4.0 * d + 600.0  # generous time limit [s]
     prof = setup.fly(path, None, vmax=setup.vmax_ellipse, distance=d, duration=limit)
+    prof3 = setup.fly(path, None, vmax=3.0, distance=d, duration=limit)
     const = setup.fly(path, float(constant_speed), distance=d, duration=limit)
     paper_const = setup.fly(path, 1.5, distance=d, duration=limit)
-    rows = [_row(f"{constant_speed:.2f} (equal RMSE)", const), _row("1.5 (paper's)", paper_const),
-            _row(f"f(Vmax={setup.vmax_ellipse:g}, Gamma)", prof)]
-    saving = 100.0 * (1.0 - prof.metrics["consumed_soc_percent"] / const.metrics["consumed_soc_percent"])
-    saving_15 = 100.0 * (1.0 - prof.metrics["consumed_soc_percent"] / paper_const.metrics["consumed_soc_percent"])
+    pc = p["constant"] if full else None
+    pp = p["profile"] if full else None
+    rows = [_row(f"{constant_speed:.2f} (equal RMSE)", const, pc, "1.5 (the paper's equal-RMSE speed)"),
+            _row("1.5 (paper's)", paper_const, pc, "1.5"),
+            _row(f"f(Vmax={setup.vmax_ellipse:g}, Gamma)", prof, pp, "f(Vmax=2, Gamma)"),
+            _row("f(Vmax=3, Gamma) [Fig. 6]", prof3, pp, "f(Vmax=2, Gamma)", info=True)]
+    e_prof = prof.metrics["consumed_soc_percent"]
+    saving = 100.0 * (1.0 - e_prof / const.metrics["consumed_soc_percent"])
+    saving_15 = 100.0 * (1.0 - e_prof / paper_const.metrics["consumed_soc_percent"])
     trends = [{"claim": "at fixed distance the profile uses less energy than the equal-RMSE constant (paper 25 % less)",
-               "ok": saving > 0.0, "sim": f"{saving:.1f} % less", "paper": "25 % less (56 vs 81 %)"},
-              {"claim": "... and against the paper's 1.5 m/s", "ok": True, "sim": f"{saving_15:.1f} % less",
-               "paper": "25 % less", "info": True}]
-    notes = [f"distance {d:g} m" + (" (shortened)" if setup.time_scale != 1.0 else ""),
-             "energy ~ time aloft at near-constant power: the saving is the time saved",
-             _rate_note(rows, [(81.0, 500.0 / 1.5), (56.0, 500.0 / 2.0)]) +
-             " [paper's Table IV times inferred from Table II's mean speeds, 1.5 and 2.0 m/s]"]
-    return TableResult("table4", f"TABLE IV - elliptical path and a fixed distance of {d:g} m", rows,
-                       PAPER["table4"], trends, {"profile": prof, "constant": const, "paper_constant": paper_const},
-                       notes)
+               "ok": saving > 0.0, "sim": f"{saving:.1f} % less (against {constant_speed:.2f} m/s)",
+               "paper": "25 % less (56 vs 81 %)"},
+              {"claim": "... and than the paper's 1.5 m/s", "ok": saving_15 > 0.0, "sim": f"{saving_15:.1f} % less",
+               "paper": "25 % less (56 vs 81 %)"}]
+    headline = (f"the profile uses {saving:.1f} % less energy than the equal-RMSE constant {constant_speed:.2f} m/s"
+                f" and {saving_15:.1f} % less than the paper's 1.5 m/s (paper: 25 % less than 1.5 m/s)")
+    tp = [prof.metrics["time"], paper_const.metrics["time"]]
+    notes = [f"distance {d:g} m" + ("" if full else " (shortened: not compared with the paper)"),
+             f"energy ~ time aloft at near-constant power: the saving is the time saved (profile {tp[0]:.0f} s,"
+             f" 1.5 m/s {tp[1]:.0f} s); the paper's 25 % needs the profile to fly ~2 m/s on average, as Table II's"
+             " 160 m in 80 s does (see the V_max = 3 row [Fig. 6], information only)",
+             _rate_note(rows, [(81.0, 500.0 / 1.45), (56.0, 500.0 / 2.0)]) +
+             " [the paper's Table IV times inferred from Table II's mean speeds, 1.45 and 2.0 m/s]"]
+    return TableResult("table4", f"TABLE IV - elliptical path and a fixed distance of {d:g} m", rows, p, trends,
+                       {"profile": prof, "constant": const, "paper_constant": paper_const, "profile_vmax3": prof3},
+                       notes, headline, scan)
 
 
-# ---------------------------------------------------------------- output
+# ---------------------------------------------------------------- comparison and output
+
+def ratio_summary(result: TableResult) -> dict[str, Any]:
+    """Per compared quantity, the ratios simulated / paper of the table's rows (information rows left out), their
+    range, and the entries outside RATIO_GOAL."""
+    out: dict[str, Any] = {"quantities": {}, "misses": []}
+    for key in _COMPARED[result.name]:
+        vals = [(r["vd"], r["ratio"][key]) for r in result.rows if not r.get("info") and key in r.get("ratio", {})]
+        if not vals:
+            continue
+        qs = [q for _, q in vals]
+        out["quantities"][key] = {"min": min(qs), "max": max(qs), "ratios": vals}
+        for label, q in vals:
+            if not (1.0 / RATIO_GOAL <= q <= RATIO_GOAL):
+                out["misses"].append({"row": label, "quantity": key, "ratio": q})
+    out["within_goal"] = not out["misses"]
+    return out
+
 
 def _fmt(x, spec=".2f", missing="-"):
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
@@ -302,35 +459,78 @@ def _paper_rows(result: TableResult) -> list[dict[str, Any]]:
     return rows
 
 
-def format_table(result: TableResult) -> str:
-    """The table in the paper's columns (V_d, RMSE, TD, consumed energy) plus time, mean speed, Wh and mAh,
-    followed by the paper's rows and the trend checks."""
-    out = [result.title + "  (simulated)"]
+_SPECS = {"rmse": ".3f", "td": ".1f", "energy": ".1f", "time": ".0f", "mean_speed": ".2f"}
+_HEADS = {"rmse": "RMSE [m]", "td": "TD [m]", "energy": "Energy [%]", "time": "Time [s]", "mean_speed": "Mean [m/s]"}
+
+
+def _columns(result: TableResult) -> tuple[list[str], list[str]]:
+    """(compared quantities, extra simulated-only columns) of the table."""
     if result.name == "table1":
-        head = f"{'V_d [m/s]':>22} {'Time [s]':>9} {'Mean speed [m/s]':>17} {'Energy [%]':>11} {'[Wh]':>6} {'[mAh]':>6} {'P [W]':>6}"
-        out.append(head)
-        for r in result.rows:
-            out.append(f"{r['vd']:>22} {_fmt(r['time'], '.1f'):>9} {_fmt(r['mean_speed']):>17} "
-                       f"{_fmt(r['energy'], '.1f'):>11} {_fmt(r['wh']):>6} {_fmt(r['mah'], '.0f'):>6} "
-                       f"{_fmt(r['mean_power'], '.1f'):>6}")
-        out.append("paper (Table I, first experiment):")
-        for r in _paper_rows(result):
-            out.append(f"{r['vd']:>22} {_fmt(r['time'], '.0f'):>9} {_fmt(r['mean_speed']):>17} {_fmt(r['energy'], '.0f'):>11}")
-    else:
-        head = (f"{'V_d [m/s]':>22} {'RMSE [m]':>9} {'TD [m]':>8} {'Energy [%]':>11} {'[Wh]':>6} {'[mAh]':>6} "
-                f"{'Time [s]':>9} {'Mean [m/s]':>10} {'max err [m]':>11}  stop")
-        out.append(head)
-        for r in result.rows:
-            failed = r["failed"]
-            out.append(f"{r['vd']:>22} {_fmt(r['rmse'], '.3f'):>9} {(_fmt(r['td'], '.1f') if not failed else '-'):>8} "
-                       f"{(_fmt(r['energy'], '.1f') if not failed else '-'):>11} {_fmt(r['wh']):>6} "
-                       f"{_fmt(r['mah'], '.0f'):>6} {_fmt(r['time'], '.1f'):>9} {_fmt(r['mean_speed']):>10} "
-                       f"{_fmt(r['max_error']):>11}  {r['stop']}{' (FAILED)' if failed else ''}")
-        roman = {"table2": "II", "table3": "III", "table4": "IV"}[result.name]
-        out.append(f"paper (Table {roman}):")
-        for r in _paper_rows(result):
-            out.append(f"{r['vd']:>22} {_fmt(r['rmse'], '.3g'):>9} {_fmt(r['td'], '.0f'):>8} {_fmt(r['energy'], '.1f'):>11}"
-                       f"{'   (failed: forced landing)' if r.get('failed') else ''}")
+        return ["time", "energy"], ["mean_speed", "wh", "mah", "mean_power", "overhead"]
+    return ["rmse", "td", "energy"], ["true_rmse", "max_error", "time", "mean_speed", "overhead", "wh"]
+
+
+_EXTRA = {"mean_speed": ("Mean [m/s]", ".2f"), "wh": ("[Wh]", ".2f"), "mah": ("[mAh]", ".0f"),
+          "mean_power": ("P [W]", ".1f"), "overhead": ("ovh [%]", ".1f"), "true_rmse": ("true RMSE", ".3f"),
+          "max_error": ("max err", ".2f"), "time": ("Time [s]", ".1f")}
+
+
+def _cells(row: dict[str, Any], key: str) -> tuple[str, str, str]:
+    """(simulated, paper, ratio) cells of one compared quantity."""
+    failed = row["failed"] and key in ("td", "energy")
+    sim = "-" if failed else _fmt(row[key], _SPECS[key])
+    paper = row.get("paper") or {}
+    pv = paper.get(key)
+    ratio = row.get("ratio", {}).get(key)
+    return sim, _fmt(pv, _SPECS[key]) if pv is not None else "-", _fmt(ratio, ".2f")
+
+
+def _summary_text(result: TableResult) -> str:
+    s = ratio_summary(result)
+    if not s["quantities"]:
+        return "ratios simulated / paper: none (shortened run)"
+    parts = [f"{key} {q['min']:.2f}-{q['max']:.2f}" for key, q in s["quantities"].items()]
+    verdict = (f"all within x{RATIO_GOAL:g}" if s["within_goal"] else
+               "outside x%g: %s" % (RATIO_GOAL, ", ".join(f"{m['quantity']} of {m['row']} ({m['ratio']:.2f})"
+                                                         for m in s["misses"])))
+    return "ratios simulated / paper: " + "; ".join(parts) + f" ({verdict})"
+
+
+def format_table(result: TableResult) -> str:
+    """The table as text: each simulated row with the paper's value and the ratio beside it (the paper's row it is
+    compared with named at the end), simulated-only columns after; the paper's own rows; the ratio summary, the
+    headline, the trend checks and the notes."""
+    cmp_keys, extra = _columns(result)
+    out = [result.title + "  (simulated | paper | ratio)"]
+    head = f"{'V_d [m/s]':>27}"
+    for k in cmp_keys:
+        head += f" | {_HEADS[k]:>10} {'paper':>7} {'ratio':>5}"
+    head += " |" + "".join(f" {_EXTRA[k][0]:>9}" for k in extra) + "  stop  (compared with)"
+    out.append(head)
+    for r in result.rows:
+        line = f"{r['vd']:>27}"
+        for k in cmp_keys:
+            sim, pv, q = _cells(r, k)
+            line += f" | {sim:>10} {pv:>7} {q:>5}"
+        line += " |" + "".join(f" {_fmt(r.get(k), _EXTRA[k][1]):>9}" for k in extra)
+        line += f"  {r['stop']}{' (FAILED)' if r['failed'] else ''}"
+        if r.get("paper_row"):
+            line += f"  (paper {r['paper_row']})"
+        if r.get("info"):
+            line += "  [info]"
+        out.append(line)
+    roman = {"table1": "I, first experiment", "table2": "II", "table3": "III", "table4": "IV"}[result.name]
+    out.append(f"paper (Table {roman}):")
+    for r in _paper_rows(result):
+        line = f"{r['vd']:>27}"
+        for k in cmp_keys:
+            line += f" | {_fmt(r.get(k), _SPECS[k]):>10} {'':>7} {'':>5}"
+        if r.get("failed"):
+            line += " |  (failed: forced landing)"
+        out.append(line)
+    out.append("  " + _summary_text(result))
+    if result.headline:
+        out.append("  headline: " + result.headline)
     out.append("trends:")
     for t in result.trends:
         mark = "info" if t.get("info") else ("OK  " if t["ok"] else "MISS")
@@ -340,27 +540,95 @@ def format_table(result: TableResult) -> str:
     return "\n".join(out)
 
 
+def format_markdown(result: TableResult) -> str:
+    """The same table as a GitHub-flavoured markdown table plus the summary, headline, trends and notes."""
+    cmp_keys, extra = _columns(result)
+    head = ["V_d [m/s]"]
+    for k in cmp_keys:
+        head += [_HEADS[k], "paper", "ratio"]
+    head += [_EXTRA[k][0] for k in extra] + ["stop", "compared with"]
+    lines = [f"### {result.title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in result.rows:
+        cells = [str(r["vd"]) + (" *(info)*" if r.get("info") else "")]
+        for k in cmp_keys:
+            cells += list(_cells(r, k))
+        cells += [_fmt(r.get(k), _EXTRA[k][1]) for k in extra]
+        cells += [r["stop"] + (" (FAILED)" if r["failed"] else ""), r.get("paper_row") or "-"]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", _summary_text(result) + "."]
+    if result.headline:
+        lines += ["", f"**Headline:** {result.headline}."]
+    lines += ["", "| trend | | simulated | paper |", "|---|---|---|---|"]
+    for t in result.trends:
+        mark = "info" if t.get("info") else ("OK" if t["ok"] else "**MISS**")
+        lines.append(f"| {t['claim']} | {mark} | {t['sim']} | {t['paper']} |")
+    lines.append("")
+    lines += [f"- {n}" for n in result.notes]
+    return "\n".join(lines)
+
+
+def _json_safe(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
+
+
 def to_json(result: TableResult) -> dict[str, Any]:
-    return {"name": result.name, "title": result.title, "rows": result.rows, "paper": result.paper,
-            "trends": result.trends, "notes": result.notes, "reproduced": result.reproduced}
+    """The table as plain JSON-able data (non-finite numbers as null)."""
+    return _json_safe({"name": result.name, "title": result.title, "headline": result.headline, "rows": result.rows,
+                       "paper": result.paper, "ratios": ratio_summary(result), "trends": result.trends,
+                       "notes": result.notes, "equal_rmse_scan": result.scan, "reproduced": result.reproduced})
 
 
 RUNNERS = {"table1": table1, "table2": table2, "table3": table3, "table4": table4}
 
 
+class _Output:
+    """Writes to stdout; a closed pipe (``quadpath-experiments --format json | head``) ends the output quietly."""
+
+    def __init__(self) -> None:
+        self.closed = False
+
+    def write(self, text: str = "") -> None:
+        if self.closed:
+            return
+        try:
+            sys.stdout.write(text + "\n")
+            sys.stdout.flush()
+        except BrokenPipeError:
+            self.closed = True
+            # Python flushes stdout again at exit: point it at /dev/null so that flush cannot fail either.
+            try:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, sys.stdout.fileno())
+                os.close(devnull)
+            except (OSError, ValueError):
+                pass
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="quadpath-experiments",
-                                     description="Reproduce Tables I-IV of Gandolfo et al. (2017) in simulation.")
+                                     description="Reproduce Tables I-IV of Gandolfo et al. (2017) in simulation, "
+                                                 "each row beside the paper's with the ratio simulated / paper.")
     parser.add_argument("tables", nargs="*", default=["all"], metavar="TABLE",
                         help="table1, table2, table3, table4 or all (default: all)")
     parser.add_argument("--out", default="experiments_out", help="directory for the PNG figures (default: %(default)s)")
     parser.add_argument("--no-plots", action="store_true", help="do not write figures")
-    parser.add_argument("--quick", action="store_true", help="shortened runs (1/4 of the durations and distances)")
-    parser.add_argument("--format", choices=["text", "json"], default="text")
-    parser.add_argument("--controller-rate", type=float, default=ExperimentSetup.controller_rate, help="[Hz]")
-    parser.add_argument("--command-delay", type=float, default=ExperimentSetup.command_delay, help="[s]")
-    parser.add_argument("--max-error", type=float, default=ExperimentSetup.max_tracking_error,
-                        help="forced-landing distance to the path [m]")
+    parser.add_argument("--quick", action="store_true",
+                        help="shortened runs (1/4 of the durations and distances; not compared with the paper)")
+    parser.add_argument("--format", choices=["text", "json", "markdown"], default="text")
+    parser.add_argument("--setup", choices=["paper", "default"], default="paper",
+                        help="simulation set-up (quadpath.simulation_setup; default: %(default)s)")
+    parser.add_argument("--vehicle", default=None,
+                        help="vehicle preset replacing the set-up's (ardrone2, ardrone2_identified, ardrone2_tum)")
+    parser.add_argument("--controller-rate", type=float, default=None, help="[Hz] (default: the set-up's)")
+    parser.add_argument("--command-delay", type=float, default=None, help="[s] (default: the set-up's)")
+    parser.add_argument("--max-error", type=float, default=None,
+                        help="forced-landing distance to the path [m] (default: the set-up's)")
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:
@@ -382,33 +650,49 @@ def main(argv: Optional[list[str]] = None) -> int:
             print("quadpath-experiments: the figures need matplotlib (pip install matplotlib), or use --no-plots",
                   file=sys.stderr)
             return 2
-    setup = ExperimentSetup(controller_rate=args.controller_rate, command_delay=args.command_delay,
-                            max_tracking_error=args.max_error, time_scale=0.25 if args.quick else 1.0)
     try:
+        setup = ExperimentSetup(setup=args.setup, vehicle=args.vehicle, controller_rate=args.controller_rate,
+                                command_delay=args.command_delay, max_tracking_error=args.max_error,
+                                time_scale=0.25 if args.quick else 1.0)
         setup.fly(paths.line(), 1.0, duration=0.1)  # validates the setup once, before any table runs
     except ValueError as e:
         print(f"quadpath-experiments: {e}", file=sys.stderr)
         return 2
+    out = _Output()
+    if args.format == "text":
+        out.write("set-up ([S] sourced, [E] estimate, [C] estimate chosen once for all tables by "
+                  "calibration/calibrate_paper.py):")
+        for line in setup.describe():
+            out.write("  " + line)
+        out.write()
+    elif args.format == "markdown":
+        out.write("## Set-up\n")
+        for line in setup.describe():
+            out.write("- " + line)
+        out.write()
     results = []
     for name in dict.fromkeys(names):
+        if out.closed:
+            break  # nobody reads any more (`| head`): stop flying
         r = RUNNERS[name](setup)
         results.append(r)
         if args.format == "text":
-            print(format_table(r))
-            print()
+            out.write(format_table(r))
+        elif args.format == "markdown":
+            out.write(format_markdown(r))
         if not args.no_plots:
             from . import plotting
             os.makedirs(args.out, exist_ok=True)
             for f in plotting.table_figures(r, args.out):
                 if args.format == "text":
-                    print(f"  wrote {f}")
-            if args.format == "text":
-                print()
+                    out.write(f"  wrote {f}")
+        if args.format != "json":
+            out.write()
     if args.format == "json":
-        print(json.dumps([to_json(r) for r in results], indent=2, default=str))
+        out.write(json.dumps([to_json(r) for r in results], indent=2, default=str))
     ok = all(r.reproduced for r in results)
-    if args.format == "text":
-        print("all trends reproduced" if ok else "some trends NOT reproduced (see [MISS] above)")
+    if args.format != "json":
+        out.write("all trends reproduced" if ok else "some trends NOT reproduced (see [MISS] above)")
     return 0 if ok else 1
 
 

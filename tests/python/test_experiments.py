@@ -77,10 +77,89 @@ def test_table3_says_the_forced_landing_depends_on_the_limit():
     dep = next(t for t in r.trends if t["claim"] == "the forced-landing verdict depends on the limit")
     lo, hi = dep["limit_window"]
     assert hi == free.metrics["max_error"]
-    assert lo == max(r.flights[k].metrics["max_error"] for k in ("2", "profile", "equal_rmse"))
+    # The window is on the largest error once the forced-landing check was armed (from the closest approach: the
+    # paper's set-up starts off the path, so the whole flight's max_error would be the start offset).
+    assert lo == max(r.flights[k].metrics["max_error_on_path"] for k in ("2", "profile", "equal_rmse"))
     assert lo < QUICK.max_tracking_error < hi
     text = ex.format_table(r)
     assert "this verdict depends on it" in text
     assert f"holds only for a limit in [{lo:.2f}, {hi:.2f}) m" in text
     # The no-limit RMSE and max error are printed beside the paper's 1.25 m.
     assert f"RMSE {free.metrics['rmse']:.2f} m (paper 1.25 m), max error {free.metrics['max_error']:.2f} m" in text
+
+
+# ---- the tables read side by side (issue 14) ----
+
+def test_every_table_at_the_papers_magnitudes_keeps_its_trends_and_prints_its_ratios():
+    """Full-length tables with the paper's set-up: every trend holds and every simulated RMSE, TD, time and energy
+    is within RATIO_GOAL of the paper's (the issue's goal; the printed ratios are the measured figures)."""
+    setup = ex.ExperimentSetup()
+    for name, run in ex.RUNNERS.items():
+        r = run(setup)
+        assert r.reproduced, (name, [t for t in r.trends if not t["ok"]])
+        summary = ex.ratio_summary(r)
+        assert summary["quantities"], name
+        assert summary["within_goal"], (name, summary["misses"])
+        text = ex.format_table(r)
+        assert "ratios simulated / paper:" in text and "headline:" in text
+        for row in r.rows:
+            for key, q in row["ratio"].items():
+                assert q == pytest.approx(row[key] / row["paper"][key], rel=1e-12)
+        if name == "table4":  # both comparisons in the headline
+            assert "than the equal-RMSE constant" in r.headline and "than the paper's 1.5 m/s" in r.headline
+
+
+def test_cli_json_of_every_table_parses_with_paper_values_and_ratios(capsys):
+    assert ex.main(["all", "--quick", "--no-plots", "--format", "json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["name"] for d in data] == ["table1", "table2", "table3", "table4"]
+    for d in data:
+        assert d["headline"] and "ratios" in d and d["reproduced"] is True
+        for row in d["rows"]:
+            assert {"paper", "ratio", "rmse", "true_rmse", "td", "energy"} <= set(row)
+    assert ex.main(["table2", "--no-plots", "--format", "json"]) == 0
+    t2 = json.loads(capsys.readouterr().out)[0]
+    paper_row = next(r for r in t2["rows"] if r["vd"] == "1.5 (paper's)")
+    assert paper_row["paper"]["rmse"] == 0.31
+    assert paper_row["ratio"]["rmse"] == pytest.approx(paper_row["rmse"] / 0.31)
+    assert t2["ratios"]["quantities"]["energy"]["min"] > 0.0
+
+
+def test_cli_markdown(capsys):
+    assert ex.main(["table1", "--quick", "--no-plots", "--format", "markdown"]) == 0
+    out = capsys.readouterr().out
+    assert "## Set-up" in out and "### TABLE I" in out
+    assert "| V_d [m/s] | Time [s] | paper | ratio |" in out
+
+
+@pytest.mark.parametrize("fmt", ["json", "text"])
+def test_cli_into_a_closed_pipe_ends_quietly(fmt):
+    """`quadpath-experiments --format json | head`: the reader goes away; no BrokenPipeError traceback."""
+    import subprocess
+    import sys
+    p = subprocess.Popen([sys.executable, "-m", "quadpath.experiments", "table1", "--quick", "--no-plots",
+                          "--format", fmt], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # as `head` does once it has read enough
+    err = p.stderr.read().decode()
+    p.wait(timeout=120)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert p.returncode == 0
+
+
+def test_figure_titles_name_the_papers_figures_without_internal_keys(tmp_path, monkeypatch):
+    from quadpath import plotting
+    seen = []
+    real = plotting.plot_paths
+
+    def spy(flights, filename, title=""):
+        seen.append((list(flights), title))
+        return real(flights, filename, title)
+
+    monkeypatch.setattr(plotting, "plot_paths", spy)
+    r = ex.table3(QUICK, speeds=(2.0, 3.0))
+    files = plotting.table_figures(r, str(tmp_path))
+    assert [os.path.basename(f) for f in files] == ["fig7_hyperellipse_paths.png", "fig8_hyperellipse_speeds.png"]
+    labels, title = seen[0]
+    assert "Fig. 7" in title
+    assert not any("unlimited" in label or "3_" in label for label in labels), labels  # no internal keys
+    assert any(label.startswith("(c) V_d = 3 m/s") for label in labels)
