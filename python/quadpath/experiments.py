@@ -243,6 +243,18 @@ def table1(setup: ExperimentSetup = ExperimentSetup(), speeds=(1.38, 2.63, 3.57)
     return TableResult("table1", f"TABLE I - {d:g} m straight path", rows, paper, trends, flights, notes, headline)
 
 
+def _ellipse_rows(setup: ExperimentSetup, paper: Optional[dict[str, Any]], v_eq: float, const: FlightResult,
+                  paper_const: FlightResult, prof: FlightResult, prof3: FlightResult) -> list[dict[str, Any]]:
+    """The rows of Tables II and IV: equal-RMSE constant, the paper's 1.5 m/s, the profile, and V_max = 3 (info);
+    ``paper`` is the paper's table, or None for a shortened run."""
+    pc = paper["constant"] if paper else None
+    pp = paper["profile"] if paper else None
+    return [_row(f"{v_eq:.2f} (equal RMSE)", const, pc, "1.5 (the paper's equal-RMSE speed)"),
+            _row("1.5 (paper's)", paper_const, pc, "1.5"),
+            _row(f"f(Vmax={setup.vmax_ellipse:g}, Gamma)", prof, pp, "f(Vmax=2, Gamma)"),
+            _row("f(Vmax=3, Gamma) [Fig. 6]", prof3, pp, "f(Vmax=2, Gamma)", info=True)]
+
+
 def table2(setup: ExperimentSetup = ExperimentSetup(), duration: float = 80.0) -> TableResult:
     """Table II: ellipse (a = 8, b = 4, z = 1 m) for a fixed time; the curvature profile (V_max = 2) against the
     constant V_d of equal RMSE, found automatically, and against the paper's 1.5 m/s. A row flies V_max = 3 too
@@ -258,12 +270,7 @@ def table2(setup: ExperimentSetup = ExperimentSetup(), duration: float = 80.0) -
     v_eq, const = equal_rmse_speed(lambda v: setup.fly(path, v, duration=t), prof.metrics["rmse"], 0.3,
                                    setup.vmax_ellipse, scan=scan)
     paper_const = setup.fly(path, 1.5, duration=t)
-    pc = p["constant"] if full else None
-    pp = p["profile"] if full else None
-    rows = [_row(f"{v_eq:.2f} (equal RMSE)", const, pc, "1.5 (the paper's equal-RMSE speed)"),
-            _row("1.5 (paper's)", paper_const, pc, "1.5"),
-            _row(f"f(Vmax={setup.vmax_ellipse:g}, Gamma)", prof, pp, "f(Vmax=2, Gamma)"),
-            _row("f(Vmax=3, Gamma) [Fig. 6]", prof3, pp, "f(Vmax=2, Gamma)", info=True)]
+    rows = _ellipse_rows(setup, p if full else None, v_eq, const, paper_const, prof, prof3)
     gain = 100.0 * (prof.metrics["distance"] / const.metrics["distance"] - 1.0)
     gain15 = 100.0 * (prof.metrics["distance"] / paper_const.metrics["distance"] - 1.0)
     e_c, e_p = const.metrics["consumed_soc_percent"], prof.metrics["consumed_soc_percent"]
@@ -392,12 +399,7 @@ def table4(setup: ExperimentSetup = ExperimentSetup(), distance: float = 500.0,
     prof3 = setup.fly(path, None, vmax=3.0, distance=d, duration=limit)
     const = setup.fly(path, float(constant_speed), distance=d, duration=limit)
     paper_const = setup.fly(path, 1.5, distance=d, duration=limit)
-    pc = p["constant"] if full else None
-    pp = p["profile"] if full else None
-    rows = [_row(f"{constant_speed:.2f} (equal RMSE)", const, pc, "1.5 (the paper's equal-RMSE speed)"),
-            _row("1.5 (paper's)", paper_const, pc, "1.5"),
-            _row(f"f(Vmax={setup.vmax_ellipse:g}, Gamma)", prof, pp, "f(Vmax=2, Gamma)"),
-            _row("f(Vmax=3, Gamma) [Fig. 6]", prof3, pp, "f(Vmax=2, Gamma)", info=True)]
+    rows = _ellipse_rows(setup, p if full else None, constant_speed, const, paper_const, prof, prof3)
     e_prof = prof.metrics["consumed_soc_percent"]
     saving = 100.0 * (1.0 - e_prof / const.metrics["consumed_soc_percent"])
     saving_15 = 100.0 * (1.0 - e_prof / paper_const.metrics["consumed_soc_percent"])

@@ -4,6 +4,9 @@
 /// drag plus quadratic body drag, first-order responses of the onboard pitch/roll, vertical-speed and yaw-rate
 /// loops, tilt / rate / thrust limits, optional constant wind and velocity-sensor noise.
 ///
+/// VehicleParams::model selects this rigid-body response (the default) or one of the identified AR.Drone models
+/// of vehicle_models.hpp (Santana et al. ICUAS 2014; tum_ardrone).
+///
 /// Frames: world x-y-z with z up (the paper's frame, z = altitude); body x forward, y left, z up (FLU);
 /// attitude as Z-Y-X Euler angles (yaw psi, pitch theta, roll phi). Positive pitch tilts the thrust toward
 /// +x_body (accelerates forward); positive roll tilts it toward -y_body (accelerates to the right).
