@@ -25,8 +25,8 @@ import tempfile
 import time
 
 
-from quadpath.apps import find_executable
-from quadpath.netns import reexec_in_private_netns
+from quadpath.onboard.apps import find_executable
+from quadpath.onboard.netns import reexec_in_private_netns
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

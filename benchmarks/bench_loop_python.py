@@ -22,7 +22,7 @@ import numpy as np
 
 import quadpath
 from quadpath import paths
-from quadpath.msgs import velocity_command_t, vehicle_state_t
+from quadpath.onboard.msgs import velocity_command_t, vehicle_state_t
 
 
 def main():

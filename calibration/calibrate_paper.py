@@ -30,7 +30,7 @@ import sys
 import time
 
 import quadpath as qp
-from quadpath import experiments as ex
+from quadpath.sim import experiments as ex
 
 NOMINAL_CAPACITY = 1.05  # [Ah] the paper's pack (Section II)
 TABLES = ("table1", "table2", "table3", "table4")

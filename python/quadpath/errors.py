@@ -1,4 +1,6 @@
-"""The exception tree: everything quadpath raises on bad input derives from QuadpathError."""
+"""The exception tree, all of it (as mcap's ``exceptions.py``): everything quadpath raises on bad input derives
+from QuadpathError. Modules name the ones they raise (``quadpath.analysis.LogError`` still works), but each
+class is defined here only."""
 
 
 class QuadpathError(Exception):
@@ -48,3 +50,21 @@ class NoSignalError(LogError):
 
 class MappingError(LogError, ValueError):
     """A bad signal mapping (command line or config file)."""
+
+
+# ---- recordings (quadpath.io.writers, quadpath-record) ----
+class RecordError(QuadpathError, ValueError):
+    """A recording that cannot be written or read."""
+
+
+# ---- onboard tools (quadpath.onboard) ----
+class ExecutableNotFound(QuadpathError, FileNotFoundError):
+    """A quadpath executable is not installed."""
+
+
+class NetnsError(QuadpathError, RuntimeError):
+    """The private network namespace could not be set up (no user namespaces, no `ip`, ...)."""
+
+
+class FlightError(QuadpathError, RuntimeError):
+    """A process of the flight failed to start or died."""

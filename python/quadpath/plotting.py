@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .experiments import TableResult
     from .sim import FlightResult
+    from .sim.experiments import TableResult
 
 __all__ = ["plot_paths", "plot_speeds", "plot_energy", "table_figures"]
 

@@ -18,7 +18,7 @@ def ci_requires_everything() -> bool:
 def private_netns():
     """Skips when this machine cannot make a private network namespace (says so; never fakes it). Under CI
     (CI=true) it fails instead: CI must run every multi-process LCM test, never skip them silently."""
-    from quadpath.netns import NetnsError, check_private_netns
+    from quadpath.onboard.netns import NetnsError, check_private_netns
 
     try:
         check_private_netns()
@@ -32,7 +32,7 @@ def private_netns():
 @pytest.fixture
 def lcm_scenario(private_netns):
     """Runs lcm_harness.py with a scenario dict inside a fresh private network namespace; returns its JSON."""
-    from quadpath.netns import netns_command
+    from quadpath.onboard.netns import netns_command
 
     def run(spec, url=None, timeout=60):
         args = [sys.executable, os.path.join(HERE, "lcm_harness.py"), json.dumps(spec)]

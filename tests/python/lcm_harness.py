@@ -1,6 +1,6 @@
 """Runs one LCM scenario against the real quadpath-node inside a private network namespace and prints JSON.
 
-Used by test_node*.py through quadpath.netns.netns_command; not a test module itself. The scenario (JSON on
+Used by test_node*.py through quadpath.onboard.netns.netns_command; not a test module itself. The scenario (JSON on
 argv[1]) lists the node's arguments and phases of what is published on the state channel; the harness
 records every command, status and path message with the phase it arrived in.
 """
@@ -17,8 +17,8 @@ import time
 
 import lcm
 
-from quadpath.apps import find_executable
-from quadpath.msgs import controller_status_t, path_t, vehicle_state_t, velocity_command_t
+from quadpath.onboard.apps import find_executable
+from quadpath.onboard.msgs import controller_status_t, path_t, vehicle_state_t, velocity_command_t
 
 
 INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1

@@ -168,7 +168,7 @@ def test_simulated_flight_metrics_match_the_simulators_own(tmp_path, fmt):
 
 def test_recordings_of_quadpath_record_are_analysed(tmp_path):
     """quadpath-record's LCM-in-MCAP files (the node helper's recorder, if in this build)."""
-    record = pytest.importorskip("quadpath.record", reason="quadpath.record (node helper) not in this build")
+    record = pytest.importorskip("quadpath.onboard.record", reason="quadpath.onboard.record (node helper) not in this build")
     from quadpath.io.writers import _lcm_classes, _lcm_events
 
     path, rec = kinematic_flight("ellipse", 1.5)

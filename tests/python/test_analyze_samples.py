@@ -123,7 +123,7 @@ def test_recorded_lcm_sample_with_an_unknown_type_asks_for_its_definition(tmp_pa
     """quadpath-record stores a type it does not know with only its fingerprint (channel metadata)."""
     import lcm
 
-    record = pytest.importorskip("quadpath.record", reason="quadpath.record (node helper) not in this build")
+    record = pytest.importorskip("quadpath.onboard.record", reason="quadpath.onboard.record (node helper) not in this build")
     out = tmp_path / "joint.mcap"
     with record.McapLcmWriter(out) as w:
         for e in lcm.EventLog(str(SAMPLES / "lcm/example.lcmlog"), "r"):

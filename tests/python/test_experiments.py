@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from quadpath import experiments as ex
+from quadpath.sim import experiments as ex
 
 QUICK = ex.ExperimentSetup(time_scale=0.25)
 
@@ -137,7 +137,7 @@ def test_cli_into_a_closed_pipe_ends_quietly(fmt):
     """`quadpath-experiments --format json | head`: the reader goes away; no BrokenPipeError traceback."""
     import subprocess
     import sys
-    p = subprocess.Popen([sys.executable, "-m", "quadpath.experiments", "table1", "--quick", "--no-plots",
+    p = subprocess.Popen([sys.executable, "-m", "quadpath.sim.experiments", "table1", "--quick", "--no-plots",
                           "--format", fmt], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     p.stdout.close()  # as `head` does once it has read enough
     err = p.stderr.read().decode()

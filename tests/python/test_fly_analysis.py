@@ -1,12 +1,12 @@
-"""quadpath.fly.analyze_flight on small synthetic recordings (real MCAP files from the real writer): the
+"""quadpath.onboard.fly.analyze_flight on small synthetic recordings (real MCAP files from the real writer): the
 NaN count covers every number of a command, and hover after the cut is judged from the node's own stamps."""
 import math
 
 import pytest
 
-from quadpath import msgs
-from quadpath.fly import analyze_flight
-from quadpath.record import McapLcmWriter
+from quadpath.onboard import msgs
+from quadpath.onboard.fly import analyze_flight
+from quadpath.onboard.record import McapLcmWriter
 
 T0_US = 1_700_000_000_000_000
 RATE = 50.0
@@ -93,7 +93,7 @@ def test_flight_metrics_are_the_analyzers_on_the_same_file(tmp_path):
 
 def test_eventlog_counts_come_from_the_reader_without_routing(tmp_path):
     import lcm
-    from quadpath.fly import _count_lcm_log
+    from quadpath.onboard.fly import _count_lcm_log
 
     src = tmp_path / "f.lcmlog"
     log = lcm.EventLog(str(src), "w", overwrite=True)

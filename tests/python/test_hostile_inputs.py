@@ -179,7 +179,7 @@ def test_ros1_record_header_length_near_4_gib(tmp_path):
 
 # ---- schemas with code in their comments ----
 def test_lcm_schema_in_an_mcap_with_code_in_its_comments_never_runs(tmp_path, flight_files):
-    from quadpath import msgs
+    from quadpath.onboard import msgs
 
     files, _rec = flight_files
     marker = tmp_path / "MARKER"
@@ -195,7 +195,7 @@ def test_lcm_schema_in_an_mcap_with_code_in_its_comments_never_runs(tmp_path, fl
 
 
 def test_lcm_types_folder_with_code_in_its_comments_never_runs(tmp_path, flight_files):
-    from quadpath import msgs
+    from quadpath.onboard import msgs
 
     files, _rec = flight_files
     marker = tmp_path / "MARKER"

@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from quadpath import msgs
+from quadpath.onboard import msgs
 from quadpath.errors import LimitExceeded, SchemaError
 from quadpath.io import Limits
 from quadpath.io.lcmtypes import LcmTypeRegistry, parse

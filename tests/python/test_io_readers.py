@@ -151,8 +151,8 @@ def test_schemas_kept_per_file_are_bounded(tmp_path):
 def test_record_convert_reports_damage_in_the_source(tmp_path, capsys):
     import lcm
 
-    from quadpath import msgs
-    from quadpath.record import main
+    from quadpath.onboard import msgs
+    from quadpath.onboard.record import main
 
     src = tmp_path / "f.lcmlog"
     log = lcm.EventLog(str(src), "w", overwrite=True)

@@ -7,7 +7,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 PROBE = '''
-import quadpath.netns as netns
+import quadpath.onboard.netns as netns
 
 
 def _unavailable():

@@ -2,7 +2,7 @@
 import lcm
 import pytest
 
-from quadpath import msgs
+from quadpath.onboard import msgs
 
 
 def test_generated_package_is_importable_both_ways():

@@ -9,8 +9,8 @@ import subprocess
 import pytest
 
 from lcm_fixtures import lcm_scenario, private_netns  # noqa: F401 (fixtures)
-from quadpath.apps import find_executable
-from quadpath.msgs import velocity_command_t as _C
+from quadpath.onboard.apps import find_executable
+from quadpath.onboard.msgs import velocity_command_t as _C
 
 # velocity_command_t.status codes, the STATUS_* constants of lcm_types/velocity_command_t.lcm
 TRACKING, END_REACHED, INVALID = _C.STATUS_TRACKING, _C.STATUS_END_REACHED, _C.STATUS_INVALID_STATE
@@ -315,7 +315,7 @@ def test_bad_trigger_is_rejected():
 
 
 def test_loop_probe_times_every_answer_of_a_state_triggered_node(private_netns, tmp_path):  # noqa: F811
-    from quadpath.netns import netns_command
+    from quadpath.onboard.netns import netns_command
 
     out = tmp_path / "probe.json"
     script = (f"{find_executable('quadpath-node')} --trigger state --duration 2.5 --quiet >/dev/null & "

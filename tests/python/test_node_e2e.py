@@ -11,8 +11,8 @@ import pytest
 from mcap.reader import make_reader
 
 from lcm_fixtures import private_netns  # noqa: F401 (fixture)
-from quadpath.fly import analyze_flight  # noqa: F401 (the analysis under test lives there)
-from quadpath.record import iter_log
+from quadpath.onboard.fly import analyze_flight  # noqa: F401 (the analysis under test lives there)
+from quadpath.onboard.record import iter_log
 
 FLIGHT_S = 14.0
 RATE_HZ = 50.0
@@ -25,7 +25,7 @@ RMSE_FLIGHT_BOUND = 0.30
 @pytest.fixture(scope="module")
 def flight(private_netns, tmp_path_factory):
     out = tmp_path_factory.mktemp("e2e") / "flight"
-    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", str(FLIGHT_S), "--rate", str(RATE_HZ),
+    r = subprocess.run([sys.executable, "-m", "quadpath.onboard.fly", "--duration", str(FLIGHT_S), "--rate", str(RATE_HZ),
                         "--out", str(out), "--json"], capture_output=True, text=True, timeout=120)
     assert r.returncode in (0, 1), r.stderr
     return json.loads(r.stdout), out, r.returncode
@@ -91,7 +91,7 @@ def test_both_recordings_hold_the_flight(flight):
 def test_out_naming_an_existing_file_is_a_one_line_error(tmp_path):
     f = tmp_path / "precious.txt"
     f.write_text("keep me")
-    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", "1", "--out", str(f)],
+    r = subprocess.run([sys.executable, "-m", "quadpath.onboard.fly", "--duration", "1", "--out", str(f)],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and str(f) in r.stderr and "Traceback" not in r.stderr
@@ -100,7 +100,7 @@ def test_out_naming_an_existing_file_is_a_one_line_error(tmp_path):
 
 def test_refuses_to_overwrite_an_existing_flight(flight):
     _, out, _ = flight
-    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", "1", "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "quadpath.onboard.fly", "--duration", "1", "--out", str(out)],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "refusing to overwrite" in r.stderr
 
@@ -109,7 +109,7 @@ def test_a_flight_that_never_converges_fails_its_check(private_netns, tmp_path):
     # Started 30 m from the path and flown for 6 s at V_d <= 2 m/s, the vehicle cannot be on the ellipse by
     # the end: quadpath-fly must say so (exit 1, the convergence check FAILED), not exit 0.
     out = tmp_path / "far"
-    r = subprocess.run([sys.executable, "-m", "quadpath.fly", "--duration", "6", "--settle", "1",
+    r = subprocess.run([sys.executable, "-m", "quadpath.onboard.fly", "--duration", "6", "--settle", "1",
                         "--start", "30,30,1,0", "--out", str(out), "--json"], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 1, r.stderr

@@ -7,7 +7,7 @@ channel, read before the loop, is fuzzed in test_node_hostile.py (path bombs).
 import math
 
 from lcm_fixtures import lcm_scenario, private_netns  # noqa: F401 (fixtures)
-from quadpath.msgs import HOVER_STATUSES, STATUS, velocity_command_t
+from quadpath.onboard.msgs import HOVER_STATUSES, STATUS, velocity_command_t
 
 C = velocity_command_t
 RATE = 50.0

@@ -11,8 +11,8 @@ import time
 import pytest
 
 from lcm_fixtures import lcm_scenario, private_netns  # noqa: F401 (fixtures)
-from quadpath.apps import find_executable
-from quadpath.msgs import PATH_REFUSAL, STATUS, controller_status_t, velocity_command_t
+from quadpath.onboard.apps import find_executable
+from quadpath.onboard.msgs import PATH_REFUSAL, STATUS, controller_status_t, velocity_command_t
 
 RATE = 50.0
 TIMEOUT = 0.2  # the node's default --state-timeout [s]

@@ -7,15 +7,15 @@ import sys
 import pytest
 
 from lcm_fixtures import private_netns  # noqa: F401 (fixture)
-from quadpath.apps import find_executable
+from quadpath.onboard.apps import find_executable
 
 SIM_S = 5.0  # the vehicle's --duration [s]: 2.7 s of script after its first state, plenty of slack
 
 SCRIPT = r'''
 SIM_S = %r
 import json, subprocess, sys, time, lcm
-from quadpath.apps import find_executable
-from quadpath.msgs import vehicle_state_t, velocity_command_t, battery_state_t
+from quadpath.onboard.apps import find_executable
+from quadpath.onboard.msgs import vehicle_state_t, velocity_command_t, battery_state_t
 lc = lcm.LCM()
 states, batt = [], []
 t0 = time.monotonic()
@@ -54,7 +54,7 @@ print(json.dumps({"rc": sim.returncode, "stdout": out, "stderr": err, "t_cmd": t
 
 @pytest.fixture(scope="module")
 def run(private_netns, tmp_path_factory):
-    from quadpath.netns import netns_command
+    from quadpath.onboard.netns import netns_command
 
     stats = tmp_path_factory.mktemp("sim") / "stats.json"
     r = subprocess.run(netns_command([sys.executable, "-c", SCRIPT, str(stats)]), capture_output=True, text=True,
@@ -113,8 +113,8 @@ def test_bad_flags_exit_2_naming_the_problem(args, names):
 
 HOSTILE = r'''
 import json, random, subprocess, sys, time, lcm
-from quadpath.apps import find_executable
-from quadpath.msgs import vehicle_state_t, velocity_command_t
+from quadpath.onboard.apps import find_executable
+from quadpath.onboard.msgs import vehicle_state_t, velocity_command_t
 lc = lcm.LCM()
 states = []
 lc.subscribe("QUADPATH_STATE", lambda c, d: states.append(vehicle_state_t.decode(d).seq))
@@ -146,7 +146,7 @@ print(json.dumps({"rc": sim.returncode, "err": err, "sent": sent, "states": len(
 
 
 def test_hostile_commands_are_rejected_counted_and_the_vehicle_keeps_its_rate(private_netns, tmp_path):  # noqa: F811
-    from quadpath.netns import netns_command
+    from quadpath.onboard.netns import netns_command
 
     stats = tmp_path / "stats.json"
     r = subprocess.run(netns_command([sys.executable, "-c", HOSTILE, str(stats)]), capture_output=True, text=True,

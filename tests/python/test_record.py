@@ -10,8 +10,8 @@ import pytest
 from mcap.reader import make_reader
 
 from lcm_fixtures import ci_requires_everything, private_netns  # noqa: F401 (fixture)
-from quadpath import msgs
-from quadpath.record import McapLcmWriter, RecordError, convert_lcm_log, detect_format, iter_log, main
+from quadpath.onboard import msgs
+from quadpath.onboard.record import McapLcmWriter, RecordError, convert_lcm_log, detect_format, iter_log, main
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 #: The team's shared samples live beside the clone (<repo>/../shared), wherever it is cloned.
@@ -108,13 +108,13 @@ def test_format_is_detected_by_content_not_name(tmp_path):
 
 
 def test_live_recording_of_real_lcm_traffic(private_netns, tmp_path):
-    from quadpath.netns import netns_command
+    from quadpath.onboard.netns import netns_command
 
     mcap_out, log_out = tmp_path / "live.mcap", tmp_path / "live.lcmlog"
     ready = tmp_path / "ready"
     publisher = (
         "import lcm, os, time, sys\n"
-        "from quadpath import msgs\n"
+        "from quadpath.onboard import msgs\n"
         f"while not os.path.exists({str(ready)!r}): time.sleep(0.01)\n"
         "lc = lcm.LCM()\n"
         "for i in range(50):\n"
@@ -122,7 +122,7 @@ def test_live_recording_of_real_lcm_traffic(private_netns, tmp_path):
         "    lc.publish('QUADPATH_STATE', s.encode()); time.sleep(0.005)\n"
         "lc.publish('NOT_RECORDED', b'x' * 9)\n"
     )
-    script = (f"{sys.executable} -m quadpath.record {mcap_out} --lcm-log {log_out} --channels 'QUADPATH_.*' "
+    script = (f"{sys.executable} -m quadpath.onboard.record {mcap_out} --lcm-log {log_out} --channels 'QUADPATH_.*' "
               f"--ready-file {ready} & rec=$!; {sys.executable} -c \"$1\"; sleep 0.3; kill -INT $rec; wait $rec")
     r = subprocess.run(netns_command(["sh", "-c", script, "sh", publisher]), capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr

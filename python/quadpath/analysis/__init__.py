@@ -2,7 +2,7 @@
 Section V dead reckoning, the paper's metrics (Tables I-IV) and the battery-model energy."""
 from .analyze import AnalyzeOptions, analyze_file  # noqa: F401
 from .energy import EnergyOptions, consumed_energy  # noqa: F401
-from .errors import (  # noqa: F401
+from ..errors import (  # noqa: F401
     DecodeError,
     LimitExceeded,
     LogError,

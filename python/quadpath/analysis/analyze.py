@@ -11,7 +11,7 @@ import traceback
 from dataclasses import dataclass, field
 
 from .energy import EnergyOptions, consumed_energy
-from .errors import (
+from ..errors import (
     DecodeError,
     LogError,
     MappingError,

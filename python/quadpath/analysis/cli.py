@@ -36,7 +36,7 @@ from .analyze import (
     load_reference_path,
 )
 from .energy import EnergyOptions
-from .errors import MappingError
+from ..errors import MappingError
 from .flight import FlightOptions
 from .output import FORMATS, render, summary_text
 from .signals import load_mapping_file, parse_mapping

@@ -15,7 +15,7 @@ from typing import Callable
 from ..io.lcmtypes import LcmTypeRegistry
 from ..io.limits import DEFAULT_LIMITS, Limits
 from ..io.rosmsg import RosTypes, normalize_ros_type, split_msgdef  # noqa: F401 (split_msgdef: API)
-from .errors import DecodeError, LimitExceeded, SchemaError
+from ..errors import DecodeError, LimitExceeded, SchemaError
 
 Decoder = Callable[[bytes], object]
 

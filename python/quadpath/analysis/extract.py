@@ -11,7 +11,7 @@ from typing import Callable
 
 from ..io import Channel, LcmTypeRegistry, LogReader
 from .decoders import make_decoder
-from .errors import DecodeError
+from ..errors import DecodeError
 from .signals import (
     PATH_TYPES,
     MappingSpec,

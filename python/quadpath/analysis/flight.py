@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import NoSignalError
+from ..errors import NoSignalError
 from .extract import Extraction
 from .reconstruction import dead_reckon, drift, unwrap, unwrap_interp
 from .signals import PHYSICAL_RANGES, SIGNAL_UNITS, ReferencePathMsg, SignalGroup, normalize_type

@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import MappingError
+from ..errors import MappingError
 
 SIGNAL_UNITS = {
     "x": "m", "y": "m", "z": "m", "yaw": "rad", "vx": "m/s", "vy": "m/s", "vz": "m/s",

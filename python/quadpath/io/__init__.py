@@ -13,7 +13,7 @@ A new format is one :class:`LogReader` subclass registered with :func:`register_
 :mod:`quadpath.io.base`).
 
 Layering: this package imports only ``quadpath.errors``, the core (``_core``, for a simulated record) and,
-to write quadpath's own LCM types, ``quadpath.msgs``; never ``quadpath.analysis`` or the onboard tools,
+to write quadpath's own LCM types, ``quadpath.onboard.msgs`` (the message definitions only); never ``quadpath.analysis`` or the onboard tools,
 which import it.
 """
 from .base import Channel, LogReader, detect_format, formats, open_log, reader_class, register_reader  # noqa: F401

@@ -34,15 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import QuadpathError
+from ..errors import RecordError  # noqa: F401 (raised here, named here too)
 from .files import create_exclusive
 
 MESSAGE_ENCODING = "lcm"
 SCHEMA_ENCODING = "lcm"
-
-
-class RecordError(QuadpathError, ValueError):
-    """A recording that cannot be written or read."""
 
 
 def _utime_ns(data: bytes) -> int | None:
@@ -82,7 +78,7 @@ class McapLcmWriter(_Writer):
                  chunk_size: int | None = None):
         from mcap.writer import Writer
 
-        from .. import msgs
+        from ..onboard import msgs
 
         self.path = os.fspath(path)
         self._file = _create(self.path, overwrite)
@@ -381,7 +377,7 @@ def _to_dict(msg):
 # ---- LCM ----
 def _lcm_classes():
     """quadpath's generated LCM classes by name, and their .lcm sources by name."""
-    from .. import msgs
+    from ..onboard import msgs
 
     return ({cls.__name__: cls for cls in msgs.MESSAGE_TYPES},
             {cls.__name__: msgs.type_source(cls) for cls in msgs.MESSAGE_TYPES})

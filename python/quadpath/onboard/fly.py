@@ -1,6 +1,6 @@
 """Fly a path with quadpath-node against quadpath-sim-vehicle over real LCM, record it, say what happened.
 
-    quadpath-fly [--path ellipse] [--duration 80] [--out DIR] ...     (or: python -m quadpath.fly ...)
+    quadpath-fly [--path ellipse] [--duration 80] [--out DIR] ...     (or: python -m quadpath.onboard.fly ...)
 
 Everything runs inside a private network namespace (LCM traffic never leaves this machine): the simulated
 vehicle (the simulator's dynamics, Fig. 4 adaptation, power and LiPo battery, in real time), the node at a
@@ -28,7 +28,7 @@ from typing import Optional
 import numpy as np
 
 from .apps import ExecutableNotFound, find_executable
-from .errors import QuadpathError
+from ..errors import FlightError, QuadpathError  # noqa: F401 (FlightError named here too)
 
 #: A check's tolerance on the command rate (issue 4: "commands at the target rate within 1 %").
 RATE_TOLERANCE = 0.01
@@ -36,14 +36,10 @@ RATE_TOLERANCE = 0.01
 CONVERGED_RMSE_BOUND_M = 0.30
 
 
-class FlightError(QuadpathError, RuntimeError):
-    """A process of the flight failed to start or died."""
-
-
 def default_start(path_spec: str, offset: float = 0.5):
     """Hover pose [x, y, z, yaw] `offset` [m] to the right of the path's first point, facing along it
     (the paper brings the vehicle near the start by radio control before the controller takes over)."""
-    from . import paths
+    from .. import paths
 
     p = paths.from_spec(path_spec)
     pts = np.asarray(p.points)
@@ -92,8 +88,8 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     first command and the cut. What is left here is node-specific: command rate, losses, NaNs, statuses and
     the hover after the cut, judged from the node's own stamps."""
     from . import msgs
-    from .analysis import AnalyzeOptions, analyze_file
-    from .analysis.metrics import path_errors, rmse
+    from ..analysis import AnalyzeOptions, analyze_file
+    from ..analysis.metrics import path_errors, rmse
     from .record import iter_log
 
     commands, batteries, path_msg, status_msgs, last_state = [], [], None, [], None
@@ -207,7 +203,7 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
 
 def _count_lcm_log(path: str) -> dict:
     """Events per channel of an eventlog: counted by the reader, none routed out (nothing is copied)."""
-    from .io import open_log
+    from ..io import open_log
 
     log = open_log(path)
     for _ in log.iter_messages(topics=()):
@@ -247,7 +243,7 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
     node_exe = find_executable("quadpath-node")
     sim_exe = find_executable("quadpath-sim-vehicle")
     if use_netns and not in_private_netns():
-        raise NetnsError("fly() must run inside a private network namespace (see quadpath.netns)")
+        raise NetnsError("fly() must run inside a private network namespace (see quadpath.onboard.netns)")
     url = os.environ.get("LCM_DEFAULT_URL") or LOOPBACK_URL
     _make_fresh_dir(out_dir)
     files = {k: os.path.join(out_dir, v) for k, v in {
@@ -267,7 +263,7 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         return procs[name]
 
     try:
-        rec = spawn("recorder", [sys.executable, "-m", "quadpath.record", files["mcap"], "--ready-file", files["ready"]],
+        rec = spawn("recorder", [sys.executable, "-m", "quadpath.onboard.record", files["mcap"], "--ready-file", files["ready"]],
                     os.path.join(out_dir, "recorder.log"))
         _wait_for_file(files["ready"], rec, 20.0)
         logger = shutil.which("lcm-logger")

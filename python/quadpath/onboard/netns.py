@@ -14,15 +14,11 @@ import shutil
 import subprocess
 import sys
 
-from .errors import QuadpathError
+from ..errors import NetnsError  # noqa: F401 (raised here, named here too)
 
 #: The LCM URL for loopback-only multicast (ttl=0: never leaves the host).
 LOOPBACK_URL = "udpm://239.255.76.67:7667?ttl=0"
 _ENV_FLAG = "QUADPATH_PRIVATE_NETNS"
-
-
-class NetnsError(QuadpathError, RuntimeError):
-    """The private network namespace could not be set up (no user namespaces, no `ip`, ...)."""
 
 
 def _tool(name: str, package: str) -> str:

@@ -27,10 +27,10 @@ import sys
 import time
 from typing import Iterator, Optional
 
-from .errors import LogError
-from .io import detect_format as _detect_format
-from .io import open_log
-from .io.writers import MESSAGE_ENCODING, LcmLogWriter, McapLcmWriter, RecordError  # noqa: F401 (re-exported)
+from ..errors import LogError
+from ..io import detect_format as _detect_format
+from ..io import open_log
+from ..io.writers import MESSAGE_ENCODING, LcmLogWriter, McapLcmWriter, RecordError  # noqa: F401 (re-exported)
 
 
 @dataclasses.dataclass

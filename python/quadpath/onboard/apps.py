@@ -6,13 +6,9 @@ import shutil
 import sys
 import sysconfig
 
-from .errors import QuadpathError
+from ..errors import ExecutableNotFound  # noqa: F401 (raised here, named here too)
 
 EXECUTABLES = ("quadpath-node", "quadpath-sim-vehicle")
-
-
-class ExecutableNotFound(QuadpathError, FileNotFoundError):
-    """A quadpath executable is not installed."""
 
 
 def find_executable(name: str) -> str:

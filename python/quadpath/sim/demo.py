@@ -10,8 +10,8 @@ import sys
 
 import numpy as np
 
-from . import paths
-from ._core import ControllerConfig, PathFollowingController, SpeedProfileParams, simulate_kinematic
+from .. import paths
+from .._core import ControllerConfig, PathFollowingController, SpeedProfileParams, simulate_kinematic
 
 
 def _fly(name: str, path, vmax: float, x0, duration: float, dt: float) -> dict:

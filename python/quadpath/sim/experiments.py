@@ -24,8 +24,8 @@ import sys
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Optional
 
-from . import paths
-from .sim import FlightResult, make_setup, simulate
+from .. import paths
+from .simulation import FlightResult, make_setup, simulate
 
 __all__ = ["PAPER", "RATIO_GOAL", "ExperimentSetup", "TableResult", "table1", "table2", "table3", "table4",
            "equal_rmse_speed", "ratio_summary", "format_table", "format_markdown", "to_json", "main"]
@@ -683,7 +683,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         elif args.format == "markdown":
             out.write(format_markdown(r))
         if not args.no_plots:
-            from . import plotting
+            from .. import plotting
             os.makedirs(args.out, exist_ok=True)
             for f in plotting.table_figures(r, args.out):
                 if args.format == "text":

@@ -18,8 +18,8 @@ import numpy as np
 if TYPE_CHECKING:  # pandas costs ~40 MB of memory: imported only when a DataFrame is built
     import pandas as pd
 
-from . import _core
-from ._core import (
+from .. import _core
+from .._core import (
     Battery,
     BatteryParams,
     ControllerConfig,

@@ -1,0 +1,20 @@
+"""Simulation on the core: closed-loop flights (``simulate``), the batch battery / power helpers, and the
+paper's experiments (``quadpath.sim.experiments``, ``quadpath-experiments``).
+
+Layering: imports the core (``quadpath._core``), ``quadpath.paths``, ``quadpath.errors`` and
+``quadpath.plotting``; never ``quadpath.onboard`` or ``quadpath.analysis``.
+"""
+from .simulation import (  # noqa: F401
+    RECORD_COLUMNS,
+    SETUPS,
+    FlightResult,
+    battery_discharge,
+    make_profile,
+    make_setup,
+    make_vehicle_config,
+    power_from_speed,
+    simulate,
+)
+
+__all__ = ["FlightResult", "simulate", "make_vehicle_config", "make_profile", "make_setup", "battery_discharge",
+           "power_from_speed", "RECORD_COLUMNS", "SETUPS"]
