@@ -69,13 +69,23 @@ def _stop(proc: Optional[subprocess.Popen], sig=signal.SIGINT, timeout: float = 
     if proc is None:
         return None
     if proc.poll() is None:
-        proc.send_signal(sig)
+        # Each process runs in its own session (spawn): the signal goes to its whole group, so a wrapper (the
+        # PyPI lcm wheel's `lcm-logger` is a Python script that runs the real binary as its child) never
+        # leaves an orphan behind.
+        _signal_group(proc, sig)
         try:
             proc.wait(timeout)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            _signal_group(proc, signal.SIGKILL)
             proc.wait()
     return proc.returncode
+
+
+def _signal_group(proc: subprocess.Popen, sig) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
 
 
 def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, state_timeout_s: float,
@@ -259,7 +269,7 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         out = open(logfile, "w") if logfile else subprocess.DEVNULL
         if logfile:
             logs.append(out)
-        procs[name] = subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT)
+        procs[name] = subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
         return procs[name]
 
     try:
