@@ -18,10 +18,11 @@ else()
 endif()
 option(QUADPATH_BUILD_PYTHON "Build the pybind11 module _core" ${_quadpath_python_default})
 option(QUADPATH_BUILD_APPS "Build the LCM executables (quadpath-node, ...)" ON)
-option(QUADPATH_BUILD_BENCHMARKS "Build the C++ benchmarks" OFF)
 option(QUADPATH_WERROR "Treat warnings as errors on quadpath's own targets" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# JSON for the QGroundControl .plan reader (cpp/src/waypoints.cpp only; header-only, never installed or exported).
+find_package(nlohmann_json 3 REQUIRED)
 include(GNUInstallDirs)
 
 # Warnings for quadpath's own targets only (never for consumers).
@@ -29,14 +30,26 @@ add_library(quadpath_warnings INTERFACE)
 target_compile_options(quadpath_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${QUADPATH_WERROR}>:-Werror>)
 
 # ---- core: the math. No I/O, clocks, threads, LCM or pybind11 in here. ----
-file(GLOB QUADPATH_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/*.cpp)
+set(QUADPATH_CORE_SOURCES
+  cpp/src/adaptation.cpp
+  cpp/src/battery.cpp
+  cpp/src/controller.cpp
+  cpp/src/kinematics.cpp
+  cpp/src/path.cpp
+  cpp/src/path_spec.cpp
+  cpp/src/power.cpp
+  cpp/src/simulator.cpp
+  cpp/src/speed_profile.cpp
+  cpp/src/vehicle.cpp
+  cpp/src/waypoints.cpp)
 add_library(quadpath_core STATIC ${QUADPATH_CORE_SOURCES})
 add_library(quadpath::core ALIAS quadpath_core)
 set_target_properties(quadpath_core PROPERTIES EXPORT_NAME core OUTPUT_NAME quadpath_core)
 target_include_directories(quadpath_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(quadpath_core PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:quadpath_warnings>)
+target_link_libraries(quadpath_core PUBLIC Eigen3::Eigen
+  PRIVATE $<BUILD_INTERFACE:quadpath_warnings> $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 # Eigen's run-time malloc check, switched on for the library itself inside the build tree, so the
 # allocation tests catch any dynamic Eigen allocation in update(). Installed consumers do not get it.
 target_compile_definitions(quadpath_core PUBLIC $<BUILD_INTERFACE:EIGEN_RUNTIME_NO_MALLOC>)
@@ -46,8 +59,8 @@ target_compile_definitions(quadpath_core PUBLIC $<BUILD_INTERFACE:EIGEN_RUNTIME_
 if(QUADPATH_BUILD_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
-  file(GLOB QUADPATH_BINDING_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bindings/*.cpp)
-  pybind11_add_module(_core ${QUADPATH_BINDING_SOURCES})
+  pybind11_add_module(_core bindings/module.cpp bindings/bind_core.cpp bindings/bind_paths.cpp bindings/bind_sim.cpp
+    bindings/bind_timing.cpp)
   target_link_libraries(_core PRIVATE quadpath_core quadpath_warnings)
   target_compile_definitions(_core PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
   install(TARGETS _core LIBRARY DESTINATION quadpath COMPONENT python)
@@ -64,15 +77,22 @@ if(QUADPATH_BUILD_TESTS)
   find_package(GTest REQUIRED)
   # Asserts stay on in the test build so Eigen's malloc check (eigen_assert) is live inside the library.
   target_compile_options(quadpath_core PUBLIC $<BUILD_INTERFACE:-UNDEBUG>)
-  file(GLOB QUADPATH_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/*.cpp)
-  add_executable(quadpath_tests ${QUADPATH_TEST_SOURCES})
+  add_executable(quadpath_tests
+    tests/cpp/adaptation_test.cpp
+    tests/cpp/alloc_counter.cpp
+    tests/cpp/battery_test.cpp
+    tests/cpp/controller_test.cpp
+    tests/cpp/kinematics_test.cpp
+    tests/cpp/path_spec_test.cpp
+    tests/cpp/path_test.cpp
+    tests/cpp/power_test.cpp
+    tests/cpp/simulator_test.cpp
+    tests/cpp/speed_profile_test.cpp
+    tests/cpp/vehicle_test.cpp
+    tests/cpp/waypoints_test.cpp)
   target_link_libraries(quadpath_tests PRIVATE quadpath_core quadpath_warnings GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(quadpath_tests DISCOVERY_TIMEOUT 60)
-endif()
-
-if(QUADPATH_BUILD_BENCHMARKS AND EXISTS ${PROJECT_SOURCE_DIR}/benchmarks/CMakeLists.txt)
-  add_subdirectory(benchmarks)
 endif()
 
 # ---- install: headers, library and a CMake package for find_package(quadpath) ----

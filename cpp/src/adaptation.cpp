@@ -5,31 +5,29 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
 
 [[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << "PidAdaptationParams." << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
+  detail::invalid_field("PidAdaptationParams", field, requirement, value);
 }
 
-void check_gains(const char* name, const PidGains& g) {
-  const std::string prefix(name);
-  auto check = [&](const char* f, double v) {
-    if (!std::isfinite(v) || v < 0.0) bad_field((prefix + "." + f).c_str(), "finite and >= 0", v);
-  };
-  check("kp", g.kp);
-  check("ki", g.ki);
-  check("kd", g.kd);
-  check("integral_limit", g.integral_limit);
+void check_gains(const std::string& owner, const std::string& prefix, const PidGains& g) {
+  detail::require_non_negative(owner, prefix + "kp", g.kp);
+  detail::require_non_negative(owner, prefix + "ki", g.ki);
+  detail::require_non_negative(owner, prefix + "kd", g.kd);
+  detail::require_non_negative(owner, prefix + "integral_limit", g.integral_limit);
 }
 
 }  // namespace
 
+void PidGains::validate() const { check_gains("PidGains", "", *this); }
+
 void PidAdaptationParams::validate() const {
-  check_gains("x", x);
-  check_gains("y", y);
+  check_gains("PidAdaptationParams", "x.", x);
+  check_gains("PidAdaptationParams", "y.", y);
   if (!std::isfinite(max_tilt) || max_tilt <= 0.0 || max_tilt >= 1.5707963267948966) {
     bad_field("max_tilt", "in (0, pi/2)", max_tilt);
   }

@@ -6,13 +6,13 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
 
 [[noreturn]] void bad_field(const std::string& field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << "BatteryParams." << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
+  detail::invalid_field("BatteryParams", field, requirement, value);
 }
 
 }  // namespace

@@ -6,27 +6,22 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// The shared checks (validation.hpp), bound to this struct's name.
+constexpr const char* kOwner = "PowerParams";
 [[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << "PowerParams." << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
+  detail::invalid_field(kOwner, field, requirement, value);
 }
-
-void require_positive(const char* field, double v) {
-  if (!std::isfinite(v) || v <= 0.0) bad_field(field, "finite and > 0", v);
-}
-
-void require_non_negative(const char* field, double v) {
-  if (!std::isfinite(v) || v < 0.0) bad_field(field, "finite and >= 0", v);
-}
-
+void require_positive(const char* field, double v) { detail::require_positive(kOwner, field, v); }
+void require_non_negative(const char* field, double v) { detail::require_non_negative(kOwner, field, v); }
 void require_efficiency(const char* field, double v) {
-  if (!std::isfinite(v) || v <= 0.0 || v > 1.0) bad_field(field, "in (0, 1]", v);
+  detail::require(std::isfinite(v) && v > 0.0 && v <= 1.0, kOwner, field, "in (0, 1]", v);
 }
 
 /// Root of f(v) = v sqrt(ve^2 + (va + v)^2) - vh2 on [0, hi]: Newton safeguarded by bisection.

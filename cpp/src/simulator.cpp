@@ -4,13 +4,13 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
 
 [[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << "SimulationConfig." << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
+  detail::invalid_field("SimulationConfig", field, requirement, value);
 }
 
 std::unique_ptr<AdaptationStage> default_adaptation(const SimulatedVehicleConfig& config) {
@@ -91,6 +91,13 @@ void SimulatedVehicle::reset(const Vector4d& pose) noexcept {
   induced_velocity_ = -1.0;
   const VehicleState& vs = vehicle_.state();
   power_w_ = power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
+}
+
+void SimulatedVehicleConfig::validate() const {
+  vehicle.validate();
+  adaptation.validate();
+  power.validate();
+  battery.validate();
 }
 
 // ---- Simulation ----
@@ -214,7 +221,7 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   {
     const NoEigenMallocScope no_malloc;  // the loop allocates nothing (checked in the test build)
     for (long k = 0; !stop; ++k) {
-      const Status st = controller.update(vehicle.vehicle().pose(), out);
+      const Status st = controller.update(vehicle.vehicle().pose(), vehicle.vehicle().state().time, out);
       if (st == Status::InvalidState) {
         reason = StopReason::InvalidState;
         record_row(out);
@@ -229,6 +236,10 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
       const double t = vehicle.vehicle().state().time;
       if (t >= config.error_check_delay && out.distance > config.max_tracking_error) {
         reason = StopReason::TrackingError;
+        break;
+      }
+      if (st == Status::Stalled) {
+        reason = StopReason::Stalled;
         break;
       }
       if (st == Status::EndReached && vehicle.vehicle().state().velocity_world.norm() < 0.05) {
@@ -259,7 +270,7 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
       }
       if (stop) {
         // Final row: the state where the flight ended, with the last command.
-        (void)controller.update(vehicle.vehicle().pose(), out);
+        (void)controller.update(vehicle.vehicle().pose(), vehicle.vehicle().state().time, out);
         record_row(out);
         sum_sq += out.distance * out.distance;
         max_error = std::max(max_error, out.distance);

@@ -1,18 +1,20 @@
 #include "quadpath/speed_profile.hpp"
 
+#include <algorithm>
 #include <cmath>
-#include <stdexcept>
-#include <string>
+#include <deque>
+
+#include "validation.hpp"
 
 namespace quadpath {
-namespace {
 
-void require(bool ok, const std::string& field, double value, const char* rule) {
-  if (!ok)
-    throw std::invalid_argument("SpeedProfileParams." + field + " " + rule + ", got " + std::to_string(value));
+void SpeedProfileParams::validate() const {
+  const char* o = "SpeedProfileParams";
+  detail::require_positive(o, "vmax", vmax, " [m/s]");
+  detail::require_non_negative(o, "ksc", ksc);
+  detail::require_non_negative(o, "kc", kc, " [m]");
+  detail::require_at_least(o, "lookahead_points", lookahead_points, 0);
 }
-
-}  // namespace
 
 double speed_from_curvature(double curvature, double vmax, double ksc, double kc) noexcept {
   return vmax / (1.0 + ksc * std::tanh(kc * std::abs(curvature)));
@@ -20,18 +22,31 @@ double speed_from_curvature(double curvature, double vmax, double ksc, double kc
 
 SpeedProfile::SpeedProfile(const Path& path, const SpeedProfileParams& params)
     : params_(params), closed_(path.closed()) {
-  require(std::isfinite(params.vmax) && params.vmax > 0.0, "vmax", params.vmax, "must be positive and finite [m/s]");
-  require(std::isfinite(params.ksc) && params.ksc >= 0.0, "ksc", params.ksc, "must be >= 0 and finite");
-  require(std::isfinite(params.kc) && params.kc >= 0.0, "kc", params.kc, "must be >= 0 and finite");
-  require(params.lookahead_points >= 0, "lookahead_points", params.lookahead_points, "must be >= 0");
+  params.validate();
   const int n = path.size();
+  const int look = params.lookahead_points;
   table_.resize(n);
   const Eigen::VectorXd& gamma = path.curvature();
+  // |Gamma| eq. (22) uses at point i: Gamma(i + N), or the largest over i..i+N (a sliding maximum, O(n + N)).
+  Eigen::VectorXd g(n);
+  if (params.lookahead_window && look > 0) {
+    std::deque<int> window;  // indices j (unwrapped) of decreasing |Gamma(j)|
+    auto value = [&](int j) { return std::abs(gamma[path.wrap_index(j)]); };
+    for (int j = 0; j < n + look; ++j) {
+      while (!window.empty() && value(window.back()) <= value(j)) window.pop_back();
+      window.push_back(j);
+      const int i = j - look;
+      if (i < 0) continue;
+      while (window.front() < i) window.pop_front();
+      g[i] = value(window.front());
+    }
+  } else {
+    for (int i = 0; i < n; ++i) g[i] = gamma[path.wrap_index(i + look)];
+  }
   for (int i = 0; i < n; ++i) {
-    table_[i] = params.mode == SpeedMode::Constant
-                    ? params.vmax
-                    : speed_from_curvature(gamma[path.wrap_index(i + params.lookahead_points)], params.vmax,
-                                           params.ksc, params.kc);
+    table_[i] = params.mode == SpeedMode::Constant ? params.vmax
+                                                   : speed_from_curvature(g[i], params.vmax, params.ksc, params.kc);
+    if (path.has_speed_limit()) table_[i] = std::min(table_[i], path.speed_limit()[i]);
   }
 }
 

@@ -5,24 +5,20 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// The shared checks (validation.hpp), bound to this struct's name.
+constexpr const char* kOwner = "VehicleParams";
 [[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << "VehicleParams." << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
+  detail::invalid_field(kOwner, field, requirement, value);
 }
-
-void require_positive(const char* field, double v) {
-  if (!std::isfinite(v) || v <= 0.0) bad_field(field, "finite and > 0", v);
-}
-
-void require_non_negative(const char* field, double v) {
-  if (!std::isfinite(v) || v < 0.0) bad_field(field, "finite and >= 0", v);
-}
+void require_positive(const char* field, double v) { detail::require_positive(kOwner, field, v); }
+void require_non_negative(const char* field, double v) { detail::require_non_negative(kOwner, field, v); }
 
 double wrap(double a) noexcept {
   if (a > -kPi && a <= kPi) return a;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -248,4 +249,161 @@ TEST(Controller, RejectsBadConfigurationNamingTheField) {
   ControllerConfig g;
   g.profile.vmax = -2.0;
   EXPECT_NE(msg(g).find("vmax"), std::string::npos);
+}
+
+// ---- corners (issue 9): every turn is passed, and a stall is reported ----
+
+namespace {
+Rows turn_path(double turn_deg, double leg = 4.0) {
+  const double t = turn_deg * kPi / 180.0;
+  Rows m(3, 3);
+  m << 0, 0, 1, leg, 0, 1, leg + leg * std::cos(t), leg * std::sin(t), 1;
+  return m;
+}
+
+double distance_to_polyline(const Vector3d& q, const Rows& pts) {
+  double best = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i + 1 < pts.rows(); ++i) {
+    const Vector3d a = pts.row(i).transpose(), b = pts.row(i + 1).transpose();
+    const double t = std::clamp((q - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+    best = std::min(best, (q - (a + t * (b - a))).norm());
+  }
+  return best;
+}
+
+// The kinematic flight's own error while the yaw turns: the body command is held over each 0.02 s step while
+// the heading rotates (kinematic_step integrates that exactly), a few millimetres [m].
+constexpr double kKinematicStepError = 0.02;
+}  // namespace
+
+TEST(ControllerCorners, EveryTurnFromOneToOneHundredEightyDegreesIsPassed) {
+  // Theorem 1's setting (u = u_c): the paper's reference tied at a vertex from 90 deg on and parked there.
+  const double dt = 0.02;
+  for (int turn = 1; turn <= 180; ++turn) {
+    const Rows w = turn_path(turn);
+    for (bool profile : {false, true}) {
+      ControllerConfig cfg = constant_speed(1.0);
+      if (profile) cfg.profile = SpeedProfileParams{SpeedMode::Curvature, 2.0, 2.0, 0.8, 10, true};
+      PathFollowingController c(Path(w, PathOptions{}), cfg);
+      const Flight f = fly(c, Vector4d{0.0, 0.0, 1.0, 0.0}, dt, 2000);
+      int end = -1;
+      for (int k = 0; k < f.status.size() && end < 0; ++k) {
+        if (f.status[k] == static_cast<int>(Status::EndReached)) end = k;
+      }
+      ASSERT_GE(end, 0) << turn << " deg never reached the end";
+      const double mean_vd = f.vd.head(end).mean();
+      EXPECT_LE(end * dt, 1.5 * c.path().length() / mean_vd) << turn;
+      double farthest = 0.0;
+      for (int k = 0; k <= end; ++k) farthest = std::max(farthest, distance_to_polyline(f.poses.row(k).head<3>(), w));
+      const double tolerance = c.path().max_corner_deviation() + c.config().stop_tolerance + kKinematicStepError;
+      EXPECT_LE(farthest, tolerance) << turn << " deg, profile " << profile;
+    }
+  }
+}
+
+TEST(ControllerCorners, VdRampsDownToAStopPointAndUpAfterIt) {
+  ControllerConfig cfg = constant_speed(2.0);
+  PathFollowingController c(Path(turn_path(120.0), PathOptions{}), cfg);
+  ControllerOutput out;
+  const double a = cfg.stop_deceleration;
+  for (double d : {2.0, 1.0, 0.5, 0.1}) {  // before the stop, on the incoming leg
+    c.reset();
+    ASSERT_EQ(c.update(Vector4d{4.0 - d, 0.0, 1.0, 0.0}, out), Status::Tracking);
+    EXPECT_NEAR(out.desired_speed, std::min(2.0, std::sqrt(2.0 * a * d)), 1e-9) << d;
+    EXPECT_NEAR(out.theta_r, 0.0, 1e-12);
+  }
+  // At the stop the reference leaves along the next leg, V_d ramping up from sqrt(2 a spacing).
+  ASSERT_EQ(c.update(Vector4d{4.0, 0.0, 1.0, 0.0}, out), Status::Tracking);
+  EXPECT_NEAR(out.theta_r, 120.0 * kPi / 180.0, 1e-9);
+  EXPECT_NEAR(out.desired_speed, std::sqrt(2.0 * a * c.path().spacing()), 1e-9);
+  EXPECT_NEAR(out.progress, 4.0, 1e-9);
+}
+
+TEST(ControllerCorners, TheReferenceNeverLooksPastAStopPoint) {
+  // Held 0.3 m past a reversal's tip, on the way in: the reference stays at the tip, pointing back.
+  PathFollowingController c(Path(turn_path(180.0), PathOptions{}), constant_speed(1.0));
+  ControllerOutput out;
+  (void)c.update(Vector4d{3.0, 0.0, 1.0, 0.0}, out);
+  ASSERT_EQ(c.update(Vector4d{4.3, 0.0, 1.0, 0.0}, out), Status::Tracking);
+  EXPECT_NEAR(out.progress, 4.0, 1e-9);
+  EXPECT_LT(out.command_body[0], 0.0);  // back towards the tip and along the way out
+}
+
+TEST(Controller, ReportsAStallWhenTheProgressDoesNotAdvance) {
+  ControllerConfig cfg = constant_speed(1.0);
+  cfg.stall_timeout = 2.0;
+  PathFollowingController c(straight_x(), cfg);
+  ControllerOutput out;
+  const Vector4d held{10.0, 0.5, 1.0, 0.0};  // held in place, as by a wall or a headwind
+  const double dt = 0.25;                    // exact in binary: the timeout falls on a step
+  int k = 0;
+  for (; k < 8; ++k) ASSERT_EQ(c.update(held, k * dt, out), Status::Tracking) << k;
+  for (; k < 12; ++k) {
+    ASSERT_EQ(c.update(held, k * dt, out), Status::Stalled) << k;
+    EXPECT_GE(out.stall_time, 2.0);
+    EXPECT_GT(out.command_body[0], 0.5);  // the command of eq. (2) is still issued
+  }
+  // Moving on again ends the stall; the untimed update never reports one.
+  Vector4d x = held;
+  for (int j = 0; j < 4; ++j, ++k) {
+    x[0] += 0.1;
+    (void)c.update(x, k * dt, out);
+  }
+  EXPECT_EQ(out.status, Status::Tracking);
+  PathFollowingController untimed(straight_x(), cfg);
+  for (int k = 0; k < 500; ++k) ASSERT_EQ(untimed.update(held, out), Status::Tracking);
+  // Time going backwards restarts the check instead of reporting a stall.
+  PathFollowingController back(straight_x(), cfg);
+  (void)back.update(held, 100.0, out);
+  EXPECT_EQ(back.update(held, 0.0, out), Status::Tracking);
+  EXPECT_EQ(back.update(held, 1.0, out), Status::Tracking);
+}
+
+TEST(Controller, UpdateWithStopsAndTheStallCheckAllocatesNothing) {
+  Rows w(4, 3);
+  w << 0, 0, 1, 4, 0, 1, 4, 4, 1, 0, 4, 1;  // a closed square: four stops
+  PathFollowingController c(Path(w, PathOptions{0.05, true}), constant_speed(1.0));
+  ASSERT_EQ(c.path().stops().size(), 4u);
+  ControllerOutput out;
+  Vector4d x{0.0, 0.0, 1.0, 0.0};
+  (void)c.update(x, 0.0, out);
+  const std::size_t before = quadpath::test::allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);
+  double travelled = 0.0;
+  for (int i = 1; i < 5000; ++i) {
+    (void)c.update(x, 0.02 * i, out);
+    x = kinematic_step(x, out.command_body, 0.02);
+    travelled += 0.02 * out.desired_speed;
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(quadpath::test::allocation_count(), before);
+  EXPECT_GT(travelled, 2 * 16.0);  // round the square, through its stops, more than twice
+}
+
+TEST(Controller, ConfigValidateNamesTheFieldWithoutAController) {
+  auto msg = [](const ControllerConfig& cfg) {
+    try {
+      cfg.validate();
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(msg(ControllerConfig{}), "");
+  ControllerConfig a;
+  a.stop_tolerance = -1.0;
+  EXPECT_NE(msg(a).find("ControllerConfig.stop_tolerance"), std::string::npos);
+  ControllerConfig b;
+  b.stall_distance = 5.0;  // more than the slowest V_d (2/3 m/s) covers in 3 s
+  EXPECT_NE(msg(b).find("stall_distance"), std::string::npos);
+  ControllerConfig d;
+  d.gains.k[2] = -1.0;
+  EXPECT_NE(msg(d).find("ControllerConfig.gains.k[z]"), std::string::npos);
+  ControllerGains g;
+  g.ks[0] = 0.0;
+  EXPECT_THROW(g.validate(), std::invalid_argument);
+  ControllerConfig e;
+  e.yaw_mode = YawMode::Waypoint;
+  EXPECT_NO_THROW(e.validate());
+  EXPECT_THROW(e.validate_for(straight_x()), std::invalid_argument);
 }

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -217,4 +218,201 @@ TEST(Path, PointAtWrapsOnClosedAndClampsOnOpenPaths) {
   const Path o(rows({{0, 0, 0}, {2, 0, 0}}), PathOptions{0.5, false});
   EXPECT_TRUE(o.point_at(5.0).point.isApprox(Vector3d(2, 0, 0)));
   EXPECT_NEAR(o.point_at(-1.0).s, 0.0, kTol);
+}
+
+// ---- corners of a waypoint polyline (issue 9): rounded, stop-and-turn or kept ----
+
+namespace {
+/// A -> B -> C with legs of `leg` m and a turn of `turn_deg` at B.
+Rows corner(double turn_deg, double leg = 4.0) {
+  const double t = turn_deg * kPi / 180.0;
+  return rows({{0, 0, 1}, {leg, 0, 1}, {leg + leg * std::cos(t), leg * std::sin(t), 1}});
+}
+
+double distance_to_polyline(const Vector3d& q, const Rows& pts, bool closed) {
+  double best = std::numeric_limits<double>::infinity();
+  const Eigen::Index n = pts.rows();
+  for (Eigen::Index i = 0; i + 1 < n + (closed ? 1 : 0); ++i) {
+    const Vector3d a = pts.row(i).transpose(), b = pts.row((i + 1) % n).transpose();
+    const double t = std::clamp((q - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+    best = std::min(best, (q - (a + t * (b - a))).norm());
+  }
+  return best;
+}
+
+double largest_turn(const Path& p) {
+  double m = 0.0;
+  for (int i = 1; i + 1 < p.size(); ++i) {
+    const Vector3d u = p.point(i) - p.point(i - 1), v = p.point(i + 1) - p.point(i);
+    m = std::max(m, std::atan2(u.cross(v).norm(), u.dot(v)));
+  }
+  return m;
+}
+}  // namespace
+
+TEST(PathCorners, TurnsFromTheStopAngleOnAreKeptExactlyWithTheWaypointAsAStopPoint) {
+  for (double turn : {60.0, 90.0, 120.0, 150.0, 179.0, 180.0}) {
+    const Rows w = corner(turn);
+    const Path p(w, PathOptions{0.05, false});
+    ASSERT_EQ(p.corners().size(), 1u) << turn;
+    const PathCorner& c = p.corners()[0];
+    EXPECT_EQ(c.kind, CornerKind::Stop) << turn;
+    EXPECT_EQ(c.waypoint, 1);
+    EXPECT_NEAR(c.turn, turn * kPi / 180.0, 1e-9);
+    EXPECT_EQ(c.deviation, 0.0);
+    EXPECT_NEAR(p.length(), 8.0, kTol);
+    ASSERT_EQ(p.stops().size(), 1u);
+    EXPECT_TRUE(p.point(p.stops()[0]).isApprox(Vector3d(4, 0, 1), kTol)) << turn;
+    EXPECT_NEAR(p.arc_length()[p.stops()[0]], 4.0, kTol);
+    for (int i = 0; i < p.size(); ++i) EXPECT_LT(distance_to_polyline(p.point(i), w, false), 1e-12);
+    EXPECT_EQ(p.max_corner_deviation(), 0.0);
+  }
+}
+
+TEST(PathCorners, MildTurnsAreRoundedTangentiallyWithinTheTolerance) {
+  const PathOptions o{};  // corner_radius 1 m, corner_tolerance 0.1 m, stop_angle 60 deg
+  for (double turn : {1.0, 10.0, 30.0, 45.0, 59.0}) {
+    const Rows w = corner(turn);
+    const Path p(w, o);
+    ASSERT_EQ(p.corners().size(), 1u);
+    const PathCorner& c = p.corners()[0];
+    ASSERT_EQ(c.kind, CornerKind::Arc) << turn;
+    const double h = 0.5 * c.turn;
+    EXPECT_LE(c.radius, o.corner_radius + kTol);
+    EXPECT_LE(c.deviation, o.corner_tolerance + 1e-12);
+    EXPECT_NEAR(c.deviation, c.radius * (1.0 / std::cos(h) - 1.0), 1e-12);
+    EXPECT_TRUE(p.stops().empty());
+    // The built path passes the waypoint at the stated deviation, and never farther from the polyline.
+    double farthest = 0.0;
+    for (int i = 0; i < p.size(); ++i) farthest = std::max(farthest, distance_to_polyline(p.point(i), w, false));
+    EXPECT_NEAR(p.closest_point(Vector3d(4, 0, 1)).distance, c.deviation, 1e-3) << turn;
+    EXPECT_LE(farthest, c.deviation * std::cos(h) + 1e-9) << turn;
+    // C1: no kink anywhere; along the arc the Section IV-A curvature is 1 / R.
+    EXPECT_LE(largest_turn(p), p.spacing() / c.radius + 1e-9) << turn;
+    const int mid = p.point_at(c.s).index;
+    if (c.radius * c.turn > 4 * p.spacing()) {
+      EXPECT_NEAR(p.curvature()[mid], 1.0 / c.radius, 1e-6 / c.radius) << turn;
+    }
+    // The length is the legs' minus the cut-off tangents plus the arc.
+    const double d = c.radius * std::tan(h);
+    EXPECT_NEAR(p.length(), 8.0 - 2.0 * d + c.radius * c.turn, 1e-9);
+  }
+}
+
+TEST(PathCorners, TheRadiusIsCappedByTheToleranceAndByHalfTheShorterLeg) {
+  PathOptions o;
+  o.corner_radius = 10.0;
+  o.corner_tolerance = 1.0;
+  const Path p(rows({{0, 0, 0}, {0.5, 0, 0}, {0.5 + 3 * std::cos(0.8), 3 * std::sin(0.8), 0}}), o);
+  ASSERT_EQ(p.corners()[0].kind, CornerKind::Arc);
+  EXPECT_NEAR(p.corners()[0].radius * std::tan(0.4), 0.25, 1e-12);  // the tangent uses half of the 0.5 m leg
+  o.corner_tolerance = 0.01;
+  const Path q(corner(40.0), o);
+  EXPECT_NEAR(q.corners()[0].deviation, 0.01, 1e-12);
+}
+
+TEST(PathCorners, UnroundableCornersAreSharpBelowFortyFiveDegreesAndStopsAbove) {
+  PathOptions none;
+  none.corner_radius = 0.0;
+  EXPECT_EQ(Path(corner(30.0), none).corners()[0].kind, CornerKind::Sharp);
+  EXPECT_EQ(Path(corner(50.0), none).corners()[0].kind, CornerKind::Stop);
+  // Legs too short for an arc of at least two spacings.
+  EXPECT_EQ(Path(corner(30.0, 0.04), PathOptions{0.05, false}).corners()[0].kind, CornerKind::Sharp);
+  EXPECT_EQ(Path(corner(50.0, 0.08), PathOptions{0.05, false}).corners()[0].kind, CornerKind::Stop);
+  // A sharp corner never leaves a turn the minimum-distance reference could tie on.
+  EXPECT_LT(largest_turn(Path(corner(30.0), none)), kMaxSharpTurn);
+}
+
+TEST(PathCorners, AClosedPathRoundsItsFirstCornerAndStartsWhereThatArcEnds) {
+  PathOptions o{0.05, true};
+  o.stop_angle = kPi;  // round the square's 90 deg corners
+  o.corner_tolerance = 1.0;
+  const Rows w = rows({{0, 0, 1}, {4, 0, 1}, {4, 4, 1}, {0, 4, 1}});
+  const Path p(w, o);
+  ASSERT_EQ(p.corners().size(), 4u);
+  for (const PathCorner& c : p.corners()) {
+    EXPECT_EQ(c.kind, CornerKind::Arc);
+    EXPECT_NEAR(c.radius, 1.0, kTol);
+  }
+  EXPECT_NEAR(p.length(), 16.0 - 8.0 + 2.0 * kPi, 1e-9);
+  EXPECT_TRUE(p.point(0).isApprox(Vector3d(1, 0, 1), 1e-12));     // leg 0, past the first corner's arc
+  EXPECT_LT((p.point(p.size() - 1) - p.point(0)).norm(), p.spacing() + 1e-9);  // and the loop closes
+  EXPECT_LE(largest_turn(p), p.spacing() + 1e-9);
+  EXPECT_NEAR(p.corners()[0].s, p.length() - 0.25 * kPi, 1e-9);    // corner 0 is the last piece of the loop
+}
+
+TEST(PathCorners, AStopOffTheGridSplitsOneSegment) {
+  const Path p(rows({{0, 0, 0}, {3, 0, 0}, {3, 4, 0}}), PathOptions{0.3, false});  // the stop at s = 3 is off-grid
+  ASSERT_EQ(p.stops().size(), 1u);
+  const int k = p.stops()[0];
+  EXPECT_TRUE(p.point(k).isApprox(Vector3d(3, 0, 0), kTol));
+  EXPECT_LT(p.arc_length()[k - 1], 3.0);
+  EXPECT_GT(p.arc_length()[k + 1], 3.0);
+  EXPECT_NEAR(p.arc_length()[k + 1] - p.arc_length()[k - 1], p.spacing(), 1e-12);
+  const PathPoint q = p.closest_point(Vector3d(3.1, 2.0, 0.0));
+  EXPECT_NEAR(q.s, 5.0, 1e-12);
+  EXPECT_NEAR(p.point_at(3.0).point.x(), 3.0, 1e-12);
+}
+
+TEST(PathCorners, SpeedLimitsHoldFromTheirWaypointOn) {
+  const Path p(corner(90.0), PathOptions{0.05, false}, {}, {1.0, 0.5, std::numeric_limits<double>::infinity()});
+  ASSERT_TRUE(p.has_speed_limit());
+  EXPECT_EQ(p.speed_limit()[0], 1.0);
+  EXPECT_EQ(p.speed_limit()[p.stops()[0]], 0.5);  // the corner takes the lower of its legs
+  EXPECT_EQ(p.speed_limit()[p.stops()[0] - 1], 1.0);
+  EXPECT_EQ(p.speed_limit()[p.size() - 1], 0.5);
+  try {
+    Path bad(corner(90.0), PathOptions{}, {}, {1.0, 0.0, 1.0});
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("speed_limit"), std::string::npos);
+  }
+}
+
+TEST(PathCorners, YawIsInterpolatedAlongTheBuiltPath) {
+  const Path p(corner(30.0), PathOptions{}, {0.0, 1.0, 2.0});
+  EXPECT_NEAR(p.yaw()[0], 0.0, kTol);
+  EXPECT_NEAR(p.yaw()[p.size() - 1], 2.0, kTol);
+  for (int i = 1; i < p.size(); ++i) EXPECT_GE(p.yaw()[i], p.yaw()[i - 1] - 1e-12);
+}
+
+TEST(PathCorners, ACuspOfASampledCurveIsAStop) {
+  // Hyperellipse with n = 2/3 (an astroid): cusps on the axes, where the tangent reverses.
+  const Path p = Path::from_sampler(
+      [](double t) {
+        const double c = std::cos(t), s = std::sin(t);
+        return Vector3d(3 * std::copysign(std::pow(std::abs(c), 3.0), c), 3 * std::copysign(std::pow(std::abs(s), 3.0), s),
+                        1.0);
+      },
+      0.0, 2 * kPi, 4000, PathOptions{0.05, true});
+  ASSERT_EQ(p.stops().size(), 4u);
+  for (int k : p.stops()) EXPECT_NEAR(std::min(std::abs(p.point(k).x()), std::abs(p.point(k).y())), 0.0, 1e-3);
+  EXPECT_TRUE(quadpath::test::paper_ellipse().stops().empty());
+}
+
+TEST(Path, PointCountIsBoundedByMaxPoints) {
+  PathOptions o{0.05, false};
+  o.max_points = 1000;
+  EXPECT_NE(error_of(rows({{0, 0, 0}, {100, 0, 0}}), o).find("max_points"), std::string::npos);
+  EXPECT_EQ(error_of(rows({{0, 0, 0}, {49, 0, 0}}), o), "");
+  o.max_points = 2;
+  EXPECT_NE(error_of(rows({{0, 0, 0}, {1, 0, 0}, {2, 1, 0}}), o).find("exceed"), std::string::npos);
+  PathOptions bad;
+  bad.stop_angle = 4.0;
+  EXPECT_NE(error_of(rows({{0, 0, 0}, {1, 0, 0}}), bad).find("PathOptions.stop_angle"), std::string::npos);
+}
+
+TEST(Path, ARangeConfinesTheSearchToItsSegments) {
+  // A reversal: the way out lies on the way in; within the second piece only the way out is found.
+  const Path p(rows({{0, 0, 0}, {4, 0, 0}, {1, 0, 0}}), PathOptions{0.5, false});
+  ASSERT_EQ(p.stops().size(), 1u);
+  const int stop = p.stops()[0];
+  const Vector3d q(2.0, 0.1, 0.0);
+  EXPECT_LT(p.closest_point(q).s, 4.0);
+  const PathPoint out = p.closest_point_in_range(q, stop, p.segments() - 1);
+  EXPECT_NEAR(out.s, 6.0, 1e-12);
+  bool edge = true;
+  const PathPoint w = p.closest_point_in_window(q, stop, 1, 1, &edge, stop, p.segments() - 1);
+  EXPECT_GE(w.index, stop);
+  EXPECT_TRUE(edge);  // the minimum lies beyond the window, inside the range
 }

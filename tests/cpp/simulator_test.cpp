@@ -281,4 +281,39 @@ TEST(Simulate, AnEigenAllocationInsideTheFlightLoopAborts) {
 }
 
 }  // namespace
+TEST(Simulate, AHeadwindTheVehicleCannotBeatIsAStall) {
+  // 8 m/s of wind against a 1 m/s path: the reference cannot advance; the flight stops as Stalled, not as an
+  // endless hover that looks like tracking.
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> pts(2, 3);
+  pts << 0, 0, 1, 20, 0, 1;
+  PathFollowingController c = constant_speed(Path(pts, PathOptions{0.05, false}), 1.0);
+  SimulatedVehicleConfig vc;
+  vc.vehicle.wind_world = Vector3d(-8.0, 0.0, 0.0);
+  SimulatedVehicle v(vc);
+  SimulationConfig sc;
+  sc.duration = 60.0;
+  sc.max_tracking_error = std::numeric_limits<double>::infinity();
+  const SimulationResult r = simulate(c, v, sc);
+  EXPECT_EQ(r.metrics.stop_reason, StopReason::Stalled);
+  EXPECT_LT(r.metrics.time, 30.0);
+  const auto last = r.record.row(r.record.rows() - 1);
+  EXPECT_EQ(static_cast<int>(last[static_cast<int>(RecordColumn::ControllerStatus)]), static_cast<int>(Status::Stalled));
+  EXPECT_LT(last[static_cast<int>(RecordColumn::Progress)], 20.0);
+}
+
+TEST(Simulate, EveryConfigStructValidatesItself) {
+  EXPECT_NO_THROW(SimulatedVehicleConfig{}.validate());
+  SimulatedVehicleConfig bad;
+  bad.battery.capacity = -1.0;
+  try {
+    bad.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("BatteryParams.capacity"), std::string::npos);
+  }
+  PidGains g;
+  g.ki = std::nan("");
+  EXPECT_THROW(g.validate(), std::invalid_argument);
+}
+
 }  // namespace quadpath

@@ -88,3 +88,50 @@ TEST(SpeedProfile, RejectsBadParametersNamingTheField) {
   EXPECT_NE(msg({SpeedMode::Curvature, 2.0, 2.0, std::nan(""), 0}).find("kc"), std::string::npos);
   EXPECT_NE(msg({SpeedMode::Curvature, 2.0, 2.0, 0.8, -3}).find("lookahead_points"), std::string::npos);
 }
+
+TEST(SpeedProfile, TheLookaheadWindowSlowsBeforeACornerAndUntilItIsPassed) {
+  // A rounded 40 deg corner: an arc of about 0.24 m, shorter than the 20-point (1 m) look-ahead.
+  const double t = 40.0 * 3.14159265358979323846 / 180.0;
+  Rows pts(3, 3);
+  pts << 0, 0, 0, 10, 0, 0, 10 + 10 * std::cos(t), 10 * std::sin(t), 0;
+  PathOptions o;
+  o.corner_tolerance = 0.01;
+  const Path p(pts, o);
+  ASSERT_EQ(p.corners()[0].kind, CornerKind::Arc);
+  const SpeedProfileParams now{SpeedMode::Curvature, 2.0, 2.0, 0.8, 0};
+  const SpeedProfileParams shifted{SpeedMode::Curvature, 2.0, 2.0, 0.8, 20};
+  const SpeedProfileParams window{SpeedMode::Curvature, 2.0, 2.0, 0.8, 20, true};
+  const SpeedProfile a(p, now), b(p, shifted), w(p, window);
+  const int mid = p.point_at(p.corners()[0].s).index;
+  const double slow = a.at_index(mid);
+  ASSERT_LT(slow, 1.5);
+  // The window is slow from 20 points before the arc's middle through it; the paper's shift is already fast
+  // again at the arc (it looked 1 m past it).
+  for (int i = mid - 20; i <= mid; ++i) EXPECT_LE(w.at_index(i), slow + 1e-12) << i;
+  EXPECT_GT(b.at_index(mid), 1.9);
+  EXPECT_NEAR(b.at_index(mid - 20), slow, 1e-12);
+  // Window or not, eq. (23) holds.
+  EXPECT_GE(w.table().minCoeff(), w.min_speed() - 1e-12);
+  EXPECT_LE(w.table().maxCoeff(), w.max_speed() + 1e-12);
+}
+
+TEST(SpeedProfile, ThePathsSpeedLimitsCapTheTable) {
+  Rows pts(3, 3);
+  pts << 0, 0, 0, 10, 0, 0, 20, 0, 0;  // straight: eq. (22) gives V_max everywhere
+  const Path p(pts, PathOptions{}, {}, {0.5, 3.0, 3.0});
+  const SpeedProfile sp(p, SpeedProfileParams{SpeedMode::Constant, 2.0, 0.0, 0.0, 0});
+  EXPECT_EQ(sp.at_index(0), 0.5);
+  EXPECT_EQ(sp.at_index(p.size() - 1), 2.0);
+  EXPECT_EQ(sp.at_index(p.point_at(5.0).index), 0.5);
+  EXPECT_EQ(sp.at_index(p.point_at(15.0).index), 2.0);
+}
+
+TEST(SpeedProfile, ParamsValidateWithoutAPath) {
+  EXPECT_NO_THROW(SpeedProfileParams{}.validate());
+  try {
+    SpeedProfileParams{SpeedMode::Curvature, 2.0, 2.0, -0.1, 0}.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("SpeedProfileParams.kc"), std::string::npos);
+  }
+}

@@ -15,6 +15,9 @@ struct PidGains {
   double ki{0.25};              ///< Integral gain [rad/m]; estimate, tuned for the ardrone2 preset.
   double kd{0.02};              ///< Derivative gain (on the measurement) [rad/(m/s^2)]; estimate.
   double integral_limit{0.25};  ///< Anti-windup: |ki * integral| is clamped to this [rad]; estimate (= the 0.25 rad tilt clamp).
+
+  /// Throws std::invalid_argument naming the first bad gain (each finite and >= 0).
+  void validate() const;
 };
 
 /// Parameters of the PID velocity-to-attitude adaptation (Fig. 4).

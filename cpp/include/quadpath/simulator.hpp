@@ -23,6 +23,9 @@ struct SimulatedVehicleConfig {
   PidAdaptationParams adaptation{};
   PowerParams power{};
   BatteryParams battery{};
+
+  /// Throws std::invalid_argument naming the first bad field of any part.
+  void validate() const;
 };
 
 /// Outcome of one SimulatedVehicle step.
@@ -83,6 +86,7 @@ enum class StopReason {
   BatteryOverload, ///< The battery could not deliver the demanded power (voltage collapse).
   EndOfPath,       ///< Open path: the controller reached its end and the vehicle stopped there.
   InvalidState,    ///< NaN/inf appeared in the state.
+  Stalled,         ///< The controller reported Status::Stalled: no progress along the path for its stall_timeout.
 };
 
 /// Settings of a closed-loop run.
