@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <string>
 
@@ -41,6 +42,7 @@ const char* status_name(Status s) {
     case Status::Tracking: return "Tracking";
     case Status::EndReached: return "EndReached";
     case Status::InvalidState: return "InvalidState";
+    case Status::Stalled: return "Stalled";
   }
   return "?";
 }
@@ -78,7 +80,8 @@ void bind_core(py::module_& m) {
   py::enum_<Status>(m, "Status", "Result of PathFollowingController.update().")
       .value("Tracking", Status::Tracking)
       .value("EndReached", Status::EndReached)
-      .value("InvalidState", Status::InvalidState);
+      .value("InvalidState", Status::InvalidState)
+      .value("Stalled", Status::Stalled);
 
   // ---- kinematics, eq. (1) ----
   m.def("jacobian", &jacobian, "psi"_a, "J(psi) of eq. (1).");
@@ -90,15 +93,50 @@ void bind_core(py::module_& m) {
         "Exact step of eq. (1) for a body velocity held constant over dt [s]; returns [x, y, z, psi].");
 
   // ---- path ----
-  py::class_<PathOptions>(m, "PathOptions", "How a Path is built.")
-      .def(py::init<>())
-      .def(py::init([](double spacing, bool closed) { return PathOptions{spacing, closed}; }), "spacing"_a = 0.05,
-           "closed"_a = false)
+  const PathOptions dp{};
+  py::class_<PathOptions>(m, "PathOptions", "How a Path is built (defaults: the C++ struct's).")
+      .def(py::init([](double spacing, bool closed, double corner_radius, double corner_tolerance, double stop_angle,
+                       int max_points, std::size_t max_file_bytes) {
+             return PathOptions{spacing, closed, corner_radius, corner_tolerance, stop_angle, max_points, max_file_bytes};
+           }),
+           "spacing"_a = dp.spacing, "closed"_a = dp.closed, "corner_radius"_a = dp.corner_radius,
+           "corner_tolerance"_a = dp.corner_tolerance, "stop_angle"_a = dp.stop_angle, "max_points"_a = dp.max_points,
+           "max_file_bytes"_a = dp.max_file_bytes)
       .def_readwrite("spacing", &PathOptions::spacing, "Requested spacing Delta_l [m].")
       .def_readwrite("closed", &PathOptions::closed, "Closed path: progress wraps.")
+      .def_readwrite("corner_radius", &PathOptions::corner_radius,
+                     "Radius rounding each waypoint corner [m] (e.g. corner_radius_for(V, a_lat)); 0 = no rounding.")
+      .def_readwrite("corner_tolerance", &PathOptions::corner_tolerance,
+                     "Largest distance from a waypoint to its rounded corner [m].")
+      .def_readwrite("stop_angle", &PathOptions::stop_angle, "Corners turning this much or more: stop-and-turn [rad].")
+      .def_readwrite("max_points", &PathOptions::max_points, "Most input / resampled points; checked before allocating.")
+      .def_readwrite("max_file_bytes", &PathOptions::max_file_bytes, "Largest path file read [bytes].")
+      .def("validate", &PathOptions::validate, "Raises ValueError naming the first bad field.")
       .def("__repr__", [](const PathOptions& o) {
-        return "PathOptions(spacing=" + fmt(o.spacing) + ", closed=" + (o.closed ? "True" : "False") + ")";
+        return "PathOptions(spacing=" + fmt(o.spacing) + ", closed=" + (o.closed ? "True" : "False") +
+               ", corner_radius=" + fmt(o.corner_radius) + ", corner_tolerance=" + fmt(o.corner_tolerance) +
+               ", stop_angle=" + fmt(o.stop_angle) + ", max_points=" + std::to_string(o.max_points) + ")";
       });
+
+  py::enum_<CornerKind>(m, "CornerKind", "How a corner of the user's polyline was built.")
+      .value("Arc", CornerKind::Arc)
+      .value("Stop", CornerKind::Stop)
+      .value("Sharp", CornerKind::Sharp);
+  py::class_<PathCorner>(m, "PathCorner", "What the path did with one corner of the user's waypoints.")
+      .def_readonly("waypoint", &PathCorner::waypoint, "Index of the waypoint at the corner.")
+      .def_readonly("turn", &PathCorner::turn, "Angle between the legs [rad] (pi = reversal).")
+      .def_readonly("kind", &PathCorner::kind)
+      .def_readonly("radius", &PathCorner::radius, "Arc radius [m] (0 unless Arc).")
+      .def_readonly("deviation", &PathCorner::deviation, "Distance from the waypoint to the path [m].")
+      .def_readonly("s", &PathCorner::s, "Arc length of the corner on the path [m].")
+      .def("__repr__", [](const PathCorner& c) {
+        const char* kind = c.kind == CornerKind::Arc ? "Arc" : c.kind == CornerKind::Stop ? "Stop" : "Sharp";
+        return "PathCorner(waypoint=" + std::to_string(c.waypoint) + ", turn=" + fmt(c.turn) + ", kind=" + kind +
+               ", radius=" + fmt(c.radius) + ", deviation=" + fmt(c.deviation) + ", s=" + fmt(c.s) + ")";
+      });
+  m.def("corner_radius_for", &corner_radius_for, "speed"_a, "lateral_acceleration"_a,
+        "Corner radius V^2 / a_lat [m] for a speed [m/s] and a lateral-acceleration limit [m/s^2].");
+  m.attr("MAX_SHARP_TURN") = kMaxSharpTurn;
 
   py::class_<PathPoint>(m, "PathPoint", "Point of minimum distance on the path, eq. (3).")
       .def(py::init<>())
@@ -117,17 +155,29 @@ void bind_core(py::module_& m) {
       });
 
   py::class_<Path>(m, "Path", "Reference path resampled to equidistant points (Sections III, IV-A).")
-      .def(py::init([](const py::object& waypoints, double spacing, bool closed, std::optional<std::vector<double>> yaw) {
-             return Path(as_waypoints(waypoints), PathOptions{spacing, closed}, yaw.value_or(std::vector<double>{}));
+      .def(py::init([](const py::object& waypoints, double spacing, bool closed, std::optional<std::vector<double>> yaw,
+                       std::optional<std::vector<double>> speed_limit, std::optional<PathOptions> options) {
+             PathOptions o = options.value_or(PathOptions{});
+             if (!options) {
+               o.spacing = spacing;
+               o.closed = closed;
+             }
+             return Path(as_waypoints(waypoints), o, yaw.value_or(std::vector<double>{}),
+                         speed_limit.value_or(std::vector<double>{}));
            }),
-           "waypoints"_a, "spacing"_a = 0.05, "closed"_a = false, "yaw"_a = py::none(),
-           "Builds from an (N, 3) array of waypoints [m], with an optional per-waypoint yaw [rad].")
+           "waypoints"_a, "spacing"_a = dp.spacing, "closed"_a = dp.closed, "yaw"_a = py::none(),
+           "speed_limit"_a = py::none(), "options"_a = py::none(),
+           "Builds from an (N, 3) array of waypoints [m], with an optional per-waypoint yaw [rad] and speed limit\n"
+           "[m/s] (from that waypoint on; inf = none). options= (a PathOptions) replaces spacing= and closed=.")
       .def_static(
           "from_sampler",
           [](const std::function<Vector3d(double)>& f, double t0, double t1, int samples, double spacing, bool closed) {
-            return Path::from_sampler(f, t0, t1, samples, PathOptions{spacing, closed});
+            PathOptions o;
+            o.spacing = spacing;
+            o.closed = closed;
+            return Path::from_sampler(f, t0, t1, samples, o);
           },
-          "sampler"_a, "t0"_a, "t1"_a, "samples"_a = 2000, "spacing"_a = 0.05, "closed"_a = false,
+          "sampler"_a, "t0"_a, "t1"_a, "samples"_a = 2000, "spacing"_a = dp.spacing, "closed"_a = dp.closed,
           "Builds from p(t) sampled at `samples` values of t over [t0, t1] (t1 excluded when closed).")
       .def("__len__", &Path::size)
       .def_property_readonly("size", &Path::size, "Number of equidistant points.")
@@ -136,6 +186,18 @@ void bind_core(py::module_& m) {
       .def_property_readonly("length", &Path::length, "Total length [m].")
       .def_property_readonly("closed", &Path::closed)
       .def_property_readonly("has_yaw", &Path::has_yaw)
+      .def_property_readonly("has_speed_limit", &Path::has_speed_limit)
+      .def_property_readonly("waypoints", [](const Path& p) { return PointRows(p.waypoints()); },
+                             "The waypoints as given (N, 3) [m].")
+      .def_property_readonly("corners", &Path::corners, "What was done with each corner (list of PathCorner).")
+      .def_property_readonly("max_corner_deviation", &Path::max_corner_deviation,
+                             "Largest distance from a waypoint to the path [m].")
+      .def_property_readonly("stops", &Path::stops, "Indices of the stop points (flown stop-and-turn).")
+      .def_property_readonly("options", &Path::options)
+      .def_property_readonly("arc_length", [](const Path& p) { return Eigen::VectorXd(p.arc_length()); },
+                             "Arc length s of each point [m].")
+      .def_property_readonly("speed_limit", [](const Path& p) { return Eigen::VectorXd(p.speed_limit()); },
+                             "Per-point speed limit [m/s] (inf = none).")
       .def_property_readonly("points", [](const Path& p) { return as_rows(p.points()); }, "(N, 3) points [m].")
       .def_property_readonly("yaw", [](const Path& p) { return Eigen::VectorXd(p.yaw()); }, "Per-point yaw [rad].")
       .def_property_readonly("curvature", [](const Path& p) { return Eigen::VectorXd(p.curvature()); },
@@ -156,9 +218,10 @@ void bind_core(py::module_& m) {
                fmt(p.spacing()) + " m, closed=" + (p.closed() ? "True" : "False") + ")";
       });
 
+  const ControllerConfig dc{};
   py::class_<ProgressTracker>(m, "ProgressTracker", "Windowed closest-point search with global re-acquisition.")
-      .def(py::init<const Path&, double, double, double>(), "path"_a, "window_back"_a = 0.5, "window_forward"_a = 1.0,
-           "reacquire_distance"_a = 1.0)
+      .def(py::init<const Path&, double, double, double>(), "path"_a, "window_back"_a = dc.window_back,
+           "window_forward"_a = dc.window_forward, "reacquire_distance"_a = dc.reacquire_distance)
       .def(
           "locate",
           [](ProgressTracker& t, const Path& p, const Vector3d& pos) {
@@ -221,29 +284,35 @@ void bind_core(py::module_& m) {
         d["psi_r"] = psi;
         return d;
       },
-      "path"_a, "positions"_a, "sequential"_a = false, "window_back"_a = 0.5, "window_forward"_a = 1.0,
-      "reacquire_distance"_a = 1.0,
+      "path"_a, "positions"_a, "sequential"_a = false, "window_back"_a = dc.window_back,
+      "window_forward"_a = dc.window_forward, "reacquire_distance"_a = dc.reacquire_distance,
       "Closest points for an (M, 3) array of positions. sequential=True treats them as a time series and tracks\n"
       "progress (windowed search, as the controller does); otherwise each is a global search. NaN rows give NaN.\n"
       "Returns a dict of arrays: point, s, distance, index, theta_r, phi_r, psi_r.");
 
   // ---- speed profile, eq. (22) ----
+  const SpeedProfileParams dsp{};
   py::class_<SpeedProfileParams>(m, "SpeedProfileParams", "Parameters of the speed profile, eq. (22).")
-      .def(py::init([](SpeedMode mode, double vmax, double ksc, double kc, int n) {
-             return SpeedProfileParams{mode, vmax, ksc, kc, n};
+      .def(py::init([](SpeedMode mode, double vmax, double ksc, double kc, int n, bool window) {
+             return SpeedProfileParams{mode, vmax, ksc, kc, n, window};
            }),
-           "mode"_a = SpeedMode::Curvature, "vmax"_a = 2.0, "ksc"_a = 2.0, "kc"_a = 0.8, "lookahead_points"_a = 0)
+           "mode"_a = dsp.mode, "vmax"_a = dsp.vmax, "ksc"_a = dsp.ksc, "kc"_a = dsp.kc,
+           "lookahead_points"_a = dsp.lookahead_points, "lookahead_window"_a = dsp.lookahead_window)
+      .def("validate", &SpeedProfileParams::validate, "Raises ValueError naming the first bad field.")
       .def_readwrite("mode", &SpeedProfileParams::mode)
       .def_readwrite("vmax", &SpeedProfileParams::vmax, "V_max (or the constant speed) [m/s].")
       .def_readwrite("ksc", &SpeedProfileParams::ksc, "k_sc of eq. (22).")
       .def_readwrite("kc", &SpeedProfileParams::kc, "k_c of eq. (22) [m].")
       .def_readwrite("lookahead_points", &SpeedProfileParams::lookahead_points, "N of eq. (22).")
+      .def_readwrite("lookahead_window", &SpeedProfileParams::lookahead_window,
+                     "Largest |Gamma| over i..i+N instead of Gamma(i+N): slow before a corner and until it is passed.")
       .def_static("constant", [](double v) { return SpeedProfileParams{SpeedMode::Constant, v, 0.0, 0.0, 0}; },
                   "speed"_a, "Constant speed V_d [m/s].")
       .def("__repr__", [](const SpeedProfileParams& p) {
         return std::string("SpeedProfileParams(mode=") + (p.mode == SpeedMode::Constant ? "Constant" : "Curvature") +
                ", vmax=" + fmt(p.vmax) + ", ksc=" + fmt(p.ksc) + ", kc=" + fmt(p.kc) +
-               ", lookahead_points=" + std::to_string(p.lookahead_points) + ")";
+               ", lookahead_points=" + std::to_string(p.lookahead_points) +
+               (p.lookahead_window ? ", lookahead_window=True" : "") + ")";
       });
 
   py::class_<SpeedProfile>(m, "SpeedProfile", "V_d along a path, eq. (22), bounded by eq. (23).")
@@ -264,8 +333,9 @@ void bind_core(py::module_& m) {
 
   // ---- controller, eqs. (2)-(3) ----
   py::class_<ControllerGains>(m, "ControllerGains", "Gains of eq. (2); defaults are the paper's.")
-      .def(py::init<>())
-      .def(py::init([](const Vector4d& k, const Vector4d& ks) { return ControllerGains{k, ks}; }), "k"_a, "ks"_a)
+      .def(py::init([](const Vector4d& k, const Vector4d& ks) { return ControllerGains{k, ks}; }),
+           "k"_a = ControllerGains{}.k, "ks"_a = ControllerGains{}.ks)
+      .def("validate", &ControllerGains::validate, "Raises ValueError naming the first bad gain.")
       .def_readwrite("k", &ControllerGains::k, "K = diag(k_x, k_y, k_z, k_psi).")
       .def_readwrite("ks", &ControllerGains::ks, "K_s = diag(k_sx, k_sy, k_sz, k_spsi).")
       .def("__repr__", [](const ControllerGains& g) {
@@ -275,13 +345,18 @@ void bind_core(py::module_& m) {
   py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of PathFollowingController.")
       .def(py::init([](const ControllerGains& gains, const SpeedProfileParams& profile, YawMode yaw_mode,
                        double fixed_yaw, double window_back, double window_forward, double reacquire_distance,
-                       double stop_deceleration, double end_tolerance) {
-             return ControllerConfig{gains,       profile,        yaw_mode,           fixed_yaw,    window_back,
-                                     window_forward, reacquire_distance, stop_deceleration, end_tolerance};
+                       double stop_deceleration, double end_tolerance, double stop_tolerance, double stall_timeout,
+                       double stall_distance) {
+             return ControllerConfig{gains,          profile,        yaw_mode,          fixed_yaw,
+                                     window_back,    window_forward, reacquire_distance, stop_deceleration,
+                                     end_tolerance,  stop_tolerance, stall_timeout,      stall_distance};
            }),
-           "gains"_a = ControllerGains{}, "profile"_a = SpeedProfileParams{}, "yaw_mode"_a = YawMode::PathTangent,
-           "fixed_yaw"_a = 0.0, "window_back"_a = 0.5, "window_forward"_a = 1.0, "reacquire_distance"_a = 1.0,
-           "stop_deceleration"_a = 1.0, "end_tolerance"_a = 0.05)
+           "gains"_a = dc.gains, "profile"_a = dc.profile, "yaw_mode"_a = dc.yaw_mode, "fixed_yaw"_a = dc.fixed_yaw,
+           "window_back"_a = dc.window_back, "window_forward"_a = dc.window_forward,
+           "reacquire_distance"_a = dc.reacquire_distance, "stop_deceleration"_a = dc.stop_deceleration,
+           "end_tolerance"_a = dc.end_tolerance, "stop_tolerance"_a = dc.stop_tolerance,
+           "stall_timeout"_a = dc.stall_timeout,
+           "stall_distance"_a = dc.stall_distance)
       .def_readwrite("gains", &ControllerConfig::gains)
       .def_readwrite("profile", &ControllerConfig::profile)
       .def_readwrite("yaw_mode", &ControllerConfig::yaw_mode)
@@ -291,6 +366,11 @@ void bind_core(py::module_& m) {
       .def_readwrite("reacquire_distance", &ControllerConfig::reacquire_distance, "[m]")
       .def_readwrite("stop_deceleration", &ControllerConfig::stop_deceleration, "[m/s^2]; 0 disables")
       .def_readwrite("end_tolerance", &ControllerConfig::end_tolerance, "[m]")
+      .def_readwrite("stop_tolerance", &ControllerConfig::stop_tolerance, "Progress this close to a stop reaches it [m]")
+      .def_readwrite("stall_timeout", &ControllerConfig::stall_timeout, "No progress this long -> Stalled [s]; 0 disables")
+      .def_readwrite("stall_distance", &ControllerConfig::stall_distance, "Progress that is not a stall [m]")
+      .def("validate", &ControllerConfig::validate, "Raises ValueError naming the first bad field.")
+      .def("validate_for", &ControllerConfig::validate_for, "path"_a, "validate() plus the checks against a path.")
       .def("__repr__", [](const ControllerConfig& c) {
         return "ControllerConfig(gains=ControllerGains(k=" + vec_str(c.gains.k) + ", ks=" + vec_str(c.gains.ks) +
                "), vmax=" + fmt(c.profile.vmax) + ", mode=" +
@@ -305,6 +385,7 @@ void bind_core(py::module_& m) {
       .def_readonly("desired_velocity", &ControllerOutput::desired_velocity, "v_d of eq. (3) [m/s].")
       .def_readonly("desired_speed", &ControllerOutput::desired_speed, "V_d [m/s].")
       .def_readonly("progress", &ControllerOutput::progress, "Arc length of x_r [m].")
+      .def_readonly("stall_time", &ControllerOutput::stall_time, "Time since the progress last advanced [s].")
       .def_readonly("distance", &ControllerOutput::distance, "Distance to x_r [m].")
       .def_readonly("theta_r", &ControllerOutput::theta_r)
       .def_readonly("phi_r", &ControllerOutput::phi_r)
@@ -322,12 +403,14 @@ void bind_core(py::module_& m) {
       .def(py::init<Path, const ControllerConfig&>(), "path"_a, "config"_a = ControllerConfig{})
       .def(
           "update",
-          [](PathFollowingController& c, const Vector4d& state) {
+          [](PathFollowingController& c, const Vector4d& state, std::optional<double> time) {
             ControllerOutput out;
-            (void)c.update(state, out);
+            (void)(time ? c.update(state, *time, out) : c.update(state, out));
             return out;
           },
-          "state"_a, "One step for x = [x, y, z, psi] [m, rad]; returns a ControllerOutput.")
+          "state"_a, "time"_a = py::none(),
+          "One step for x = [x, y, z, psi] [m, rad] at `time` [s] (any clock of yours; without it, no stall\n"
+          "check: never Status.Stalled); returns a ControllerOutput.")
       .def("reset", &PathFollowingController::reset, "Forget the progress.")
       .def_property_readonly("path", &PathFollowingController::path, py::return_value_policy::reference_internal)
       .def_property_readonly("profile", &PathFollowingController::profile, py::return_value_policy::reference_internal)
@@ -342,11 +425,11 @@ void bind_core(py::module_& m) {
       "simulate_kinematic",
       [](PathFollowingController& c, const Vector4d& x0, double dt, int steps) {
         RowMatrixX4 poses, errors, commands;
-        Eigen::VectorXd vd;
+        Eigen::VectorXd vd, progress;
         Eigen::VectorXi status;
         {
           py::gil_scoped_release release;
-          simulate_kinematic(c, x0, dt, steps, poses, errors, commands, vd, status);
+          simulate_kinematic(c, x0, dt, steps, poses, errors, commands, vd, status, &progress);
         }
         py::dict d;
         d["time"] = Eigen::VectorXd(Eigen::VectorXd::LinSpaced(steps + 1, 0.0, steps * dt));
@@ -355,9 +438,10 @@ void bind_core(py::module_& m) {
         d["command"] = commands;
         d["desired_speed"] = vd;
         d["status"] = status;
+        d["progress"] = progress;
         return d;
       },
       "controller"_a, "x0"_a, "dt"_a, "steps"_a,
       "Flies the controller against eq. (1) with perfect velocity tracking (Theorem 1). Returns a dict of arrays:\n"
-      "time (steps+1), pose (steps+1, 4), error, command (steps, 4), desired_speed, status (steps).");
+      "time (steps+1), pose (steps+1, 4), error, command (steps, 4), desired_speed, status, progress (steps).");
 }

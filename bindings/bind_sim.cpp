@@ -206,7 +206,8 @@ void bind_sim(py::module_& m) {
   pg.def_readwrite("kp", &PidGains::kp, "[rad/(m/s)]")
       .def_readwrite("ki", &PidGains::ki, "[rad/m]")
       .def_readwrite("kd", &PidGains::kd, "[rad/(m/s^2)]")
-      .def_readwrite("integral_limit", &PidGains::integral_limit, "[rad]");
+      .def_readwrite("integral_limit", &PidGains::integral_limit, "[rad]")
+      .def("validate", &PidGains::validate);
   def_fields_repr(pg, "PidGains", {"kp", "ki", "kd", "integral_limit"});
 
   py::class_<PidAdaptationParams> pap(m, "PidAdaptationParams", "PID velocity-to-attitude adaptation (Fig. 4).");
@@ -393,7 +394,8 @@ void bind_sim(py::module_& m) {
   svc.def_readwrite("vehicle", &SimulatedVehicleConfig::vehicle)
       .def_readwrite("adaptation", &SimulatedVehicleConfig::adaptation)
       .def_readwrite("power", &SimulatedVehicleConfig::power)
-      .def_readwrite("battery", &SimulatedVehicleConfig::battery);
+      .def_readwrite("battery", &SimulatedVehicleConfig::battery)
+      .def("validate", &SimulatedVehicleConfig::validate, "Raises ValueError naming the first bad field of any part.");
   def_fields_repr(svc, "SimulatedVehicleConfig", {"vehicle", "adaptation", "power", "battery"});
 
   py::class_<SimulatedVehicleStatus> svs(m, "SimulatedVehicleStatus", "Vehicle and battery status of one step.");
@@ -423,7 +425,8 @@ void bind_sim(py::module_& m) {
       .value("BatteryEmpty", StopReason::BatteryEmpty)
       .value("BatteryOverload", StopReason::BatteryOverload)
       .value("EndOfPath", StopReason::EndOfPath)
-      .value("InvalidState", StopReason::InvalidState);
+      .value("InvalidState", StopReason::InvalidState)
+      .value("Stalled", StopReason::Stalled);
 
   py::class_<SimulationConfig> sc(m, "SimulationConfig", "Rates, stop conditions and start of a closed-loop run.");
   def_kwargs_init(sc, "SimulationConfig");

@@ -4,6 +4,7 @@
 namespace py = pybind11;
 
 void bind_core(py::module_& m);
+void bind_paths(py::module_& m);
 void bind_timing(py::module_& m);
 void bind_sim(py::module_& m);
 
@@ -11,6 +12,7 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "quadpath C++ core: path-following control (Gandolfo et al. 2017)";
   m.attr("__version__") = QUADPATH_VERSION;
   bind_core(m);
+  bind_paths(m);
   bind_timing(m);
   bind_sim(m);
 }

@@ -606,8 +606,7 @@ std::optional<Path> receive_path(lcm_t* lcm, const NodeOptions& o, int sig_fd, i
     throw UsageError("no path_t received on channel '" + o.path_channel + "' within " + std::to_string(o.path_wait_s) + " s" +
                      (ctx.error.empty() ? "" : " (" + ctx.error + ")"));
   }
-  PathOptions po;
-  po.spacing = o.spacing;
+  PathOptions po = o.path_options;
   po.closed = ctx.closed;
   return Path(ctx.waypoints->xyz, po, ctx.waypoints->yaw);
 }
@@ -643,9 +642,8 @@ int main(int argc, char** argv) {
   std::optional<Path> path;
   if (options.path_channel.empty()) {
     try {
-      path = make_path(options.path_spec, options.spacing, options.closed_csv);
-      PathFollowingController check(*path, options.controller);
-      (void)check;
+      path = make_path(options.path_spec, options.path_options, options.closed_csv);
+      options.controller.validate_for(*path);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "quadpath-node: error: %s\n", e.what());
       return 2;

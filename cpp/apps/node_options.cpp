@@ -45,7 +45,13 @@ std::map<std::string, Option> option_table(NodeOptions& o) {
   t["path"] = str(o.path_spec);
   t["path-channel"] = str(o.path_channel);
   t["path-wait"] = num(o.path_wait_s, "path-wait");
-  t["spacing"] = num(o.spacing, "spacing");
+  t["spacing"] = num(o.path_options.spacing, "spacing");
+  t["corner-radius"] = num(o.path_options.corner_radius, "corner-radius");
+  t["corner-tolerance"] = num(o.path_options.corner_tolerance, "corner-tolerance");
+  t["stop-angle"] = num(o.path_options.stop_angle, "stop-angle");
+  t["max-points"] = Option{true, [&o](const std::string& v) {
+                             o.path_options.max_points = static_cast<int>(parse_int(v, "--max-points"));
+                           }};
   t["closed"] = Option{false, [&o](const std::string& v) { o.closed_csv = (v.empty() || parse_bool(v, "--closed")) ? 1 : 0; }};
   t["open"] = Option{false, [&o](const std::string& v) { o.closed_csv = (v.empty() || parse_bool(v, "--open")) ? 0 : 1; }};
   t["k"] = vec4(c.gains.k, "k");
@@ -68,6 +74,9 @@ std::map<std::string, Option> option_table(NodeOptions& o) {
                            else throw UsageError("--yaw-mode: expected tangent, fixed or waypoint, got '" + v + "'");
                          }};
   t["fixed-yaw"] = num(c.fixed_yaw, "fixed-yaw");
+  t["stop-tolerance"] = num(c.stop_tolerance, "stop-tolerance");
+  t["stall-timeout"] = num(c.stall_timeout, "stall-timeout");
+  t["stall-distance"] = num(c.stall_distance, "stall-distance");
   t["rate"] = num(o.rate_hz, "rate");
   t["trigger"] = Option{true, [&o](const std::string& v) {
                           if (v == "timer") o.trigger_on_state = false;
@@ -138,45 +147,71 @@ void validate(const NodeOptions& o) {
     throw UsageError("--spin-us must be in [0, half the period) us, got " + std::to_string(o.spin_us));
   }
   if (o.rt_priority < 1 || o.rt_priority > 99) throw UsageError("--rt-priority must be in [1, 99], got " + std::to_string(o.rt_priority));
+  // The core's own checks, named by field (its defaults and rules live once, in the structs).
+  try {
+    o.controller.validate();
+    o.path_options.validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+}
+
+std::string list(const Vector4d& v) {
+  std::ostringstream os;
+  os << v[0] << "," << v[1] << "," << v[2] << "," << v[3];
+  return os.str();
 }
 
 }  // namespace
 
 std::string node_help() {
+  const NodeOptions d;
+  const ControllerConfig& c = d.controller;
+  const PathOptions& po = d.path_options;
   std::ostringstream h;
   h << "usage: quadpath-node [options]\n"
        "Onboard path-following loop (Gandolfo et al. 2017, eqs. (2), (3), (22)): subscribes to vehicle_state_t,\n"
        "publishes velocity_command_t at a fixed rate on absolute monotonic deadlines.\n\n"
        "path:\n"
-       "  --path SPEC            "
+       "  --path SPEC            the path (default " << d.path_spec << "); SPEC is\n"
     << builtin_path_help()
-    << " (default ellipse)\n"
-       "  --path-channel CH      take the path from a path_t message on CH instead (waits --path-wait s)\n"
-       "  --spacing M            resampling spacing Delta_l [m] (default 0.05)\n"
-       "  --closed, --open       a CSV path is closed / open (default: closed if it has a '# closed' line)\n"
+    << "  --path-channel CH      take the path from a path_t message on CH instead (waits --path-wait s)\n"
+       "  --spacing M            resampling spacing Delta_l [m] (default " << po.spacing << ")\n"
+       "  --closed, --open       a waypoint file is closed / open (default: closed if a CSV has a '# closed' line)\n"
+       "  --corner-radius M      radius rounding each corner of a waypoint path, e.g. V^2 / a_lat; 0 = none\n"
+       "                         (default " << po.corner_radius << ")\n"
+       "  --corner-tolerance M   largest distance from a waypoint to its rounded corner (default " << po.corner_tolerance << ")\n"
+       "  --stop-angle RAD       corners turning by this or more are flown stop-and-turn (default " << po.stop_angle << ")\n"
+       "  --max-points N         most points a path may have (default " << po.max_points << ")\n"
        "controller (defaults: the paper's Section VI):\n"
-       "  --k KX,KY,KZ,KPSI      K of eq. (2) (default 1.6,1.4,1.6,1.8)\n"
-       "  --ks KSX,KSY,KSZ,KSPSI K_s of eq. (2) (default 1.5,1.5,1.5,1.5)\n"
-       "  --speed-mode MODE      curvature (eq. (22)) or constant (default curvature)\n"
-       "  --vmax V --ksc K --kc K --lookahead N   eq. (22) (default 2, 2, 0.8, 0)\n"
+       "  --k KX,KY,KZ,KPSI      K of eq. (2) (default " << list(c.gains.k) << ")\n"
+       "  --ks KSX,KSY,KSZ,KSPSI K_s of eq. (2) (default " << list(c.gains.ks) << ")\n"
+       "  --speed-mode MODE      curvature (eq. (22)) or constant (default "
+    << (c.profile.mode == SpeedMode::Curvature ? "curvature" : "constant") << ")\n"
+       "  --vmax V --ksc K --kc K --lookahead N   eq. (22) (default " << c.profile.vmax << ", " << c.profile.ksc << ", "
+    << c.profile.kc << ", " << c.profile.lookahead_points << ")\n"
        "  --yaw-mode MODE        tangent, fixed or waypoint (default tangent); --fixed-yaw RAD\n"
+       "  --stop-tolerance M     progress this close to a stop corner reaches it (default " << c.stop_tolerance << ")\n"
+       "  --stall-timeout S      progress under --stall-distance M for S seconds is a stall (default " << c.stall_timeout
+    << ", " << c.stall_distance << "; 0 disables)\n"
        "loop:\n"
-       "  --rate HZ              command rate (default 50)\n"
+       "  --rate HZ              command rate (default " << d.rate_hz << ")\n"
        "  --trigger MODE         timer: a command every 1/rate on absolute deadlines (default); state: a command\n"
        "                         the moment each valid state arrives, the timer publishing hover while input is missing\n"
-       "  --state-timeout S      state older than this -> hover command (default 0.2)\n"
+       "  --state-timeout S      state older than this -> hover command (default " << d.state_timeout_s << ")\n"
        "  --duration S           stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
-       "  --status-rate HZ       controller_status_t rate (default 1)\n"
-       "  --realtime             SCHED_FIFO (--rt-priority, default 80) and mlockall when permitted\n"
+       "  --status-rate HZ       controller_status_t rate (default " << d.status_rate_hz << ")\n"
+       "  --realtime             SCHED_FIFO (--rt-priority, default " << d.rt_priority << ") and mlockall when permitted\n"
        "  --cpu N                pin to CPU N\n"
        "  --spin-us US           wake US microseconds early and spin to each deadline (hides the kernel's\n"
        "                         wake-up latency; costs CPU; default 0)\n"
        "LCM:\n"
        "  --lcm-url URL          default $LCM_DEFAULT_URL, else liblcm's default\n"
        "  --state-channel CH --command-channel CH --status-channel CH --path-out-channel CH\n"
-       "                         (defaults QUADPATH_STATE, QUADPATH_COMMAND, QUADPATH_STATUS, QUADPATH_PATH)\n"
+       "                         (defaults " << d.state_channel << ", " << d.command_channel << ", " << d.status_channel
+    << ", " << d.path_out_channel << ")\n"
        "  --path-request-channel CH  any message here makes the node publish its path_t again (default\n"
-       "                         QUADPATH_PATH_REQUEST; the path is published once at start otherwise)\n"
+       "                         " << d.path_request_channel << "; the path is published once at start otherwise)\n"
        "other:\n"
        "  --config FILE          key = value lines with the option names above (flags override)\n"
        "  --stats-json FILE      write the timing statistics as JSON at exit\n"

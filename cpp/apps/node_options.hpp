@@ -10,11 +10,11 @@ namespace quadpath::apps {
 /// Everything quadpath-node is configured with, validated once before anything is published.
 struct NodeOptions {
   std::string lcm_url;                           ///< --lcm-url, else $LCM_DEFAULT_URL.
-  std::string path_spec{"ellipse"};              ///< --path: built-in spec or CSV file.
+  std::string path_spec{"ellipse"};              ///< --path: a path spec (quadpath/path_spec.hpp) or a waypoint file.
   std::string path_channel;                      ///< --path-channel: take the path from a path_t message instead.
   double path_wait_s{10.0};                      ///< --path-wait: how long to wait for that message [s].
-  double spacing{0.05};                          ///< --spacing: resampling Delta_l [m].
-  int closed_csv{-1};                            ///< --closed (1) / --open (0) for a CSV path; -1: its '# closed' comment.
+  PathOptions path_options{};                    ///< --spacing, --corner-radius, --corner-tolerance, --stop-angle, --max-points.
+  int closed_csv{-1};                            ///< --closed (1) / --open (0) for a waypoint file; -1: what the file says.
   ControllerConfig controller{};                 ///< gains, profile, yaw mode.
   double rate_hz{50.0};                          ///< --rate: command rate [Hz].
   bool trigger_on_state{false};                  ///< --trigger state: a command per received state (lowest latency); the timer only watches.
