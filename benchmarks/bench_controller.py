@@ -2,7 +2,9 @@
 
 Prints the median and p99 of PathFollowingController.update() [ns] and the ratio against the same step written
 in NumPy (windowed closest point on segments, eq. (22) lookup, eqs. (2)-(3)), both measured in this run on the
-same states. Usage: python benchmarks/bench_controller.py [--steps N]
+same states. Then the same sizes as waypoint missions (random 3-D waypoints, corners rounded or flown
+stop-and-turn, the timed update with its stall check), flown through their stops: update() must stay flat in the
+path size there too. Usage: python benchmarks/bench_controller.py [--steps N]
 """
 from __future__ import annotations
 
@@ -15,6 +17,21 @@ import numpy as np
 import quadpath as qp
 
 SPACING = 0.05  # [m]: the same spacing for every size, so only the path length changes
+
+
+def mission_with_points(n_points: int, seed: int = 3) -> qp.Path:
+    """Random 3-D waypoints 1-3 m apart in a 10 m box, as many as make a path of about n_points points."""
+    rng = np.random.default_rng(seed)
+    pts = [np.array([5.0, 5.0, 1.5])]
+    length = 0.0
+    while length < (n_points - 1) * SPACING:
+        step = rng.normal(size=3)
+        step *= rng.uniform(1.0, 3.0) / np.linalg.norm(step)
+        q = np.clip(pts[-1] + step, [0, 0, 0.5], [10, 10, 3])
+        if np.linalg.norm(q - pts[-1]) > 0.3:
+            length += np.linalg.norm(q - pts[-1])
+            pts.append(q)
+    return qp.Path(np.array(pts), spacing=SPACING)
 
 
 def helix_with_points(n_points: int) -> qp.Path:
@@ -107,6 +124,27 @@ def main() -> None:
         print(f"{path.size:8d} {med:9.0f}ns {p99:7.0f}ns {omed:11.0f}ns {op99:11.0f}ns "
               f"{rmed:11.0f}ns {rp99:8.0f}ns {rmed / med:6.0f}x")
     print("ratio = NumPy median / C++ median, same states, same run. Window: 0.5 m back, 1 m ahead (the defaults).")
+
+    print()
+    print(f"{'waypoint missions':>18s} {'points':>8s} {'corners':>8s} {'stops':>6s} {'C++ median':>11s} {'C++ p99':>9s}")
+    medians = []
+    for n in (1_000, 10_000, 100_000):
+        path = mission_with_points(n)
+        mcfg = qp.ControllerConfig(profile=qp.SpeedProfileParams(vmax=2.0))
+        fly = qp.PathFollowingController(path, mcfg)
+        p0 = path.point_at(0.0)
+        steps = min(args.steps, 60_000)
+        flight = qp.simulate_kinematic(fly, np.array([*p0.point, p0.psi_r]), 0.01, steps)
+        states = flight["pose"][:-1]
+        passed = int(np.sum(np.asarray(path.arc_length)[path.stops] < flight["progress"].max()))
+        ctl = qp.PathFollowingController(path, mcfg)
+        ctl.update(states[0], time=0.0)
+        ns = qp.time_updates(ctl, states[1:], dt=0.01)
+        med, p99 = np.median(ns), np.percentile(ns, 99)
+        medians.append(med)
+        print(f"{'':>18s} {path.size:8d} {len(path.corners):8d} {passed:3d}/{len(path.stops):<3d} {med:9.0f}ns {p99:7.0f}ns")
+    print(f"flat in the path size: 100k / 1k median = {medians[-1] / medians[0]:.2f} (stops passed / stops in the path; "
+          "timed update with the stall check, 100 Hz states of a kinematic flight)")
 
 
 if __name__ == "__main__":

@@ -127,7 +127,8 @@ void bind_sim(py::module_& m) {
   // ---- vehicle ----
   py::class_<AttitudeCommand> ac(m, "AttitudeCommand", "Low-level command of the onboard loops [rad, rad, m/s, rad/s].");
   ac.def(py::init([](double roll, double pitch, double vz, double r) { return AttitudeCommand{roll, pitch, vz, r}; }),
-         "roll"_a = 0.0, "pitch"_a = 0.0, "vertical_speed"_a = 0.0, "yaw_rate"_a = 0.0)
+         "roll"_a = AttitudeCommand{}.roll, "pitch"_a = AttitudeCommand{}.pitch,
+         "vertical_speed"_a = AttitudeCommand{}.vertical_speed, "yaw_rate"_a = AttitudeCommand{}.yaw_rate)
       .def_readwrite("roll", &AttitudeCommand::roll, "[rad], positive accelerates toward -y_body")
       .def_readwrite("pitch", &AttitudeCommand::pitch, "[rad], positive accelerates toward +x_body")
       .def_readwrite("vertical_speed", &AttitudeCommand::vertical_speed, "[m/s]")

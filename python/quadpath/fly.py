@@ -117,7 +117,7 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
 
     pts = np.column_stack([path_msg.x, path_msg.y, path_msg.z])
     spacing = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
-    path = quadpath.Path(pts, spacing=spacing, closed=bool(path_msg.closed))
+    path = quadpath.paths.from_points(pts, closed=bool(path_msg.closed), spacing=spacing)
 
     t_s = np.array([t for t, _ in states], dtype=np.int64)
     pos = np.array([s.position for _, s in states], dtype=float)

@@ -1,162 +1,195 @@
-"""Reference paths: the paper's ellipse and hyperellipse, plus lines, lemniscates, helices and CSV files.
+"""Reference paths: one grammar, one implementation. The shapes, the spec parser and the waypoint-file parsers are
+the C++ core's (``cpp/include/quadpath/path_spec.hpp``, ``waypoints.hpp``), the same that ``quadpath-node --path``
+uses; this module only reads files (the core reads none) and maps errors to :class:`PathFileError`.
 
-Every function returns a :class:`quadpath.Path` (equidistant points at ``spacing`` [m]).
+Specs: ``SHAPE[:KEY=VALUE,...]`` where a point's numbers follow its key (``"line:start=0,0,1,end=10,0,1"``),
+``csv:FILE``, ``plan:FILE`` (QGroundControl), or a file name. ``print(quadpath.paths.help())`` lists every shape
+with its defaults. Every function returns a :class:`quadpath.Path`; keyword ``spacing`` and the other
+:class:`quadpath.PathOptions` fields (``corner_radius``, ``corner_tolerance``, ``stop_angle``, ``max_points``,
+``max_file_bytes``) are passed through, their defaults being the C++ struct's.
 """
 from __future__ import annotations
 
-import csv
-import math
-import numbers
 import os
-from typing import Optional
+import stat
+import warnings
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from ._core import Path
+from . import _core
+from ._core import Path, PathOptions, PathSource
 from .errors import PathFileError
 
-__all__ = ["line", "ellipse", "hyperellipse", "lemniscate", "helix", "from_csv", "from_spec", "SPECS"]
+__all__ = ["line", "ellipse", "hyperellipse", "lemniscate", "helix", "polyline", "from_csv", "from_plan",
+           "from_spec", "from_points", "read_waypoints", "read_path_file", "path_options", "help", "SPECS"]
 
-# Dense samples taken from an analytic curve before the equidistant resampling.
-_SAMPLES = 4000
-
-
-def line(start=(0.0, 0.0, 1.0), end=(500.0, 0.0, 1.0), spacing: float = 0.05) -> Path:
-    """Straight line from ``start`` to ``end`` [m] (Table I: a 500 m straight path)."""
-    return Path(np.array([start, end], dtype=float), spacing=spacing, closed=False)
+#: The built-in shapes: {name: {"doc": str, "params": {key: {"count", "default", "doc"}}}}, from the C++ table.
+SPECS: dict[str, dict[str, Any]] = _core.path_shapes()
 
 
-def ellipse(a: float = 8.0, b: float = 4.0, z: float = 1.0, center=(0.0, 0.0),
-            spacing: float = 0.05, samples: int = _SAMPLES) -> Path:
-    """The paper's elliptical path (Section VI-A): semi-axes a = 8 m, b = 4 m at z = 1 m (models.md section 1)."""
-    _check_positive(a=a, b=b)
-    def f(t):
-        return np.column_stack([center[0] + a * np.cos(t), center[1] + b * np.sin(t), np.full_like(t, z)])
-
-    return _arc_uniform(f, 0.0, 2.0 * math.pi, spacing, True, samples)
+def help() -> str:  # noqa: A001 (the grammar's help text, as quadpath-node --help prints it)
+    """The path grammar and every built-in shape with its defaults."""
+    return _core.path_spec_help()
 
 
-def hyperellipse(a: float = 6.0, b: float = 6.0, n: float = 4.0, z: float = 1.8,
-                 spacing: float = 0.05, samples: int = _SAMPLES) -> Path:
-    """The paper's hyperellipse x = ±a cos^(2/n)θ, y = ±b sin^(2/n)θ, z = c (Section VI-A):
-    a = b = 6 m, n = 4, c = 1.8 m (models.md section 1); the signs follow the quadrant of θ."""
-    _check_positive(a=a, b=b, n=n)
-    def f(t):
-        c, s = np.cos(t), np.sin(t)
-        return np.column_stack([a * np.sign(c) * np.abs(c) ** (2.0 / n), b * np.sign(s) * np.abs(s) ** (2.0 / n),
-                                np.full_like(t, z)])
-
-    return _arc_uniform(f, 0.0, 2.0 * math.pi, spacing, True, samples)
-
-
-def lemniscate(a: float = 6.0, z: float = 1.5, spacing: float = 0.05, samples: int = _SAMPLES) -> Path:
-    """Figure-eight (lemniscate of Gerono, x = a cos t, y = a sin t cos t): a closed path that crosses itself."""
-    _check_positive(a=a)
-    def f(t):
-        return np.column_stack([a * np.cos(t), a * np.sin(t) * np.cos(t), np.full_like(t, z)])
-
-    return _arc_uniform(f, 0.0, 2.0 * math.pi, spacing, True, samples)
-
-
-def helix(radius: float = 3.0, pitch: float = 1.0, turns: float = 3.0, z0: float = 1.0,
-          spacing: float = 0.05, samples_per_turn: int = 400) -> Path:
-    """Helix climbing ``pitch`` [m] per turn: an open 3-D path with constant curvature and elevation φ_r."""
-    _check_positive(radius=radius, turns=turns)
-    def f(t):
-        return np.column_stack([radius * np.cos(t), radius * np.sin(t), z0 + pitch * t / (2.0 * math.pi)])
-
-    return _arc_uniform(f, 0.0, 2.0 * math.pi * turns, spacing, False, max(2, int(samples_per_turn * turns)))
+def path_options(spacing: Optional[float] = None, options: Optional[PathOptions] = None, **fields) -> PathOptions:
+    """A new PathOptions: ``options`` (copied) or the C++ defaults, with ``spacing`` and any other field set.
+    Unknown fields raise ValueError naming them."""
+    o = PathOptions()
+    if options is not None:
+        for name in ("spacing", "closed", "corner_radius", "corner_tolerance", "stop_angle", "max_points",
+                     "max_file_bytes"):
+            setattr(o, name, getattr(options, name))
+    if spacing is not None:
+        fields["spacing"] = spacing
+    for name, value in fields.items():
+        if name.startswith("_") or not hasattr(o, name):
+            raise ValueError(f"unknown path option {name!r} (PathOptions has: spacing, corner_radius, "
+                             "corner_tolerance, stop_angle, max_points, max_file_bytes)")
+        try:
+            setattr(o, name, value)
+        except TypeError as e:
+            raise ValueError(f"path option {name}={value!r}: {e}") from None
+    return o
 
 
-def from_csv(filename: str | os.PathLike, spacing: float = 0.05, closed: Optional[bool] = None) -> Path:
-    """Path from a CSV file of waypoints: columns x, y, z and optionally yaw [m, rad]. A header row naming the
-    columns is optional (without one the columns are x, y, z[, yaw]); lines starting with '#' are comments.
-    ``closed`` defaults to a '# closed' comment line being present. Raises PathFileError naming the problem."""
+def read_path_file(filename: str | os.PathLike, max_bytes: int) -> str:
+    """The text of a path file: a regular file of at most ``max_bytes``, UTF-8. The edge's part of the grammar
+    (the core reads no file). Raises PathFileError naming the file."""
     filename = os.fspath(filename)
     try:
-        with open(filename, newline="") as f:
-            lines = f.read().splitlines()
+        # O_NONBLOCK: a FIFO opens without waiting for a writer, and is then refused as not a regular file.
+        fd = os.open(filename, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as e:
         raise PathFileError(f"cannot read path file {filename!r}: {e.strerror}") from None
-    comments = [ln.strip().lower() for ln in lines if ln.strip().startswith("#")]
-    rows = [r for r in csv.reader(ln for ln in lines if ln.strip() and not ln.strip().startswith("#"))]
-    if not rows:
-        raise PathFileError(f"path file {filename!r} has no waypoints")
-    header = None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise PathFileError(f"cannot read path file {filename!r}: not a regular file")
+        if st.st_size > max_bytes:
+            raise PathFileError(f"path file {filename!r} is {st.st_size} bytes, more than "
+                                f"PathOptions.max_file_bytes = {max_bytes}")
+        data = f.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise PathFileError(f"path file {filename!r} is larger than PathOptions.max_file_bytes = {max_bytes}")
     try:
-        [float(v) for v in rows[0]]
-    except ValueError:
-        header = [h.strip().lower() for h in rows[0]]
-        rows = rows[1:]
-    cols = header or ["x", "y", "z", "yaw"][: len(rows[0]) if rows else 3]
-    for need in ("x", "y", "z"):
-        if need not in cols:
-            raise PathFileError(f"path file {filename!r}: missing column {need!r} (columns: {cols})")
-    data = []
-    for i, r in enumerate(rows):
-        if len(r) != len(cols):
-            raise PathFileError(f"path file {filename!r}: row {i + 1} has {len(r)} fields, expected {len(cols)}")
-        try:
-            data.append([float(v) for v in r])
-        except ValueError:
-            raise PathFileError(f"path file {filename!r}: row {i + 1} is not numeric: {r}") from None
-    arr = np.array(data, dtype=float).reshape(-1, len(cols))
-    xyz = arr[:, [cols.index("x"), cols.index("y"), cols.index("z")]]
-    yaw = arr[:, cols.index("yaw")].tolist() if "yaw" in cols else None
-    if closed is None:
-        closed = any(c.lstrip("#").strip() == "closed" for c in comments)
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise PathFileError(f"path file {filename!r} is not UTF-8 text: {e}") from None
+
+
+def _shape(name: str, spacing, options, given: dict) -> Path:
+    params = {k: v for k, v in given.items() if v is not None}
     try:
-        return Path(xyz, spacing=spacing, closed=closed, yaw=yaw)
+        return _core.make_shape(name, params, path_options(spacing, **options))
+    except PathFileError:
+        raise
     except ValueError as e:
-        raise PathFileError(f"path file {filename!r}: {e}") from None
+        raise PathFileError(str(e)) from None
 
 
-SPECS = {
-    "ellipse": ellipse,
-    "hyperellipse": hyperellipse,
-    "lemniscate": lemniscate,
-    "helix": helix,
-    "line": line,
-}
+def _shape_doc(name: str) -> str:
+    info = SPECS[name]
+    keys = ", ".join(f"{k}={','.join(f'{x:g}' for x in p['default']) or '(required)'}"
+                     for k, p in info["params"].items() if p["default"] or p["count"] == -3)
+    return f"{info['doc']}. Defaults (the C++ shape table's): {keys}."
 
 
-def from_spec(spec: str, spacing: float = 0.05) -> Path:
-    """A built-in path by name, with optional parameters: ``"ellipse"``, ``"ellipse:a=8,b=4,z=1"``,
-    ``"hyperellipse:n=4"``, ``"lemniscate"``, ``"helix:turns=2"``, ``"line"``; else a CSV file name."""
-    name, _, args = spec.partition(":")
-    if name not in SPECS:
-        if os.path.exists(spec):
-            return from_csv(spec, spacing=spacing)
-        raise PathFileError(f"unknown path {spec!r}: expected one of {sorted(SPECS)} or a CSV file")
-    kwargs = {}
-    for item in filter(None, args.split(",")):
-        key, eq, value = item.partition("=")
-        if not eq:
-            raise PathFileError(f"path spec {spec!r}: parameter {item!r} is not key=value")
-        try:
-            kwargs[key.strip()] = float(value)
-        except ValueError:
-            raise PathFileError(f"path spec {spec!r}: {key}={value!r} is not a number") from None
+def line(start: Optional[Sequence[float]] = None, end: Optional[Sequence[float]] = None,
+         spacing: Optional[float] = None, **options) -> Path:
+    return _shape("line", spacing, options, {"start": start, "end": end})
+
+
+def ellipse(a: Optional[float] = None, b: Optional[float] = None, z: Optional[float] = None,
+            center: Optional[Sequence[float]] = None, spacing: Optional[float] = None, **options) -> Path:
+    return _shape("ellipse", spacing, options, {"a": a, "b": b, "z": z, "center": center})
+
+
+def hyperellipse(a: Optional[float] = None, b: Optional[float] = None, n: Optional[float] = None,
+                 z: Optional[float] = None, center: Optional[Sequence[float]] = None,
+                 spacing: Optional[float] = None, **options) -> Path:
+    return _shape("hyperellipse", spacing, options, {"a": a, "b": b, "n": n, "z": z, "center": center})
+
+
+def lemniscate(a: Optional[float] = None, z: Optional[float] = None, center: Optional[Sequence[float]] = None,
+               spacing: Optional[float] = None, **options) -> Path:
+    return _shape("lemniscate", spacing, options, {"a": a, "z": z, "center": center})
+
+
+def helix(radius: Optional[float] = None, pitch: Optional[float] = None, turns: Optional[float] = None,
+          z0: Optional[float] = None, center: Optional[Sequence[float]] = None, spacing: Optional[float] = None,
+          **options) -> Path:
+    return _shape("helix", spacing, options, {"radius": radius, "pitch": pitch, "turns": turns, "z0": z0,
+                                              "center": center})
+
+
+def polyline(points, closed: bool = False, spacing: Optional[float] = None, **options) -> Path:
+    return _shape("polyline", spacing, options, {"points": np.asarray(points, dtype=float).reshape(-1),
+                                                 "closed": 1.0 if closed else 0.0})
+
+
+for _f in (line, ellipse, hyperellipse, lemniscate, helix, polyline):
+    _f.__doc__ = _shape_doc(_f.__name__)
+del _f
+
+
+def read_waypoints(spec: str | os.PathLike, **options) -> _core.Waypoints:
+    """The waypoints of a waypoint file (``csv:FILE``, ``plan:FILE`` or a file name), before resampling; their
+    ``notes`` say what the reader skipped or merged. Raises PathFileError."""
+    spec = os.fspath(spec)
     try:
-        return SPECS[name](spacing=spacing, **kwargs)
-    except TypeError as e:
-        raise PathFileError(f"path spec {spec!r}: {e}") from None
+        ps = _core.parse_path_spec(spec)
+        if ps.source == PathSource.Shape:
+            raise PathFileError(f"path {spec!r} is a shape, not a waypoint file")
+        return _core.read_waypoints(ps, path_options(**options), read_path_file)
+    except PathFileError:
+        raise
+    except ValueError as e:
+        raise PathFileError(str(e)) from None
 
 
-def _arc_uniform(f, t0: float, t1: float, spacing: float, closed: bool, samples: int) -> Path:
-    """Points of the curve f(t) at equal arc-length steps (f evaluated at the inverted arc length, so the points
-    lie on the curve, not on the chords of a dense polyline), then a Path."""
-    if not (isinstance(spacing, numbers.Real) and math.isfinite(spacing) and spacing > 0):
-        raise ValueError(f"spacing must be a positive finite number [m], got {spacing!r}")
-    t = np.linspace(t0, t1, max(int(samples), 2) * 8 + 1)
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(f(t), axis=0), axis=1))])
-    length = cum[-1]
-    steps = max(3 if closed else 1, int(math.ceil(length / spacing - 1e-9)))
-    s = length * np.arange(steps if closed else steps + 1) / steps
-    return Path(f(np.interp(s, cum, t)), spacing=spacing, closed=closed)
+def from_spec(spec: str | os.PathLike, spacing: Optional[float] = None, closed: Optional[bool] = None,
+              **options) -> Path:
+    """The path a spec names, exactly as ``quadpath-node --path SPEC`` builds it: a shape with parameters or a
+    waypoint file (``closed`` forces a file's path closed / open; None: as the file says). A plan's skipped items
+    are warned about. Raises PathFileError naming the problem."""
+    spec = os.fspath(spec)
+    opts = path_options(spacing, **options)
+    try:
+        ps = _core.parse_path_spec(spec)
+        if ps.source == PathSource.Shape:
+            return _core.make_shape(ps.name, ps.params, opts)
+        w = _core.read_waypoints(ps, opts, read_path_file)
+        for note in w.notes:
+            warnings.warn(note, stacklevel=2)
+        return _core.path_from_waypoints(w, opts, -1 if closed is None else int(bool(closed)),
+                                         f"path file {ps.file!r}")
+    except PathFileError:
+        raise
+    except ValueError as e:
+        raise PathFileError(str(e)) from None
 
 
-def _check_positive(**kw) -> None:
-    for k, v in kw.items():
-        if not (isinstance(v, numbers.Real) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{k} must be a positive finite number, got {v!r}")
+def from_csv(filename: str | os.PathLike, spacing: Optional[float] = None, closed: Optional[bool] = None,
+             **options) -> Path:
+    """Path from a CSV waypoint file: columns x, y, z [m] and optionally yaw [rad] or yaw_deg [deg] and speed
+    [m/s] (the limit from that waypoint on). A header naming the columns is optional (without one: x, y, z[, yaw
+    [, speed]]); '#' lines are comments; ``closed`` defaults to a '# closed' line being present."""
+    return from_spec("csv:" + os.fspath(filename), spacing=spacing, closed=closed, **options)
+
+
+def from_plan(filename: str | os.PathLike, spacing: Optional[float] = None, **options) -> Path:
+    """Path from a QGroundControl ``.plan`` mission: its positional SimpleItems as waypoints in local ENU metres
+    around the first one (the WGS-84 tangent plane there), z the altitude above home, headings as per-waypoint
+    yaw, DO_CHANGE_SPEED as speed limits."""
+    return from_spec("plan:" + os.fspath(filename), spacing=spacing, **options)
+
+
+def from_points(points, closed: bool = False, spacing: Optional[float] = None, **options) -> Path:
+    """A path through points that already are a path (a logged ``path_t``, a path's own ``points``): its corners
+    are not rounded again (``corner_radius=0``), so the geometry is kept; sharp turns are still stop points."""
+    options.setdefault("corner_radius", 0.0)
+    o = path_options(spacing, **options)
+    o.closed = bool(closed)
+    return Path(np.asarray(points, dtype=float), options=o)

@@ -50,8 +50,10 @@ class FlightResult:
     ``metrics`` keys: time [s], distance (TD) [m], mean_speed [m/s], rmse and max_error [m] (over every controller
     step, whatever ``record_every``), consumed_soc_percent [%], consumed_energy_wh [Wh], consumed_charge_mah [mAh],
     final_soc_percent [%], mean_power_w [W], controller_rate_hz (the rate flown: ``dynamics_rate / n`` with whole
-    n = round(dynamics_rate / controller_rate), e.g. 30 Hz at 1 kHz -> 30.3 Hz), stop_reason (str), failed (bool: stopped by the tracking-error limit, the paper's forced
-    landing, or by the battery), wall_time_s and real_time_factor (how long the C++ run took here).
+    n = round(dynamics_rate / controller_rate), e.g. 30 Hz at 1 kHz -> 30.3 Hz), stop_reason (str), failed (bool:
+    stopped by the tracking-error limit, the paper's forced landing, by the battery, by a stall (no progress for
+    the controller's stall_timeout), or an open path whose end was not reached within the duration),
+    wall_time_s and real_time_factor (how long the C++ run took here).
     """
 
     record: pd.DataFrame
@@ -79,10 +81,17 @@ class FlightResult:
 
 
 def make_profile(profile: ProfileLike, vmax: Optional[float] = None) -> SpeedProfileParams:
-    """A SpeedProfileParams from: None (the paper's curvature profile, eq. (22), V_max = ``vmax`` or 2 m/s),
-    a number (constant V_d [m/s]) or a SpeedProfileParams (used as is)."""
+    """A SpeedProfileParams from: None (the paper's curvature profile, eq. (22), with the C++ defaults and
+    V_max = ``vmax`` when given), a number (constant V_d [m/s]) or a SpeedProfileParams (used as is).
+    ``vmax`` with a number or a SpeedProfileParams is refused: the speed would be given twice."""
+    if vmax is not None and profile is not None:
+        raise ValueError(f"profile={profile!r} and vmax={vmax!r} both set the speed: give a constant speed or a "
+                         "SpeedProfileParams as profile, or vmax alone for the curvature profile (eq. (22))")
     if profile is None:
-        return SpeedProfileParams(mode=SpeedMode.Curvature, vmax=2.0 if vmax is None else float(vmax))
+        p = SpeedProfileParams(mode=SpeedMode.Curvature)
+        if vmax is not None:
+            p.vmax = float(vmax)
+        return p
     if isinstance(profile, SpeedProfileParams):
         return profile
     if isinstance(profile, (int, float, np.floating, np.integer)) and not isinstance(profile, bool):
@@ -154,13 +163,16 @@ def make_vehicle_config(vehicle: Union[str, VehicleParams, SimulatedVehicleConfi
 def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", battery=None, power=None,
              adaptation=None, duration: Optional[float] = None, distance: Optional[float] = None,
              gains: Optional[ControllerGains] = None, controller: Optional[ControllerConfig] = None,
-             controller_rate: float = 50.0, dynamics_rate: float = 1000.0, command_delay: float = 0.0,
-             max_tracking_error: float = 0.75, error_check_delay: float = 0.0, stop_when_battery_empty: bool = True,
-             initial_pose=None, record_every: int = 1, vmax: Optional[float] = None) -> FlightResult:
+             controller_rate: Optional[float] = None, dynamics_rate: Optional[float] = None,
+             command_delay: Optional[float] = None, max_tracking_error: Optional[float] = None,
+             error_check_delay: Optional[float] = None, stop_when_battery_empty: Optional[bool] = None,
+             initial_pose=None, record_every: Optional[int] = None, vmax: Optional[float] = None) -> FlightResult:
     """Flies ``path`` in closed loop and returns a FlightResult.
 
-    profile: None = the curvature profile of eq. (22) (V_max = ``vmax`` or 2 m/s, k_sc = 2, k_c = 0.8), a number
-    = constant V_d [m/s], or SpeedProfileParams. With ``controller=`` (a ControllerConfig) its own profile and gains
+    profile: None = the curvature profile of eq. (22) (SpeedProfileParams' defaults: V_max = 2 m/s unless ``vmax``,
+    k_sc = 2, k_c = 0.8), a number = constant V_d [m/s], or SpeedProfileParams; a number or SpeedProfileParams
+    together with ``vmax`` is refused (ValueError: the speed would be given twice). Settings left None take
+    SimulationConfig's C++ defaults. With ``controller=`` (a ControllerConfig) its own profile and gains
     are flown unless ``profile`` / ``vmax`` / ``gains`` are given (``vmax`` alone replaces its profile's V_max); the
     caller's ControllerConfig is never modified. ``vehicle`` = a preset name, VehicleParams, dict or a full
     SimulatedVehicleConfig (which keeps its own battery unless ``battery`` is given; default '3s1050'). Stop after ``duration`` [s] (default 60 s, or 3600 s when only
@@ -186,15 +198,22 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
         if gains is not None:
             controller.gains = gains
     prof = _copy_struct(controller.profile)
-    if duration is None:
-        duration = 60.0 if distance is None else 3600.0
-    cfg = SimulationConfig(
-        duration=float(duration),
-        max_distance=math.inf if distance is None else float(distance),
-        controller_rate=float(controller_rate), dynamics_rate=float(dynamics_rate),
-        command_delay=float(command_delay), max_tracking_error=float(max_tracking_error),
-        error_check_delay=float(error_check_delay), stop_when_battery_empty=bool(stop_when_battery_empty),
-        record_every=int(record_every))
+    cfg = SimulationConfig()  # the C++ defaults, then what was given
+    if duration is not None:
+        cfg.duration = float(duration)
+    elif distance is not None:
+        cfg.duration = 3600.0  # a distance-only flight: an hour at most
+    if distance is not None:
+        cfg.max_distance = float(distance)
+    given = {"controller_rate": controller_rate, "dynamics_rate": dynamics_rate, "command_delay": command_delay,
+             "max_tracking_error": max_tracking_error, "error_check_delay": error_check_delay}
+    for name, value in given.items():
+        if value is not None:
+            setattr(cfg, name, float(value))
+    if stop_when_battery_empty is not None:
+        cfg.stop_when_battery_empty = bool(stop_when_battery_empty)
+    if record_every is not None:
+        cfg.record_every = int(record_every)
     if initial_pose is not None:
         pose = np.asarray(initial_pose, dtype=float).reshape(-1)
         if pose.shape != (4,):
@@ -226,7 +245,8 @@ def simulate(path: Path, profile: ProfileLike = None, *, vehicle="ardrone2", bat
         "mean_power_w": m.mean_power,
         "controller_rate_hz": m.controller_rate,
         "stop_reason": stop,
-        "failed": stop in ("TrackingError", "BatteryEmpty", "BatteryOverload", "InvalidState"),
+        "failed": stop in ("TrackingError", "BatteryEmpty", "BatteryOverload", "InvalidState", "Stalled")
+        or (not path.closed and stop == "Duration"),
         "wall_time_s": wall,
         "real_time_factor": m.time / wall if wall > 0.0 else math.inf,
     }

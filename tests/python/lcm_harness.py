@@ -73,8 +73,9 @@ def main():
 
     def on_path(ch, data):
         p = path_t.decode(data)
-        paths.append({"phase": phase[0], "n": p.num_points, "x": list(p.x[:5]), "y": list(p.y[:5]), "z": list(p.z[:5]),
-                      "closed": p.closed, "name": p.name})
+        keep = None if spec.get("full_paths") else 5  # every point only when asked (the path parity test)
+        paths.append({"phase": phase[0], "n": p.num_points, "x": list(p.x[:keep]), "y": list(p.y[:keep]),
+                      "z": list(p.z[:keep]), "yaw": list(p.yaw[:keep]), "closed": p.closed, "name": p.name})
 
     def on_any(ch, data):
         others.append(ch)

@@ -170,3 +170,23 @@ def test_rmse_covers_every_controller_step_whatever_is_recorded(ellipse):
     b = q.simulate(ellipse, 1.5, duration=10.0, record_every=10)
     assert len(b.record) == 51
     assert b.metrics["rmse"] == a.metrics["rmse"]
+
+
+def test_conflicting_speed_arguments_are_refused():
+    # issue 10: simulate(path, 2.5, vmax=3) silently flew 2.5 m/s.
+    line = q.paths.line(end=(10.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="both set the speed"):
+        q.simulate(line, 2.5, vmax=3)
+    with pytest.raises(ValueError, match="both set the speed"):
+        q.simulate(line, q.SpeedProfileParams(vmax=2.0), vmax=3)
+    r = q.simulate(line, None, vmax=1.5, duration=2.0)  # vmax alone: the curvature profile at 1.5 m/s
+    assert r.profile.vmax == 1.5 and r.profile.mode == q.SpeedMode.Curvature
+
+
+def test_unset_settings_are_the_cpp_defaults():
+    r = q.simulate(q.paths.ellipse(), 1.0, duration=1.0)
+    d = q.SimulationConfig()
+    for name in ("controller_rate", "dynamics_rate", "command_delay", "max_tracking_error", "error_check_delay",
+                 "stop_when_battery_empty", "record_every"):
+        assert getattr(r.config, name) == getattr(d, name), name
+    assert q.SpeedProfileParams().vmax == q.sim.make_profile(None).vmax

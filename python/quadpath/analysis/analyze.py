@@ -60,7 +60,7 @@ def _path_from_log(ref):
     import quadpath
 
     pts = np.ascontiguousarray(ref.points, dtype=float)
-    return quadpath.Path(pts, spacing=0.05, closed=bool(ref.closed))
+    return quadpath.paths.from_points(pts, closed=bool(ref.closed))
 
 
 def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_path=None) -> dict:
