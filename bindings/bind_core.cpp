@@ -155,20 +155,23 @@ void bind_core(py::module_& m) {
       });
 
   py::class_<Path>(m, "Path", "Reference path resampled to equidistant points (Sections III, IV-A).")
-      .def(py::init([](const py::object& waypoints, double spacing, bool closed, std::optional<std::vector<double>> yaw,
-                       std::optional<std::vector<double>> speed_limit, std::optional<PathOptions> options) {
-             PathOptions o = options.value_or(PathOptions{});
-             if (!options) {
-               o.spacing = spacing;
-               o.closed = closed;
+      .def(py::init([](const py::object& waypoints, std::optional<double> spacing, std::optional<bool> closed,
+                       std::optional<std::vector<double>> yaw, std::optional<std::vector<double>> speed_limit,
+                       std::optional<PathOptions> options) {
+             if (options && (spacing || closed)) {
+               throw py::value_error("Path: give spacing= and closed= or options=, not both (options has them)");
              }
+             PathOptions o = options.value_or(PathOptions{});
+             if (spacing) o.spacing = *spacing;
+             if (closed) o.closed = *closed;
              return Path(as_waypoints(waypoints), o, yaw.value_or(std::vector<double>{}),
                          speed_limit.value_or(std::vector<double>{}));
            }),
-           "waypoints"_a, "spacing"_a = dp.spacing, "closed"_a = dp.closed, "yaw"_a = py::none(),
+           "waypoints"_a, "spacing"_a = py::none(), "closed"_a = py::none(), "yaw"_a = py::none(),
            "speed_limit"_a = py::none(), "options"_a = py::none(),
            "Builds from an (N, 3) array of waypoints [m], with an optional per-waypoint yaw [rad] and speed limit\n"
-           "[m/s] (from that waypoint on; inf = none). options= (a PathOptions) replaces spacing= and closed=.")
+           "[m/s] (from that waypoint on; inf = none). spacing= and closed= default to PathOptions'; options= (a\n"
+           "PathOptions, with every corner setting) instead of them.")
       .def_static(
           "from_sampler",
           [](const std::function<Vector3d(double)>& f, double t0, double t1, int samples, double spacing, bool closed) {

@@ -67,6 +67,7 @@ std::map<std::string, Option> option_table(NodeOptions& o) {
   t["lookahead"] = Option{true, [&c](const std::string& v) {
                             c.profile.lookahead_points = static_cast<int>(parse_int(v, "--lookahead"));
                           }};
+  t["lookahead-window"] = flag(c.profile.lookahead_window, "lookahead-window");
   t["yaw-mode"] = Option{true, [&c](const std::string& v) {
                            if (v == "tangent") c.yaw_mode = YawMode::PathTangent;
                            else if (v == "fixed") c.yaw_mode = YawMode::Fixed;
@@ -190,6 +191,8 @@ std::string node_help() {
     << (c.profile.mode == SpeedMode::Curvature ? "curvature" : "constant") << ")\n"
        "  --vmax V --ksc K --kc K --lookahead N   eq. (22) (default " << c.profile.vmax << ", " << c.profile.ksc << ", "
     << c.profile.kc << ", " << c.profile.lookahead_points << ")\n"
+       "  --lookahead-window     V_d from the largest curvature over the N points ahead (slow before a corner and\n"
+       "                         until it is passed) instead of the curvature N points ahead (eq. (22))\n"
        "  --yaw-mode MODE        tangent, fixed or waypoint (default tangent); --fixed-yaw RAD\n"
        "  --stop-tolerance M     progress this close to a stop corner reaches it (default " << c.stop_tolerance << ")\n"
        "  --stall-timeout S      progress under --stall-distance M for S seconds is a stall (default " << c.stall_timeout

@@ -78,7 +78,7 @@ class PathPoint:
     distance: float
 
 class Path:
-    def __init__(self, waypoints: ArrayLike, spacing: float = ..., closed: bool = ...,
+    def __init__(self, waypoints: ArrayLike, spacing: Optional[float] = None, closed: Optional[bool] = None,
                  yaw: Optional[Sequence[float]] = None, speed_limit: Optional[Sequence[float]] = None,
                  options: Optional[PathOptions] = None) -> None: ...
     @staticmethod

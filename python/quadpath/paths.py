@@ -38,9 +38,10 @@ def path_options(spacing: Optional[float] = None, options: Optional[PathOptions]
     Unknown fields raise ValueError naming them."""
     o = PathOptions()
     if options is not None:
-        for name in ("spacing", "closed", "corner_radius", "corner_tolerance", "stop_angle", "max_points",
-                     "max_file_bytes"):
-            setattr(o, name, getattr(options, name))
+        for name in dir(PathOptions):  # every read-write field, whatever the struct holds
+            attr = getattr(PathOptions, name)
+            if not name.startswith("_") and isinstance(attr, property) and attr.fset is not None:
+                setattr(o, name, getattr(options, name))
     if spacing is not None:
         fields["spacing"] = spacing
     for name, value in fields.items():
@@ -159,6 +160,9 @@ def from_spec(spec: str | os.PathLike, spacing: Optional[float] = None, closed: 
     try:
         ps = _core.parse_path_spec(spec)
         if ps.source == PathSource.Shape:
+            if closed is not None:
+                raise PathFileError(f"closed= applies to waypoint files; the shape {ps.name!r} decides "
+                                    "(a closed polyline: polyline:points=...,closed=1)")
             return _core.make_shape(ps.name, ps.params, opts)
         w = _core.read_waypoints(ps, opts, read_path_file)
         for note in w.notes:

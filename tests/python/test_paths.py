@@ -210,3 +210,23 @@ def test_parameters_are_bounded_before_allocation_in_a_memory_limited_child():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 0, r.stderr
     assert int(r.stdout.strip()) == 1200001
+
+
+def test_conflicting_path_arguments_are_refused():
+    with pytest.raises(ValueError, match="not both"):
+        qp.Path([[0, 0, 0], [1, 0, 0]], spacing=0.1, options=qp.PathOptions())
+    with pytest.raises(PathFileError, match="closed= applies to waypoint files"):
+        qp.paths.from_spec("ellipse", closed=False)
+    o = qp.PathOptions(spacing=0.2, corner_radius=0.0)
+    assert qp.paths.path_options(options=o).corner_radius == 0.0 and qp.paths.path_options(options=o).spacing == 0.2
+    assert qp.Path([[0, 0, 0], [1, 0, 0]], options=o).spacing == pytest.approx(0.2)
+
+
+def test_quadpath_fly_starts_beside_the_nodes_own_path():
+    # issue 9: quadpath-fly took the start pose from a Python shape sampled differently from the node's.
+    from quadpath.fly import default_start
+
+    assert default_start("line:start=0,0,1,end=10,0,1") == pytest.approx([0.0, -0.5, 1.0, 0.0])
+    p = qp.paths.from_spec("ellipse")
+    x, y, z, _ = default_start("ellipse")
+    assert math.hypot(x - p.points[0, 0], y - p.points[0, 1]) == pytest.approx(0.5) and z == p.points[0, 2]

@@ -80,3 +80,28 @@ TEST(NodeOptions, HelpAndVersion) {
   EXPECT_EQ(parse({"--version"}, o), ParseResult::Version);
   EXPECT_NE(quadpath::apps::node_help().find("--trigger"), std::string::npos);
 }
+
+TEST(NodeOptions, PathAndStallFlagsReachTheCoreStructsAndTheirChecks) {
+  NodeOptions o;
+  ASSERT_EQ(parse({"--corner-radius", "0.5", "--corner-tolerance", "0.2", "--stop-angle", "2", "--max-points", "5000",
+                   "--spacing", "0.1", "--stall-timeout", "0", "--stop-tolerance", "0.02", "--lookahead", "10",
+                   "--lookahead-window"},
+                  o),
+            ParseResult::Run);
+  EXPECT_DOUBLE_EQ(o.path_options.corner_radius, 0.5);
+  EXPECT_DOUBLE_EQ(o.path_options.corner_tolerance, 0.2);
+  EXPECT_DOUBLE_EQ(o.path_options.stop_angle, 2.0);
+  EXPECT_EQ(o.path_options.max_points, 5000);
+  EXPECT_DOUBLE_EQ(o.path_options.spacing, 0.1);
+  EXPECT_DOUBLE_EQ(o.controller.stall_timeout, 0.0);
+  EXPECT_DOUBLE_EQ(o.controller.stop_tolerance, 0.02);
+  EXPECT_TRUE(o.controller.profile.lookahead_window);
+  // The core's validate() names the field: no throwaway controller, no second copy of the rules.
+  EXPECT_NE(error_of({"--corner-radius", "-1"}).find("PathOptions.corner_radius"), std::string::npos);
+  EXPECT_NE(error_of({"--stop-angle", "4"}).find("PathOptions.stop_angle"), std::string::npos);
+  EXPECT_NE(error_of({"--stall-distance", "100"}).find("ControllerConfig.stall_distance"), std::string::npos);
+  EXPECT_NE(error_of({"--vmax", "0"}).find("SpeedProfileParams.vmax"), std::string::npos);
+  // The help text prints the structs' own defaults.
+  EXPECT_NE(quadpath::apps::node_help().find("--stop-angle RAD"), std::string::npos);
+  EXPECT_NE(quadpath::apps::node_help().find("polyline"), std::string::npos);
+}
