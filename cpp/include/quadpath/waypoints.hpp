@@ -37,8 +37,9 @@ struct Waypoints {
 /// altitude [m]; DO_CHANGE_SPEED (178, ground or air speed) sets the speed limit from the last waypoint on;
 /// params[3] of a waypoint is its heading [deg, clockwise from north] (null = keep the previous one).
 /// Projection: x, y = the east and north components of the WGS-84 (ECEF) offset from the first waypoint, both
-/// taken on the ellipsoid: the local tangent plane at the first waypoint, whose distances are those of the
-/// ellipsoid to third order in the distance (millimetres over a few km). z = the altitude above home: params[6] for the relative frames (3, 6), params[6] minus
+/// taken on the ellipsoid: the local tangent plane at the first waypoint, meant for missions of a few km (tested:
+/// a 0.01 deg northward offset, 1.1 km, lies within 1 mm of the meridian arc).
+/// z = the altitude above home: params[6] for the relative frames (3, 6), params[6] minus
 /// plannedHomePosition's altitude for the AMSL frames (0, 5); terrain frames are refused. ComplexItems (surveys)
 /// are refused; commands without a position are skipped and noted; consecutive items at the same position are
 /// merged and noted. Throws PathSpecError naming the source and item.
