@@ -131,7 +131,8 @@ void bind_sim(py::module_& m) {
   // ---- vehicle ----
   py::class_<AttitudeCommand> ac(m, "AttitudeCommand", "Low-level command of the onboard loops [rad, rad, m/s, rad/s].");
   ac.def(py::init([](double roll, double pitch, double vz, double r) { return AttitudeCommand{roll, pitch, vz, r}; }),
-         "roll"_a = 0.0, "pitch"_a = 0.0, "vertical_speed"_a = 0.0, "yaw_rate"_a = 0.0)
+         "roll"_a = AttitudeCommand{}.roll, "pitch"_a = AttitudeCommand{}.pitch,
+         "vertical_speed"_a = AttitudeCommand{}.vertical_speed, "yaw_rate"_a = AttitudeCommand{}.yaw_rate)
       .def_readwrite("roll", &AttitudeCommand::roll, "[rad], positive accelerates toward -y_body")
       .def_readwrite("pitch", &AttitudeCommand::pitch, "[rad], positive accelerates toward +x_body")
       .def_readwrite("vertical_speed", &AttitudeCommand::vertical_speed, "[m/s]")
@@ -248,7 +249,8 @@ void bind_sim(py::module_& m) {
   pg.def_readwrite("kp", &PidGains::kp, "[rad/(m/s)]")
       .def_readwrite("ki", &PidGains::ki, "[rad/m]")
       .def_readwrite("kd", &PidGains::kd, "[rad/(m/s^2)]")
-      .def_readwrite("integral_limit", &PidGains::integral_limit, "[rad]");
+      .def_readwrite("integral_limit", &PidGains::integral_limit, "[rad]")
+      .def("validate", &PidGains::validate);
   def_fields_repr(pg, "PidGains", {"kp", "ki", "kd", "integral_limit"});
 
   py::class_<PidAdaptationParams> pap(m, "PidAdaptationParams", "PID velocity-to-attitude adaptation (Fig. 4).");
@@ -499,7 +501,8 @@ void bind_sim(py::module_& m) {
       .def_readwrite("adaptation", &SimulatedVehicleConfig::adaptation)
       .def_readwrite("power", &SimulatedVehicleConfig::power)
       .def_readwrite("battery", &SimulatedVehicleConfig::battery)
-      .def_readwrite("navdata", &SimulatedVehicleConfig::navdata);
+      .def_readwrite("navdata", &SimulatedVehicleConfig::navdata)
+      .def("validate", &SimulatedVehicleConfig::validate, "Raises ValueError naming the first bad field of any part.");
   def_fields_repr(svc, "SimulatedVehicleConfig", {"vehicle", "adaptation", "power", "battery", "navdata"});
 
   py::class_<SimulatedVehicleStatus> svs(m, "SimulatedVehicleStatus", "Vehicle and battery status of one step.");
@@ -538,7 +541,8 @@ void bind_sim(py::module_& m) {
       .value("BatteryEmpty", StopReason::BatteryEmpty)
       .value("BatteryOverload", StopReason::BatteryOverload)
       .value("EndOfPath", StopReason::EndOfPath)
-      .value("InvalidState", StopReason::InvalidState);
+      .value("InvalidState", StopReason::InvalidState)
+      .value("Stalled", StopReason::Stalled);
 
   py::class_<SimulationConfig> sc(m, "SimulationConfig", "Rates, stop conditions and start of a closed-loop run.");
   def_kwargs_init(sc, "SimulationConfig");

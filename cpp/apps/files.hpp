@@ -8,8 +8,6 @@ namespace quadpath::apps {
 
 /// Default limit of a config file [bytes].
 inline constexpr std::size_t kMaxConfigFileBytes = std::size_t{1} << 20;
-/// Default limit of a path (CSV) file [bytes].
-inline constexpr std::size_t kMaxPathFileBytes = std::size_t{64} << 20;
 
 /// The whole content of the regular file at `path`, at most `max_bytes`. `what` names it in errors ("config
 /// file"). A FIFO, device, socket or directory is refused before it is opened for reading (`stat` first,

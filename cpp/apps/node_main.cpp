@@ -222,7 +222,9 @@ class Node final : public LoopHandler {
     Command c;
     if (d.status == CommandStatus::Tracking) {
       const int64_t t0 = monotonic_ns();
-      const Status s = controller_.update(policy_.state().pose, out_);
+      // The monotonic time of this cycle: the controller's stall check (Status::Stalled) needs a time that
+      // never goes back, which the wall clock does not promise.
+      const Status s = controller_.update(policy_.state().pose, static_cast<double>(now.monotonic_ns) * 1e-9, out_);
       timing_.update.add(static_cast<double>(monotonic_ns() - t0) * 1e-3);
       c = policy_.track(s, out_);
     } else {
@@ -365,14 +367,8 @@ int main(int argc, char** argv) {
   std::optional<Path> path;
   if (options.path_channel.empty()) {
     try {
-      path = make_path(options.path_spec, options.spacing, options.closed_csv);
-      if (path->size() > options.max_path_points) {
-        throw UsageError("path '" + options.path_spec + "' has " + std::to_string(path->size()) +
-                         " points at --spacing " + format_number(options.spacing) + ", more than --max-path-points " +
-                         std::to_string(options.max_path_points));
-      }
-      PathFollowingController check(*path, options.controller);
-      (void)check;
+      path = make_path(options.path_spec, options.path_options, options.closed_csv);
+      options.controller.validate_for(*path);
     } catch (const std::exception& e) {
       return fail(e.what(), 2);
     }

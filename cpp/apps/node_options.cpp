@@ -13,8 +13,8 @@
 namespace quadpath::apps {
 namespace {
 
-// Ranges of the numeric flags. The policy's are those of CommandPolicyConfig::validate(); the controller's
-// only bound the magnitude (the core checks their sign and names the field).
+// Ranges of the numeric flags. The policy's are those of CommandPolicyConfig::validate(); the controller's and
+// the path options' only bound the magnitude (the core checks their sign and range and names the field).
 constexpr Range kAnyGain{-1e6, 1e6};
 constexpr Range kRate{0.0, 10000.0, true, false, "Hz"};
 constexpr std::size_t kMaxText = 4096;
@@ -29,10 +29,14 @@ void register_options(OptionParser& p, NodeOptions& o) {
   p.add_string("path", o.path_spec, kMaxText);
   channel("path-channel", o.path_channel);
   p.add_number("path-wait", o.path_wait_s, {0.0, 3600.0, true, false, "s"});
-  p.add_number("spacing", o.spacing, {0.001, 100.0, false, false, "m"});
+  auto& po = o.path_options;
+  p.add_number("spacing", po.spacing, {0.001, 100.0, false, false, "m"});
   p.add_switch("closed", [&o](bool b) { o.closed_csv = b ? 1 : 0; });
   p.add_switch("open", [&o](bool b) { o.closed_csv = b ? 0 : 1; });
-  p.add_int("max-path-points", o.max_path_points, 2, 10000000);
+  p.add_int("max-path-points", po.max_points, 2, 10000000);
+  p.add_number("corner-radius", po.corner_radius, kAnyGain);
+  p.add_number("corner-tolerance", po.corner_tolerance, kAnyGain);
+  p.add_number("stop-angle", po.stop_angle, kAnyGain);
   vec4("k", c.gains.k);
   vec4("ks", c.gains.ks);
   p.add_choice("speed-mode", {{"curvature", [&c] { c.profile.mode = SpeedMode::Curvature; }},
@@ -41,10 +45,14 @@ void register_options(OptionParser& p, NodeOptions& o) {
   p.add_number("ksc", c.profile.ksc, kAnyGain);
   p.add_number("kc", c.profile.kc, kAnyGain);
   p.add_int("lookahead", c.profile.lookahead_points, 0, 100000);
+  p.add_flag("lookahead-window", c.profile.lookahead_window);
   p.add_choice("yaw-mode", {{"tangent", [&c] { c.yaw_mode = YawMode::PathTangent; }},
                             {"fixed", [&c] { c.yaw_mode = YawMode::Fixed; }},
                             {"waypoint", [&c] { c.yaw_mode = YawMode::Waypoint; }}});
   p.add_number("fixed-yaw", c.fixed_yaw, {-1000.0, 1000.0, false, false, "rad"});
+  p.add_number("stop-tolerance", c.stop_tolerance, kAnyGain);
+  p.add_number("stall-timeout", c.stall_timeout, kAnyGain);
+  p.add_number("stall-distance", c.stall_distance, kAnyGain);
   p.add_number("rate", o.rate_hz, kRate);
   p.add_choice("trigger", {{"timer", [&o] { o.trigger_on_state = false; }}, {"state", [&o] { o.trigger_on_state = true; }}});
   p.add_number("state-timeout", o.policy.state_timeout, {0.0, 60.0, true, false, "s"});
@@ -75,8 +83,11 @@ void validate(const NodeOptions& o) {
   if (!(o.spin_us * 1e-6 < 0.5 / o.rate_hz)) {
     throw UsageError("--spin-us must be in [0, half the period) us, got " + format_number(o.spin_us));
   }
+  // The core's own checks, named by field (its defaults and rules live once, in the structs).
   try {
     o.policy.validate();
+    o.controller.validate();
+    o.path_options.validate();
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
@@ -88,6 +99,7 @@ void validate(const NodeOptions& o) {
 std::string node_help() {
   const NodeOptions d;
   const auto& c = d.controller;
+  const PathOptions& po = d.path_options;
   auto n = [](double v) { return format_number(v); };
   auto v4 = [&n](const Vector4d& v) { return n(v(0)) + "," + n(v(1)) + "," + n(v(2)) + "," + n(v(3)); };
   std::ostringstream h;
@@ -95,18 +107,28 @@ std::string node_help() {
        "Onboard path-following loop (Gandolfo et al. 2017, eqs. (2), (3), (22)): subscribes to vehicle_state_t,\n"
        "publishes velocity_command_t at a fixed rate on absolute monotonic deadlines.\n\n"
        "path:\n"
-       "  --path SPEC            "
-    << builtin_path_help() << " (default " << d.path_spec
-    << ")\n"
-       "  --path-channel CH      take the path from a path_t message on CH instead (waits --path-wait s, default "
+       "  --path SPEC            the path (default "
+    << d.path_spec << "); SPEC is\n"
+    << builtin_path_help()
+    << "  --path-channel CH      take the path from a path_t message on CH instead (waits --path-wait s, default "
     << n(d.path_wait_s)
     << ")\n"
        "  --spacing M            resampling spacing Delta_l [m] (default "
-    << n(d.spacing)
+    << n(po.spacing)
     << ")\n"
-       "  --closed, --open       a CSV path is closed / open (default: closed if it has a '# closed' line)\n"
-       "  --max-path-points N    a path_t with more points, as sent or once resampled, is refused (default "
-    << d.max_path_points
+       "  --closed, --open       a waypoint file is closed / open (default: closed if a CSV has a '# closed' line)\n"
+       "  --corner-radius M      radius rounding each corner of a waypoint path, e.g. V^2 / a_lat; 0 = none (default "
+    << n(po.corner_radius)
+    << ")\n"
+       "  --corner-tolerance M   largest distance from a waypoint to its rounded corner (default "
+    << n(po.corner_tolerance)
+    << ")\n"
+       "  --stop-angle RAD       corners turning by this or more are flown stop-and-turn (default "
+    << n(po.stop_angle)
+    << ")\n"
+       "  --max-path-points N    most points a path may have; a path_t with more, as sent or once resampled, is\n"
+       "                         refused (default "
+    << po.max_points
     << ")\n"
        "controller (defaults: the paper's Section VI):\n"
        "  --k KX,KY,KZ,KPSI      K of eq. (2) (default "
@@ -121,7 +143,15 @@ std::string node_help() {
        "  --vmax V --ksc K --kc K --lookahead N   eq. (22) (default "
     << n(c.profile.vmax) << ", " << n(c.profile.ksc) << ", " << n(c.profile.kc) << ", " << c.profile.lookahead_points
     << ")\n"
+       "  --lookahead-window     V_d from the largest curvature over the N points ahead (slow before a corner and\n"
+       "                         until it is passed) instead of the curvature N points ahead (eq. (22))\n"
        "  --yaw-mode MODE        tangent, fixed or waypoint (default tangent); --fixed-yaw RAD\n"
+       "  --stop-tolerance M     progress this close to a stop corner reaches it (default "
+    << n(c.stop_tolerance)
+    << ")\n"
+       "  --stall-timeout S      progress under --stall-distance M for S seconds is a stall (default "
+    << n(c.stall_timeout) << ", " << n(c.stall_distance)
+    << "; 0 disables)\n"
        "loop:\n"
        "  --rate HZ              command rate (default "
     << n(d.rate_hz)

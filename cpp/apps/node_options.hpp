@@ -12,15 +12,27 @@
 
 namespace quadpath::apps {
 
+/// Most points a path may have on the node (the core's PathOptions::max_points is larger): a path_t over it is
+/// refused before it is decoded or resampled. --max-path-points raises it.
+constexpr int kNodeMaxPathPoints = 100000;
+
+/// The core's path options with the node's bound on the number of points.
+[[nodiscard]] inline PathOptions node_path_options() noexcept {
+  PathOptions o;
+  o.max_points = kNodeMaxPathPoints;
+  return o;
+}
+
 /// Everything quadpath-node is configured with, validated once before anything is published.
 struct NodeOptions {
   std::string lcm_url;                           ///< --lcm-url, else $LCM_DEFAULT_URL.
-  std::string path_spec{"ellipse"};              ///< --path: built-in spec or CSV file.
+  std::string path_spec{"ellipse"};              ///< --path: a path spec (quadpath/path_spec.hpp) or a waypoint file.
   std::string path_channel;                      ///< --path-channel: take the path from a path_t message instead.
   double path_wait_s{10.0};                      ///< --path-wait: how long to wait for that message [s].
-  double spacing{0.05};                          ///< --spacing: resampling Delta_l [m].
-  int closed_csv{-1};                            ///< --closed (1) / --open (0) for a CSV path; -1: its '# closed' comment.
-  int max_path_points{100000};                   ///< --max-path-points: a larger path_t (as sent or resampled) is refused.
+  /// --spacing, --corner-radius, --corner-tolerance, --stop-angle, --max-path-points (the node's own default
+  /// bound, kNodeMaxPathPoints: a path_t with more points, as sent or once resampled, is refused).
+  PathOptions path_options{node_path_options()};
+  int closed_csv{-1};                            ///< --closed (1) / --open (0) for a waypoint file; -1: what the file says.
   ControllerConfig controller{};                 ///< gains, profile, yaw mode.
   CommandPolicyConfig policy{};                  ///< --state-timeout, --future-tolerance, --trust-arrival-time, --path-request-interval.
   double rate_hz{50.0};                          ///< --rate: command rate [Hz].

@@ -47,11 +47,11 @@ void take_path(const void* data, std::size_t size, const NodeOptions& o, PathInt
     in.last_reason = why;
   };
   int32_t n = 0;
-  const WireCheck check = check_path(data, size, o.max_path_points, kPathNameChars, n);
+  const WireCheck check = check_path(data, size, o.path_options.max_points, kPathNameChars, n);
   if (check == WireCheck::TooLarge) {
     return refuse(StatusMsg::PATH_TOO_LARGE, "a path_t of " + std::to_string(n) + " points (or a name over " +
                                                  std::to_string(kPathNameChars) + " characters) was refused: more than --max-path-points " +
-                                                 std::to_string(o.max_path_points));
+                                                 std::to_string(o.path_options.max_points));
   }
   if (check != WireCheck::Ok) {
     return refuse(StatusMsg::PATH_UNDECODABLE, std::string("a message on the path channel is not a path_t (") + to_string(check) + ")");
@@ -75,18 +75,17 @@ void take_path(const void* data, std::size_t size, const NodeOptions& o, PathInt
   }
   if (m.closed && m.num_points > 1) length += (w.xyz.row(0) - w.xyz.row(m.num_points - 1)).norm();
   // Bounded before the resampling allocates: about length / spacing points.
-  if (length / o.spacing + 2.0 > static_cast<double>(o.max_path_points)) {
+  const PathOptions& opt = o.path_options;
+  if (length / opt.spacing + 2.0 > static_cast<double>(opt.max_points)) {
     return refuse(StatusMsg::PATH_TOO_LARGE, "a path_t " + format_number(length) + " m long was refused: at --spacing " +
-                                                 format_number(o.spacing) + " m it would have more than --max-path-points " +
-                                                 std::to_string(o.max_path_points) + " points");
+                                                 format_number(opt.spacing) + " m it would have more than --max-path-points " +
+                                                 std::to_string(opt.max_points) + " points");
   }
   try {
-    PathOptions po;
-    po.spacing = o.spacing;
+    PathOptions po = opt;
     po.closed = m.closed;
     Path path(w.xyz, po, w.yaw);
-    PathFollowingController check_config(path, o.controller);  // e.g. --yaw-mode waypoint needs its yaw
-    (void)check_config;
+    o.controller.validate_for(path);  // e.g. --yaw-mode waypoint needs its yaw
     in.path.emplace(std::move(path));
   } catch (const std::exception& e) {
     refuse(StatusMsg::PATH_INVALID, std::string("a path_t was refused: ") + e.what());

@@ -32,7 +32,7 @@ struct PathIntake {
 };
 
 /// One datagram from the path channel: checked, decoded, bounded and built into in.path, or refused (counted,
-/// with its reason). Needs the options' spacing, --max-path-points and controller config.
+/// with its reason). Needs the options' path options (spacing, corners, --max-path-points) and controller config.
 void take_path(const void* data, std::size_t size, const NodeOptions& o, PathIntake& in);
 
 /// Waits up to --path-wait for one acceptable path_t on --path-channel (before the loop: allocation is fine

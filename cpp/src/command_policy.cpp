@@ -33,6 +33,7 @@ CommandStatus command_status_of(Status s) noexcept {
     case Status::Tracking: return CommandStatus::Tracking;
     case Status::EndReached: return CommandStatus::EndReached;
     case Status::InvalidState: return CommandStatus::InvalidState;
+    case Status::Stalled: return CommandStatus::Stalled;
   }
   return CommandStatus::InvalidState;  // not a Status value: the safe answer
 }

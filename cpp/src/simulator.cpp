@@ -5,6 +5,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
 
@@ -13,9 +15,7 @@ namespace {
 constexpr double kReachHysteresis = 0.05;
 
 [[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << "SimulationConfig." << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
+  detail::invalid_field("SimulationConfig", field, requirement, value);
 }
 
 std::unique_ptr<AdaptationStage> default_adaptation(const SimulatedVehicleConfig& config) {
@@ -116,6 +116,14 @@ void SimulatedVehicle::reset(const Vector4d& pose) noexcept {
   const VehicleState& vs = vehicle_.state();
   power_w_ = power_.electrical_power(vs.thrust, vs.thrust_direction_world, vs.airspeed_world);
   navdata_.reset(vs);
+}
+
+void SimulatedVehicleConfig::validate() const {
+  vehicle.validate();
+  adaptation.validate();
+  power.validate();
+  battery.validate();
+  navdata.validate();
 }
 
 // ---- Simulation ----
@@ -310,7 +318,7 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   {
     const NoEigenMallocScope no_malloc;  // the loop allocates nothing (checked in the test build)
     for (long k = 0; !stop; ++k) {
-      const Status st = controller.update(feedback_pose(), out);
+      const Status st = controller.update(feedback_pose(), vehicle.vehicle().state().time, out);
       if (st == Status::InvalidState) {
         reason = StopReason::InvalidState;
         record_row(out);
@@ -324,6 +332,10 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
       const double t = vehicle.vehicle().state().time;
       if (armed && t >= config.error_check_delay && out.distance > config.max_tracking_error) {
         reason = StopReason::TrackingError;
+        break;
+      }
+      if (st == Status::Stalled) {
+        reason = StopReason::Stalled;
         break;
       }
       if (st == Status::EndReached && vehicle.vehicle().state().velocity_world.norm() < 0.05) {
@@ -355,7 +367,7 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
       }
       if (stop) {
         // Final row: the state where the flight ended, with the last command.
-        (void)controller.update(feedback_pose(), out);
+        (void)controller.update(feedback_pose(), vehicle.vehicle().state().time, out);
         measure_true(out);
         record_row(out);
         accumulate(out);

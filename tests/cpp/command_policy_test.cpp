@@ -451,6 +451,7 @@ TEST(CommandPolicy, ControllerStatusesMapInOnePlace) {
   EXPECT_EQ(quadpath::command_status_of(Status::Tracking), CommandStatus::Tracking);
   EXPECT_EQ(quadpath::command_status_of(Status::EndReached), CommandStatus::EndReached);
   EXPECT_EQ(quadpath::command_status_of(Status::InvalidState), CommandStatus::InvalidState);
+  EXPECT_EQ(quadpath::command_status_of(Status::Stalled), CommandStatus::Stalled);
   EXPECT_TRUE(quadpath::is_hover(CommandStatus::NoState));
   EXPECT_TRUE(quadpath::is_hover(CommandStatus::Stopping));
   EXPECT_FALSE(quadpath::is_hover(CommandStatus::Stalled));

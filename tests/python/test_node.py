@@ -126,6 +126,22 @@ def test_tracks_a_fresh_state_then_hovers_when_it_goes_stale(lcm_scenario):
     assert age(cmds[first]) < TIMEOUT + 0.25
 
 
+def test_a_vehicle_that_never_moves_is_reported_stalled_and_counted(lcm_scenario):
+    # issue 9: the controller's Status::Stalled reaches the command (its own status, the command kept, not a
+    # hover) and the node's counters. The harness holds one pose: the progress never advances.
+    res = lcm_scenario({"args": ["--rate", str(RATE), "--stall-timeout", "1", "--state-timeout", "1"],
+                        "signal": "SIGINT", "phases": [{"kind": "states", "duration": 2.5, "pose": ON_PATH}]})
+    assert res["rc"] == 0, res["stderr"]
+    cmds = [c for c in res["commands"] if c["status"] != STOPPING]
+    stalled = [c for c in cmds if c["status"] == _C.STATUS_STALLED]
+    assert len(stalled) > 20, [c["status"] for c in cmds]
+    first = next(k for k, c in enumerate(cmds) if c["status"] == _C.STATUS_STALLED)
+    assert all(c["status"] == TRACKING for c in cmds[:first] if c["status"] != _C.STATUS_NO_STATE)
+    assert all(c["status"] == _C.STATUS_STALLED for c in cmds[first:])      # stays stalled: it never moves
+    assert all(math.hypot(c["v"][0], c["v"][1]) > 0.5 for c in stalled)   # the command is kept, flagged
+    assert res["stats"]["commands_by_status"]["stalled"] == len(stalled)
+
+
 def test_hover_with_status_4_before_any_state(lcm_scenario):
     res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
                         "phases": [{"kind": "silence", "duration": 0.6}]})

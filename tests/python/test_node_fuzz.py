@@ -18,7 +18,10 @@ RSS_GROWTH_LIMIT_KB = 1024  # "flat": less than 1 MiB more resident after ~6000 
 
 
 def test_fuzzed_node_never_crashes_holds_its_rate_hovers_and_allocates_nothing(lcm_scenario):
-    res = lcm_scenario({"args": ["--rate", str(RATE), "--status-rate", "5"], "signal": "SIGINT", "timeout": 30,
+    # The harness holds one fixed pose for seconds: the stall check (its own test below) would rightly flag the
+    # vehicle that never moves, so it is off here, where only the hostile input is under test.
+    res = lcm_scenario({"args": ["--rate", str(RATE), "--status-rate", "5", "--stall-timeout", "0"], "signal": "SIGINT",
+                        "timeout": 30,
                         "phases": [
                             {"kind": "states", "duration": 0.6, "pose": ON_PATH},
                             {"kind": "hostile", "mix": {"state": 6, "request": 2}, "duration": HOSTILE_S,

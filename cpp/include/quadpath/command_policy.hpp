@@ -22,7 +22,7 @@ enum class CommandStatus : int8_t {
   StaleState = 3,    ///< Hover: no state accepted within the timeout, by arrival or by its own stamp.
   NoState = 4,       ///< Hover: no state accepted yet.
   Stopping = 5,      ///< Hover: the last command, at a stop.
-  Stalled = 6,       ///< Reserved for the controller's stall status (issue 9): its command, flagged.
+  Stalled = 6,       ///< The controller's Status::Stalled (no progress for stall_timeout): its command, flagged.
 };
 /// Number of CommandStatus values (the size of the per-status counters).
 inline constexpr int kCommandStatusCount = 7;

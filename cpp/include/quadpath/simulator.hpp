@@ -26,6 +26,9 @@ struct SimulatedVehicleConfig {
   PowerParams power{};
   BatteryParams battery{};
   NavdataParams navdata{};  ///< The navdata-like measurement (off by default), navdata.hpp.
+
+  /// Throws std::invalid_argument naming the first bad field of any part.
+  void validate() const;
 };
 
 /// Outcome of one SimulatedVehicle step.
@@ -101,6 +104,7 @@ enum class StopReason {
   BatteryOverload, ///< The battery could not deliver the demanded power (voltage collapse).
   EndOfPath,       ///< Open path: the controller reached its end and the vehicle stopped there.
   InvalidState,    ///< NaN/inf appeared in the state.
+  Stalled,         ///< The controller reported Status::Stalled: no progress along the path for its stall_timeout.
 };
 
 /// Settings of a closed-loop run.

@@ -158,13 +158,14 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     # Hover after the cut, judged from the node's own stamps (no recorder receive times): a command computed
     # from a state older than the timeout (command utime - state utime, both the machine's wall clock, so the
     # delivery delay only adds to it) plus a period and a generous 0.1 s for that delay must be a hover with
-    # status 3. The final "stopping" hover (status 5) is a hover too, reported apart.
+    # stale status. The final "stopping" hover is a hover too, reported apart.
     age_s = np.array([(c.utime - c.state_utime) * 1e-6 if c.state_seq >= 0 else -1.0 for _, c in commands])
-    after_stream = (age_s > state_timeout_s + 1.0 / target_rate_hz + 0.1) & (status != 5)
-    hover_ok = bool(after_stream.any() and np.all(status[after_stream] == 3)
+    C = msgs.velocity_command_t
+    after_stream = (age_s > state_timeout_s + 1.0 / target_rate_hz + 0.1) & (status != C.STATUS_STOPPING)
+    hover_ok = bool(after_stream.any() and np.all(status[after_stream] == C.STATUS_STALE_STATE)
                     and np.all(vel[after_stream] == 0.0))
     last_seq = int(last_state[1].seq)
-    first_hover = next((c for _, c in commands if c.status == 3 and c.state_seq == last_seq), None)
+    first_hover = next((c for _, c in commands if c.status == C.STATUS_STALE_STATE and c.state_seq == last_seq), None)
     soc = [b.soc for _, b in batteries if _ < cut_time_ns]
     energy = [b.energy_wh for _, b in batteries if _ < cut_time_ns]
     power = [b.power for _, b in batteries if _ < cut_time_ns]
@@ -327,6 +328,7 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         "command rate within 1 % of target": fl["command_rate_error"] <= RATE_TOLERANCE,
         "no NaN in commands or states": fl["nan_in_commands"] == 0 and fl["nan_in_states"] == 0,
         "hover commands after the state stream was cut": fl["hover_after_cut"],
+        "never stalled (no command with the stalled status)": fl["status_counts"].get("stalled", 0) == 0,
         f"converged to the path (RMSE after {settle:g} s < {CONVERGED_RMSE_BOUND_M:.2f} m)":
             bool(fl["rmse_converged_m"] < CONVERGED_RMSE_BOUND_M),
         "node loop allocated nothing": summary["node"]["loop_heap_allocations"] == 0,

@@ -62,7 +62,8 @@ class FlightResult:
     ``hover_overhead``), consumed_energy_wh [Wh], consumed_charge_mah [mAh],
     final_soc_percent [%], mean_power_w [W] (flight only), controller_rate_hz (the rate flown: ``dynamics_rate / n`` with whole
     n = round(dynamics_rate / controller_rate), e.g. 30 Hz at 1 kHz -> 30.3 Hz), stop_reason (str), failed (bool: stopped by the tracking-error limit, the paper's forced
-    landing, or by the battery), wall_time_s and real_time_factor (how long the C++ run took here).
+    landing, by the battery, by a stall (no progress for the controller's stall_timeout), or an open path whose end
+    was not reached within the duration), wall_time_s and real_time_factor (how long the C++ run took here).
     """
 
     record: pd.DataFrame
@@ -90,10 +91,17 @@ class FlightResult:
 
 
 def make_profile(profile: ProfileLike, vmax: Optional[float] = None) -> SpeedProfileParams:
-    """A SpeedProfileParams from: None (the paper's curvature profile, eq. (22), V_max = ``vmax`` or 2 m/s),
-    a number (constant V_d [m/s]) or a SpeedProfileParams (used as is)."""
+    """A SpeedProfileParams from: None (the paper's curvature profile, eq. (22), with the C++ defaults and
+    V_max = ``vmax`` when given), a number (constant V_d [m/s]) or a SpeedProfileParams (used as is).
+    ``vmax`` with a number or a SpeedProfileParams is refused: the speed would be given twice."""
+    if vmax is not None and profile is not None:
+        raise ValueError(f"profile={profile!r} and vmax={vmax!r} both set the speed: give a constant speed or a "
+                         "SpeedProfileParams as profile, or vmax alone for the curvature profile (eq. (22))")
     if profile is None:
-        return SpeedProfileParams(mode=SpeedMode.Curvature, vmax=2.0 if vmax is None else float(vmax))
+        p = SpeedProfileParams(mode=SpeedMode.Curvature)
+        if vmax is not None:
+            p.vmax = float(vmax)
+        return p
     if isinstance(profile, SpeedProfileParams):
         return profile
     if isinstance(profile, (int, float, np.floating, np.integer)) and not isinstance(profile, bool):
@@ -206,7 +214,7 @@ def simulate(path: Path, profile: ProfileLike = None, *, setup: Union[str, Simul
              error_check_delay: Optional[float] = None, stop_when_battery_empty: Optional[bool] = None,
              pose_feedback=None, start_offset: Optional[float] = None, hover_overhead: Optional[float] = None,
              error_check_after_reaching_path: Optional[bool] = None,
-             initial_pose=None, record_every: int = 1, vmax: Optional[float] = None) -> FlightResult:
+             initial_pose=None, record_every: Optional[int] = None, vmax: Optional[float] = None) -> FlightResult:
     """Flies ``path`` in closed loop and returns a FlightResult.
 
     setup: ``"default"`` (the C++ structs' defaults: the rigid-body ardrone2, 50 Hz controller, no link delay, the
@@ -216,8 +224,10 @@ def simulate(path: Path, profile: ProfileLike = None, *, setup: Union[str, Simul
     keyword left at None takes the set-up's value; a keyword given overrides it (``vehicle=`` replaces the
     set-up's VehicleParams only, ``battery=`` / ``power=`` / ``adaptation=`` / ``navdata=`` their part).
 
-    profile: None = the curvature profile of eq. (22) (V_max = ``vmax`` or 2 m/s, k_sc = 2, k_c = 0.8), a number
-    = constant V_d [m/s], or SpeedProfileParams. With ``controller=`` (a ControllerConfig) its own profile and gains
+    profile: None = the curvature profile of eq. (22) (SpeedProfileParams' defaults: V_max = 2 m/s unless ``vmax``,
+    k_sc = 2, k_c = 0.8), a number = constant V_d [m/s], or SpeedProfileParams; a number or SpeedProfileParams
+    together with ``vmax`` is refused (ValueError: the speed would be given twice). With ``controller=`` (a
+    ControllerConfig) its own profile and gains
     are flown unless ``profile`` / ``vmax`` / ``gains`` are given (``vmax`` alone replaces its profile's V_max); the
     caller's ControllerConfig is never modified. ``vehicle`` = a preset name, VehicleParams, dict or a full
     SimulatedVehicleConfig (which keeps its own battery unless ``battery`` is given; default '3s1050'). Stop after ``duration`` [s] (default 60 s, or 3600 s when only
@@ -243,8 +253,6 @@ def simulate(path: Path, profile: ProfileLike = None, *, setup: Union[str, Simul
         if gains is not None:
             controller.gains = gains
     prof = _copy_struct(controller.profile)
-    if duration is None:
-        duration = 60.0 if distance is None else 3600.0
     chosen = make_setup(setup)
     cfg = chosen.simulation
     given = dict(controller_rate=controller_rate, dynamics_rate=dynamics_rate, command_delay=command_delay,
@@ -263,9 +271,13 @@ def simulate(path: Path, profile: ProfileLike = None, *, setup: Union[str, Simul
         else:
             value = float(value)
         setattr(cfg, name, value)
-    cfg.duration = float(duration)
+    if duration is not None:
+        cfg.duration = float(duration)
+    elif distance is not None:
+        cfg.duration = 3600.0  # a distance-only flight: an hour at most
     cfg.max_distance = math.inf if distance is None else float(distance)
-    cfg.record_every = int(record_every)
+    if record_every is not None:
+        cfg.record_every = int(record_every)
     if initial_pose is not None:
         pose = np.asarray(initial_pose, dtype=float).reshape(-1)
         if pose.shape != (4,):
@@ -306,7 +318,8 @@ def simulate(path: Path, profile: ProfileLike = None, *, setup: Union[str, Simul
         "mean_power_w": m.mean_power,
         "controller_rate_hz": m.controller_rate,
         "stop_reason": stop,
-        "failed": stop in ("TrackingError", "BatteryEmpty", "BatteryOverload", "InvalidState"),
+        "failed": stop in ("TrackingError", "BatteryEmpty", "BatteryOverload", "InvalidState", "Stalled")
+        or (not path.closed and stop == "Duration"),
         "wall_time_s": wall,
         "real_time_factor": m.time / wall if wall > 0.0 else math.inf,
     }

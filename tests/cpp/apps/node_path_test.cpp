@@ -58,7 +58,7 @@ TEST(NodePath, AValidPathIsTakenAndResampled) {
 
 TEST(NodePath, TooManyPointsAreRefusedAsSent) {
   NodeOptions o;
-  o.max_path_points = 10;
+  o.path_options.max_points = 10;
   std::vector<std::array<double, 3>> pts;
   for (int i = 0; i < 11; ++i) pts.push_back({0.01 * i, 0.0, 1.0});
   const auto in = take(encode(pts), o);
