@@ -5,12 +5,10 @@
 #include <stdexcept>
 #include <string>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
-
-void require(bool ok, const char* field, const char* rule, double value) {
-  if (!ok) throw std::invalid_argument(std::string("CommandPolicyConfig.") + field + " " + rule + ", got " + std::to_string(value));
-}
 
 /// a - b without overflow (a stamp is whatever the sender wrote): clamped to the int64 range.
 int64_t saturating_sub(int64_t a, int64_t b) noexcept {
@@ -52,10 +50,10 @@ const char* to_string(CommandStatus s) noexcept {
 }
 
 void CommandPolicyConfig::validate() const {
-  require(state_timeout > 0.0 && state_timeout <= 60.0, "state_timeout", "must be in (0, 60] s", state_timeout);
-  require(future_tolerance >= 0.0 && future_tolerance <= 60.0, "future_tolerance", "must be in [0, 60] s", future_tolerance);
-  require(path_request_interval >= 0.0 && path_request_interval <= 3600.0, "path_request_interval",
-          "must be in [0, 3600] s", path_request_interval);
+  constexpr const char* kOwner = "CommandPolicyConfig";
+  detail::require(state_timeout > 0.0 && state_timeout <= 60.0, kOwner, "state_timeout", "in (0, 60] [s]", state_timeout);
+  detail::require_in(kOwner, "future_tolerance", future_tolerance, 0.0, 60.0, " [s]");
+  detail::require_in(kOwner, "path_request_interval", path_request_interval, 0.0, 3600.0, " [s]");
 }
 
 CommandPolicy::CommandPolicy(const CommandPolicyConfig& config)

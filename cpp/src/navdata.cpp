@@ -4,26 +4,22 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "validation.hpp"
+
 namespace quadpath {
 namespace {
 
 constexpr double kTimeEps = 1e-9;  // [s] a sample due within this of the step time is due now
 
-[[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << "NavdataParams." << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
-}
-
-void require_non_negative(const char* field, double v) {
-  if (!std::isfinite(v) || v < 0.0) bad_field(field, "finite and >= 0", v);
-}
+// The shared checks (validation.hpp), bound to this struct's name.
+constexpr const char* kOwner = "NavdataParams";
+void require_non_negative(const char* field, double v) { detail::require_non_negative(kOwner, field, v); }
 
 }  // namespace
 
 void NavdataParams::validate() const {
-  if (!std::isfinite(rate) || rate <= 0.0) bad_field("rate", "finite and > 0 [Hz]", rate);
-  if (!std::isfinite(latency) || latency < 0.0 || latency > 10.0) bad_field("latency", "in [0, 10] [s]", latency);
+  detail::require_positive(kOwner, "rate", rate, " [Hz]");
+  detail::require_in(kOwner, "latency", latency, 0.0, 10.0, " [s]");
   require_non_negative("velocity_resolution", velocity_resolution);
   require_non_negative("velocity_noise_std", velocity_noise_std);
   require_non_negative("velocity_bias_std", velocity_bias_std);

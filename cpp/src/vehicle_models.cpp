@@ -7,21 +7,12 @@
 #include <string>
 
 #include "quadpath/vehicle.hpp"
+#include "validation.hpp"
 
 namespace quadpath {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-[[noreturn]] void bad_field(const std::string& field, const char* requirement, double value) {
-  std::ostringstream os;
-  os << field << " must be " << requirement << ", got " << value;
-  throw std::invalid_argument(os.str());
-}
-
-void require(bool ok, const std::string& field, const char* requirement, double value) {
-  if (!ok) bad_field(field, requirement, value);
-}
 
 /// Exact step of x_dot = a - k x over dt with a held (decay = exp(-k dt), k >= 0): returns the new x and adds the
 /// integral of x over the step to `displacement`.
@@ -48,17 +39,14 @@ void attitude_from_thrust_direction(const Vector3d& n, double cy, double sy, dou
 void IdentifiedModelParams::validate() const {
   const char* axes[4] = {"[0] (x_b)", "[1] (y_b)", "[2] (z)", "[3] (psi)"};
   for (int i = 0; i < 4; ++i) {
-    require(std::isfinite(ku[i]) && ku[i] > 0.0, std::string("IdentifiedModelParams.ku") + axes[i], "finite and > 0", ku[i]);
-    require(std::isfinite(kv[i]) && kv[i] >= 0.0, std::string("IdentifiedModelParams.kv") + axes[i], "finite and >= 0", kv[i]);
-    require(std::isfinite(command_per_unit[i]) && command_per_unit[i] > 0.0,
-            std::string("IdentifiedModelParams.command_per_unit") + axes[i], "finite and > 0", command_per_unit[i]);
+    detail::require_positive("IdentifiedModelParams", std::string("ku") + axes[i], ku[i]);
+    detail::require_non_negative("IdentifiedModelParams", std::string("kv") + axes[i], kv[i]);
+    detail::require_positive("IdentifiedModelParams", std::string("command_per_unit") + axes[i], command_per_unit[i]);
   }
 }
 
 void TumArdroneModelParams::validate() const {
-  auto positive = [](const char* f, double v) {
-    require(std::isfinite(v) && v > 0.0, std::string("TumArdroneModelParams.") + f, "finite and > 0", v);
-  };
+  auto positive = [](const char* f, double v) { detail::require_positive("TumArdroneModelParams", f, v); };
   positive("drag", drag);
   positive("force_gain", force_gain);
   positive("attitude_rate", attitude_rate);
@@ -69,8 +57,8 @@ void TumArdroneModelParams::validate() const {
   positive("vertical_rate", vertical_rate);
   positive("vertical_speed_per_unit", vertical_speed_per_unit);
   positive("descent_factor", descent_factor);
-  require(tilt_per_unit * tilt_command_limit < kPi / 2.0, "TumArdroneModelParams.tilt_per_unit * tilt_command_limit",
-          "< pi/2", tilt_per_unit * tilt_command_limit);
+  detail::require(tilt_per_unit * tilt_command_limit < kPi / 2.0, "TumArdroneModelParams",
+                  "tilt_per_unit * tilt_command_limit", "< pi/2", tilt_per_unit * tilt_command_limit);
 }
 
 Eigen::Vector4d identified_model_command(const IdentifiedModelParams& p, const AttitudeCommand& c) noexcept {
