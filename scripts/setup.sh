@@ -31,7 +31,9 @@ stamp=.venv/.quadpath-deps
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   echo "setup: installing Python build and test dependencies"
   "$PY" -m pip install -q --upgrade pip
-  "$PY" -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12"
+  # The build requirements of pyproject.toml (the build below runs without isolation, in .venv; pymavlink's
+  # generator makes the MAVLink C headers for quadpath-mavlink).
+  "$PY" -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pymavlink>=2.4.40"
   touch "$stamp"
 fi
 echo "setup: building and installing quadpath into .venv"

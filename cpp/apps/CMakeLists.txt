@@ -67,6 +67,45 @@ add_library(quadpath_msgs INTERFACE)
 target_include_directories(quadpath_msgs INTERFACE ${QUADPATH_LCM_GEN_DIR}/cpp)
 target_link_libraries(quadpath_msgs INTERFACE quadpath_lcm)
 
+# ---- MAVLink 2 C headers: generated at build time into the build tree, never committed ----
+# By pymavlink's own generator (mavgen) from the common.xml its wheel ships, with the Python that configures the
+# build: .venv's under scripts/test.sh (-DPython_EXECUTABLE), the isolated build environment under `pip install .`
+# (pymavlink is in [build-system] requires). -DQUADPATH_MAVLINK_DIR=DIR takes pre-generated headers instead (a
+# folder holding common/mavlink.h, e.g. a checkout of mavlink/c_library_v2) for a machine without Python.
+set(QUADPATH_MAVLINK_DIR "" CACHE PATH "Pre-generated MAVLink 2 C headers (a folder with common/mavlink.h); empty: generate them with pymavlink")
+add_library(quadpath_mavlink INTERFACE)
+if(QUADPATH_MAVLINK_DIR)
+  if(NOT EXISTS ${QUADPATH_MAVLINK_DIR}/common/mavlink.h)
+    message(FATAL_ERROR "QUADPATH_MAVLINK_DIR=${QUADPATH_MAVLINK_DIR} has no common/mavlink.h")
+  endif()
+  target_include_directories(quadpath_mavlink SYSTEM INTERFACE ${QUADPATH_MAVLINK_DIR})
+  add_custom_target(quadpath_mavlink_gen)
+  message(STATUS "quadpath apps: MAVLink headers from ${QUADPATH_MAVLINK_DIR}")
+else()
+  find_package(Python 3.9 COMPONENTS Interpreter REQUIRED)
+  execute_process(
+    COMMAND ${Python_EXECUTABLE} -c "import os, pymavlink; print(os.path.join(os.path.dirname(pymavlink.__file__), 'dialects', 'v20', 'common.xml'))"
+    OUTPUT_VARIABLE QUADPATH_MAVLINK_XML RESULT_VARIABLE _mavlink_rc OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  if(NOT _mavlink_rc EQUAL 0 OR NOT EXISTS "${QUADPATH_MAVLINK_XML}")
+    message(FATAL_ERROR "quadpath-mavlink generates its MAVLink headers with pymavlink, which ${Python_EXECUTABLE} "
+                        "cannot import (pip install pymavlink; scripts/setup.sh does), or give pre-generated ones with "
+                        "-DQUADPATH_MAVLINK_DIR=DIR, or configure with -DQUADPATH_BUILD_APPS=OFF")
+  endif()
+  set(QUADPATH_MAVLINK_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/mavlink)
+  add_custom_command(
+    OUTPUT ${QUADPATH_MAVLINK_GEN_DIR}/common/mavlink.h
+    COMMAND ${CMAKE_COMMAND} -E rm -rf ${QUADPATH_MAVLINK_GEN_DIR}
+    COMMAND ${Python_EXECUTABLE} -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0
+            --output=${QUADPATH_MAVLINK_GEN_DIR} ${QUADPATH_MAVLINK_XML}
+    DEPENDS ${QUADPATH_MAVLINK_XML}
+    COMMENT "mavgen: MAVLink 2 C headers from pymavlink's common.xml"
+    VERBATIM)
+  add_custom_target(quadpath_mavlink_gen DEPENDS ${QUADPATH_MAVLINK_GEN_DIR}/common/mavlink.h)
+  # SYSTEM: the generated code's own warnings (packed members, casts) are not quadpath's -Werror's business.
+  target_include_directories(quadpath_mavlink SYSTEM INTERFACE ${QUADPATH_MAVLINK_GEN_DIR})
+  message(STATUS "quadpath apps: MAVLink headers generated from ${QUADPATH_MAVLINK_XML}")
+endif()
+
 # ---- the executables ----
 # The apps' toolkit (timer, signals and loop; flags and config files; a user's files; --stats-json; datagram
 # checks) and quadpath-node's options, path intake, report and path specs.
