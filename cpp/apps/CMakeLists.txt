@@ -120,13 +120,23 @@ target_link_libraries(quadpath-node PRIVATE quadpath_apps_common quadpath_warnin
 target_compile_definitions(quadpath-node PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
 set(QUADPATH_APP_TARGETS quadpath-node)
 
+# The MAVLink link (UDP / serial, MAVLink's own parser) for the bridge and the simulated autopilot.
+add_library(quadpath_apps_mavlink STATIC mavlink_link.cpp)
+target_link_libraries(quadpath_apps_mavlink PUBLIC quadpath_apps_common quadpath_mavlink PRIVATE quadpath_warnings)
+add_dependencies(quadpath_apps_mavlink quadpath_mavlink_gen)
+
+add_executable(quadpath-mavlink mavlink_main.cpp)
+target_link_libraries(quadpath-mavlink PRIVATE quadpath_apps_mavlink quadpath_warnings)
+target_compile_definitions(quadpath-mavlink PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
+list(APPEND QUADPATH_APP_TARGETS quadpath-mavlink)
+
 add_executable(quadpath-loop-probe loop_probe_main.cpp)
 target_link_libraries(quadpath-loop-probe PRIVATE quadpath_apps_common quadpath_warnings)
 list(APPEND QUADPATH_APP_TARGETS quadpath-loop-probe)
 
 if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/quadpath/vehicle.hpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_vehicle_main.cpp)
-  add_executable(quadpath-sim-vehicle sim_vehicle_main.cpp)
-  target_link_libraries(quadpath-sim-vehicle PRIVATE quadpath_apps_common quadpath_warnings)
+  add_executable(quadpath-sim-vehicle sim_vehicle_main.cpp sim_mavlink.cpp)
+  target_link_libraries(quadpath-sim-vehicle PRIVATE quadpath_apps_mavlink quadpath_warnings)
   target_compile_definitions(quadpath-sim-vehicle PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
   list(APPEND QUADPATH_APP_TARGETS quadpath-sim-vehicle)
 endif()

@@ -126,12 +126,18 @@ void drain_lcm(lcm_t* lcm, int max_messages) noexcept {
 
 int run_event_loop(lcm_t* lcm, DeadlineTimer& timer, StopSignals& signals, LoopHandler& handler,
                    int max_messages_per_wake) noexcept {
-  std::array<pollfd, 3> fds{{{timer.fd(), POLLIN, 0}, {lcm_get_fileno(lcm), POLLIN, 0}, {signals.fd(), POLLIN, 0}}};
+  // A negative fd is ignored by poll(): no LCM, no io fd.
+  std::array<pollfd, 4> fds{{{timer.fd(), POLLIN, 0},
+                             {lcm != nullptr ? lcm_get_fileno(lcm) : -1, POLLIN, 0},
+                             {signals.fd(), POLLIN, 0},
+                             {handler.io_fd(), POLLIN, 0}}};
   for (;;) {
+    fds[3].fd = handler.io_fd();  // may change between wake-ups (a serial port closed and reopened)
     if (poll(fds.data(), fds.size(), -1) < 0) {
       if (errno == EINTR) continue;
       return -1;
     }
+    if (fds[3].revents & (POLLIN | POLLERR | POLLHUP)) handler.on_io();
     if (fds[1].revents & POLLIN) drain_lcm(lcm, max_messages_per_wake);
     handler.on_wake();
     if (fds[2].revents & POLLIN) {

@@ -94,13 +94,17 @@ class LoopHandler {
   virtual void on_wake() noexcept {}
   /// A timer wake-up; returns false to end the loop.
   virtual bool on_tick(const Tick& tick) noexcept = 0;
+  /// One more file descriptor to watch (a MAVLink socket or serial port), -1 for none.
+  [[nodiscard]] virtual int io_fd() const noexcept { return -1; }
+  /// io_fd() is readable (handled before the LCM messages of the same wake-up).
+  virtual void on_io() noexcept {}
 };
 
 /// Bounds the LCM messages handled per wake-up, so a flood cannot starve the timer.
 inline constexpr int kMaxMessagesPerWake = 64;
 
 /// Runs the loop until a stop signal or until on_tick() returns false; returns the signal (0 when the
-/// handler ended it, -1 when poll() failed). Allocates nothing itself.
+/// handler ended it, -1 when poll() failed). `lcm` may be null (an app without LCM). Allocates nothing itself.
 int run_event_loop(lcm_t* lcm, DeadlineTimer& timer, StopSignals& signals, LoopHandler& handler,
                    int max_messages_per_wake = kMaxMessagesPerWake) noexcept;
 

@@ -16,9 +16,11 @@
 #include "event_loop.hpp"
 #include "files.hpp"
 #include "json_writer.hpp"
+#include "mavlink_link.hpp"
 #include "msg_guard.hpp"
 #include "options.hpp"
 #include "quadpath/simulator.hpp"
+#include "sim_mavlink.hpp"
 #include "quadpath_msgs/battery_state_t.hpp"
 #include "quadpath_msgs/channels.hpp"
 #include "quadpath_msgs/vehicle_state_t.hpp"
@@ -47,6 +49,9 @@ struct SimOptions {
   std::string battery_channel{quadpath_msgs::channels::kBattery};
   std::string stats_json;
   bool quiet{false};
+  std::vector<std::string> mavlink_urls;  // --mavlink URL (repeatable): the PX4-style MAVLink autopilot instead of LCM
+  int system_id{1};
+  double offboard_loss_timeout_s{1.0};
 };
 
 const char* kHelp =
@@ -67,6 +72,11 @@ const char* kHelp =
     "                        (defaults QUADPATH_STATE, QUADPATH_COMMAND, QUADPATH_BATTERY)\n"
     "  --config FILE         key = value lines with the option names above (flags override)\n"
     "  --stats-json FILE     counters and the final battery state as JSON at exit\n"
+    "  --mavlink URL         speak MAVLink 2 as a PX4-style autopilot on this link instead of LCM (repeatable:\n"
+    "                        telemetry on every link, commands from any): udpout:HOST:PORT, udp:HOST:PORT,\n"
+    "                        serial:DEVICE:BAUD. --start with z > 0 starts airborne, armed, in Hold; z = 0 landed.\n"
+    "  --system-id N         its MAVLink system id (default 1)\n"
+    "  --offboard-loss-timeout S  OFFBOARD without setpoints for S s -> Hold (PX4 COM_OF_LOSS_T, default 1)\n"
     "  --quiet, --help, --version\n\n"
     "A command datagram whose size is not velocity_command_t's, or with NaN/inf, is rejected (counted).\n"
     "exit codes: 0 stopped by a signal or --duration, 2 bad option, 3 LCM failure\n";
@@ -92,6 +102,13 @@ ParseResult parse(int argc, char** argv, SimOptions& o) {
   channel("battery-channel", o.battery_channel);
   p.add_string("stats-json", o.stats_json);
   p.add_flag("quiet", o.quiet);
+  p.add_value("mavlink", [&o](const std::string& v) {
+    (void)parse_mavlink_url(v);
+    if (o.mavlink_urls.size() >= 8) throw UsageError("--mavlink: at most 8 links");
+    o.mavlink_urls.push_back(v);
+  });
+  p.add_int("system-id", o.system_id, 1, 255);
+  p.add_number("offboard-loss-timeout", o.offboard_loss_timeout_s, {0.0, 60.0, true, false, "s"});
   const ParseResult r = p.parse(argc, argv);
   if (r != ParseResult::Run) return r;
   if (!(o.physics_rate_hz >= o.rate_hz)) throw UsageError("--physics-rate must be >= --rate, got " + format_number(o.physics_rate_hz));
@@ -283,6 +300,19 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "quadpath-sim-vehicle: error: %s\n", e.what());
     return 2;
+  }
+  if (!o.mavlink_urls.empty()) {
+    SimMavlinkOptions m;
+    m.urls = o.mavlink_urls;
+    m.rate_hz = o.rate_hz;
+    m.physics_rate_hz = o.physics_rate_hz;
+    m.start = o.start;
+    m.duration_s = o.duration_s;
+    m.system_id = o.system_id;
+    m.offboard_loss_timeout_s = o.offboard_loss_timeout_s;
+    m.stats_json = o.stats_json;
+    m.quiet = o.quiet;
+    return run_sim_mavlink(m, config, *signals);
   }
   const std::string url = resolve_lcm_url(o.lcm_url);
   lcm_t* lcm = open_lcm(url, "quadpath-sim-vehicle");

@@ -342,13 +342,15 @@ void BridgePolicy::on_undecodable_command() noexcept {
   ++counters_.commands_undecodable;
 }
 
-void BridgePolicy::on_ack(RequestKind kind, bool accepted, const PolicyTime& /*now*/) noexcept {
+void BridgePolicy::on_ack(RequestKind kind, bool accepted, const PolicyTime& now) noexcept {
   if (kind != pending_ || kind == RequestKind::None) return;
   if (!accepted) {
     ++counters_.requests_refused;
     refused_ = true;
     return;
   }
+  // Accepted: the heartbeat (1 Hz) confirms it; a full request_timeout from here before it is sent again.
+  request_ns_ = now.monotonic_ns;
   if (kind == RequestKind::Takeoff && step_ == Step::Takeoff) step_ = Step::Climb;
 }
 

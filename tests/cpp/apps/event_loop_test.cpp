@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <string>
 
@@ -127,4 +128,39 @@ TEST_F(EventLoop, MessagesAreHandledAsTheyArrive) {
   CountingHandler h(3);
   EXPECT_EQ(run(h, 4), 0);
   EXPECT_EQ(got, 10);  // at most 4 a wake-up, all of them by the third tick
+}
+
+namespace {
+/// Watches the read end of a pipe as its io fd; reads what is there on each on_io().
+class IoHandler final : public LoopHandler {
+ public:
+  explicit IoHandler(int fd) : fd_(fd) {}
+  bool on_tick(const Tick&) noexcept override { return ++ticks < 20; }
+  int io_fd() const noexcept override { return fd_; }
+  void on_io() noexcept override {
+    char buf[64];
+    const ssize_t n = read(fd_, buf, sizeof(buf));
+    if (n > 0) bytes += static_cast<int>(n);
+  }
+  int ticks{0};
+  int bytes{0};
+
+ private:
+  int fd_;
+};
+}  // namespace
+
+TEST(EventLoopIo, AnAppWithoutLcmWatchesItsOwnFileDescriptor) {
+  int p[2];
+  ASSERT_EQ(pipe(p), 0);
+  ASSERT_EQ(write(p[1], "mavlink", 7), 7);
+  StopSignals signals;
+  DeadlineTimer timer;
+  timer.start(quadpath::apps::monotonic_ns() + 1000000, 1000000);
+  IoHandler h(p[0]);
+  EXPECT_EQ(quadpath::apps::run_event_loop(nullptr, timer, signals, h), 0);  // no LCM at all
+  EXPECT_EQ(h.bytes, 7);
+  EXPECT_EQ(h.ticks, 20);
+  close(p[0]);
+  close(p[1]);
 }
