@@ -12,7 +12,7 @@
 //   - telemetry at PX4's onboard-link rates: ATTITUDE 100 Hz (the tick), LOCAL_POSITION_NED and ODOMETRY 30 Hz,
 //     GLOBAL_POSITION_INT 50 Hz, SYS_STATUS and EXTENDED_SYS_STATE 5 Hz, BATTERY_STATUS and HOME_POSITION 0.5 Hz;
 //   - Hold, Position and the other manual modes hold the position (sticks centred); AUTO.TAKEOFF climbs at
-//     MPC_TKO_SPEED 1.5 m/s then holds; AUTO.LAND descends at MPC_LAND_SPEED 0.7 m/s and disarms 2 s after
+//     MPC_TKO_SPEED 1.5 m/s (slowing over the last metre) then holds; AUTO.LAND descends at MPC_LAND_SPEED 0.7 m/s and disarms 2 s after
 //     touch-down (COM_DISARM_LAND); armed on the ground without a take-off for 10 s disarms (COM_DISARM_PRFLT).
 #include "sim_mavlink.hpp"
 
@@ -196,7 +196,8 @@ class SimAutopilot final : public LoopHandler {
       }
     } else if (mode_ == kModeTakeoff) {
       u = hold_command(Vector4d(hold_[0], hold_[1], p[2], hold_[3]));
-      u[2] = kTakeoffSpeed;
+      // MPC_TKO_SPEED, slowing down over the last metre (PX4 ramps its take-off too; the ramp is an estimate)
+      u[2] = std::clamp(kHoldGain * (takeoff_target_ - p[2]), 0.1, kTakeoffSpeed);
       if (p[2] >= takeoff_target_ - 0.05) {
         set_mode(kModeLoiter);
         hold_ = Vector4d(p[0], p[1], takeoff_target_, p[3]);

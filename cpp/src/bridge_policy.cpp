@@ -117,7 +117,7 @@ const char* to_string(BridgeState s) noexcept {
 
 const char* to_string(BridgeReason r) noexcept {
   switch (r) {
-    case BridgeReason::None: return "none";
+    case BridgeReason::None: return "waiting for the autopilot's heartbeat and the node's commands";
     case BridgeReason::HeartbeatHeard: return "autopilot heartbeat heard";
     case BridgeReason::HeartbeatLost: return "autopilot heartbeat lost: nothing sent";
     case BridgeReason::CommandsFlowing: return "node commands arriving: streaming setpoints";
@@ -481,6 +481,10 @@ BridgeOutput BridgePolicy::tick(const PolicyTime& now) noexcept {
 
 void BridgePolicy::request_stop(const PolicyTime& now) noexcept {
   if (state_ == BridgeState::Stopping || state_ == BridgeState::Stopped) return;
+  if (state_ == BridgeState::Override || state_ == BridgeState::Aborted) {
+    finished_ = true;  // nothing to stop, and the state says why the bridge stood aside
+    return;
+  }
   const bool ours = state_ == BridgeState::Offboard ||
                     (state_ == BridgeState::Stale && was_offboard_ && is_offboard_mode(autopilot_, mode_));
   if (!ours) {

@@ -1,6 +1,7 @@
 """Fly a path with quadpath-node against quadpath-sim-vehicle over real LCM, record it, say what happened.
 
     quadpath-fly [--path ellipse] [--duration 80] [--out DIR] ...     (or: python -m quadpath.fly ...)
+    quadpath-fly --mavlink ...     node -> quadpath-mavlink -> the simulated vehicle as a PX4-style MAVLink autopilot
 
 Everything runs inside a private network namespace (LCM traffic never leaves this machine): the simulated
 vehicle (the simulator's dynamics, Fig. 4 adaptation, power and LiPo battery, in real time), the node at a
@@ -8,6 +9,16 @@ fixed rate, ``lcm-logger`` writing ``flight.lcmlog`` and ``quadpath-record`` wri
 ``--duration`` seconds the state stream is cut (the vehicle process stops) and the node must fall back to
 hover commands; then everything is stopped and the MCAP recording is analysed: RMSE to the path, travelled
 distance, energy, command rate, jitter, NaNs, hover after the cut.
+
+With ``--mavlink`` the vehicle speaks MAVLink 2 (``quadpath-sim-vehicle --mavlink``, PX4 style), starts on the
+ground beside the path, and ``quadpath-mavlink --arm --takeoff Z --offboard`` bridges it to the node's LCM: the
+bridge arms it, takes off to the path's height, streams the node's commands and switches to OFFBOARD. The MAVLink
+traffic between the two passes through a relay in this process that writes ``flight.tlog`` (pymavlink's
+telemetry log format: an 8-byte big-endian timestamp in microseconds since the epoch, then the raw frame; written
+here, read back with pymavlink). After ``--duration`` s in OFFBOARD a ground station (this process, MAVLink
+system 255) switches the vehicle to POSCTL, as a pilot would: the bridge must stop sending setpoints at once;
+then the vehicle is cut as above. The checks add the mode handshake, the setpoints' frame and type mask, and the
+override stop, all from the .tlog.
 
 Exit codes: 0 the flight met every check, 1 a check failed (the report says which), 2 bad arguments or an
 existing output directory, 3 a process or the network namespace could not be set up.
@@ -83,8 +94,11 @@ def _stop(proc: Optional[subprocess.Popen], sig=signal.SIGINT, timeout: float = 
 
 
 def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, state_timeout_s: float,
-                   settle_s: float = 5.0) -> dict:
-    """Metrics of a recorded flight (LCM-in-MCAP) from the recording alone."""
+                   settle_s: float = 5.0, tracking_from_ns: Optional[int] = None,
+                   tracking_until_ns: Optional[int] = None) -> dict:
+    """Metrics of a recorded flight (LCM-in-MCAP) from the recording alone. The tracking (RMSE, distance) is
+    judged from the first command (or `tracking_from_ns`: with MAVLink, the OFFBOARD entry) to the cut (or
+    `tracking_until_ns`: the pilot's override)."""
     import quadpath
 
     from . import msgs
@@ -122,8 +136,8 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     t_s = np.array([t for t, _ in states], dtype=np.int64)
     pos = np.array([s.position for _, s in states], dtype=float)
     state_finite = np.isfinite(np.array([[*s.position, s.yaw, *s.velocity_body, s.yaw_rate] for _, s in states]))
-    before_cut = t_s < cut_time_ns
-    first_cmd_ns = commands[0][0]
+    before_cut = t_s < (cut_time_ns if tracking_until_ns is None else min(cut_time_ns, tracking_until_ns))
+    first_cmd_ns = commands[0][0] if tracking_from_ns is None else tracking_from_ns
     flying = before_cut & (t_s >= first_cmd_ns)
     converged = flying & (t_s >= first_cmd_ns + int(settle_s * 1e9))
     d = np.asarray(quadpath.closest_points(path, pos)["distance"], dtype=float)
@@ -225,15 +239,248 @@ def _make_fresh_dir(out_dir: str) -> None:
     os.mkdir(out_dir)
 
 
+# ---- MAVLink: the relay that records flight.tlog, the ground station, and what the .tlog shows ----
+
+#: Fixed ports inside the flight's private network namespace, as PX4 SITL uses them: the offboard API listens on
+#: 14540 (the bridge), the autopilot's onboard link sends from 14580 (here the relay's vehicle side), a ground
+#: station listens on 14550 (here the simulated autopilot's second link, where the "pilot" switches modes).
+BRIDGE_PORT, TAP_PORT, GCS_PORT = 14540, 14580, 14550
+#: MAVLink component of quadpath-mavlink (MAV_COMP_ID_ONBOARD_COMPUTER) and of the autopilot (AUTOPILOT1).
+BRIDGE_COMPONENT, AUTOPILOT_COMPONENT = 191, 1
+#: The setpoint quadpath-mavlink sends: MAV_FRAME_BODY_NED, velocity + yaw rate (position, acceleration, yaw ignored).
+SETPOINT_FRAME, SETPOINT_TYPE_MASK = 8, 0x05C7
+#: A setpoint this long after the first heartbeat that shows the pilot's mode counts as sent after the override
+#: (one may be in flight through the relay when the heartbeat passes it) [s].
+OVERRIDE_GRACE_S = 0.02
+
+_PX4_MAIN = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
+_PX4_AUTO = {1: "AUTO.READY", 2: "AUTO.TAKEOFF", 3: "AUTO.LOITER", 4: "AUTO.MISSION", 5: "AUTO.RTL", 6: "AUTO.LAND"}
+
+
+def px4_mode_name(custom_mode: int) -> str:
+    """PX4's name of a HEARTBEAT custom_mode (main mode << 16 | sub mode << 24), as quadpath-mavlink prints it."""
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    if main == 4:
+        return _PX4_AUTO.get(sub, "AUTO")
+    return _PX4_MAIN.get(main, f"mode {custom_mode:#x}")
+
+
+def _mavlink_frames(datagram: bytes) -> list:
+    """The good MAVLink frames of one datagram (pymavlink's parser, fresh for each: a frame never spans two)."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    parser = mavlink2.MAVLink(None)
+    parser.robust_parsing = True
+    try:
+        msgs = parser.parse_buffer(datagram) or []
+    except mavlink2.MAVError:
+        return []
+    return [m for m in msgs if m.get_type() != "BAD_DATA"]
+
+
+class MavlinkTap:
+    """A UDP relay between a MAVLink autopilot and quadpath-mavlink that writes every good frame, both ways, to a
+    .tlog: pymavlink's telemetry-log format, each record an 8-byte big-endian timestamp [us since the epoch]
+    followed by the frame's bytes (written here, small and self-contained; read back with pymavlink's own
+    reader). Datagrams are forwarded unchanged, garbage included. It also remembers the autopilot's last
+    heartbeat, so a flight can wait for a mode."""
+
+    def __init__(self, tlog_path: str, listen_port: int = TAP_PORT, bridge_port: int = BRIDGE_PORT,
+                 host: str = "127.0.0.1"):
+        import socket
+        import threading
+
+        self._vehicle_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._vehicle_side.bind((host, listen_port))
+        self._bridge_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._bridge_side.bind((host, 0))
+        self._bridge_addr = (host, bridge_port)
+        self._vehicle_addr = None
+        self._tlog = open(tlog_path, "xb")
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="mavlink-tap", daemon=True)
+        self.frames = {"vehicle": 0, "bridge": 0}
+        self.datagrams = {"vehicle": 0, "bridge": 0}
+        self.vehicle_mode: Optional[int] = None
+        self.vehicle_armed = False
+        self.mode_since: dict[int, float] = {}   # custom_mode -> wall time [s] of its first heartbeat
+        self.setpoints = 0
+
+    def start(self) -> "MavlinkTap":
+        self._thread.start()
+        return self
+
+    def send_to_bridge(self, datagram: bytes) -> None:
+        """Sends bytes to the bridge from the vehicle's side of the relay (recorded only if they hold frames)."""
+        self._bridge_side.sendto(datagram, self._bridge_addr)
+
+    def _record(self, datagram: bytes, t_us: int, side: str) -> None:
+        frames = _mavlink_frames(datagram)
+        with self._lock:
+            for m in frames:
+                self._tlog.write(t_us.to_bytes(8, "big") + bytes(m.get_msgbuf()))
+                self.frames[side] += 1
+                if side == "vehicle" and m.get_type() == "HEARTBEAT" and m.get_srcComponent() == AUTOPILOT_COMPONENT:
+                    self.vehicle_mode = m.custom_mode
+                    self.vehicle_armed = bool(m.base_mode & 128)
+                    self.mode_since.setdefault(m.custom_mode, t_us * 1e-6)
+                elif side == "bridge" and m.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                    self.setpoints += 1
+
+    def _run(self) -> None:
+        import select
+
+        socks = [self._vehicle_side, self._bridge_side]
+        while not self._stop.is_set():
+            ready, _, _ = select.select(socks, [], [], 0.1)
+            for s in ready:
+                data, addr = s.recvfrom(65536)
+                t_us = time.time_ns() // 1000
+                if s is self._vehicle_side:
+                    self._vehicle_addr = addr
+                    self._bridge_side.sendto(data, self._bridge_addr)
+                    self.datagrams["vehicle"] += 1
+                    self._record(data, t_us, "vehicle")
+                elif self._vehicle_addr is not None:
+                    self._vehicle_side.sendto(data, self._vehicle_addr)
+                    self.datagrams["bridge"] += 1
+                    self._record(data, t_us, "bridge")
+
+    def wait_for_mode(self, custom_mode: int, timeout: float, procs: Optional[dict] = None) -> bool:
+        """True once the autopilot's heartbeat shows `custom_mode` (waits at most `timeout` s)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.vehicle_mode == custom_mode:
+                return True
+            for name, p in (procs or {}).items():
+                if p.poll() is not None:
+                    raise FlightError(f"{name} exited early with code {p.returncode}")
+            time.sleep(0.02)
+        return False
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(2.0)
+        with self._lock:
+            self._tlog.close()
+        self._vehicle_side.close()
+        self._bridge_side.close()
+
+
+class GroundStation:
+    """A ground station on the autopilot's GCS link (MAVLink system 255), for the pilot's mode switch."""
+
+    def __init__(self, port: int = GCS_PORT, host: str = "127.0.0.1"):
+        from pymavlink import mavutil
+
+        self._conn = mavutil.mavlink_connection(f"udpout:{host}:{port}", source_system=255, source_component=190,
+                                                dialect="common")
+        self._conn.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
+
+    def set_px4_mode(self, main_mode: int, sub_mode: int = 0, timeout: float = 3.0) -> Optional[int]:
+        """Sends DO_SET_MODE (PX4 custom mode) to system 1; the COMMAND_ACK result, None if unanswered."""
+        self._conn.mav.heartbeat_send(6, 8, 0, 0, 0)
+        self._conn.mav.command_long_send(1, 1, 176, 0, 1, main_mode, sub_mode, 0, 0, 0, 0)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            m = self._conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+            if m is not None and m.command == 176:
+                return int(m.result)
+        return None
+
+    def close(self) -> None:
+        self._conn.close()
+
+
+def read_tlog(path: str) -> list:
+    """Every frame of a .tlog with its time, by pymavlink's own reader: [(t [s since the epoch], message)]."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(path, dialect="common", robust_parsing=True)
+    out = []
+    while True:
+        m = log.recv_match()
+        if m is None:
+            break
+        if m.get_type() != "BAD_DATA":
+            out.append((float(m._timestamp), m))
+    return out
+
+
+def analyze_mavlink(tlog_path: str, override_request_s: Optional[float], node_rate_hz: float) -> dict:
+    """The mode handshake, the setpoints and the override stop, from the .tlog alone."""
+    frames = read_tlog(tlog_path)
+    modes, setpoints, requests, acks = [], [], [], []
+    bridge_heartbeats = 0
+    last_mode = None
+    for t, m in frames:
+        kind, comp = m.get_type(), m.get_srcComponent()
+        if kind == "HEARTBEAT" and comp == AUTOPILOT_COMPONENT:
+            if m.custom_mode != last_mode:
+                modes.append({"t": t, "mode": px4_mode_name(m.custom_mode), "armed": bool(m.base_mode & 128)})
+                last_mode = m.custom_mode
+        elif kind == "HEARTBEAT" and comp == BRIDGE_COMPONENT:
+            bridge_heartbeats += 1
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED" and comp == BRIDGE_COMPONENT:
+            setpoints.append((t, m))
+        elif kind == "COMMAND_LONG" and comp == BRIDGE_COMPONENT:
+            name = {400: "arm", 22: "takeoff", 176: "set mode"}.get(m.command, str(m.command))
+            if m.command == 176:
+                name = "set mode " + px4_mode_name((int(m.param2) << 16) | (int(m.param3) << 24 if int(m.param2) == 4 else 0))
+            requests.append({"t": t, "request": name, "command": int(m.command), "confirmation": int(m.confirmation)})
+        elif kind == "COMMAND_ACK" and comp == AUTOPILOT_COMPONENT and m.target_component == BRIDGE_COMPONENT:
+            acks.append({"t": t, "command": int(m.command), "result": int(m.result)})
+    offboard_t = next((x["t"] for x in modes if x["mode"] == "OFFBOARD"), None)
+    offboard_request = next((r for r in requests if r["request"] == "set mode OFFBOARD"), None)
+    first_sp = setpoints[0][0] if setpoints else None
+    in_offboard = [(t, m) for t, m in setpoints if offboard_t is not None and t >= offboard_t]
+    override_t = None
+    if override_request_s is not None:
+        override_t = next((x["t"] for x in modes if x["t"] >= override_request_s and x["mode"] != "OFFBOARD"), None)
+    after_override = [t for t, _ in setpoints if override_t is not None and t > override_t + OVERRIDE_GRACE_S]
+    sp_until = override_t if override_t is not None else (setpoints[-1][0] if setpoints else None)
+    offboard_sps = [t for t, _ in in_offboard if sp_until is None or t <= sp_until]
+    sp_rate = ((len(offboard_sps) - 1) / (offboard_sps[-1] - offboard_sps[0])) if len(offboard_sps) > 2 else float("nan")
+    sequence = [r["request"] for r in requests if r["confirmation"] == 0]
+    return {
+        "frames": len(frames),
+        "modes": modes,
+        "requests": requests,
+        "acks": acks,
+        "request_sequence": sequence,
+        "all_requests_accepted": bool(acks) and all(a["result"] == 0 for a in acks),
+        "bridge_heartbeats": bridge_heartbeats,
+        "setpoints": len(setpoints),
+        "setpoint_frames": sorted({int(m.coordinate_frame) for _, m in setpoints}),
+        "setpoint_type_masks": sorted({int(m.type_mask) for _, m in setpoints}),
+        "setpoints_nonfinite": int(sum(1 for _, m in setpoints
+                                       if not all(math.isfinite(v) for v in (m.vx, m.vy, m.vz, m.yaw_rate)))),
+        "offboard_at_s": offboard_t,
+        "stream_before_offboard_request_s": (offboard_request["t"] - first_sp) if offboard_request and first_sp else None,
+        "setpoint_rate_in_offboard_hz": float(sp_rate),
+        "node_rate_hz": node_rate_hz,
+        "override_request_s": override_request_s,
+        "override_at_s": override_t,
+        "setpoints_after_override": len(after_override),
+        "last_setpoint_after_override_ms": ((max(t for t, _ in setpoints) - override_t) * 1e3
+                                            if override_t is not None and setpoints else None),
+    }
+
+
 def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state_rate: float = 100.0,
         out_dir: str = "quadpath-flight", hold_after_cut: float = 1.0, state_timeout: float = 0.2,
         start: Optional[list] = None, settle: float = 5.0, node_args: Optional[list] = None,
-        use_netns: bool = True, log=print) -> dict:
-    """Runs one flight and returns the summary (also written to OUT/summary.json)."""
+        use_netns: bool = True, log=print, mavlink: bool = False, bridge_args: Optional[list] = None,
+        handshake_timeout: float = 30.0) -> dict:
+    """Runs one flight and returns the summary (also written to OUT/summary.json). With `mavlink`, through
+    quadpath-mavlink and the simulated vehicle as a PX4-style autopilot (see the module's doc)."""
     from .netns import LOOPBACK_URL, NetnsError, in_private_netns
 
     node_exe = find_executable("quadpath-node")
     sim_exe = find_executable("quadpath-sim-vehicle")
+    bridge_exe = find_executable("quadpath-mavlink") if mavlink else None
     if use_netns and not in_private_netns():
         raise NetnsError("fly() must run inside a private network namespace (see quadpath.netns)")
     url = os.environ.get("LCM_DEFAULT_URL") or LOOPBACK_URL
@@ -241,11 +488,24 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
     files = {k: os.path.join(out_dir, v) for k, v in {
         "mcap": "flight.mcap", "lcmlog": "flight.lcmlog", "node_stats": "node_stats.json",
         "sim_stats": "sim_vehicle_stats.json", "node_log": "node.log", "sim_log": "sim_vehicle.log",
-        "summary": "summary.json", "ready": ".recorder-ready"}.items()}
-    start = start or default_start(path)
+        "summary": "summary.json", "ready": ".recorder-ready", "tlog": "flight.tlog",
+        "bridge_stats": "bridge_stats.json", "bridge_log": "bridge.log"}.items()}
+    if not mavlink:
+        for k in ("tlog", "bridge_stats", "bridge_log"):
+            files.pop(k)
+    if start is None:
+        start = default_start(path)
+        if mavlink:
+            start = [start[0], start[1], 0.0, start[3]]  # on the ground below the start: the bridge takes off
+    takeoff_z = default_start(path)[2]
     env = dict(os.environ, LCM_DEFAULT_URL=url)
     procs: dict[str, subprocess.Popen] = {}
     logs = []
+    tap: Optional[MavlinkTap] = None
+    gcs: Optional[GroundStation] = None
+    offboard_ns = override_ns = None
+    override_request_s = None
+    override_result = None
 
     def spawn(name, args, logfile=None):
         out = open(logfile, "w") if logfile else subprocess.DEVNULL
@@ -264,12 +524,30 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         else:
             log("quadpath-fly: lcm-logger not found (Debian: liblcm-bin): no .lcmlog written")
         time.sleep(0.5)
-        spawn("sim", [sim_exe, "--rate", str(state_rate), "--start", ",".join(f"{v:.6f}" for v in start),
-                      "--stats-json", files["sim_stats"]], files["sim_log"])
+        sim_args = [sim_exe, "--rate", str(state_rate), "--start", ",".join(f"{v:.6f}" for v in start),
+                    "--stats-json", files["sim_stats"]]
+        if mavlink:
+            tap = MavlinkTap(files["tlog"]).start()
+            sim_args += ["--mavlink", f"udpout:127.0.0.1:{TAP_PORT}", "--mavlink", f"udp:127.0.0.1:{GCS_PORT}"]
+        spawn("sim", sim_args, files["sim_log"])
         time.sleep(0.3)
+        if mavlink:
+            climb = [] if start[2] > 0.0 else ["--arm", "--takeoff", f"{takeoff_z:g}"]
+            spawn("bridge", [bridge_exe, "--mavlink", f"udp:127.0.0.1:{BRIDGE_PORT}", "--autopilot", "px4", *climb,
+                             "--offboard", "--stats-json", files["bridge_stats"], *(bridge_args or [])],
+                  files["bridge_log"])
+            time.sleep(0.3)
         spawn("node", [node_exe, "--path", path, "--rate", str(rate), "--state-timeout", str(state_timeout),
                        "--stats-json", files["node_stats"], *(node_args or [])], files["node_log"])
-        log(f"quadpath-fly: flying {path} for {duration:g} s at {rate:g} Hz (vehicle state at {state_rate:g} Hz), "
+        if mavlink:
+            log(f"quadpath-fly: MAVLink: node -> quadpath-mavlink -> PX4-style autopilot, start "
+                f"{', '.join(f'{v:.2f}' for v in start)}; waiting for OFFBOARD (arm, take-off to {takeoff_z:g} m)")
+            if not tap.wait_for_mode(6 << 16, handshake_timeout, procs):
+                raise FlightError(f"the vehicle did not reach OFFBOARD within {handshake_timeout:g} s (see "
+                                  f"{files['bridge_log']})")
+            offboard_ns = time.time_ns()
+        log(f"quadpath-fly: flying {path} for {duration:g} s at {rate:g} Hz (vehicle state at "
+            f"{'30 Hz over MAVLink' if mavlink else f'{state_rate:g} Hz'}), "
             f"start {', '.join(f'{v:.2f}' for v in start)}; LCM {url} in a private network namespace")
         t_end = time.monotonic() + duration
         while time.monotonic() < t_end:
@@ -277,11 +555,22 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
                 if p.poll() is not None:
                     raise FlightError(f"{name} exited early with code {p.returncode} (see {out_dir})")
             time.sleep(0.05)
+        if mavlink:
+            # The pilot takes over: a ground station switches the autopilot to POSCTL.
+            gcs = GroundStation()
+            override_ns = time.time_ns()
+            override_request_s = override_ns * 1e-9
+            log("quadpath-fly: the pilot switches the autopilot to POSCTL (from a ground station)")
+            override_result = gcs.set_px4_mode(3)
+            if not tap.wait_for_mode(3 << 16, 3.0, procs):
+                raise FlightError("the autopilot did not show POSCTL within 3 s of the pilot's switch")
+            time.sleep(hold_after_cut)
         cut_ns = time.time_ns()
         log(f"quadpath-fly: cutting the state stream (stopping the vehicle); holding {hold_after_cut:g} s")
         _stop(procs["sim"])
         time.sleep(hold_after_cut)
         node_code = _stop(procs["node"])
+        bridge_code = _stop(procs.get("bridge"))
         time.sleep(0.3)
         _stop(procs.get("lcm-logger"))
         rec_code = _stop(procs["recorder"])
@@ -290,6 +579,10 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
             _stop(p, signal.SIGTERM, 5.0)
         for f in logs:
             f.close()
+        if tap is not None:
+            tap.close()
+        if gcs is not None:
+            gcs.close()
         if os.path.exists(files["ready"]):
             os.remove(files["ready"])
     if node_code != 0:
@@ -297,7 +590,8 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
     if rec_code != 0:
         raise FlightError(f"quadpath-record exited with {rec_code}")
     summary = {"path": path, "duration_s": duration, "files": {k: v for k, v in files.items() if k != "ready"}}
-    summary["flight"] = analyze_flight(files["mcap"], cut_ns, rate, state_timeout, settle)
+    summary["flight"] = analyze_flight(files["mcap"], cut_ns, rate, state_timeout, settle,
+                                       tracking_from_ns=offboard_ns, tracking_until_ns=override_ns)
     with open(files["node_stats"]) as f:
         summary["node"] = json.load(f)
     with open(files["sim_stats"]) as f:
@@ -314,6 +608,27 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         "node loop allocated nothing": summary["node"]["loop_heap_allocations"] == 0,
         "lcm-logger wrote the flight": bool(summary.get("lcmlog_counts", {}).get("QUADPATH_COMMAND")),
     }
+    if mavlink:
+        with open(files["bridge_stats"]) as f:
+            summary["bridge"] = json.load(f)
+        summary["bridge"]["exit_code"] = bridge_code
+        mv = summary["mavlink"] = analyze_mavlink(files["tlog"], override_request_s, rate)
+        mv["pilot_switch_ack"] = override_result
+        expected = (["arm", "takeoff"] if start[2] <= 0.0 else []) + ["set mode OFFBOARD"]
+        summary["checks"].update({
+            "mode handshake: " + ", ".join(expected) + ", each accepted, then OFFBOARD":
+                mv["request_sequence"] == expected and mv["all_requests_accepted"] and mv["offboard_at_s"] is not None,
+            "setpoint stream ran >= 1 s before OFFBOARD was asked for":
+                (mv["stream_before_offboard_request_s"] or 0.0) >= 1.0,
+            "setpoints in MAV_FRAME_BODY_NED, velocity + yaw rate only, finite":
+                mv["setpoint_frames"] == [SETPOINT_FRAME] and mv["setpoint_type_masks"] == [SETPOINT_TYPE_MASK]
+                and mv["setpoints_nonfinite"] == 0,
+            "setpoints at the node's rate in OFFBOARD (within 5 %)":
+                abs(mv["setpoint_rate_in_offboard_hz"] - rate) <= 0.05 * rate,
+            "no setpoint after the pilot's switch to POSCTL, the bridge in override":
+                mv["override_at_s"] is not None and mv["setpoints_after_override"] == 0
+                and summary["bridge"]["state"] == "override" and bridge_code == 5,
+        })
     with open(files["summary"], "w") as f:
         json.dump(summary, f, indent=2)
     return summary
@@ -340,9 +655,21 @@ def format_summary(s: dict) -> str:
         f"{fl['hover_commands_after_cut']} hover commands" if fl["first_hover_after_cut_s"] is not None
         else "  after the cut: no hover command seen",
         f"  statuses: " + ", ".join(f"{k} {v}" for k, v in fl["status_counts"].items()),
-        "  recorded: " + ", ".join(f"{v}" for v in (s["files"]["mcap"], s["files"]["lcmlog"]) if os.path.exists(v)),
-        "checks:",
+        "  recorded: " + ", ".join(f"{v}" for v in (s["files"]["mcap"], s["files"]["lcmlog"], s["files"].get("tlog", ""))
+                                   if v and os.path.exists(v)),
     ]
+    if "mavlink" in s:
+        mv, br = s["mavlink"], s["bridge"]
+        lines += [
+            "  MAVLink: modes " + " -> ".join(m["mode"] for m in mv["modes"]) +
+            f"; requests {', '.join(mv['request_sequence']) or 'none'}; {mv['setpoints']} setpoints "
+            f"(frame {mv['setpoint_frames']}, type mask {[hex(x) for x in mv['setpoint_type_masks']]}), "
+            f"{mv['setpoint_rate_in_offboard_hz']:.2f} Hz in OFFBOARD",
+            f"  bridge: {br['state']} ({br['reason']}); command to setpoint p50 {br['command_to_setpoint_us']['p50']:.1f} us, "
+            f"p99 {br['command_to_setpoint_us']['p99']:.1f} us; after the pilot's switch: {mv['setpoints_after_override']} "
+            f"setpoints (last {mv['last_setpoint_after_override_ms'] if mv['last_setpoint_after_override_ms'] is not None else float('nan'):.1f} ms after it)",
+        ]
+    lines.append("checks:")
     lines += [f"  [{'ok' if ok else 'FAILED'}] {name}" for name, ok in s["checks"].items()]
     return "\n".join(lines)
 
@@ -360,6 +687,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="output directory (default ./quadpath-flight-<time>); never overwritten")
     p.add_argument("--realtime", action="store_true",
                    help="run the node with SCHED_FIFO + mlockall when permitted (it warns when not)")
+    p.add_argument("--mavlink", action="store_true",
+                   help="fly through quadpath-mavlink and the simulated vehicle as a PX4-style MAVLink autopilot: "
+                        "arm, take-off and OFFBOARD by the bridge, the pilot's switch to POSCTL after --duration, "
+                        "MAVLink recorded to flight.tlog")
+    p.add_argument("--bridge-arg", action="append", default=[], metavar="ARG",
+                   help="with --mavlink: one more quadpath-mavlink argument (repeatable)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("node_args", nargs=argparse.REMAINDER, help="after --: extra quadpath-node options")
     a = p.parse_args(argv)
@@ -394,7 +727,8 @@ def main(argv: list[str] | None = None) -> int:
         node_args = ["--realtime", *node_args]
     try:
         s = fly(a.path, a.duration, a.rate, a.state_rate, out, a.hold, a.state_timeout, start, a.settle, node_args,
-                log=(lambda *x: print(*x, file=sys.stderr)) if a.json else print)
+                log=(lambda *x: print(*x, file=sys.stderr)) if a.json else print, mavlink=a.mavlink,
+                bridge_args=a.bridge_arg)
     except (FileExistsError, QuadpathError, ValueError) as exc:
         code = 3 if isinstance(exc, (FlightError, ExecutableNotFound)) or type(exc).__name__ == "NetnsError" else 2
         print(f"quadpath-fly: error: {exc}", file=sys.stderr)

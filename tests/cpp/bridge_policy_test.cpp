@@ -160,6 +160,10 @@ TEST(BridgePolicy, FollowsThePilotsSwitchToOffboardAndStopsForGoodWhenThePilotSw
   EXPECT_EQ(r.setpoints, before);
   EXPECT_EQ(r.requests, 0);
   EXPECT_EQ(r.policy.counters().overrides, 1);
+  r.policy.request_stop(r.clock.now());  // a stop keeps the override visible, and nothing is sent
+  EXPECT_TRUE(r.policy.done());
+  EXPECT_EQ(r.policy.state(), BridgeState::Override);
+  EXPECT_FALSE(r.policy.tick(r.clock.now()).send_setpoint);
 }
 
 TEST(BridgePolicy, DisarmWhileInOffboardIsAnOverride) {

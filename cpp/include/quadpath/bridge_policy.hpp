@@ -21,7 +21,8 @@
 ///             autopilot is not the one given: nothing is sent or requested again.
 ///   Stopping  a stop was asked while the bridge was commanding: zero-velocity setpoints, then (PX4) the Hold
 ///             mode is requested and awaited; ArduPilot's GUIDED holds position by itself on zero velocity.
-///   Stopped   the stop is complete: the process may exit.
+///   Stopped   the stop is complete: the process may exit. (A stop in Override or Aborted keeps that state,
+///             and done() is true.)
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -214,8 +215,8 @@ class BridgePolicy {
   [[nodiscard]] bool handshake_done() const noexcept { return step_ == Step::Done; }
   [[nodiscard]] const BridgeCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const BridgePolicyConfig& config() const noexcept { return config_; }
-  /// True when the bridge is done (Stopped).
-  [[nodiscard]] bool done() const noexcept { return state_ == BridgeState::Stopped; }
+  /// True when the bridge is done: Stopped, or asked to stop in Override or Aborted (which it keeps).
+  [[nodiscard]] bool done() const noexcept { return state_ == BridgeState::Stopped || finished_; }
 
  private:
   enum class Step : uint8_t { Guided, Arm, Takeoff, Climb, Offboard, Done };
@@ -273,6 +274,7 @@ class BridgePolicy {
   int64_t takeoff_ns_{0};
 
   int64_t stop_ns_{0};
+  bool finished_{false};
   BridgeCounters counters_{};
 };
 

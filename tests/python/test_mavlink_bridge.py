@@ -1,0 +1,202 @@
+"""quadpath-mavlink against the simulated PX4-style autopilot, in a private network namespace (issue 12): the
+mode handshake, the setpoints' frame, type mask and signs as a pymavlink reader sees them in the .tlog, the
+stale stop, the pilot's override, the stop signals, garbage and truncated MAVLink, and ODOMETRY."""
+import math
+import subprocess
+
+import pytest
+
+from lcm_fixtures import private_netns  # noqa: F401 (fixture)
+from mavlink_fixtures import run_scenario
+from quadpath.apps import find_executable
+
+FRAME_BODY_NED, VELOCITY_YAW_RATE_MASK = 8, 0x05C7
+COMMAND_TIMEOUT_S, TICK_S = 0.5, 0.02
+COM_OF_LOSS_T_S = 1.0  # PX4's default offboard-loss timeout, which the simulated autopilot uses
+HEARTBEAT_PERIOD_S = 1.0
+F32 = 1e-6  # setpoints travel as float32
+
+
+def between(setpoints, t0, t1):
+    return [s for s in setpoints if t0 <= s["t"] <= t1]
+
+
+@pytest.fixture(scope="module")
+def handshake(private_netns):  # noqa: F811
+    return run_scenario("handshake")
+
+
+def test_the_handshake_arms_takes_off_then_asks_for_offboard_each_accepted(handshake):
+    t = handshake["tlog"]
+    assert [r["command"] for r in t["requests"]] == [400, 22, 176]
+    arm, takeoff, mode = t["requests"]
+    assert arm["p"][0] == 1.0
+    assert takeoff["p"][3] == pytest.approx(488.0 + 1.0)  # PX4: param 7 is AMSL (home 488 m) + 1 m
+    assert mode["p"][:3] == [1.0, 6.0, 0.0]             # custom mode OFFBOARD
+    assert [a["command"] for a in t["acks"]] == [400, 22, 176]
+    assert all(a["result"] == 0 and a["target"] == [1, 191] for a in t["acks"])
+    assert [m["mode"] for m in t["modes"]] == ["AUTO.LOITER", "AUTO.TAKEOFF", "AUTO.LOITER", "OFFBOARD", "AUTO.LOITER"]
+    assert not t["modes"][0]["armed"] and t["modes"][1]["armed"]
+    assert handshake["offboard"] and handshake["held"]
+
+
+def test_offboard_is_asked_for_only_after_a_second_of_setpoints(handshake):
+    t = handshake["tlog"]
+    first_setpoint = t["setpoints"][0]["t"]
+    assert t["requests"][2]["t"] - first_setpoint >= 1.0
+
+
+def test_every_setpoint_is_body_ned_velocity_and_yaw_rate_only(handshake):
+    sps = handshake["tlog"]["setpoints"]
+    assert len(sps) > 100
+    assert {s["frame"] for s in sps} == {FRAME_BODY_NED}
+    assert {s["mask"] for s in sps} == {VELOCITY_YAW_RATE_MASK}
+    assert all(s["target"] == [1, 1] for s in sps)
+    assert all(p is None for s in sps for p in s["pos"]) and all(s["yaw"] is None for s in sps)  # NaN: ignored
+
+
+def test_flu_commands_become_frd_setpoints_with_each_sign(handshake):
+    h = handshake
+    flying = between(h["tlog"]["setpoints"], h["t_offboard"] + 0.3, h["t_hover"] - 0.05)
+    assert len(flying) > 50
+    for s in flying:  # forward 0.5, left 0.3, up 0.2, counter-clockwise 0.1 -> forward, right, down, clockwise
+        assert s["v"] == pytest.approx([0.5, -0.3, -0.2, -0.1], abs=F32)
+
+
+def test_a_hover_command_from_the_node_is_sent_as_zero_velocity(handshake):
+    h = handshake
+    hover = between(h["tlog"]["setpoints"], h["t_hover"] + 0.1, h["t_cut"] - 0.05)
+    assert len(hover) > 30
+    assert all(s["v"] == [0.0, 0.0, 0.0, 0.0] for s in hover)
+    assert h["bridge"]["stats"]["counters"]["commands_hover"] >= 40
+
+
+def test_when_the_nodes_commands_stop_the_stream_stops_and_px4_holds(handshake):
+    h = handshake
+    sps = h["tlog"]["setpoints"]
+    last = sps[-1]["t"]
+    assert h["t_cut"] - 0.05 <= last <= h["t_cut"] + COMMAND_TIMEOUT_S + 0.25
+    hold = h["tlog"]["modes"][-1]
+    assert hold["mode"] == "AUTO.LOITER"
+    # PX4's failsafe: COM_OF_LOSS_T after the last setpoint, seen at the next heartbeat
+    assert last + COM_OF_LOSS_T_S - 0.05 <= hold["t"] <= last + COM_OF_LOSS_T_S + HEARTBEAT_PERIOD_S + 0.2
+    b = h["bridge"]
+    assert "stale" in b["stderr"] and "node commands stopped" in b["stderr"]  # it says so
+    c = b["stats"]["counters"]
+    assert c["stale_episodes"] == 1 and c["overrides"] == 1
+    assert b["stats"]["state"] == "override" and b["rc"] == 5  # the failsafe took the vehicle: final
+    assert h["sim"]["stats"]["offboard_losses"] == 1
+
+
+def test_the_state_published_on_lcm_is_in_quadpath_frames(handshake):
+    h = handshake
+    assert h["n_states"] > 200
+    s = h["states"][-1]
+    assert s["source"] == "mavlink:px4:1"
+    seqs = [x["seq"] for x in h["states"]]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+    assert all(math.isfinite(v) for v in s["position"] + s["velocity_body"] + s["attitude"] + [s["yaw_rate"]])
+    # Took off to about 1 m above the start (2, 3) (ENU z up, not NED's down), facing yaw 0.5 (not NED's 1.07).
+    a, b = h["state_at_offboard"], h["state_at_hover"]
+    assert a["position"][:2] == pytest.approx([2.0, 3.0], abs=0.05) and 0.8 < a["position"][2] < 1.3
+    assert a["yaw"] == pytest.approx(0.5, abs=0.02)
+    # Then 2 s of forward 0.5, left 0.3, up 0.2 m/s and +0.1 rad/s (the vehicle's loops lag: lower bounds):
+    # up is up, counter-clockwise raises the yaw, and the displacement has the body's forward and left signs.
+    assert b["position"][2] - a["position"][2] > 0.15
+    assert 0.08 < b["yaw"] - a["yaw"] < 0.25
+    dx, dy = b["position"][0] - a["position"][0], b["position"][1] - a["position"][1]
+    psi = a["yaw"]
+    forward, left = dx * math.cos(psi) + dy * math.sin(psi), -dx * math.sin(psi) + dy * math.cos(psi)
+    assert forward > 0.3 and left > 0.15
+    assert b["velocity_body"][0] > 0.2 and b["velocity_body"][1] > 0.1 and b["yaw_rate"] > 0.03
+
+
+@pytest.fixture(scope="module")
+def override(private_netns):  # noqa: F811
+    return run_scenario("override")
+
+
+def test_the_pilots_switch_stops_the_setpoints_at_once(override):
+    o = override
+    assert o["offboard"] and o["posctl"] and o["ack"] == 0
+    t = o["tlog"]
+    posctl = next(m["t"] for m in t["modes"] if m["mode"] == "POSCTL")
+    before = [s for s in t["setpoints"] if s["t"] < posctl]
+    after = [s for s in t["setpoints"] if s["t"] > posctl + 0.02]
+    assert len(before) > 50 and after == []
+    b = o["bridge"]
+    assert b["stats"]["state"] == "override" and b["stats"]["counters"]["overrides"] == 1
+    assert b["stats"]["counters"]["commands_dropped"] > 50  # the node went on; nothing reached the autopilot
+    assert "override" in b["stderr"] and "POSCTL" in b["stderr"]
+    assert b["rc"] == 5
+    assert [r["command"] for r in t["requests"]] == [176]  # only the OFFBOARD it was asked for, nothing after
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_stop_signal_hovers_then_leaves_px4_in_hold(private_netns, sig):  # noqa: F811
+    r = run_scenario("stop_signal", signal=sig)
+    assert r["offboard"] and r["held"]
+    t = r["tlog"]
+    after = [s for s in t["setpoints"] if s["t"] > r["t_signal"] + 0.01]
+    assert len(after) >= 10 and all(s["v"] == [0.0, 0.0, 0.0, 0.0] for s in after)
+    hold_requests = [q for q in t["requests"] if q["command"] == 176 and q["p"][1:3] == [4.0, 3.0]]
+    assert hold_requests and hold_requests[0]["t"] > r["t_signal"]
+    assert t["modes"][-1]["mode"] == "AUTO.LOITER"
+    b = r["bridge"]
+    assert b["rc"] == 0 and b["stats"]["state"] == "stopped" and b["stats"]["reason"] == "the autopilot holds position"
+    assert 0.8 < r["last_state"]["position"][2] < 1.3  # still in the air, holding
+
+
+def test_without_flags_it_never_arms_takes_off_or_switches_and_follows_the_pilots_offboard(private_netns):  # noqa: F811
+    r = run_scenario("no_flags")
+    assert r["mode_before"] == "AUTO.LOITER"
+    t = r["tlog"]
+    assert [q for q in t["requests"] if q["t"] < r["t_close"]] == []
+    offboard_t = next(m["t"] for m in t["modes"] if m["mode"] == "OFFBOARD")
+    assert any(s["t"] < offboard_t for s in t["setpoints"])  # the stream that lets the pilot switch
+    assert r["ack"] == 0 and r["offboard"]
+    assert r["sim"]["stats"]["offboard_entries"] == 1
+
+
+def test_garbage_and_truncated_mavlink_crash_nothing_and_command_nothing(private_netns):  # noqa: F811
+    r = run_scenario("garbage", duration=3.0)
+    assert r["sent"] > 500
+    assert r["alive_after_garbage"] and r["setpoints_during_garbage"] == 0
+    b = r["bridge"]["stats"]
+    assert b["mavlink"]["bad_frames"] > 100
+    assert b["counters"]["commands_undecodable"] > 10 and b["counters"]["commands_forwarded"] > 0
+    assert b["target_system"] == 1  # the forged OFFBOARD heartbeats of system 42 were not followed
+    assert r["offboard_after"] and r["setpoints_total"] > 20  # and the real commands still flow
+    assert r["sim"]["stats"]["setpoints"] == r["setpoints_total"]
+
+
+def test_odometry_and_local_position_give_the_same_state(private_netns):  # noqa: F811
+    odo = run_scenario("odometry", source="odometry")
+    loc = run_scenario("odometry", source="local")
+    assert odo["n_states"] > 30 and loc["n_states"] > 30 and odo["batteries"] >= 1
+    for r in (odo, loc):
+        s = r["states"][-1]
+        assert s["position"] == pytest.approx([2.0, 3.0, 1.0], abs=1e-3)
+        assert s["yaw"] == pytest.approx(0.5, abs=1e-4)
+        assert s["velocity_body"] == pytest.approx([0.0, 0.0, 0.0], abs=1e-3)
+
+
+@pytest.mark.parametrize("args, code, word", [
+    (["--mavlink", "tcp:1.2.3.4:5760"], 2, "tcp:1.2.3.4:5760"),
+    (["--mavlink", "udp:0.0.0.0:99999"], 2, "99999"),
+    (["--mavlink", "serial:/dev/ttyACM0:12345"], 2, "baud"),
+    (["--takeoff", "-1"], 2, "--takeoff"),
+    (["--autopilot", "betaflight"], 2, "betaflight"),
+    (["--mavlink", "serial:/dev/quadpath-no-such-port:921600"], 3, "/dev/quadpath-no-such-port"),
+])
+def test_bad_options_give_one_line_and_their_exit_code(args, code, word):
+    r = subprocess.run([find_executable("quadpath-mavlink"), *args], capture_output=True, text=True, timeout=10)
+    assert r.returncode == code, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and word in r.stderr
+
+
+def test_help_names_the_safety_flags():
+    r = subprocess.run([find_executable("quadpath-mavlink"), "--help"], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 0
+    for flag in ("--arm", "--takeoff", "--offboard", "--autopilot", "serial:"):
+        assert flag in r.stdout
