@@ -158,12 +158,13 @@ if(QUADPATH_BUILD_TESTS)
   add_executable(quadpath_apps_tests
     ${QUADPATH_APPS_TEST_DIR}/event_loop_test.cpp ${QUADPATH_APPS_TEST_DIR}/files_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/json_writer_test.cpp ${QUADPATH_APPS_TEST_DIR}/loop_stats_test.cpp
+    ${QUADPATH_APPS_TEST_DIR}/mavlink_link_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/msg_guard_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_options_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/node_path_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_report_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/options_test.cpp ${QUADPATH_APPS_TEST_DIR}/path_spec_test.cpp
     ${PROJECT_SOURCE_DIR}/tests/cpp/alloc_counter.cpp)
   target_include_directories(quadpath_apps_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
-  target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_warnings GTest::gtest GTest::gtest_main)
+  target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_apps_mavlink quadpath_warnings GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(quadpath_apps_tests DISCOVERY_TIMEOUT 60)
   find_package(Threads REQUIRED)

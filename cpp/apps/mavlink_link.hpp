@@ -57,21 +57,32 @@ class MavlinkLink {
 
   /// Reads everything waiting (at most `max_reads` datagrams or reads) and calls on_frame(const
   /// mavlink_message_t&) for each good frame. UDP: a frame never spans datagrams, so the parser restarts at
-  /// each one (a truncated frame cannot swallow the next datagram's). Never blocks, allocates nothing.
+  /// each one (a truncated frame cannot swallow the next datagram's), and after a bad frame it scans again from
+  /// the byte after that frame's start (a truncated frame cannot swallow a whole one behind it). Never blocks,
+  /// allocates nothing.
   template <class OnFrame>
   void receive(OnFrame&& on_frame, int max_reads = 64) noexcept {
+    const bool datagrams = url_.kind != MavlinkUrl::Kind::Serial;
     for (int i = 0; i < max_reads; ++i) {
       const int n = read_chunk();
       if (n <= 0) return;
-      if (url_.kind != MavlinkUrl::Kind::Serial) reset_parser();
+      if (datagrams) reset_parser();
+      int start = -1;  // where the frame being parsed began (datagrams)
       for (int k = 0; k < n; ++k) {
+        const bool idle = rx_status_.parse_state <= MAVLINK_PARSE_STATE_IDLE;
         const uint8_t r = mavlink_frame_char_buffer(&rx_, &rx_status_, buf_[k], &msg_, &status_);
+        if (idle && rx_status_.parse_state > MAVLINK_PARSE_STATE_IDLE) start = k;
         if (r == MAVLINK_FRAMING_OK) {
           ++counters_.frames;
           note_good_frame();
           on_frame(static_cast<const mavlink_message_t&>(msg_));
         } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
           ++counters_.bad_frames;
+          if (datagrams && start >= 0) {
+            reset_parser();
+            k = start;  // the loop's ++k resumes one byte after the bad frame's start byte
+            start = -1;
+          }
         }
       }
     }

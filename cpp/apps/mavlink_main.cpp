@@ -262,6 +262,9 @@ class Bridge final : public LoopHandler {
   uint8_t own_component() const noexcept { return static_cast<uint8_t>(o_.component_id); }
 
   void send_heartbeat() noexcept {
+    // Its system id is the autopilot's: not known before the autopilot's heartbeat, unless given. Only a udpout
+    // link speaks first (an autopilot listening on UDP learns its peer from the first packet), as system 1.
+    if (target_component_ == 0 && system_id_ == 0 && link_.url().kind != MavlinkUrl::Kind::UdpOut) return;
     mavlink_message_t m;
     mavlink_msg_heartbeat_pack(own_system(), own_component(), &m, MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
                                MAV_STATE_ACTIVE);

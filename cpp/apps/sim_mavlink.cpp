@@ -7,7 +7,8 @@
 //     by COMMAND_ACK to its sender; anything else is MAV_RESULT_UNSUPPORTED;
 //   - OFFBOARD only while setpoints arrive (the last one younger than COM_OF_LOSS_T, 1.0 s), else refused;
 //     in OFFBOARD, no setpoint for COM_OF_LOSS_T -> Hold (AUTO.LOITER), told in a STATUSTEXT;
-//   - SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED (velocity in the heading frame, FRD, and yaw rate) and
+//   - SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED (velocity taken in the heading frame, FRD, as ArduPilot
+//     reads it, and yaw rate) and
 //     MAV_FRAME_LOCAL_NED (velocity or position), converted into quadpath's frames (quadpath/frames.hpp);
 //   - telemetry at PX4's onboard-link rates: ATTITUDE 100 Hz (the tick), LOCAL_POSITION_NED and ODOMETRY 30 Hz,
 //     GLOBAL_POSITION_INT 50 Hz, SYS_STATUS and EXTENDED_SYS_STATE 5 Hz, BATTERY_STATUS and HOME_POSITION 0.5 Hz;

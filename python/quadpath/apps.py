@@ -8,7 +8,7 @@ import sysconfig
 
 from .errors import QuadpathError
 
-EXECUTABLES = ("quadpath-node", "quadpath-sim-vehicle")
+EXECUTABLES = ("quadpath-node", "quadpath-mavlink", "quadpath-sim-vehicle")
 
 
 class ExecutableNotFound(QuadpathError, FileNotFoundError):

@@ -200,3 +200,41 @@ def test_help_names_the_safety_flags():
     assert r.returncode == 0
     for flag in ("--arm", "--takeoff", "--offboard", "--autopilot", "serial:"):
         assert flag in r.stdout
+
+
+def test_a_serial_link_over_a_pseudo_terminal(tmp_path):
+    # serial:DEVICE:BAUD on a pty (termios raw, the baud rate set): the autopilot's heartbeat in, the bridge's out.
+    import json
+    import os
+    import pty
+    import select
+    import time
+
+    from pymavlink.dialects.v20 import common as m2
+
+    import tty
+
+    master, slave = pty.openpty()
+    tty.setraw(slave)  # no echo before the bridge sets it raw itself
+    stats = tmp_path / "bridge.json"
+    p = subprocess.Popen([find_executable("quadpath-mavlink"), "--mavlink", f"serial:{os.ttyname(slave)}:921600",
+                          "--lcm-url", "memq://", "--duration", "2.5", "--stats-json", str(stats)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    hb = m2.MAVLink_heartbeat_message(2, 12, 129, 3 << 16, 4, 3).pack(m2.MAVLink(None, srcSystem=7, srcComponent=1))
+    got, parser = [], m2.MAVLink(None)
+    parser.robust_parsing = True
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        os.write(master, hb[:5])  # a frame in two reads: the serial parser keeps its state across them
+        time.sleep(0.01)
+        os.write(master, hb[5:])
+        if select.select([master], [], [], 0.2)[0]:
+            got += [m for m in (parser.parse_buffer(os.read(master, 4096)) or [])
+                    if m.get_type() == "HEARTBEAT" and m.get_srcComponent() != 1]
+    out, err = p.communicate(timeout=10)
+    os.close(master)
+    os.close(slave)
+    assert p.returncode == 0, err
+    assert got and all(m.type == 18 and m.get_srcComponent() == 191 and m.get_srcSystem() == 7 for m in got)
+    s = json.loads(stats.read_text())
+    assert s["target_system"] == 7 and s["counters"]["heartbeats"] >= 10 and s["mavlink"]["bad_frames"] == 0

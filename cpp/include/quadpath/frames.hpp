@@ -9,8 +9,10 @@
 ///
 /// MAVLink, PX4 ULog and ArduPilot DataFlash:
 ///   - world: NED, x north, y east, z down; yaw clockwise from north;
-///   - body: FRD, x forward, y right, z down. MAV_FRAME_BODY_NED velocity setpoints are the heading frame with
-///     z down (ArduPilot and PX4 rotate them by the vehicle's yaw only), i.e. the yaw frame in FRD.
+///   - body: FRD, x forward, y right, z down. MAVLink defines MAV_FRAME_BODY_NED velocities as MAV_FRAME_BODY_FRD
+///     (aligned with the vehicle's attitude); ArduPilot rotates them by the heading only (body_to_earth2D), i.e.
+///     takes them in the yaw frame with z down, as quadpath's commands are. The two differ by the tilt (a few
+///     degrees in flight), which body_ned_from_flu() does not correct. PX4's reading was not checked here.
 ///
 /// Every conversion is its own inverse except the Euler-angle ones, which come in pairs. All are pure,
 /// allocate nothing and throw nothing.
