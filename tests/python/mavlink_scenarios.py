@@ -221,7 +221,11 @@ def stop_signal(opt):
     offboard = r.wait_mode(PX4_OFFBOARD, 15)
     time.sleep(2.0)
     t_signal = time.time()
+    if opt.get("twice"):  # a second signal during the stop: out at once
+        r.bridge.send_signal(signal.SIGINT)
+        time.sleep(0.1)
     bridge = r.stop_bridge(getattr(signal, opt.get("signal", "SIGINT")))
+    bridge["exit_after_s"] = time.time() - t_signal
     r.commands.on = False
     held = r.wait_mode(PX4_LOITER, 2)
     time.sleep(1.5)  # the vehicle holds: it must not fall or drift away
@@ -250,8 +254,9 @@ def no_flags(opt):
 
 
 def garbage_datagrams(rng, good_frames):
-    """Datagrams that must not make the bridge send anything: random bytes, truncated and corrupted frames,
-    frames of unknown or other systems (a forged OFFBOARD heartbeat from system 42), MAVLink 1 frames."""
+    """Datagrams that must not make the bridge send anything: random bytes, truncated and corrupted frames (of
+    the autopilot's system), unknown messages, frames of another system (a forged OFFBOARD heartbeat and an ack
+    from system 42)."""
     from pymavlink.dialects.v20 import common as m2
 
     forger = m2.MAVLink(None, srcSystem=42, srcComponent=1)
@@ -279,7 +284,9 @@ def garbage_datagrams(rng, good_frames):
         elif kind == 5:
             out.append(b"\xfd" * rng.randint(1, 400))  # start bytes only
         elif kind == 6:
-            out.append(g[: len(g) // 2] + g)  # a truncated frame, then a whole one in the same datagram
+            # a truncated frame, then a whole one (of system 42: ignored) in the same datagram. A whole frame
+            # with the autopilot's own system id would be believed: MAVLink without signing cannot tell.
+            out.append(g[: len(g) // 2] + forged_hb)
         else:
             out.append(ack)
     return out

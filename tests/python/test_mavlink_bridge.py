@@ -147,6 +147,14 @@ def test_a_stop_signal_hovers_then_leaves_px4_in_hold(private_netns, sig):  # no
     assert 0.8 < r["last_state"]["position"][2] < 1.3  # still in the air, holding
 
 
+def test_a_second_stop_signal_exits_at_once(private_netns):  # noqa: F811
+    r = run_scenario("stop_signal", twice=True)
+    b = r["bridge"]
+    assert b["rc"] == 0 and "second stop signal" in b["stderr"]
+    assert b["exit_after_s"] < 0.45  # before the 0.5 s of zero velocity and the hold request were over
+    assert b["stats"]["state"] == "stopping"
+
+
 def test_without_flags_it_never_arms_takes_off_or_switches_and_follows_the_pilots_offboard(private_netns):  # noqa: F811
     r = run_scenario("no_flags")
     assert r["mode_before"] == "AUTO.LOITER"
