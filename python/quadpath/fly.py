@@ -634,6 +634,12 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
     return summary
 
 
+def _last_setpoint_text(ms: Optional[float]) -> str:
+    if ms is None:
+        return ""
+    return f" (the last one {abs(ms):.1f} ms {'before' if ms <= 0 else 'after'} it)"
+
+
 def format_summary(s: dict) -> str:
     fl, nd = s["flight"], s["node"]
     lines = [
@@ -666,8 +672,8 @@ def format_summary(s: dict) -> str:
             f"(frame {mv['setpoint_frames']}, type mask {[hex(x) for x in mv['setpoint_type_masks']]}), "
             f"{mv['setpoint_rate_in_offboard_hz']:.2f} Hz in OFFBOARD",
             f"  bridge: {br['state']} ({br['reason']}); command to setpoint p50 {br['command_to_setpoint_us']['p50']:.1f} us, "
-            f"p99 {br['command_to_setpoint_us']['p99']:.1f} us; after the pilot's switch: {mv['setpoints_after_override']} "
-            f"setpoints (last {mv['last_setpoint_after_override_ms'] if mv['last_setpoint_after_override_ms'] is not None else float('nan'):.1f} ms after it)",
+            f"p99 {br['command_to_setpoint_us']['p99']:.1f} us; after the heartbeat that showed the pilot's switch: "
+            f"{mv['setpoints_after_override']} setpoints" + _last_setpoint_text(mv['last_setpoint_after_override_ms']),
         ]
     lines.append("checks:")
     lines += [f"  [{'ok' if ok else 'FAILED'}] {name}" for name, ok in s["checks"].items()]
