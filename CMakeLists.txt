@@ -33,9 +33,11 @@ target_compile_options(quadpath_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<
 set(QUADPATH_CORE_SOURCES
   cpp/src/adaptation.cpp
   cpp/src/battery.cpp
+  cpp/src/bridge_policy.cpp
   cpp/src/command_policy.cpp
   cpp/src/controller.cpp
   cpp/src/dead_reckoning.cpp
+  cpp/src/frames.cpp
   cpp/src/kinematics.cpp
   cpp/src/navdata.cpp
   cpp/src/path.cpp
@@ -86,9 +88,11 @@ if(QUADPATH_BUILD_TESTS)
     tests/cpp/adaptation_test.cpp
     tests/cpp/alloc_counter.cpp
     tests/cpp/battery_test.cpp
+    tests/cpp/bridge_policy_test.cpp
     tests/cpp/command_policy_test.cpp
     tests/cpp/controller_test.cpp
     tests/cpp/dead_reckoning_test.cpp
+    tests/cpp/frames_test.cpp
     tests/cpp/kinematics_test.cpp
     tests/cpp/navdata_test.cpp
     tests/cpp/path_spec_test.cpp

@@ -67,6 +67,45 @@ add_library(quadpath_msgs INTERFACE)
 target_include_directories(quadpath_msgs INTERFACE ${QUADPATH_LCM_GEN_DIR}/cpp)
 target_link_libraries(quadpath_msgs INTERFACE quadpath_lcm)
 
+# ---- MAVLink 2 C headers: generated at build time into the build tree, never committed ----
+# By pymavlink's own generator (mavgen) from the common.xml its wheel ships, with the Python that configures the
+# build: .venv's under scripts/test.sh (-DPython_EXECUTABLE), the isolated build environment under `pip install .`
+# (pymavlink is in [build-system] requires). -DQUADPATH_MAVLINK_DIR=DIR takes pre-generated headers instead (a
+# folder holding common/mavlink.h, e.g. a checkout of mavlink/c_library_v2) for a machine without Python.
+set(QUADPATH_MAVLINK_DIR "" CACHE PATH "Pre-generated MAVLink 2 C headers (a folder with common/mavlink.h); empty: generate them with pymavlink")
+add_library(quadpath_mavlink INTERFACE)
+if(QUADPATH_MAVLINK_DIR)
+  if(NOT EXISTS ${QUADPATH_MAVLINK_DIR}/common/mavlink.h)
+    message(FATAL_ERROR "QUADPATH_MAVLINK_DIR=${QUADPATH_MAVLINK_DIR} has no common/mavlink.h")
+  endif()
+  target_include_directories(quadpath_mavlink SYSTEM INTERFACE ${QUADPATH_MAVLINK_DIR})
+  add_custom_target(quadpath_mavlink_gen)
+  message(STATUS "quadpath apps: MAVLink headers from ${QUADPATH_MAVLINK_DIR}")
+else()
+  find_package(Python 3.9 COMPONENTS Interpreter REQUIRED)
+  execute_process(
+    COMMAND ${Python_EXECUTABLE} -c "import os, pymavlink; print(os.path.join(os.path.dirname(pymavlink.__file__), 'dialects', 'v20', 'common.xml'))"
+    OUTPUT_VARIABLE QUADPATH_MAVLINK_XML RESULT_VARIABLE _mavlink_rc OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  if(NOT _mavlink_rc EQUAL 0 OR NOT EXISTS "${QUADPATH_MAVLINK_XML}")
+    message(FATAL_ERROR "quadpath-mavlink generates its MAVLink headers with pymavlink, which ${Python_EXECUTABLE} "
+                        "cannot import (pip install pymavlink; scripts/setup.sh does), or give pre-generated ones with "
+                        "-DQUADPATH_MAVLINK_DIR=DIR, or configure with -DQUADPATH_BUILD_APPS=OFF")
+  endif()
+  set(QUADPATH_MAVLINK_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/mavlink)
+  add_custom_command(
+    OUTPUT ${QUADPATH_MAVLINK_GEN_DIR}/common/mavlink.h
+    COMMAND ${CMAKE_COMMAND} -E rm -rf ${QUADPATH_MAVLINK_GEN_DIR}
+    COMMAND ${Python_EXECUTABLE} -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0
+            --output=${QUADPATH_MAVLINK_GEN_DIR} ${QUADPATH_MAVLINK_XML}
+    DEPENDS ${QUADPATH_MAVLINK_XML}
+    COMMENT "mavgen: MAVLink 2 C headers from pymavlink's common.xml"
+    VERBATIM)
+  add_custom_target(quadpath_mavlink_gen DEPENDS ${QUADPATH_MAVLINK_GEN_DIR}/common/mavlink.h)
+  # SYSTEM: the generated code's own warnings (packed members, casts) are not quadpath's -Werror's business.
+  target_include_directories(quadpath_mavlink SYSTEM INTERFACE ${QUADPATH_MAVLINK_GEN_DIR})
+  message(STATUS "quadpath apps: MAVLink headers generated from ${QUADPATH_MAVLINK_XML}")
+endif()
+
 # ---- the executables ----
 # The apps' toolkit (timer, signals and loop; flags and config files; a user's files; --stats-json; datagram
 # checks) and quadpath-node's options, path intake, report and path specs.
@@ -81,13 +120,23 @@ target_link_libraries(quadpath-node PRIVATE quadpath_apps_common quadpath_warnin
 target_compile_definitions(quadpath-node PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
 set(QUADPATH_APP_TARGETS quadpath-node)
 
+# The MAVLink link (UDP / serial, MAVLink's own parser) for the bridge and the simulated autopilot.
+add_library(quadpath_apps_mavlink STATIC mavlink_link.cpp)
+target_link_libraries(quadpath_apps_mavlink PUBLIC quadpath_apps_common quadpath_mavlink PRIVATE quadpath_warnings)
+add_dependencies(quadpath_apps_mavlink quadpath_mavlink_gen)
+
+add_executable(quadpath-mavlink mavlink_main.cpp)
+target_link_libraries(quadpath-mavlink PRIVATE quadpath_apps_mavlink quadpath_warnings)
+target_compile_definitions(quadpath-mavlink PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
+list(APPEND QUADPATH_APP_TARGETS quadpath-mavlink)
+
 add_executable(quadpath-loop-probe loop_probe_main.cpp)
 target_link_libraries(quadpath-loop-probe PRIVATE quadpath_apps_common quadpath_warnings)
 list(APPEND QUADPATH_APP_TARGETS quadpath-loop-probe)
 
 if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/quadpath/vehicle.hpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_vehicle_main.cpp)
-  add_executable(quadpath-sim-vehicle sim_vehicle_main.cpp)
-  target_link_libraries(quadpath-sim-vehicle PRIVATE quadpath_apps_common quadpath_warnings)
+  add_executable(quadpath-sim-vehicle sim_vehicle_main.cpp sim_mavlink.cpp)
+  target_link_libraries(quadpath-sim-vehicle PRIVATE quadpath_apps_mavlink quadpath_warnings)
   target_compile_definitions(quadpath-sim-vehicle PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
   list(APPEND QUADPATH_APP_TARGETS quadpath-sim-vehicle)
 endif()
@@ -109,12 +158,13 @@ if(QUADPATH_BUILD_TESTS)
   add_executable(quadpath_apps_tests
     ${QUADPATH_APPS_TEST_DIR}/event_loop_test.cpp ${QUADPATH_APPS_TEST_DIR}/files_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/json_writer_test.cpp ${QUADPATH_APPS_TEST_DIR}/loop_stats_test.cpp
+    ${QUADPATH_APPS_TEST_DIR}/mavlink_link_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/msg_guard_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_options_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/node_path_test.cpp ${QUADPATH_APPS_TEST_DIR}/node_report_test.cpp
     ${QUADPATH_APPS_TEST_DIR}/options_test.cpp ${QUADPATH_APPS_TEST_DIR}/path_spec_test.cpp
     ${PROJECT_SOURCE_DIR}/tests/cpp/alloc_counter.cpp)
   target_include_directories(quadpath_apps_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
-  target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_warnings GTest::gtest GTest::gtest_main)
+  target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_apps_mavlink quadpath_warnings GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(quadpath_apps_tests DISCOVERY_TIMEOUT 60)
   find_package(Threads REQUIRED)

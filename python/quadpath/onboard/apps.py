@@ -8,7 +8,7 @@ import sysconfig
 
 from ..errors import ExecutableNotFound  # noqa: F401 (raised here, named here too)
 
-EXECUTABLES = ("quadpath-node", "quadpath-sim-vehicle")
+EXECUTABLES = ("quadpath-node", "quadpath-mavlink", "quadpath-sim-vehicle")
 
 
 def find_executable(name: str) -> str:
