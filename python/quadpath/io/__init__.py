@@ -3,7 +3,7 @@
 Used by the analyzer (``quadpath.analysis``) and the onboard tools (``quadpath-record``, ``quadpath-fly``).
 
     from quadpath.io import open_log
-    log = open_log("flight.mcap")                      # MCAP, ROS 1 bag, ROS 2 bag (folder/.db3), LCM eventlog
+    log = open_log("flight.mcap")                      # MCAP, ROS 1/2 bags, LCM eventlog, PX4 ULog, DataFlash, CSV
     for channel, t_ns, data in log.iter_messages(topics=["/odom"]):
         ...
     log.channels, log.warnings                          # every channel counted; damage, without aborting
@@ -22,7 +22,7 @@ from .lcmtypes import LcmMessage, LcmType, LcmTypeRegistry  # noqa: F401
 from .limits import DEFAULT_LIMITS, Limits, parse_size  # noqa: F401
 
 # the readers, in detection order (importing a reader module registers it)
-from . import mcapfile, ros1, ros2, lcmlog  # noqa: F401,E402,I001
+from . import mcapfile, ros1, ros2, lcmlog, ulog  # noqa: F401,E402,I001
 
 #: The formats open_log recognises.
 FORMATS = formats()
