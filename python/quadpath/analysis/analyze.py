@@ -105,14 +105,26 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         res["position_source"] = flight.position_source
         res["airborne_source"] = flight.airborne_source
         res["drift"] = flight.drift
+        res["time_sources"] = flight.time_sources
+        if opt.flight.window_label():
+            res["window"] = opt.flight.window_label()
+        from .metrics import mode_segments
+
+        if flight.modes is not None:
+            res["mode_segments"] = mode_segments(flight)
         ref = reference_path
         if ref is None and opt.path_spec:
             ref = load_reference_path(opt.path_spec)
         if ref is not None:
             res["path"] = opt.path_spec or "given"
         elif flight.path is not None:
-            ref = _path_from_log(flight.path)
-            res["path"] = f"from the log ({flight.path.topic}, {len(flight.path.points)} points)"
+            try:
+                ref = _path_from_log(flight.path)
+                what = "position setpoints" if flight.path.name == "setpoints" else "path message"
+                res["path"] = f"from the log ({what} on {flight.path.topic}, {len(flight.path.points)} points)"
+            except ValueError as e:
+                res["notes"].append(f"the log's reference ({flight.path.topic}) is no usable path ({e}): "
+                                    "RMSE not computed")
         else:
             res["notes"].append("no reference path (--path or a path message in the log): RMSE not computed")
         metrics = flight_metrics(flight, ref)
@@ -168,8 +180,10 @@ def _summary(log, ex) -> dict:
         chans.append({"topic": c.topic, "type": c.type_name, "encoding": c.encoding, "count": c.count,
                       "rate_hz": c.rate_hz, "signals": list(sig)})
         if c.first_ns is not None:
-            firsts.append(c.first_ns)
-            lasts.append(c.last_ns)
+            if c.first_ns:  # 0: a message never stamped (PX4 logs a few so), not the log's start
+                firsts.append(c.first_ns)
+            if c.last_ns:
+                lasts.append(c.last_ns)
     chans.sort(key=lambda c: c["topic"])
     return {"format": log.format, "profile": log.profile, "messages": sum(c["count"] for c in chans),
-            "duration_s": (max(lasts) - min(firsts)) * 1e-9 if firsts else None, "channels": chans}
+            "duration_s": (max(lasts) - min(firsts)) * 1e-9 if firsts and lasts else None, "channels": chans}

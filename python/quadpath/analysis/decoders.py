@@ -4,7 +4,8 @@ A decoder is built once per channel; building it may fail (unknown type, bad sch
 only that channel is skipped with a note. Every schema is data (:mod:`quadpath.io.rosmsg`,
 :mod:`quadpath.io.lcmtypes`): nothing from a file is compiled, imported or executed. Encodings: ROS 2 CDR
 and ROS 1 (definitions from the log, else the standard types), JSON, protobuf (mcap_protobuf when
-installed: descriptors are data too), LCM (by the 8-byte fingerprint).
+installed: descriptors are data too), LCM (by the 8-byte fingerprint); the record formats (ULog,
+DataFlash, CSV) by their reader's own ``decoder_for(channel)``.
 """
 from __future__ import annotations
 
@@ -84,6 +85,9 @@ def _make_decoder(channel, lcm_registry, enc: str, limits: Limits) -> Decoder:
         return fn
     if enc == "lcm":
         return _lcm_decoder(channel, lcm_registry or _default_registry(limits))
+    own = getattr(channel.source, "decoder_for", None)
+    if own is not None:  # formats whose reader knows the layout (ULog, DataFlash, CSV)
+        return own(channel)
     raise DecodeError("unsupported message encoding")
 
 

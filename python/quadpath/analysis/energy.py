@@ -127,6 +127,10 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
         t_start, t_end = float(flight.t[0]), float(flight.t[-1])
     out = {"energy_soc_pct": float("nan"), "energy_wh": float("nan"), "energy_mah": float("nan"),
            "energy_source": "none"}
+    bad = flight.battery_issue
+    if bad and opt.source != "model":  # a battery signal that is not physical gives no energy figure
+        out["energy_source"] = f"none: {bad}"
+        return out
     order = ["current", "soc", "voltage", "model"] if opt.source == "auto" else [opt.source]
     for src in order:
         if src != "model" and src not in el:
@@ -138,7 +142,7 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
                 continue
             if not m.all():
                 t, i = t[m], i[m]
-            mah = float(np.trapezoid(i, t) / 3.6)
+            mah = float(np.trapezoid(i, t) / 3.6)  # the coulomb count of the log itself
             out.update(energy_mah=mah, energy_soc_pct=100.0 * mah / cap)
             series = {"t": t}
             if "voltage" in el:
@@ -151,7 +155,10 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
                 detail = "logged current (coulomb count) and logged voltage"
             else:
                 detail = "logged current (coulomb count)"
-            if params is not None:
+            mismatch = _pack_mismatch(params, el, t_start, t_end)
+            if params is not None and mismatch:
+                detail += f"; battery model not used: {mismatch}"
+            elif params is not None:
                 r, note = _run_model(params, t, i, "current")
                 series.update(model_t=r["time"], soc=r["soc"] * 100.0, model_voltage=r["voltage"])
                 if "voltage" not in el:
@@ -159,14 +166,16 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
                     detail = "logged current through the battery model (voltage from the model)"
                 else:
                     detail = "logged current through the battery model, Wh from the logged voltage"
-                out["energy_soc_pct"] = float(r["consumed_soc"][-1] * 100.0)
-                out["energy_mah"] = float(r["charge_mah"][-1])
-                if note:
-                    detail += "; " + note
+                if not note:  # an empty model stops counting: the log's own count stands then
+                    out["energy_soc_pct"] = float(r["consumed_soc"][-1] * 100.0)
+                    out["energy_mah"] = float(r["charge_mah"][-1])
+                else:
+                    detail += "; " + note + ": mAh and % from the log's coulomb count"
             elif "voltage" not in el:
                 detail += "; Wh needs a voltage or the battery model (quadpath.Battery unavailable)"
             out["energy_source"] = detail
             out["_series"] = series
+            _logged_totals(el, t_start, t_end, out)
             return out
         if src == "soc":
             t, s = el["soc"]
@@ -192,6 +201,8 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
             out.update(res)
             return out
         if src == "model":
+            if flight.no_position:  # the model needs the flown speed
+                continue
             res = _power_model_energy(flight, opt, params, t_start, t_end)
             if res is not None:
                 out.update(res)
@@ -199,6 +210,45 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
     if out["energy_source"] == "none" and params is None:
         out["energy_source"] = "none (no current/SOC signal and the battery/power model is not available)"
     return out
+
+
+#: Pack voltage per cell outside which a battery preset is not the logged pack [V] (LiPo: 3.0 V cut-off
+#: to 4.35 V for HV cells, models.md section 4, with margins for sag under load).
+PACK_CELL_VOLTAGE_RANGE = (2.8, 4.45)
+
+
+def _pack_mismatch(params, el, t_start: float, t_end: float) -> str:
+    """Why the battery preset is not the logged pack ("" when it may be): its cell count cannot give the
+    logged voltage."""
+    if params is None or "voltage" not in el:
+        return ""
+    t, v = el["voltage"]
+    v = v[_window(t, t_start, t_end)]
+    if not len(v):
+        return ""
+    med = float(np.median(v))
+    lo, hi = (params.series_cells * c for c in PACK_CELL_VOLTAGE_RANGE)
+    if lo <= med <= hi:
+        return ""
+    cells = med / 3.7
+    return (f"the logged pack reads {med:.1f} V (about {max(1, round(cells))}S), the battery preset is "
+            f"{params.series_cells}S {params.capacity * 1000:.0f} mAh: pass --battery NsCAPACITY (e.g. "
+            f"--battery {max(1, round(cells))}s5000) for the % and the model")
+
+
+def _logged_totals(el, t_start: float, t_end: float, out: dict) -> None:
+    """The autopilot's own consumed totals over the same span (PX4 discharged_mah, ArduPilot CurrTot and
+    EnrgTot), beside the coulomb count: the cross-check."""
+    for sig, key in (("charge_mah", "logged_mah"), ("energy_wh", "logged_wh")):
+        if sig not in el:
+            continue
+        t, v = el[sig]
+        m = _window(t, t_start, t_end) & np.isfinite(v)
+        if np.count_nonzero(m) >= 2:
+            vv = v[m]
+            out[key] = float(vv[-1] - vv[0])
+    if "logged_mah" in out and np.isfinite(out.get("energy_mah", np.nan)) and out["logged_mah"] > 0:
+        out["mah_difference_pct"] = 100.0 * (out["energy_mah"] - out["logged_mah"]) / out["logged_mah"]
 
 
 def _voltage_fit(params, t: np.ndarray, v: np.ndarray, v_first: float) -> dict:

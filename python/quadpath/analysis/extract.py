@@ -20,6 +20,8 @@ from .signals import (
     known_mapping,
     normalize_type,
     path_from_message,
+    stamp_getter,
+    stamp_label,
 )
 
 _MAX_DECODE_FAILURES = 20  # consecutive failures before a channel is given up
@@ -162,7 +164,9 @@ def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool) ->
             if name not in user_names:
                 names.append(name)
                 getters.append(g)
-        st.group = SignalGroup(ch.topic, ch.type_name, names, getters, user=bool(user))
+        st.group = SignalGroup(ch.topic, ch.type_name, names, getters, user=bool(user),
+                               stamp=stamp_getter(ch.type_name), stamp_kind=stamp_label(ch.type_name),
+                               reader_time=getattr(log, "time_label", "log time"))
         out.groups.append(st.group)
         out.channel_signals[ch.key] = names
         if fast and not user:

@@ -115,9 +115,13 @@ def _needed_paths(specs) -> set[str]:
 class FastCollector:
     """Buffers a channel's raw messages and decodes them in vectorised batches into a SignalGroup."""
 
-    def __init__(self, group: SignalGroup, specs, walk):
+    def __init__(self, group: SignalGroup, specs, walk, stamp: tuple[str, str] | None = None):
         self.group, self.specs, self.walk = group, specs, walk
         self.want = _needed_paths(specs)
+        self.stamp = stamp  #: (kind, path) of the type's own stamp (signals.STAMP_SPECS), or None
+        if stamp is not None:
+            kind, path = stamp
+            self.want |= {path} if kind == "utime" else {f"{path}.sec", f"{path}.nanosec"}
         self.t: list[int] = []
         self.data: list[bytes] = []
         self.layouts: dict[int, list[Layout]] = {}
@@ -202,15 +206,85 @@ class FastCollector:
                 cols[sig] = yaw
             elif op == "flying":
                 cols[sig] = np.isin(self._col(lay, arr, path), FLYING_NAVDATA_STATES).astype(np.float64)
+        stamps = None
+        if self.stamp is not None:
+            kind, path = self.stamp
+            if kind == "utime":
+                stamps = self._int(lay, arr, path) * 1000
+            else:
+                stamps = self._int(lay, arr, f"{path}.sec") * 1_000_000_000 + self._int(lay, arr, f"{path}.nanosec")
+        self.group.add_columns(t, cols, stamps)
+        self.count += len(arr)
+
+    def _int(self, lay: Layout, arr: np.ndarray, path: str) -> np.ndarray:
+        off, kind = lay.leaves[path]
+        size = np.dtype(kind).itemsize
+        return np.ascontiguousarray(arr[:, off:off + size]).view(kind)[:, 0].astype(np.int64)
+
+
+class ColumnCollector:
+    """The record formats' batch path (ULog): a batch of raw records is one numpy structured array, and
+    each signal's function (:mod:`.autopilot`) runs once over its columns."""
+
+    def __init__(self, group: SignalGroup, specs, batch_decode):
+        from .autopilot import OPTIONAL
+
+        self.group, self.specs, self.decode = group, specs, batch_decode
+        self.optional = OPTIONAL
+        self.t: list[int] = []
+        self.data: list = []
+        self.count = 0
+        self.failed = 0
+        self.batch = BATCH
+
+    def add(self, t: int, data) -> None:
+        self.t.append(t)
+        self.data.append(data)
+        if len(self.data) >= self.batch:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.data:
+            return
+        t = np.array(self.t, dtype=np.int64)
+        try:
+            arr = self.decode(self.data)
+        except Exception:
+            self.failed += len(self.data)
+            arr = None
+        self.t.clear()
+        self.data.clear()
+        if arr is None:
+            return
+        cols = {}
+        for sig, fn in self.specs:
+            try:
+                cols[sig] = np.broadcast_to(np.asarray(fn(arr), dtype=np.float64), (len(arr),))
+            except KeyError as e:
+                if sig not in self.optional:
+                    self.failed += len(arr)
+                    self.group.errors += len(arr)
+                    self.group.first_error = self.group.first_error or f"KeyError: {e}"
+                    return
+                cols[sig] = np.full(len(arr), np.nan)
         self.group.add_columns(t, cols)
         self.count += len(arr)
 
 
 def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
     """A FastCollector for a recognised type on a channel whose encoding this module reads, else None."""
+    from .signals import column_specs
+
+    cols = column_specs(channel.type_name) if channel.type_name else None
+    batch = getattr(channel.source, "batch_decoder_for", None)
+    if cols and batch is not None and [s for s, _ in cols] == group.names:
+        return ColumnCollector(group, cols, batch(channel))
     specs = known_specs(channel.type_name, channel.topic) if channel.type_name else None
     if not specs or [s for s, *_ in specs] != group.names:
         return None
+    from .signals import STAMP_SPECS, normalize_type
+
+    stamp = STAMP_SPECS.get(normalize_type(channel.type_name))
     enc = (channel.encoding or "").lower()
     try:
         if enc in ("cdr", "ros1"):
@@ -222,7 +296,7 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
                 return None
             ts.check(t)
             cdr = enc == "cdr"
-            return FastCollector(group, specs, lambda data, want: _ros_walk(data, ts, t, cdr, want))
+            return FastCollector(group, specs, lambda data, want: _ros_walk(data, ts, t, cdr, want), stamp)
         if enc == "lcm":
             source = None
             if channel.schema_encoding == "lcm" and channel.schema_data:
@@ -232,7 +306,7 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
             if not source:
                 return None
             fields = parse_lcm_struct(source, channel.type_name.rpartition(".")[2])
-            return FastCollector(group, specs, lambda data, want: _lcm_walk(data, fields, want))
+            return FastCollector(group, specs, lambda data, want: _lcm_walk(data, fields, want), stamp)
     except Unsupported:
         return None
     except Exception:

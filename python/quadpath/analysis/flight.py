@@ -19,7 +19,11 @@ from .signals import PHYSICAL_RANGES, SIGNAL_UNITS, ReferencePathMsg, SignalGrou
 _BLOCK = 65536
 
 #: The electrical signals the energy computation uses (energy.py).
-ELECTRICAL_SIGNALS = ("current", "voltage", "soc")
+ELECTRICAL_SIGNALS = ("current", "voltage", "soc", "charge_mah", "energy_wh")
+
+#: Below this a logged pack voltage is no LiPo pack at all (one cell's cut-off is about 3.0 V, models.md
+#: section 4; with a margin for sag) [V]: the power module is absent or broken, and no energy is computed.
+MIN_PACK_VOLTAGE_V = 2.5
 
 TYPE_PRIORITY = [
     "quadpath_msgs.vehicle_state_t", "ardrone_autonomy/Navdata", "nav_msgs/Odometry",
@@ -36,6 +40,9 @@ class FlightOptions:
     position: str = "auto"  #: auto (logged if present, else reconstructed) | logged | reconstructed
     airborne_altitude: float = 0.2  #: altitude above which the vehicle counts as airborne [m] (no flying flag)
     start: tuple | None = None  #: dead-reckoning start (x, y[, z]) [m]; default the first logged position or 0
+    t_from: float | None = None  #: analysed window start, seconds since the log's first sample [s] (--from)
+    t_to: float | None = None  #: analysed window end [s] (--to)
+    settle: float | None = None  #: seconds after the first airborne sample left out (take-off, settling) [s]
 
     def __post_init__(self):
         if self.yaw_sign not in (1.0, -1.0, 1, -1):
@@ -47,6 +54,25 @@ class FlightOptions:
             if len(st) not in (2, 3) or not all(np.isfinite(st)):
                 raise ValueError(f"start must be 2 or 3 finite numbers (x, y[, z]), got {self.start!r}")
             self.start = st if len(st) == 3 else (*st, 0.0)
+        for name in ("t_from", "t_to", "settle"):
+            v = getattr(self, name)
+            if v is not None and not np.isfinite(v):
+                raise ValueError(f"{name} must be a finite number of seconds, got {v!r}")
+        if self.settle is not None and self.settle < 0:
+            raise ValueError(f"settle must be >= 0 s, got {self.settle!r}")
+        if self.t_from is not None and self.t_to is not None and self.t_to <= self.t_from:
+            raise ValueError(f"the window is empty: --to {self.t_to:g} s is not after --from {self.t_from:g} s")
+
+    def window_label(self) -> str:
+        """The analysed window as the output states it ("" for the whole flight)."""
+        parts = []
+        if self.t_from is not None:
+            parts.append(f"from {self.t_from:g} s")
+        if self.t_to is not None:
+            parts.append(f"to {self.t_to:g} s")
+        if self.settle:
+            parts.append(f"{self.settle:g} s after take-off left out (settle)")
+        return ", ".join(parts)
 
 
 @dataclass
@@ -69,12 +95,21 @@ class Flight:
     path: ReferencePathMsg | None = None
     notes: list = field(default_factory=list)
     warnings: list = field(default_factory=list)  #: rejected samples (timestamps, non-physical values)
+    battery_issue: str = ""  #: why the logged battery signals are not physical ("" when they may be)
+    modes: tuple | None = None  #: (t [s], mode number, type name) of the autopilot's flight mode
+    no_position: str = ""  #: why the log gives no position ("" when it gives one)
+    time_sources: dict = field(default_factory=dict)  #: topic -> what timed its samples
 
 
 def _rank(g: SignalGroup) -> tuple:
+    from .autopilot import COLUMN_PRIORITY
+
     t = normalize_type(g.type_name)
-    pri = TYPE_PRIORITY.index(t) if t in TYPE_PRIORITY else len(TYPE_PRIORITY)
-    return (0 if g.user else 1, pri, -len(g))
+    order = TYPE_PRIORITY + COLUMN_PRIORITY
+    pri = order.index(t) if t in order else len(order)
+    # a multi-instance topic (ULog "battery_status[1]", DataFlash "XKF1[1]"): instance 0 first
+    inst = int(g.topic.rsplit("[", 1)[1].rstrip("]")) if g.topic.endswith("]") and "[" in g.topic else 0
+    return (0 if g.user else 1, pri, inst, -len(g))
 
 
 def _best(groups, *names) -> tuple[SignalGroup, np.ndarray, dict] | None:
@@ -124,7 +159,10 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     t0 = min(starts) if starts else 0
     vel = _combined(groups, "vx", "vy")
     pos = _combined(groups, "x", "y")
+    no_position = ""
     if vel is None and pos is None:
+        no_position = _never_valid(groups)
+    if vel is None and pos is None and not no_position:
         found = sorted({n for g in groups for n in g.names})
         raise NoSignalError(
             "no usable position or velocity signal (need body velocities vx, vy with a yaw, or a position x, y)"
@@ -153,6 +191,11 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
         logged[:, 1] = cols["y"]
         logged[:, 2] = cols["z"] if "z" in cols else 0.0
         np.nan_to_num(logged[:, 2], copy=False)
+        ok = np.isfinite(logged[:, 0]) & np.isfinite(logged[:, 1])
+        if not ok.all():  # an estimator's invalid samples (PX4 xy_valid = 0): left out, and said
+            notes.append(f"{g.topic}: {len(ok) - np.count_nonzero(ok)} of {len(ok)} positions not valid "
+                         "(NaN or flagged invalid by the estimator): left out")
+            logged_t, logged = logged_t[ok], logged[ok]
         sources["position"] = g.topic
     reconstructed = yaw_rec = None
     t_rec = None
@@ -201,19 +244,35 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     elif reconstructed is not None:
         t_used, p_used = t_rec, reconstructed
         psrc = f"reconstructed, Section V ({sources['velocity']}, yaw {sources.get('yaw')})"
+    elif no_position:
+        # no position at all (a log on the ground, an estimator without a fix): the flight is the timeline
+        # of its longest channel, with no position; the metrics say why there is no distance
+        g = max(groups, key=len)
+        t_used = secs(g.arrays()[0])
+        p_used = np.full((len(t_used), 3), np.nan)
+        psrc = f"none ({no_position})"
     else:
         raise NoSignalError("; ".join(notes) or "no usable position")
     d = drift(t_rec, reconstructed, logged_t, logged) if (reconstructed is not None and logged is not None) else {}
     have_rec = reconstructed is not None
     if use_logged and not keep_reconstructed:
         reconstructed = None  # used for the drift only: free it before the next arrays
-    # speed: from the velocity signals when on the same time base, else from the positions
-    if vel is not None and not use_logged:
+    # speed: from the logged velocities where there are any (differenced positions amplify every stamp's
+    # jitter), else from the positions
+    if vel is not None:
         c = vel[2]
-        vz = np.nan_to_num(c["vz"]) if "vz" in c else 0.0
-        speed = np.sqrt(np.nan_to_num(c["vx"]) ** 2 + np.nan_to_num(c["vy"]) ** 2 + vz ** 2)
+        vz = c["vz"] if "vz" in c else 0.0
+        sp = np.sqrt(c["vx"] ** 2 + c["vy"] ** 2 + np.square(vz))
+        ok = np.isfinite(sp)
+        tv = secs(vel[1])
+        if use_logged and np.count_nonzero(ok) >= 2:
+            speed = np.interp(t_used, tv[ok], sp[ok])
+        else:
+            speed = np.nan_to_num(sp)
+        sources["speed"] = f"logged velocity ({vel[0].topic})"
     else:
         speed = _speed_from_positions(t_used, p_used)
+        sources["speed"] = "differenced positions"
     airborne, asrc = _airborne(groups, t0, t_used, p_used, sources, opt)
     electrical = {}
     for name in ELECTRICAL_SIGNALS:
@@ -236,7 +295,29 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     else:
         yg = _best(groups, "yaw")
         yaw_out = unwrap_interp(t_used, (yg[1] - t0) * 1e-9, yg[2]["yaw"]) if yg else None
+    window = _window_mask(t_used, airborne, opt)
+    if window is not None:
+        airborne = airborne & window
+        notes.append(f"analysed window: {opt.window_label()} (times since the log's first sample); "
+                     f"{float(np.count_nonzero(window)) / max(1, len(window)) * 100:.0f} % of the samples")
+    battery_issue = _battery_issue(groups, electrical, sources, t_used, airborne)
+    modes = None
+    mg = _best(groups, "mode")
+    if mg is not None:
+        modes = (secs(mg[1]), mg[2]["mode"], normalize_type(mg[0].type_name))
+        sources["mode"] = mg[0].topic
+    path = ex.path
+    if path is None:
+        path = _setpoint_path(groups, secs, t_used, airborne, sources, notes)
     warnings: list[str] = []
+    time_sources = {}
+    for g in groups:
+        time_sources[g.topic] = g.time_source or g.reader_time
+        if g.reordered:
+            notes.append(f"channel {g.topic!r}: {g.reordered} samples out of time order in the file (sorted)")
+        if g.duplicates:
+            notes.append(f"channel {g.topic!r}: {g.duplicates} samples repeat the time of the one before "
+                         "(a re-sent message or a coarse clock): dropped, one sample per time")
     for g in groups:
         if g.outliers:
             warnings.append(f"channel {g.topic!r}: {g.outliers} of {len(g)} samples with implausible timestamps "
@@ -248,7 +329,86 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     return Flight(t0_ns=t0, t=t_used, position=p_used, position_source=psrc, airborne=airborne,
                   airborne_source=asrc, speed=speed, yaw=yaw_out, reconstructed=reconstructed,
                   logged_t=logged_t, logged=logged, drift=d, electrical=electrical, desired_speed=desired,
-                  sources=sources, path=ex.path, notes=notes, warnings=warnings)
+                  sources=sources, path=path, notes=notes, warnings=warnings, battery_issue=battery_issue,
+                  modes=modes, no_position=no_position, time_sources=time_sources)
+
+
+def _window_mask(t: np.ndarray, airborne: np.ndarray, opt: FlightOptions) -> np.ndarray | None:
+    """Samples inside the analysed window (None: the whole flight). Every metric is over airborne samples,
+    so the window narrows the airborne mask; the energy takes the same span."""
+    if opt.t_from is None and opt.t_to is None and not opt.settle:
+        return None
+    m = np.ones(len(t), dtype=bool)
+    if opt.t_from is not None:
+        m &= t >= opt.t_from
+    if opt.t_to is not None:
+        m &= t <= opt.t_to
+    if opt.settle and np.any(airborne):
+        m &= t >= t[np.argmax(airborne)] + opt.settle
+    return m
+
+
+def _never_valid(groups) -> str:
+    """Why a log that has position or velocity channels gives no position ("" when it has none at all)."""
+    why = []
+    for g in groups:
+        if not any(n in g.names for n in ("x", "y", "vx", "vy")):
+            continue
+        _t, cols = g.arrays()
+        names = [n for n in ("x", "y", "vx", "vy") if n in cols]
+        if all(not np.any(np.isfinite(cols[n])) for n in names):
+            why.append(f"{g.topic}: {', '.join(names)} never valid in its {len(g)} samples (the estimator "
+                       "had no horizontal position or velocity: no GPS fix, or the vehicle never left the ground)")
+    return "; ".join(why)
+
+
+def _battery_issue(groups, electrical, sources, t, airborne) -> str:
+    """Why the logged battery signals are not a physical pack ("" when they may be one)."""
+    if "voltage" not in electrical:
+        return ""
+    tv, v = electrical["voltage"]
+    if np.any(airborne):
+        ta = t[airborne]
+        m = (tv >= ta[0]) & (tv <= ta[-1])
+        if np.count_nonzero(m) >= 2:
+            v = v[m]
+    med = float(np.median(v))
+    if med >= MIN_PACK_VOLTAGE_V:
+        return ""
+    return (f"the battery voltage on {sources.get('voltage')} reads {float(np.min(v)):.2f}-{float(np.max(v)):.2f} V "
+            f"(median {med:.2f} V), below the {MIN_PACK_VOLTAGE_V:g} V of any LiPo cell: not a physical pack (no "
+            "power module, or a broken one), so its voltage and current are not believed")
+
+
+#: Points of a setpoint stream closer than this to the previous kept one are merged into it [m].
+SETPOINT_SPACING_M = 0.05
+
+
+def _setpoint_path(groups, secs, t, airborne, sources, notes) -> ReferencePathMsg | None:
+    """The reference path an autopilot flew to (PX4 trajectory_setpoint): its position setpoints while
+    airborne, as a polyline; None without setpoints."""
+    b = _combined(groups, "ref_x", "ref_y")
+    if b is None:
+        return None
+    g, tt, cols = b
+    ts = secs(tt)
+    pts = np.column_stack([cols["ref_x"], cols["ref_y"], cols["ref_z"] if "ref_z" in cols else np.zeros(len(ts))])
+    ok = np.all(np.isfinite(pts), axis=1)
+    if np.any(airborne):
+        ta = t[airborne]
+        ok &= (ts >= ta[0]) & (ts <= ta[-1])
+    pts = pts[ok]
+    if len(pts) < 2:
+        return None
+    keep = [0]
+    for i in range(1, len(pts)):  # drop repeats (a hold is one point), keep the order
+        if np.linalg.norm(pts[i] - pts[keep[-1]]) >= SETPOINT_SPACING_M:
+            keep.append(i)
+    pts = pts[keep]
+    if len(pts) < 2:
+        return None
+    sources["reference"] = g.topic
+    return ReferencePathMsg(g.topic, pts, False, "setpoints")
 
 
 def _speed_from_positions(t: np.ndarray, p: np.ndarray, block: int = 65536) -> np.ndarray:

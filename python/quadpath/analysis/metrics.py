@@ -71,6 +71,11 @@ def path_errors(path, position: np.ndarray) -> np.ndarray:
     return d
 
 
+def _nanmax(v: np.ndarray) -> float:
+    v = v[np.isfinite(v)]
+    return float(np.max(v)) if len(v) else float("nan")
+
+
 def rmse(distances: np.ndarray) -> float:
     d = distances[np.isfinite(distances)]
     return float(np.sqrt(np.mean(d * d))) if len(d) else float("nan")
@@ -93,6 +98,78 @@ def desired_speed_label(flight: Flight) -> tuple[str, float | None]:
     return f"{np.median(v):.2f}", float(np.median(v))
 
 
+def _airborne_span(flight: Flight) -> tuple[float, float]:
+    if np.any(flight.airborne):
+        ta = flight.t[flight.airborne]
+        return float(ta[0]), float(ta[-1])
+    return (float(flight.t[0]), float(flight.t[-1])) if len(flight.t) else (0.0, 0.0)
+
+
+def electrical_figures(flight: Flight) -> dict:
+    """What a PX4 / ArduPilot user reads first: min voltage, mean and max current over the analysed span
+    (NaN when not logged, or when the pack is not physical)."""
+    out = {"min_voltage_v": float("nan"), "mean_current_a": float("nan"), "max_current_a": float("nan")}
+    if flight.battery_issue:
+        return out
+    a, b = _airborne_span(flight)
+    el = flight.electrical
+    if "voltage" in el:
+        t, v = el["voltage"]
+        v = v[(t >= a) & (t <= b)]
+        if len(v):
+            out["min_voltage_v"] = float(np.min(v))
+    if "current" in el:
+        t, i = el["current"]
+        m = (t >= a) & (t <= b)
+        if np.count_nonzero(m) >= 2:
+            tt, ii = t[m], i[m]
+            out["mean_current_a"] = float(np.trapezoid(ii, tt) / (tt[-1] - tt[0])) if tt[-1] > tt[0] else float(ii[0])
+            out["max_current_a"] = float(np.max(ii))
+    return out
+
+
+def mode_segments(flight: Flight) -> list[tuple[float, float, str]]:
+    """[(start [s], end [s], mode name)] of the whole log, from the autopilot's mode signal."""
+    from .autopilot import mode_name
+
+    if flight.modes is None:
+        return []
+    t, m, typ = flight.modes
+    ok = np.isfinite(m)
+    t, m = t[ok], m[ok]
+    if not len(t):
+        return []
+    end = float(flight.t[-1]) if len(flight.t) else float(t[-1])
+    change = np.flatnonzero(np.diff(m) != 0) + 1
+    starts = np.concatenate([[0], change])
+    out = []
+    for k, i in enumerate(starts):
+        stop = float(t[starts[k + 1]]) if k + 1 < len(starts) else max(end, float(t[-1]))
+        out.append((float(t[i]), stop, mode_name(typ, m[i])))
+    return out
+
+
+def time_by_mode(flight: Flight) -> dict | None:
+    """{mode name: airborne seconds in it} over the analysed intervals (None without a mode signal)."""
+    from .autopilot import mode_name
+
+    if flight.modes is None or len(flight.t) < 2:
+        return None
+    tm, m, typ = flight.modes
+    ok = np.isfinite(m)
+    tm, m = tm[ok], m[ok]
+    if not len(tm):
+        return None
+    t = flight.t
+    mask = airborne_intervals(t, flight.airborne)
+    idx = np.clip(np.searchsorted(tm, t[:-1], side="right") - 1, 0, len(tm) - 1)  # mode at each interval start
+    dt = np.diff(t)
+    out: dict = {}
+    for k in np.unique(m[idx][mask]):
+        out[mode_name(typ, k)] = float(dt[mask & (m[idx] == k)].sum())
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
 def flight_metrics(flight: Flight, path=None) -> dict:
     """The metrics of one flight; ``path`` is a quadpath.Path (RMSE/max error are NaN without one)."""
     t, p = flight.t, flight.position
@@ -106,14 +183,27 @@ def flight_metrics(flight: Flight, path=None) -> dict:
         "airborne_s": airborne_s,
         "distance_m": td,
         "mean_speed_mps": td / airborne_s if airborne_s > 0 else float("nan"),
-        "max_speed_mps": float(np.nanmax(flight.speed[flight.airborne])) if np.any(flight.airborne) else float("nan"),
+        "max_speed_mps": _nanmax(flight.speed[flight.airborne]),
         "rmse_m": float("nan"),
         "max_error_m": float("nan"),
         "samples": len(t),
     }
+    if flight.no_position:
+        out.update(distance_m=float("nan"), mean_speed_mps=float("nan"), max_speed_mps=float("nan"),
+                   distance_note=f"no distance: {flight.no_position}")
+    elif not np.any(mask):
+        out.update(distance_m=float("nan"), mean_speed_mps=float("nan"),
+                   distance_note=f"no distance: never airborne in the analysed window ({flight.airborne_source})")
     label, value = desired_speed_label(flight)
     out["vd"] = label
     out["vd_mean_mps"] = value
+    out.update(electrical_figures(flight))
+    modes = time_by_mode(flight)
+    if modes is not None:
+        out["time_by_mode_s"] = modes
+    if flight.drift:
+        out["drift_final_m"] = flight.drift.get("final_m")
+        out["drift_max_m"] = flight.drift.get("max_m")
     if path is not None and np.any(flight.airborne):
         d = path_errors(path, p if flight.airborne.all() else p[flight.airborne])
         out["rmse_m"] = rmse(d)

@@ -21,8 +21,23 @@ COLUMNS = [
     ("airborne_s", "Time [s]", "{:.1f}"),
     ("mean_speed_mps", "Mean speed [m/s]", "{:.2f}"),
     ("max_error_m", "Max err [m]", "{:.3f}"),
+    ("max_speed_mps", "Max speed [m/s]", "{:.2f}"),
+    ("min_voltage_v", "Min V [V]", "{:.2f}"),
+    ("mean_current_a", "Mean I [A]", "{:.1f}"),
+    ("max_current_a", "Max I [A]", "{:.1f}"),
+    ("logged_mah", "Logged [mAh]", "{:.0f}"),
     ("energy_source", "energy source", "{}"),
 ]
+
+#: Columns shown only when some row has a finite value (what a PX4 / ArduPilot log adds).
+OPTIONAL_COLUMNS = {"min_voltage_v", "mean_current_a", "max_current_a", "logged_mah"}
+
+
+def _has(row: dict, key: str) -> bool:
+    v = row.get(key)
+    if v is None:
+        return False
+    return not (key in OPTIONAL_COLUMNS and isinstance(v, float) and not math.isfinite(v))
 
 
 def _cell(value, fmt: str) -> str:
@@ -62,11 +77,11 @@ def render(results: list[dict], fmt: str = "table") -> str:
         w = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
         w.writeheader()
         for r in rows:
-            w.writerow({k: ("" if (isinstance(v, float) and not math.isfinite(v)) or v is None else v)
-                        for k, v in r.items()})
+            w.writerow({k: ("" if (isinstance(v, float) and not math.isfinite(v)) or v is None else
+                            json.dumps(v) if isinstance(v, dict) else v) for k, v in r.items()})
         return buf.getvalue()
     ok = [r for r in rows if "error" not in r]
-    cols = [c for c in COLUMNS if any(r.get(c[0]) is not None for r in ok)] or COLUMNS[:1]
+    cols = [c for c in COLUMNS if any(_has(r, c[0]) for r in ok)] or COLUMNS[:1]
     table = [[h for _, h, _ in cols]] + [[_cell(r.get(k), f) for k, _, f in cols] for r in ok]
     out = []
     if fmt == "markdown":
@@ -129,8 +144,24 @@ def summary_text(result: dict) -> str:
     if d:
         lines.append(f"drift:     reconstructed vs logged position: final {d['final_m']:.3f} m, "
                      f"max {d['max_m']:.3f} m, rms {d['rms_m']:.3f} m")
+    if result.get("time_sources"):
+        lines.append("times:     " + "; ".join(f"{k}: {v}" for k, v in result["time_sources"].items()))
+    if result.get("window"):
+        lines.append(f"window:    {result['window']}")
     if result.get("path"):
         lines.append(f"path:      {result['path']}")
+    m = result.get("metrics", {})
+    if m.get("time_by_mode_s"):
+        lines.append("modes:     " + ", ".join(f"{k} {v:.1f} s" for k, v in m["time_by_mode_s"].items())
+                     + " (airborne, in the window)")
+    for a, b, name in result.get("mode_segments", [])[:50]:
+        lines.append(f"  {a:9.2f} - {b:9.2f} s  {name}")
+    if m.get("distance_note"):
+        lines.append(f"distance:  {m['distance_note']}")
+    if "logged_mah" in m:
+        lines.append(f"battery:   {m.get('energy_mah', float('nan')):.0f} mAh counted from the current, "
+                     f"{m['logged_mah']:.0f} mAh by the autopilot's own count"
+                     + (f" ({m['mah_difference_pct']:+.1f} %)" if "mah_difference_pct" in m else ""))
     e = result.get("metrics", {}).get("energy_source")
     if e:
         lines.append(f"energy:    {e}")

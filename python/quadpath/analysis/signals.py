@@ -5,7 +5,8 @@ Canonical signals (unit; frame):
   vz [m/s] vertical velocity · yaw_rate [rad/s] · altitude [m] · voltage [V] · current [A]
   (discharge, positive out of the pack) · soc [%] · power [W] · energy_wh [Wh] · charge_mah [mAh] ·
   desired_speed [m/s] (V_d) · flying [0/1] · cmd_vx, cmd_vy, cmd_vz, cmd_yaw_rate (commands, not used
-  for reconstruction).
+  for reconstruction) · mode [1] (the autopilot's flight mode number) · ref_x, ref_y, ref_z [m] (position
+  setpoints: a reference path when none is given).
 
 Anything else is mapped by the user (:func:`parse_mapping`, :func:`load_mapping_file`):
 ``SIGNAL=TOPIC:FIELD[@UNIT][*SCALE]`` e.g. ``vx=/navdata:vx@mm/s`` or ``yaw=/pose:theta@deg``.
@@ -29,6 +30,7 @@ SIGNAL_UNITS = {
     "yaw_rate": "rad/s", "altitude": "m", "voltage": "V", "current": "A", "soc": "%",
     "power": "W", "energy_wh": "Wh", "charge_mah": "mAh", "desired_speed": "m/s", "flying": "1",
     "cmd_vx": "m/s", "cmd_vy": "m/s", "cmd_vz": "m/s", "cmd_yaw_rate": "rad/s",
+    "mode": "1", "ref_x": "m", "ref_y": "m", "ref_z": "m",
 }
 
 #: unit name -> (dimension, factor to SI)
@@ -141,6 +143,41 @@ KNOWN_TYPES: dict[str, list[tuple[str, Getter]]] = {
     t: [(sig, _spec_getter(op, path, f)) for sig, op, path, f in specs] for t, specs in KNOWN_SPECS.items()}
 
 
+#: Where a recognised type carries its own stamp: normalised type -> (kind, field path). "utime": an int64
+#: [us] (quadpath's LCM types); "ros": a header stamp (sec, nanosec; ROS 1 and 2 alike, as rosbags names
+#: them). Samples are timed by it, the log (receive) time only where a type has none (see SignalGroup).
+STAMP_SPECS: dict[str, tuple[str, str]] = {
+    "quadpath_msgs.vehicle_state_t": ("utime", "utime"),
+    "quadpath_msgs.battery_state_t": ("utime", "utime"),
+    "quadpath_msgs.velocity_command_t": ("utime", "utime"),
+    "ardrone_autonomy/Navdata": ("ros", "header.stamp"),
+    "nav_msgs/Odometry": ("ros", "header.stamp"),
+    "geometry_msgs/PoseStamped": ("ros", "header.stamp"),
+    "geometry_msgs/TwistStamped": ("ros", "header.stamp"),
+    "sensor_msgs/Imu": ("ros", "header.stamp"),
+    "sensor_msgs/BatteryState": ("ros", "header.stamp"),
+}
+
+
+def stamp_getter(type_name: str) -> Callable[[object], int] | None:
+    """fn(message) -> its own stamp [ns], for a type with one (None otherwise)."""
+    spec = STAMP_SPECS.get(normalize_type(type_name))
+    if spec is None:
+        return None
+    kind, path = spec
+    get = _path_getter(path)
+    if kind == "utime":
+        return lambda m: int(get(m)) * 1000
+    return lambda m: (lambda st: int(st.sec) * 1_000_000_000 + int(st.nanosec))(get(m))
+
+
+def stamp_label(type_name: str) -> str:
+    spec = STAMP_SPECS.get(normalize_type(type_name))
+    if spec is None:
+        return ""
+    return "message stamps (utime)" if spec[0] == "utime" else "message stamps (header.stamp)"
+
+
 #: Types that carry a reference path rather than a time series.
 PATH_TYPES = ("quadpath_msgs.path_t", "nav_msgs/Path")
 
@@ -153,6 +190,26 @@ def normalize_type(name: str) -> str:
     if len(parts) == 3 and parts[1] in ("msg", "srv", "action"):
         return f"{parts[0]}/{parts[2]}"
     return name
+
+
+def column_specs(type_name: str) -> list | None:
+    """The (signal, fn) mappings of a record format's type (ULog, DataFlash, CSV; :mod:`.autopilot`), or None."""
+    from .autopilot import COLUMN_SPECS
+
+    return COLUMN_SPECS.get(normalize_type(type_name))
+
+
+def _column_getter(sig: str, fn) -> Getter:
+    from .autopilot import OPTIONAL
+
+    if sig in OPTIONAL:  # a field some versions of the format lack: NaN, not a failed message
+        def get(m):
+            try:
+                return float(fn(m))
+            except KeyError:
+                return math.nan
+        return get
+    return lambda m: float(fn(m))
 
 
 def known_specs(type_name: str, topic: str) -> list[FieldSpec] | None:
@@ -171,7 +228,8 @@ def known_mapping(type_name: str, topic: str) -> list[tuple[str, Getter]] | None
     t = normalize_type(type_name)
     m = KNOWN_TYPES.get(t)
     if m is None:
-        return None
+        cols = column_specs(t)
+        return [(sig, _column_getter(sig, fn)) for sig, fn in cols] if cols else None
     if t in ("geometry_msgs/Twist", "geometry_msgs/TwistStamped") and _COMMAND_TOPIC.search(topic):
         return [("cmd_" + s, g) for s, g in m]  # a velocity command, not a measurement
     return m
@@ -293,6 +351,13 @@ class SignalGroup:
     first_error: str = ""
     outliers: int = 0  #: samples dropped for an implausible timestamp
     rejected: dict = field(default_factory=dict)  #: signal -> samples outside PHYSICAL_RANGES (set to NaN)
+    stamp: Callable | None = None  #: fn(message) -> its own stamp [ns] (None: the type has none)
+    stamp_kind: str = ""  #: what the stamps are ("message stamps (utime)"); the reader's time when ""
+    reader_time: str = "log time"  #: what the reader's time is (the format's own stamp for ULog, DataFlash)
+    stamps: array = field(default_factory=lambda: array("q"))
+    time_source: str = ""  #: what timed the samples, said in the output (set by arrays())
+    reordered: int = 0  #: samples whose time went backwards in file order (sorted)
+    duplicates: int = 0  #: samples with the time of the sample before them (dropped)
 
     def __post_init__(self):
         self.cols = [array("d") for _ in self.names]
@@ -304,27 +369,58 @@ class SignalGroup:
             return
         try:
             vals = [g(msg) for g in self.getters]
+            st = self.stamp(msg) if self.stamp is not None else None
+            if st is not None and not -(1 << 63) <= st < (1 << 63):
+                st = 0  # a corrupt stamp: unset, the log time stands in
         except Exception as e:  # a field missing in this message: count it, keep going
             self.errors += 1
             if not self.first_error:
                 self.first_error = f"{type(e).__name__}: {e}"
             return
         self.t_ns.append(t_ns)
+        if st is not None:
+            self.stamps.append(st)
         for c, v in zip(self.cols, vals):
             c.append(v)
 
-    def add_columns(self, t_ns: np.ndarray, columns: dict[str, np.ndarray]) -> None:
+    def add_columns(self, t_ns: np.ndarray, columns: dict[str, np.ndarray], stamps: np.ndarray | None = None) -> None:
         """Batch form of :meth:`add` (the vectorised decoders)."""
         self.t_ns.frombytes(np.ascontiguousarray(t_ns, dtype=np.int64).tobytes())
+        if stamps is not None:
+            self.stamps.frombytes(np.ascontiguousarray(stamps, dtype=np.int64).tobytes())
         for name, c in zip(self.names, self.cols):
             c.frombytes(np.ascontiguousarray(columns[name], dtype=np.float64).tobytes())
+
+    def _times(self, t: np.ndarray) -> np.ndarray:
+        """The samples' times: their own stamps where the type has them (and they are set), else ``t``
+        (the reader's time). Stamps on another clock than the log (an offset over CLOCK_OFFSET_NS) are
+        moved onto it by their median offset, their intervals unchanged, so channels stay comparable."""
+        self.time_source = self.reader_time
+        if self.stamp is None or len(self.stamps) != len(t) or not len(t):
+            return t
+        st = np.frombuffer(self.stamps, dtype=np.int64)
+        unset = st <= 0
+        if np.count_nonzero(unset) > UNSET_STAMP_FRACTION * len(st):
+            self.time_source = f"{self.reader_time} ({self.stamp_kind.replace('message ', '')} unset: 0)"
+            return t
+        st = st.copy()
+        offset = int(np.median(st[~unset] - t[~unset]))
+        if abs(offset) > CLOCK_OFFSET_NS:
+            st -= offset
+            self.time_source = (f"{self.stamp_kind}, on another clock than the log: moved by their median "
+                                f"offset {offset * 1e-9:+.3f} s")
+        else:
+            self.time_source = self.stamp_kind
+        return st
 
     def __len__(self) -> int:
         return len(self.t_ns)
 
     def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """(log time [ns], {signal: values}) sorted by time, duplicates of time kept in order, implausible
-        timestamps dropped. Computed once, after the log has been read."""
+        """(time [ns], {signal: values}): timed by the messages' own stamps where the type has them (else the
+        reader's time), sorted (samples out of order counted in ``reordered``), one sample per time (repeats
+        counted in ``duplicates`` and dropped), implausible timestamps dropped. Computed once, after the
+        log has been read."""
         cached = getattr(self, "_arrays", None)
         if cached is not None and cached[0] == len(self.t_ns):
             return cached[1]
@@ -334,11 +430,19 @@ class SignalGroup:
 
     def _compute_arrays(self):
         t = np.frombuffer(self.t_ns, dtype=np.int64) if len(self.t_ns) else np.zeros(0, np.int64)
+        t = self._times(t)
         cols = {n: (np.frombuffer(c, dtype=np.float64) if len(c) else np.zeros(0)) for n, c in zip(self.names, self.cols)}
         if len(t) > 1 and np.any(np.diff(t) < 0):
+            self.reordered = int(np.count_nonzero(np.diff(t) < 0))
             order = np.argsort(t, kind="stable")
             t = t[order]
             cols = {n: v[order] for n, v in cols.items()}
+        if len(t) > 1:
+            dup = np.concatenate([[False], np.diff(t) == 0])
+            self.duplicates = int(np.count_nonzero(dup))
+            if self.duplicates:  # one time, one sample: a repeated stamp is a re-sent message
+                t = t[~dup]
+                cols = {n: v[~dup] for n, v in cols.items()}
         keep = plausible_times(t)
         if keep is not None:
             self.outliers = int(len(t) - np.count_nonzero(keep))
@@ -358,6 +462,11 @@ class SignalGroup:
                 self.rejected[n] = k
         return t, cols
 
+
+#: Stamps farther than this from the log time (median) are on another clock [ns].
+CLOCK_OFFSET_NS = 1_000_000_000
+#: More unset stamps (0) than this fraction of a channel's: the channel is timed by the log.
+UNSET_STAMP_FRACTION = 0.5
 
 #: A gap between consecutive (sorted) timestamps of one channel longer than this splits it into segments [ns].
 TIME_OUTLIER_MARGIN_NS = 600 * 10**9

@@ -107,6 +107,9 @@ class LogReader:
 
     #: The bytes files of this format start with (the default :meth:`detect` looks for them).
     magic: bytes = b""
+    #: What the time this reader yields is: the log's own (receive) time, or the messages' own stamps
+    #: where the format has no other (ULog, DataFlash); said in the analyzer's output.
+    time_label: str = "log time"
 
     # ---- what a format implements ----
     @classmethod

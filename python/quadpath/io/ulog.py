@@ -200,6 +200,7 @@ class UlogReader(LogReader):
     format = "ulog"
     extensions = (".ulg",)
     magic = MAGIC
+    time_label = "message timestamps (ULog timestamp)"
 
     def __init__(self, path, limits=None):
         super().__init__(path, limits)
@@ -369,12 +370,12 @@ class UlogReader(LogReader):
         dt = trimmed_dtype(full)
         topic = name if multi == 0 else f"{name}[{multi}]"
         key = (name, multi)
-        ch = self.channels.get(key) or self.add_channel(
+        sub = _Sub(None, dt, full.itemsize, dt.fields["timestamp"][1], topic)
+        self._subs_by_key[key] = sub  # before add_channel: its routing decision may build a decoder
+        sub.channel = self.channels.get(key) or self.add_channel(
             key, Channel(topic=topic, type_name=f"ulog/{name}", encoding="ulog", schema_encoding="ulog",
                          schema_data=name.encode()))
-        sub = _Sub(ch, dt, full.itemsize, dt.fields["timestamp"][1], topic)
         subs[msg_id] = sub
-        self._subs_by_key[key] = sub
 
     def _info(self, body: bytes) -> None:
         klen = body[0]

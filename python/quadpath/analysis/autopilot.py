@@ -1,0 +1,179 @@
+"""What PX4 (ULog) and ArduPilot (DataFlash) log, mapped to quadpath's signals in REP-103 and SI.
+
+Each mapping is ``(signal, fn)`` where ``fn`` takes one record (a ULog :class:`~quadpath.io.ulog.UlogRecord`,
+a DataFlash message as a dict) or a batch of them (a numpy structured array, a dict of columns) and returns
+the signal's value(s): the same function serves the per-message and the vectorised decoders. The NED/FRD
+data enter REP-103 through :mod:`quadpath.analysis.frames`, here and nowhere else.
+
+PX4 (uORB topics as ULog logs them):
+  ``vehicle_local_position``: x, y, z from the NED (x, y, z), NaN while ``xy_valid``/``z_valid`` are 0;
+  vx, vy in the yaw frame from the NED (vx, vy) and the estimator's ``heading`` (``yaw`` before PX4 1.13),
+  NaN while ``v_xy_valid`` is 0; vz = -vz (up); yaw from the heading.
+  ``vehicle_attitude``: yaw from ``q`` (w, x, y, z, FRD -> NED).
+  ``battery_status``: voltage ``voltage_v`` (as logged: a 0 V pack is caught by the analysis), current ``current_a`` (PX4 logs
+  -1 for "not measured": NaN), soc ``remaining`` x 100 (-1: NaN), charge_mah ``discharged_mah``.
+  ``vehicle_land_detected``: flying = not ``landed``.  ``vehicle_status``: mode = ``nav_state``.
+  ``trajectory_setpoint`` / ``vehicle_local_position_setpoint``: ref_x, ref_y, ref_z (the reference path
+  when no ``--path`` is given).
+ArduPilot (DataFlash, pymavlink's DFReader applies the format's multipliers: degrees, not centidegrees):
+  ``XKF1`` (EKF3) / ``NKF1`` (EKF2): x, y, z from PN, PE, PD; vx, vy in the yaw frame from VN, VE and Yaw;
+  vz = -VD; yaw. ``POS``: x, y from Lat/Lng projected about the first fix (the reader adds ``E``/``N``),
+  z = RelHomeAlt. ``ATT``: yaw. ``BAT`` / ``CURR``: voltage Volt, current Curr, charge_mah CurrTot,
+  energy_wh EnrgTot, soc RemPct. ``MODE``: mode = ModeNum.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .frames import (
+    ned_to_enu,
+    ned_velocity_to_body,
+    ned_yaw_to_enu,
+    quaternion_frd_ned_yaw,
+)
+
+
+def _names(rec) -> tuple:
+    dt = getattr(rec, "dtype", None)
+    if dt is not None and dt.names:
+        return dt.names
+    if isinstance(rec, dict):
+        return tuple(rec)
+    v = getattr(rec, "_v", None)  # UlogRecord
+    return v.dtype.names if v is not None else ()
+
+
+def _f(rec, *names):
+    """The first of ``names`` the record has, as float (array)."""
+    have = _names(rec)
+    for n in names:
+        if n in have:
+            return np.asarray(rec[n], dtype=float)
+    raise KeyError(f"none of the fields {', '.join(names)}")
+
+
+def _valid(value, flag):
+    return np.where(np.asarray(flag) != 0, value, np.nan)
+
+
+def _px4_heading(r):
+    return _f(r, "heading", "yaw")
+
+
+def _px4_body_v(r, k):
+    v = ned_velocity_to_body(_f(r, "vx"), _f(r, "vy"), _px4_heading(r))[k]
+    return _valid(v, r["v_xy_valid"]) if "v_xy_valid" in _names(r) else v
+
+
+def _px4_pos(r, k):
+    e, n, u = ned_to_enu(_f(r, "x"), _f(r, "y"), _f(r, "z"))
+    v = (e, n, u)[k]
+    flag = "z_valid" if k == 2 else "xy_valid"
+    return _valid(v, r[flag]) if flag in _names(r) else v
+
+
+def _px4_quat_yaw(r):
+    q = np.asarray(r["q"], dtype=float)
+    return ned_yaw_to_enu(quaternion_frd_ned_yaw(q[..., 0], q[..., 1], q[..., 2], q[..., 3]))
+
+
+def _px4_not_measured(v):
+    """PX4 logs -1 for a battery value it does not measure."""
+    return np.where(v == -1.0, np.nan, v)
+
+
+def _px4_setpoint(r, k):
+    """trajectory_setpoint: position[3] (PX4 >= 1.14) or x, y, z; NED -> ENU; NaN = not set."""
+    have = _names(r)
+    if "position" in have:
+        p = np.asarray(r["position"], dtype=float)
+        n, e, d = p[..., 0], p[..., 1], p[..., 2]
+    else:
+        n, e, d = _f(r, "x"), _f(r, "y"), _f(r, "z")
+    return ned_to_enu(n, e, d)[k]
+
+
+def _ap_body_v(r, k):
+    return ned_velocity_to_body(_f(r, "VN"), _f(r, "VE"), np.radians(_f(r, "Yaw")))[k]
+
+
+def _ap_pos(r, k):
+    return ned_to_enu(_f(r, "PN"), _f(r, "PE"), _f(r, "PD"))[k]
+
+
+_EKF = [
+    ("x", lambda r: _ap_pos(r, 0)), ("y", lambda r: _ap_pos(r, 1)), ("z", lambda r: _ap_pos(r, 2)),
+    ("yaw", lambda r: ned_yaw_to_enu(np.radians(_f(r, "Yaw")))),
+    ("vx", lambda r: _ap_body_v(r, 0)), ("vy", lambda r: _ap_body_v(r, 1)), ("vz", lambda r: -_f(r, "VD")),
+]
+_AP_BATTERY = [
+    ("voltage", lambda r: _f(r, "Volt")), ("current", lambda r: _f(r, "Curr")),
+    ("charge_mah", lambda r: _f(r, "CurrTot")),
+]
+
+#: normalised type name -> [(signal, fn)]
+COLUMN_SPECS: dict[str, list] = {
+    "ulog/vehicle_local_position": [
+        ("x", lambda r: _px4_pos(r, 0)), ("y", lambda r: _px4_pos(r, 1)), ("z", lambda r: _px4_pos(r, 2)),
+        ("yaw", lambda r: ned_yaw_to_enu(_px4_heading(r))),
+        ("vx", lambda r: _px4_body_v(r, 0)), ("vy", lambda r: _px4_body_v(r, 1)),
+        ("vz", lambda r: -_f(r, "vz"))],
+    "ulog/vehicle_attitude": [("yaw", _px4_quat_yaw)],
+    "ulog/battery_status": [
+        ("voltage", lambda r: _f(r, "voltage_v")),
+        ("current", lambda r: _px4_not_measured(_f(r, "current_a"))),
+        ("soc", lambda r: 100.0 * _px4_not_measured(_f(r, "remaining"))),
+        ("charge_mah", lambda r: _f(r, "discharged_mah"))],
+    "ulog/vehicle_land_detected": [("flying", lambda r: 1.0 - (np.asarray(r["landed"]) != 0))],
+    "ulog/vehicle_status": [("mode", lambda r: _f(r, "nav_state"))],
+    "ulog/trajectory_setpoint": [("ref_x", lambda r: _px4_setpoint(r, 0)),
+                                 ("ref_y", lambda r: _px4_setpoint(r, 1)),
+                                 ("ref_z", lambda r: _px4_setpoint(r, 2))],
+    "ulog/vehicle_local_position_setpoint": [("ref_x", lambda r: _px4_setpoint(r, 0)),
+                                             ("ref_y", lambda r: _px4_setpoint(r, 1)),
+                                             ("ref_z", lambda r: _px4_setpoint(r, 2))],
+    "dataflash/XKF1": _EKF,
+    "dataflash/NKF1": _EKF,
+    "dataflash/POS": [("x", lambda r: _f(r, "E")), ("y", lambda r: _f(r, "N")),
+                      ("z", lambda r: _f(r, "RelHomeAlt", "Alt"))],
+    "dataflash/ATT": [("yaw", lambda r: ned_yaw_to_enu(np.radians(_f(r, "Yaw"))))],
+    "dataflash/BAT": _AP_BATTERY + [("energy_wh", lambda r: _f(r, "EnrgTot")),
+                                    ("soc", lambda r: _f(r, "RemPct"))],
+    "dataflash/CURR": _AP_BATTERY,
+    "dataflash/MODE": [("mode", lambda r: _f(r, "ModeNum", "Mode"))],
+}
+
+#: Which of several types giving the same signal is preferred (first wins).
+COLUMN_PRIORITY = [
+    "ulog/vehicle_local_position", "ulog/vehicle_attitude", "ulog/battery_status",
+    "ulog/trajectory_setpoint", "ulog/vehicle_local_position_setpoint",
+    "dataflash/XKF1", "dataflash/NKF1", "dataflash/POS", "dataflash/ATT", "dataflash/BAT", "dataflash/CURR",
+]
+
+#: Signals a type may lack in some versions (e.g. BAT's RemPct, CURR's CurrTot): a missing field there
+#: leaves the signal out instead of failing the channel.
+OPTIONAL = {"soc", "energy_wh", "charge_mah"}
+
+#: PX4 vehicle_status.nav_state (uORB vehicle_status.msg), named as Flight Review names them.
+PX4_NAV_STATES = {
+    0: "Manual", 1: "Altitude", 2: "Position", 3: "Mission", 4: "Hold", 5: "Return", 6: "Position slow",
+    10: "Acro", 12: "Descend", 13: "Termination", 14: "Offboard", 15: "Stabilized", 17: "Takeoff",
+    18: "Land", 19: "Follow target", 20: "Precision land", 21: "Orbit", 22: "VTOL takeoff",
+}
+
+#: ArduCopter flight modes (mode numbers of ArduCopter's mode.h, as pymavlink's mode_mapping_acm).
+COPTER_MODES = {
+    0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL", 7: "CIRCLE",
+    9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP", 15: "AUTOTUNE", 16: "POSHOLD", 17: "BRAKE", 18: "THROW",
+    19: "AVOID_ADSB", 20: "GUIDED_NOGPS", 21: "SMART_RTL", 22: "FLOWHOLD", 23: "FOLLOW", 24: "ZIGZAG",
+    25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL", 28: "TURTLE",
+}
+
+#: normalised type -> mode number -> name
+MODE_NAMES = {"ulog/vehicle_status": PX4_NAV_STATES, "dataflash/MODE": COPTER_MODES}
+
+
+def mode_name(type_name: str, number: float) -> str:
+    names = MODE_NAMES.get(type_name, {})
+    k = int(number)
+    return names.get(k, f"mode {k}")
