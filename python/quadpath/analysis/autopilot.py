@@ -17,7 +17,7 @@ PX4 (uORB topics as ULog logs them):
   when no ``--path`` is given).
 ArduPilot (DataFlash, pymavlink's DFReader applies the format's multipliers: degrees, not centidegrees):
   ``XKF1`` (EKF3) / ``NKF1`` (EKF2): x, y, z from PN, PE, PD; vx, vy in the yaw frame from VN, VE and Yaw;
-  vz = -VD; yaw. ``POS``: x, y from Lat/Lng projected about the first fix (the reader adds ``E``/``N``),
+  vz = -VD; yaw. ``POS``: x, y from Lat/Lng projected about the log's first fix (the reader adds it),
   z = RelHomeAlt. ``ATT``: yaw. ``BAT`` / ``CURR``: voltage Volt, current Curr, charge_mah CurrTot,
   energy_wh EnrgTot, soc RemPct. ``MODE``: mode = ModeNum.
 """
@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .frames import (
+    geodetic_to_local,
     ned_to_enu,
     ned_velocity_to_body,
     ned_yaw_to_enu,
@@ -97,6 +98,10 @@ def _ap_body_v(r, k):
     return ned_velocity_to_body(_f(r, "VN"), _f(r, "VE"), np.radians(_f(r, "Yaw")))[k]
 
 
+def _ap_gps(r, k):
+    return geodetic_to_local(_f(r, "Lat"), _f(r, "Lng"), _f(r, "_lat0"), _f(r, "_lon0"))[k]
+
+
 def _ap_pos(r, k):
     return ned_to_enu(_f(r, "PN"), _f(r, "PE"), _f(r, "PD"))[k]
 
@@ -134,7 +139,7 @@ COLUMN_SPECS: dict[str, list] = {
                                              ("ref_z", lambda r: _px4_setpoint(r, 2))],
     "dataflash/XKF1": _EKF,
     "dataflash/NKF1": _EKF,
-    "dataflash/POS": [("x", lambda r: _f(r, "E")), ("y", lambda r: _f(r, "N")),
+    "dataflash/POS": [("x", lambda r: _ap_gps(r, 0)), ("y", lambda r: _ap_gps(r, 1)),
                       ("z", lambda r: _f(r, "RelHomeAlt", "Alt"))],
     "dataflash/ATT": [("yaw", lambda r: ned_yaw_to_enu(np.radians(_f(r, "Yaw"))))],
     "dataflash/BAT": _AP_BATTERY + [("energy_wh", lambda r: _f(r, "EnrgTot")),

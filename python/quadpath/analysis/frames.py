@@ -54,7 +54,7 @@ def quaternion_frd_ned_yaw(w, x, y, z):
 def geodetic_to_local(lat_deg, lon_deg, lat0_deg, lon0_deg):
     """GPS fix -> (east, north) [m] from an origin fix, equirectangular (flat Earth: < 1 mm error per
     100 m at the scales of a flight)."""
-    lat0 = np.radians(lat0_deg)
+    lat0 = np.radians(np.asarray(lat0_deg, dtype=float))
     east = np.radians(np.asarray(lon_deg, dtype=float) - lon0_deg) * EARTH_RADIUS_M * np.cos(lat0)
     north = np.radians(np.asarray(lat_deg, dtype=float) - lat0_deg) * EARTH_RADIUS_M
     return east, north
