@@ -46,6 +46,8 @@ class AnalyzeOptions:
     fast: bool = True
     debug: bool = False
     limits: Limits = DEFAULT_LIMITS  #: what reading one file may cost (--limit NAME=VALUE)
+    rate_hz: float | None = None  #: --rate: the logging rate of a CSV without a time column [Hz]
+    info: bool = False  #: --info: list each channel's fields and types in the summary
 
 
 def load_reference_path(spec: str):
@@ -74,7 +76,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
     log = None
     try:
         try:
-            log = open_log(path, opt.limits)
+            log = open_log(path, opt.limits, {"rate_hz": opt.rate_hz} if opt.rate_hz else None)
         except UnknownFormatError as e:
             msg = str(e)
             try:
@@ -93,7 +95,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         ex = extract(log, opt.mapping, registry, progress=opt.progress, fast=opt.fast)
         res["warnings"] = list(log.warnings)
         res["notes"] = list(log.notes) + ex.notes + registry.notes
-        res["summary"] = _summary(log, ex)
+        res["summary"] = _summary(log, ex, registry if opt.info else None)
         _check_mapping_topics(opt.mapping, log, res)
         if ex.message_count == 0:
             raise NoSignalError("the log holds no messages")
@@ -172,13 +174,18 @@ def _check_mapping_topics(mapping: list[MappingSpec], log, res) -> None:
                                 f"(topics: {', '.join(sorted(topics)) or 'none'})")
 
 
-def _summary(log, ex) -> dict:
+def _summary(log, ex, fields_registry=None) -> dict:
+    """What the file holds; with ``fields_registry`` (--info) each channel's fields and their types."""
+    from .decoders import channel_fields
+
     chans = []
     firsts, lasts = [], []
     for key, c in log.channels.items():
         sig = (ex.channel_signals.get(key, []) if ex else [])
         chans.append({"topic": c.topic, "type": c.type_name, "encoding": c.encoding, "count": c.count,
                       "rate_hz": c.rate_hz, "signals": list(sig)})
+        if fields_registry is not None:
+            chans[-1]["fields"] = [list(f) for f in channel_fields(log, c, fields_registry)]
         if c.first_ns is not None:
             if c.first_ns:  # 0: a message never stamped (PX4 logs a few so), not the log's start
                 firsts.append(c.first_ns)

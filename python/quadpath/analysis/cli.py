@@ -1,6 +1,9 @@
-"""``quadpath-analyze``: post-flight analysis of MCAP, ROS 1 / ROS 2 bag and LCM logs.
+"""``quadpath-analyze``: post-flight analysis of MCAP, ROS 1 / ROS 2 bag, LCM, PX4 ULog, ArduPilot
+DataFlash and CSV logs.
 
     quadpath-analyze flight.mcap --path ellipse
+    quadpath-analyze flight.ulg --battery 6s5000 --settle 5
+    quadpath-analyze Real_path_1.csv --rate 100 --battery 1s240
     quadpath-analyze runs/*.bag --path hyperellipse --format markdown --jobs 4 --plot out/
     quadpath-analyze log.mcap --info
     quadpath-analyze odd.mcap --signal vx=/state:vel.fwd@mm/s --signal yaw=/state:heading@deg
@@ -39,13 +42,14 @@ from .energy import EnergyOptions
 from .errors import MappingError
 from .flight import FlightOptions
 from .output import FORMATS, render, summary_text
-from .signals import load_mapping_file, parse_mapping
+from .signals import MAPPING_SYNTAX, SIGNAL_UNITS, UNITS, load_mapping_file, parse_mapping
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="quadpath-analyze", formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Post-flight analysis of quadrotor logs (MCAP, ROS 1 .bag, ROS 2 bag, LCM eventlog): "
+        description="Post-flight analysis of quadrotor logs (MCAP, ROS 1 .bag, ROS 2 bag, LCM eventlog, PX4 "
+                    "ULog, ArduPilot DataFlash .bin/.log, CSV): "
                     "dead-reckoned position (Section V), tracking error, distance and consumed energy "
                     "in the columns of the paper's Tables I-IV.",
         epilog="Exit codes" + __doc__.split("Exit codes", 1)[1])
@@ -55,11 +59,24 @@ def build_parser() -> argparse.ArgumentParser:
                         "e.g. ellipse:a=8,b=4,z=1) or a CSV file x,y,z; default: a path message in the log")
     p.add_argument("--format", choices=FORMATS, default="table", help="output format (default table)")
     p.add_argument("--info", action="store_true", help="print what each file holds (topics, types, counts, "
-                                                       "rates, signals found) before the table")
+                                                       "rates, signals found, each topic's fields and their "
+                                                       "types: what --signal can name) before the table")
     p.add_argument("--signal", action="append", default=[], metavar="SIG=TOPIC:FIELD[@UNIT][*SCALE]",
-                   help="map a field to a signal (vx vy vz yaw yaw_rate altitude x y z voltage current soc "
-                        "power desired_speed flying); repeatable")
-    p.add_argument("--mapping", metavar="FILE", help="signal mapping file (JSON or TOML, 'signals' table)")
+                   help="map a field to a signal: " + MAPPING_SYNTAX + "; signals: " + ", ".join(SIGNAL_UNITS)
+                        + "; units: " + ", ".join(UNITS).replace("%", "%%") + "; repeatable (--info lists the fields)")
+    p.add_argument("--mapping", metavar="FILE",
+                   help="signal mapping file: one --signal string per line ('#' comments), or JSON / TOML "
+                        "with a 'signals' table whose values are the strings after 'SIG=' "
+                        '({"signals": {"vx": "/navdata:vx@mm/s", "vy": 0}}) or {topic, field, unit, scale, '
+                        "offset} tables")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="logging rate of a CSV without a time column [Hz] (row n is at n / HZ s)")
+    p.add_argument("--from", dest="t_from", type=float, metavar="S",
+                   help="analyse from S seconds after the log's first sample (stated in the output)")
+    p.add_argument("--to", dest="t_to", type=float, metavar="S",
+                   help="analyse up to S seconds after the log's first sample")
+    p.add_argument("--settle", type=float, metavar="S",
+                   help="leave out the first S seconds after take-off (the first airborne sample)")
     p.add_argument("--lcm-types", action="append", default=[], metavar="DIR",
                    help="folder or .lcm file with LCM type definitions (repeatable)")
     p.add_argument("--yaw-sign", type=float, choices=[1.0, -1.0], default=1.0,
@@ -185,7 +202,10 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError:
                 raise ValueError(f"--start {a.start!r}: expected X,Y or X,Y,Z in metres") from None
         flight_opt = FlightOptions(yaw_sign=a.yaw_sign, position=a.position,
-                                   airborne_altitude=a.airborne_altitude, start=start)
+                                   airborne_altitude=a.airborne_altitude, start=start, t_from=a.t_from,
+                                   t_to=a.t_to, settle=a.settle)
+        if a.rate is not None and not (a.rate > 0 and a.rate < 1e7):
+            raise ValueError(f"--rate must be a positive rate in Hz, got {a.rate:g}")
         energy_opt = EnergyOptions(battery=a.battery, capacity_mah=a.capacity_mah, vehicle=a.vehicle,
                                    source=a.energy_source)
         if a.path_spec:
@@ -198,7 +218,8 @@ def main(argv: list[str] | None = None) -> int:
         err.write(f"quadpath-analyze: error: {e}\n")
         return EXIT_USAGE
     opt = AnalyzeOptions(mapping=mapping, lcm_types=a.lcm_types, path_spec=a.path_spec, flight=flight_opt,
-                         energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug, limits=limits)
+                         energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug, limits=limits,
+                         rate_hz=a.rate, info=a.info)
     jobs = a.jobs or os.cpu_count() or 1
     jobs = min(jobs, len(a.logs))
     results = []

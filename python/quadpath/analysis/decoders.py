@@ -163,3 +163,65 @@ def _lcm_decoder(channel, registry: LcmTypeRegistry) -> Decoder:
                               "pass its .lcm definition with --lcm-types DIR")
         channel.type_name = t.name
     return decode
+
+
+#: Fields listed per channel (--info, the wrong-field error).
+MAX_FIELDS = 400
+
+
+def channel_fields(log, channel, lcm_registry: LcmTypeRegistry | None = None,
+                   limits: Limits | None = None) -> list[tuple[str, str]]:
+    """[(field path, type)] of a channel's messages, as ``--signal TOPIC:FIELD`` names them (nested fields
+    dotted, arrays as ``name[N]``), from the schema alone (nothing is decoded); [] when unknown."""
+    limits = limits or getattr(log, "limits", None) or DEFAULT_LIMITS
+    own = getattr(channel.source, "fields_of", None)
+    try:
+        if own is not None:
+            return own(channel)[:MAX_FIELDS]
+        enc = (channel.encoding or "").lower()
+        if enc in ("cdr", "ros1"):
+            types = ros_types_for(channel, limits)
+            out: list = []
+            _ros_fields(types.fielddefs, normalize_ros_type(channel.type_name, msg=True), "", out, 0)
+            return out[:MAX_FIELDS]
+        if enc == "lcm" and lcm_registry is not None:
+            t = lcm_registry.lookup(channel.schema_data) if channel.schema_encoding == "lcm-fingerprint" else None
+            st = t.struct if t is not None else (lcm_registry.struct_named(channel.type_name) if channel.type_name else None)
+            if st is None:
+                return []
+            out = []
+            _lcm_fields(lcm_registry, st, "", out, 0)
+            return out[:MAX_FIELDS]
+    except Exception:
+        return []
+    return []
+
+
+def _ros_fields(defs, t: str, prefix: str, out: list, depth: int) -> None:
+    from ..io.rosmsg import _ARRAY, _BASE, _NAME, _SEQUENCE
+
+    if depth > 8 or len(out) > MAX_FIELDS or t not in defs:
+        return
+    for name, (kind, desc) in defs[t][1]:
+        if kind == _BASE:
+            out.append((prefix + name, desc[0]))
+        elif kind == _NAME:
+            _ros_fields(defs, desc, prefix + name + ".", out, depth + 1)
+        elif kind in (_ARRAY, _SEQUENCE):
+            sub_kind, sub = desc[0]
+            n = desc[1] if kind == _ARRAY else ""
+            elem = sub[0] if sub_kind == _BASE else sub
+            out.append((f"{prefix}{name}[{n}]", f"{elem}[{n}]"))
+
+
+def _lcm_fields(registry, st, prefix: str, out: list, depth: int) -> None:
+    if depth > 8 or len(out) > MAX_FIELDS:
+        return
+    for m in st.members:
+        dims = "".join(f"[{d}]" for d in m.dims)
+        if m.primitive or not dims and registry.struct_named(m.type) is None:
+            out.append((prefix + m.name + dims, m.type + dims))
+        elif not dims:
+            _lcm_fields(registry, registry.struct_named(m.type), prefix + m.name + ".", out, depth + 1)
+        else:
+            out.append((prefix + m.name + dims, m.type + dims))

@@ -193,6 +193,10 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
         if src == "voltage":
             if params is None:
                 continue
+            mismatch = _pack_mismatch(params, el, t_start, t_end)
+            if mismatch:
+                out["energy_source"] = f"none: a voltage alone needs the battery model of the pack, but {mismatch}"
+                return out
             t, v = el["voltage"]
             m = _window(t, t_start, t_end)
             if np.count_nonzero(m) < 2:

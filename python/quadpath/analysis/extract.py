@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from ..io import Channel, LcmTypeRegistry, LogReader
-from .decoders import make_decoder
-from .errors import DecodeError
+from .decoders import channel_fields, make_decoder
+from .errors import DecodeError, MappingError
 from .signals import (
     PATH_TYPES,
     MappingSpec,
@@ -20,6 +20,7 @@ from .signals import (
     known_mapping,
     normalize_type,
     path_from_message,
+    csv_mapping,
     stamp_getter,
     stamp_label,
 )
@@ -36,6 +37,7 @@ class Extraction:
     message_count: int = 0
     channel_signals: dict = field(default_factory=dict)  # channel key -> [signals]
     fast_channels: list = field(default_factory=list)  # topics decoded by the vectorised decoders
+    constants: dict = field(default_factory=dict)  # signal -> value (--signal vy=0)
 
 
 class _ChannelState:
@@ -61,9 +63,12 @@ def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
         lcm_registry = LcmTypeRegistry(log.limits)
         lcm_registry.add_quadpath_types()
     by_topic: dict[str, list[MappingSpec]] = {}
-    for spec in mapping:
-        by_topic.setdefault(spec.topic, []).append(spec)
     out = Extraction(log=log)
+    for spec in mapping:
+        if spec.constant is not None:
+            out.constants[spec.signal] = spec.constant
+        else:
+            by_topic.setdefault(spec.topic, []).append(spec)
     log.progress = progress
     states: dict[object, _ChannelState | None] = {}
 
@@ -120,6 +125,23 @@ def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
         if st.group is not None and st.group.errors:
             out.notes.append(f"channel {topic!r}: {st.group.errors} messages lacked a mapped field "
                              f"({st.group.first_error})")
+    for key, st in states.items():  # a field the user named that the channel's messages lack: say which exist
+        if st is None or st.group is None or not st.group.user or len(st.group) or not st.group.errors:
+            continue
+        ch = log.channels.get(key)
+        specs = by_topic.get(ch.topic, []) if ch is not None else []
+        fields = channel_fields(log, ch, lcm_registry) if ch is not None else []
+        names = [f for f, _ in fields]
+        bad = [s for s in specs if s.field not in names and s.field.split("[")[0] not in
+               {n.split("[")[0] for n in names}] or specs
+        listing = ", ".join(names[:60]) + (f", ... ({len(names)} in all)" if len(names) > 60 else "")
+        if all(s.field in names for s in specs):
+            raise MappingError(f"--signal {specs[0].signal}={specs[0].topic}:{specs[0].field}: the field is not "
+                               f"a number in the messages of {ch.topic!r} ({st.group.first_error})")
+        raise MappingError(
+            f"--signal {bad[0].signal}={bad[0].topic}:{bad[0].field}: no field {bad[0].field!r} in the messages "
+            f"of {ch.topic if ch else key!r} ({st.group.first_error}); "
+            + (f"its fields: {listing}" if names else "run with --info to see the topics and their fields"))
     if progress is not None:
         progress(log.size, log.size)
     out.message_count = log.message_total
@@ -135,6 +157,8 @@ def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool) ->
     user = by_topic.get(ch.topic, [])
     ch_type = normalize_type(ch.type_name)
     auto = known_mapping(ch.type_name, ch.topic) if ch.type_name else None
+    if ch.encoding == "csv":
+        auto = csv_mapping(bytes(ch.schema_data).decode("utf-8", "replace").split(",")) or None
     is_path = ch_type in PATH_TYPES
     if ch.encoding == "lcm" and not ch.type_name:
         if ch.topic in _LCM_INTERNAL_CHANNELS and not user:

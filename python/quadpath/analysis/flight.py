@@ -155,6 +155,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     """
     opt = options or FlightOptions()
     groups = [g for g in ex.groups if len(g)]
+    _add_constants(groups, ex.constants)
     starts = [int(g.arrays()[0][0]) for g in groups if len(g.arrays()[0])]
     t0 = min(starts) if starts else 0
     vel = _combined(groups, "vx", "vy")
@@ -196,6 +197,10 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
             notes.append(f"{g.topic}: {len(ok) - np.count_nonzero(ok)} of {len(ok)} positions not valid "
                          "(NaN or flagged invalid by the estimator): left out")
             logged_t, logged = logged_t[ok], logged[ok]
+        k = remove_spikes(logged_t, logged)
+        if k:
+            notes.append(f"{g.topic}: {k} one-sample position spikes (out and back faster than "
+                         f"{SPIKE_SPEED_MPS:g} m/s) replaced by their neighbours' mean")
         sources["position"] = g.topic
     reconstructed = yaw_rec = None
     t_rec = None
@@ -272,7 +277,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
         sources["speed"] = f"logged velocity ({vel[0].topic})"
     else:
         speed = _speed_from_positions(t_used, p_used)
-        sources["speed"] = "differenced positions"
+        sources["speed"] = f"positions differenced over {SPEED_WINDOW_S:g} s"
     airborne, asrc = _airborne(groups, t0, t_used, p_used, sources, opt)
     electrical = {}
     for name in ELECTRICAL_SIGNALS:
@@ -331,6 +336,43 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
                   logged_t=logged_t, logged=logged, drift=d, electrical=electrical, desired_speed=desired,
                   sources=sources, path=path, notes=notes, warnings=warnings, battery_issue=battery_issue,
                   modes=modes, no_position=no_position, time_sources=time_sources)
+
+
+#: A logged position that leaves and comes back within one sample faster than this is a glitch of the log,
+#: not motion [m/s] (faster than multirotors of this class fly, models.md section 2: the AR.Drone tops at
+#: about 5 m/s; a racing quad at about 30).
+SPIKE_SPEED_MPS = 30.0
+
+
+def remove_spikes(t: np.ndarray, p: np.ndarray) -> int:
+    """Replaces one-sample spikes of ``p`` (N, 3) in place (out and back faster than SPIKE_SPEED_MPS while
+    the neighbours agree); returns how many."""
+    if len(t) < 3:
+        return 0
+    dt1 = np.diff(t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = np.linalg.norm(np.diff(p, axis=0), axis=1) / dt1
+        across = np.linalg.norm(p[2:] - p[:-2], axis=1) / (t[2:] - t[:-2])
+    spike = (step[:-1] > SPIKE_SPEED_MPS) & (step[1:] > SPIKE_SPEED_MPS) & (across < SPIKE_SPEED_MPS)
+    idx = np.flatnonzero(spike) + 1
+    if len(idx):
+        p[idx] = 0.5 * (p[idx - 1] + p[idx + 1])
+    return int(len(idx))
+
+
+def _add_constants(groups, constants: dict) -> None:
+    """A constant signal (``--signal vy=0``) becomes a column of the channels it completes: the
+    user-mapped ones, else every channel that lacks it."""
+    if not constants:
+        return
+    targets = [g for g in groups if g.user] or groups
+    for name, value in constants.items():
+        for g in targets:
+            if name in g.names:
+                continue
+            t, cols = g.arrays()
+            cols[name] = np.full(len(t), float(value))
+            g.names.append(name)
 
 
 def _window_mask(t: np.ndarray, airborne: np.ndarray, opt: FlightOptions) -> np.ndarray | None:
@@ -411,17 +453,28 @@ def _setpoint_path(groups, secs, t, airborne, sources, notes) -> ReferencePathMs
     return ReferencePathMsg(g.topic, pts, False, "setpoints")
 
 
-def _speed_from_positions(t: np.ndarray, p: np.ndarray, block: int = 65536) -> np.ndarray:
-    """|dp/dt| by backward differences (the first sample copies the second) [m/s]; in blocks."""
-    v = np.zeros(len(t))
-    if len(t) < 2:
+#: Span over which a speed is differenced from positions [s]: a sample-to-sample difference turns every
+#: centimetre of quantisation or stamp jitter into metres per second (0.01 m in 10 ms is 1 m/s).
+SPEED_WINDOW_S = 0.2
+
+
+def _speed_from_positions(t: np.ndarray, p: np.ndarray, window: float = SPEED_WINDOW_S) -> np.ndarray:
+    """|dp/dt| [m/s] by central differences over ``window`` seconds (about; at least one sample each side),
+    one-sided at the ends."""
+    n = len(t)
+    v = np.zeros(n)
+    if n < 2:
         return v
-    for a in range(1, len(t), block):
-        b = min(len(t), a + block)
-        dt = t[a:b] - t[a - 1:b - 1]
-        step = np.linalg.norm(p[a:b] - p[a - 1:b - 1], axis=1)
-        np.divide(step, dt, out=v[a:b], where=dt > 0)
-    v[0] = v[1]
+    dt = float(np.median(np.diff(t)))
+    k = max(1, int(round(0.5 * window / dt))) if dt > 0 else 1
+    k = min(k, max(1, (n - 1) // 2))
+    lo = np.clip(np.arange(n) - k, 0, n - 1)
+    hi = np.clip(np.arange(n) + k, 0, n - 1)
+    for a in range(0, n, _BLOCK):
+        b = min(n, a + _BLOCK)
+        span = t[hi[a:b]] - t[lo[a:b]]
+        step = np.linalg.norm(p[hi[a:b]] - p[lo[a:b]], axis=1)
+        np.divide(step, span, out=v[a:b], where=span > 0)
     return v
 
 

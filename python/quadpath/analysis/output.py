@@ -133,6 +133,8 @@ def summary_text(result: dict) -> str:
                 sig = ", ".join(c["signals"]) if c["signals"] else "-"
                 lines.append(f"  {c['topic'].ljust(w_topic)}  {(c['type'] or '?').ljust(w_type)}  "
                              f"{c['count']:>8} msgs  {c['rate_hz']:8.2f} Hz  {c['encoding'] or '?':<8} -> {sig}")
+                if c.get("fields"):
+                    lines.append("      fields: " + ", ".join(f"{n} ({t})" for n, t in c["fields"]))
     src = result.get("sources")
     if src:
         lines.append("signals:   " + ", ".join(f"{k} <- {v}" for k, v in src.items()))

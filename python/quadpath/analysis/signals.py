@@ -178,6 +178,34 @@ def stamp_label(type_name: str) -> str:
     return "message stamps (utime)" if spec[0] == "utime" else "message stamps (header.stamp)"
 
 
+#: CSV column names (lower case, after dropping a "_estimate"/"_est"/"_m" suffix and a "stateestimate."
+#: or "position_"/"pos_" prefix) -> signal; the Crazyflie flights' x_estimate, y_estimate, z_estimate and
+#: battery_voltage map to x, y, z, voltage.
+CSV_ALIASES = {
+    "x": "x", "y": "y", "z": "z", "vx": "vx", "vy": "vy", "vz": "vz", "yaw": "yaw", "yaw_rate": "yaw_rate",
+    "altitude": "altitude", "voltage": "voltage", "battery_voltage": "voltage", "vbat": "voltage",
+    "current": "current", "battery_current": "current", "soc": "soc", "battery_percent": "soc",
+}
+
+
+def csv_mapping(columns: list[str]) -> list[tuple[str, Getter]]:
+    """The automatic mapping of a CSV's columns (SI units assumed; map others with --signal)."""
+    out, seen = [], set()
+    for c in columns:
+        k = c.strip().lower()
+        for pre in ("stateestimate.", "position_", "pos_", "pm."):
+            if k.startswith(pre):
+                k = k[len(pre):]
+        for suf in ("_estimate", "_est", "_m"):
+            if k.endswith(suf):
+                k = k[: -len(suf)]
+        sig = CSV_ALIASES.get(k)
+        if sig and sig not in seen:
+            seen.add(sig)
+            out.append((sig, (lambda col: lambda m: float(m[col]))(c)))
+    return out
+
+
 #: Types that carry a reference path rather than a time series.
 PATH_TYPES = ("quadpath_msgs.path_t", "nav_msgs/Path")
 
@@ -246,6 +274,7 @@ class MappingSpec:
     unit: str | None = None
     scale: float = 1.0
     offset: float = 0.0
+    constant: float | None = None  #: ``SIGNAL=NUMBER``: the signal is this value throughout (topic unused)
 
     @property
     def factor(self) -> float:
@@ -267,14 +296,26 @@ _SPEC = re.compile(r"^(?P<sig>\w+)=(?P<topic>[^:]+):(?P<field>[\w.\[\]-]+)"
                    r"(?:@(?P<unit>[\w/%]+))?(?:\*(?P<scale>[-+0-9.eE]+))?$")
 
 
-def parse_mapping(text: str) -> MappingSpec:
-    """Parses ``SIGNAL=TOPIC:FIELD[@UNIT][*SCALE]``; raises MappingError naming the problem."""
+_CONSTANT = re.compile(r"^(?P<sig>\w+)=(?P<value>[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)(?:@(?P<unit>[\w/%]+))?$")
+
+#: The mapping syntax, as --help and the README state it.
+MAPPING_SYNTAX = ("SIGNAL=TOPIC:FIELD[@UNIT][*SCALE] (e.g. vx=/navdata:vx@mm/s, x=csv:x_estimate, "
+                  "current=battery_status[1]:current_a) or SIGNAL=NUMBER[@UNIT] for a constant (vy=0)")
+
+
+def parse_mapping(text: str, where: str | None = None) -> MappingSpec:
+    """Parses ``SIGNAL=TOPIC:FIELD[@UNIT][*SCALE]`` or ``SIGNAL=NUMBER[@UNIT]`` (a constant signal);
+    raises MappingError naming the problem."""
+    where = where or f"--signal {text!r}"
+    c = _CONSTANT.match(text.strip())
+    if c:
+        spec = MappingSpec(c["sig"], "", "", c["unit"], constant=float(c["value"]))
+        return validate_spec(spec, where)
     m = _SPEC.match(text.strip())
     if not m:
-        raise MappingError(f"--signal {text!r}: expected SIGNAL=TOPIC:FIELD[@UNIT][*SCALE], "
-                           "e.g. vx=/navdata:vx@mm/s")
+        raise MappingError(f"{where}: expected {MAPPING_SYNTAX}")
     spec = MappingSpec(m["sig"], m["topic"], m["field"], m["unit"], float(m["scale"]) if m["scale"] else 1.0)
-    return validate_spec(spec, f"--signal {text!r}")
+    return validate_spec(spec, where)
 
 
 def validate_spec(spec: MappingSpec, where: str) -> MappingSpec:
@@ -289,6 +330,12 @@ def validate_spec(spec: MappingSpec, where: str) -> MappingSpec:
                                f"{SIGNAL_UNITS[spec.signal]}")
     if not math.isfinite(spec.scale) or not math.isfinite(spec.offset):
         raise MappingError(f"{where}: scale and offset must be finite numbers")
+    if spec.constant is not None:
+        if not math.isfinite(spec.constant):
+            raise MappingError(f"{where}: a constant must be a finite number")
+        spec.constant *= spec.factor
+        spec.unit, spec.scale = None, 1.0
+        return spec
     _parse_field(spec.field)
     return spec
 
@@ -305,6 +352,15 @@ def load_mapping_file(path: str | Path) -> list[MappingSpec]:
     except (UnreadableLogError, LimitExceeded) as e:
         msg = str(e).replace(f"{p}: ", "", 1)
         raise MappingError(f"--mapping {p}: cannot read: {msg}") from None
+    if p.suffix.lower() not in (".json", ".toml"):  # the --signal strings, one per line, '#' comments
+        out = []
+        for k, line in enumerate(text.splitlines(), 1):
+            line = line.split("#", 1)[0].strip()
+            if line:
+                out.append(parse_mapping(line, f"--mapping {p}, line {k} ({line!r})"))
+        if not out:
+            raise MappingError(f"--mapping {p}: no mapping in it (one {MAPPING_SYNTAX} per line)")
+        return out
     try:
         if p.suffix.lower() == ".toml":
             import tomllib
@@ -321,6 +377,9 @@ def load_mapping_file(path: str | Path) -> list[MappingSpec]:
     out = []
     for sig, d in sigs.items():
         where = f"--mapping {p}: signals.{sig}"
+        if isinstance(d, (str, int, float)) and not isinstance(d, bool):  # the --signal string after "SIG="
+            out.append(parse_mapping(f"{sig}={d}", where))
+            continue
         if not isinstance(d, dict) or "topic" not in d or "field" not in d:
             raise MappingError(f"{where}: needs 'topic' and 'field'")
         unknown = set(d) - {"topic", "field", "unit", "scale", "offset"}

@@ -104,6 +104,8 @@ class LogReader:
         self.message_total = 0  #: every message read, yielded or not
         self.progress: Callable[[int, int], None] | None = None  #: called with (bytes_read, size) now and then
         self._route: Callable[[Channel], bool] = _router(None)
+        #: What a format needs beyond the file (``rate_hz`` for a CSV without a time column); set by open_log.
+        self.options: dict = {}
 
     #: The bytes files of this format start with (the default :meth:`detect` looks for them).
     magic: bytes = b""
@@ -247,11 +249,13 @@ def detect_format(path: str | os.PathLike) -> str:
     return _detect(Path(path)).format
 
 
-def open_log(path: str | os.PathLike, limits: Limits | None = None) -> LogReader:
-    """Opens a log with the reader its content calls for; notes an extension that disagrees with it."""
+def open_log(path: str | os.PathLike, limits: Limits | None = None, options: dict | None = None) -> LogReader:
+    """Opens a log with the reader its content calls for; notes an extension that disagrees with it.
+    ``options``: what a format needs beyond the file (``rate_hz``: the rate of a CSV without a time column)."""
     p = Path(path)
     cls = _detect(p)
     log = cls(p, limits)
+    log.options.update(options or {})
     ext = p.suffix.lower()
     if not p.is_dir() and ext not in cls.extensions:
         other = next((r.format for r in _READERS if ext in r.extensions), None)
