@@ -14,6 +14,7 @@
 
 #include "quadpath/adaptation.hpp"
 #include "quadpath/battery.hpp"
+#include "quadpath/model_spec.hpp"
 #include "quadpath/power.hpp"
 #include "quadpath/simulator.hpp"
 #include "quadpath/vehicle.hpp"
@@ -333,6 +334,14 @@ void bind_sim(py::module_& m) {
   def_fields_repr(bp, "BatteryParams", {"series_cells", "capacity", "r0", "rc_resistance", "rc_time_constant",
                                         "initial_soc", "cutoff_cell_voltage"});
   m.def("battery_preset", &battery_preset, "name"_a, "BatteryParams by name ('3s1050', 'ardrone2_3s1050').");
+  m.def("battery_from_spec", &battery_from_spec, "spec"_a,
+        "BatteryParams from a preset, 'NsCAPACITY' ('4s5000') and/or FIELD=VALUE items ('4s5000,r0=0.004').");
+  m.def("vehicle_from_spec", &vehicle_from_spec, "spec"_a,
+        "VehicleParams from a preset and/or FIELD=VALUE items ('mass=1.5,max_thrust=30').");
+  m.def("power_from_spec", &power_from_spec, "spec"_a,
+        "PowerParams from a vehicle spec's PowerParams items ('rotor_radius=0.12').");
+  m.def("spec_from_text", &spec_from_text, "text"_a,
+        "A spec file's text (one item per line, '#' comments) as one spec string.");
 
   py::class_<BatteryState> bs(m, "BatteryState", "Battery state; consumed figures count from the last reset.");
   bs.def_readonly("time", &BatteryState::time, "[s]")

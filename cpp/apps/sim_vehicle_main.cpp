@@ -18,6 +18,7 @@
 #include "json_writer.hpp"
 #include "msg_guard.hpp"
 #include "options.hpp"
+#include "quadpath/model_spec.hpp"
 #include "quadpath/simulator.hpp"
 #include "quadpath_msgs/battery_state_t.hpp"
 #include "quadpath_msgs/channels.hpp"
@@ -56,8 +57,11 @@ const char* kHelp =
     "  --physics-rate HZ     dynamics integration rate, a multiple of --rate (default 1000)\n"
     "  --battery-rate HZ     battery_state_t rate (default 10)\n"
     "  --start X,Y,Z,YAW     initial hover pose [m, m, m, rad] (default 0,0,1,0)\n"
-    "  --vehicle NAME        vehicle preset (default ardrone2)\n"
-    "  --battery NAME        battery preset (default ardrone2_3s1050)\n"
+    "  --vehicle SPEC        vehicle: a preset and/or FIELD=VALUE items, e.g. mass=1.5,max_thrust=30\n"
+    "                        (default ardrone2; fields of VehicleParams; see quadpath/model_spec.hpp),\n"
+    "                        or @FILE with one item per line\n"
+    "  --battery SPEC        battery: a preset, NsCAPACITY (4s5000) and/or FIELD=VALUE items\n"
+    "                        (default ardrone2_3s1050), or @FILE\n"
     "  --noise STD           velocity-sensor noise [m/s] (default 0); --seed N\n"
     "  --wind WX,WY,WZ       constant wind [m/s] (default 0,0,0)\n"
     "  --command-timeout S   no command for S seconds -> hold a hover (default 0.5)\n"
@@ -82,8 +86,8 @@ ParseResult parse(int argc, char** argv, SimOptions& o) {
   p.add_number("command-timeout", o.command_timeout_s, {0.0, 60.0, true, false, "s"});
   p.add_number("duration", o.duration_s, {0.0, 1e7, false, false, "s"});
   p.add_list("start", 4, {-1e6, 1e6}, [&o](const std::vector<double>& v) { o.start << v[0], v[1], v[2], v[3]; });
-  p.add_string("vehicle", o.vehicle, 64);
-  p.add_string("battery", o.battery, 64);
+  p.add_string("vehicle", o.vehicle, 1024);
+  p.add_string("battery", o.battery, 1024);
   p.add_number("noise", o.noise, {0.0, 100.0, false, false, "m/s"});
   p.add_int("seed", o.seed, 0, 2147483647L);
   p.add_list("wind", 3, {-100.0, 100.0, false, false, "m/s"}, [&o](const std::vector<double>& v) { o.wind << v[0], v[1], v[2]; });
@@ -273,11 +277,15 @@ int main(int argc, char** argv) {
       std::printf("quadpath-sim-vehicle %s\n", QUADPATH_VERSION);
       return 0;
     }
-    config.vehicle = vehicle_preset(o.vehicle);
+    // a spec or @FILE (one item per line): the core's one parser of specs, shared with quadpath-analyze
+    const auto spec = [](const std::string& text, const char* what) {
+      return text.rfind('@', 0) == 0 ? spec_from_text(read_user_file(text.substr(1), 64 * 1024, what)) : text;
+    };
+    config.vehicle = vehicle_from_spec(spec(o.vehicle, "vehicle spec"));
     config.vehicle.velocity_noise_std = o.noise;
     config.vehicle.seed = static_cast<std::uint64_t>(o.seed);
     config.vehicle.wind_world = o.wind;
-    config.battery = battery_preset(o.battery);
+    config.battery = battery_from_spec(spec(o.battery, "battery spec"));
     SimulatedVehicle check(config);
     (void)check;
   } catch (const std::exception& e) {

@@ -56,10 +56,14 @@ from ._core import (  # noqa: F401,E402
     VehicleParams,
     VehicleState,
     VehicleStatus,
+    battery_from_spec,
     battery_preset,
     level_flight_trim,
+    power_from_spec,
     power_preset,
     simulate_flight,
+    spec_from_text,
+    vehicle_from_spec,
     vehicle_preset,
 )
 from .sim import FlightResult, battery_discharge, power_from_speed, simulate  # noqa: F401,E402
