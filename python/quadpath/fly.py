@@ -92,8 +92,7 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     first command and the cut. What is left here is node-specific: command rate, losses, NaNs, statuses and
     the hover after the cut, judged from the node's own stamps."""
     from . import msgs
-    from .analysis import AnalyzeOptions, analyze_file
-    from .analysis.metrics import path_errors, rmse
+    from .analysis import AnalyzeOptions, FlightOptions, analyze_file
     from .record import iter_log
 
     commands, batteries, path_msg, status_msgs, last_state = [], [], None, [], None
@@ -131,11 +130,17 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
         raise FlightError(f"{mcap_path}: the analyzer could not analyse the flight: {res['error']}")
     metrics, flight, path = res["metrics"], keep["flight"], keep["path"]
     first_cmd_ns = commands[0][0]
-    t_ns = flight.t0_ns + np.round(flight.t * 1e9).astype(np.int64)
-    converged = (t_ns >= first_cmd_ns + int(settle_s * 1e9)) & (t_ns < cut_time_ns)
-    d_conv = path_errors(path, flight.position[converged]) if converged.any() else np.zeros(0)
-    rmse_conv = rmse(d_conv)
-    max_conv = float(np.nanmax(d_conv)) if np.any(np.isfinite(d_conv)) else float("nan")
+    # the converged window, in the analyzer's terms (seconds since the log's first sample): the analyzer's
+    # own --from/--to computes the converged RMSE, so `quadpath-analyze FILE --from A --to B` prints it too
+    t_from = round((first_cmd_ns + int(settle_s * 1e9) - flight.t0_ns) * 1e-9, 3)
+    t_to = round((cut_time_ns - flight.t0_ns) * 1e-9, 3)
+    conv = analyze_file(mcap_path, AnalyzeOptions(flight=FlightOptions(t_from=t_from, t_to=t_to))) \
+        if t_to > t_from else {"error": "empty window"}
+    if conv.get("error"):
+        rmse_conv = max_conv = float("nan")
+    else:
+        rmse_conv = float(conv["metrics"]["rmse_m"])
+        max_conv = float(conv["metrics"]["max_error_m"])
 
     t_c = np.array([t for t, _ in commands], dtype=np.int64)
     vel = np.array([c.velocity_body for _, c in commands], dtype=float)
@@ -182,6 +187,8 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
         "rmse_converged_m": rmse_conv,
         "max_error_converged_m": max_conv,
         "settle_s": settle_s,
+        "converged_window_s": [t_from, t_to],  # quadpath-analyze FILE --from A --to B gives the same RMSE
+        "max_speed_mps": float(metrics["max_speed_mps"]),
         "command_rate_hz": float(rate),
         "target_rate_hz": target_rate_hz,
         "command_rate_error": float(abs(rate - target_rate_hz) / target_rate_hz),
@@ -336,8 +343,10 @@ def format_summary(s: dict) -> str:
     lines = [
         f"flight: {s['path']} ({fl['path_length_m']:.1f} m, {fl['path_points']} points), {fl['flight_time_s']:.1f} s flown",
         f"  tracking: RMSE {fl['rmse_m']:.3f} m over the flight, {fl['rmse_converged_m']:.3f} m after {fl['settle_s']:g} s "
-        f"(max {fl['max_error_converged_m']:.3f} m)",
-        f"  travelled {fl['travelled_m']:.1f} m, mean speed {fl['mean_speed_mps']:.2f} m/s",
+        f"(max {fl['max_error_converged_m']:.3f} m; quadpath-analyze {s.get('files', {}).get('mcap', 'flight.mcap')} "
+        f"--from {fl['converged_window_s'][0]:g} --to {fl['converged_window_s'][1]:g} gives the same)",
+        f"  travelled {fl['travelled_m']:.1f} m, mean speed {fl['mean_speed_mps']:.2f} m/s "
+        f"(max {fl['max_speed_mps']:.2f} m/s)",
     ]
     if fl["soc_start_percent"] is not None:
         lines.append(f"  battery: SOC {fl['soc_start_percent']:.2f} % -> {fl['soc_end_percent']:.2f} % "
