@@ -87,13 +87,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="dead-reckoning start position [m] (default: the first logged position, else 0,0,0)")
     p.add_argument("--airborne-altitude", type=float, default=0.2, metavar="M",
                    help="altitude above which the vehicle is airborne when no flying state is logged [m]")
-    p.add_argument("--battery", default="ardrone2_3s1050", help="battery model preset (default: the "
-                                                                "paper's 3S 1050 mAh pack)")
+    p.add_argument("--battery", default="ardrone2_3s1050", metavar="SPEC",
+                   help="battery model: a preset (default ardrone2_3s1050, the paper's 3S 1050 mAh pack), "
+                        "NsCAPACITY (4s5000: 4 cells, 5000 mAh), FIELD=VALUE items (4s5000,r0=0.004) or @FILE "
+                        "(one item per line); the same specs as quadpath-sim-vehicle --battery")
     p.add_argument("--capacity-mah", type=float, help="battery capacity override [mAh]")
-    p.add_argument("--vehicle", default="ardrone2", help="vehicle / power model preset (default ardrone2)")
+    p.add_argument("--vehicle", default="ardrone2", metavar="SPEC",
+                   help="vehicle and power model (energy without an electrical signal): a preset (default "
+                        "ardrone2), FIELD=VALUE items (mass=1.5,max_thrust=30,rotor_radius=0.12) or @FILE")
     p.add_argument("--energy-source", choices=["auto", "current", "soc", "voltage", "model"], default="auto",
                    help="force the energy source (default: current, else SOC, else voltage, else model)")
-    p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed, SOC/voltage) into DIR")
+    p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed, tracking error, SOC/voltage), "
+                                                 "titled with the file name, into DIR; an existing file is never "
+                                                 "overwritten (a new name is taken) and every file written is listed")
     p.add_argument("--jobs", "-j", type=int, default=1, help="files analysed in parallel (0 = all cores)")
     p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
                    help="progress bar on stderr (auto: on a terminal, for files > 20 MB)")
@@ -243,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
             if not a.info:
                 for n in r.get("notes", []):
                     err.write(f"note: {r['file']}: {n}\n")
+        if r.get("plots"):  # what a run wrote (never over an existing file: a new name is taken instead)
+            err.write(f"wrote: {', '.join(r['plots'])}\n")
         if r.get("traceback"):
             err.write(r["traceback"])
         c = r.get("exit_code", EXIT_OK)
@@ -256,16 +264,17 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _check_presets(energy_opt: EnergyOptions) -> None:
-    from .energy import _sym
+    """Fails early on a bad --battery / --vehicle spec (the core's parser names the item and the fields)."""
+    from .energy import _sym, battery_params, vehicle_params
 
-    for name, value, what in (("battery_preset", energy_opt.battery, "--battery"),
-                              ("power_preset", energy_opt.vehicle, "--vehicle")):
-        fn = _sym(name)
-        if fn is not None:
-            try:
-                fn(value)
-            except ValueError as e:
-                raise ValueError(f"{what} {value!r}: {e}") from None
+    if _sym("battery_from_spec") is None:
+        return
+    for fn, value, what in ((battery_params, energy_opt.battery, "--battery"),
+                            (vehicle_params, energy_opt.vehicle, "--vehicle")):
+        try:
+            fn(value)
+        except ValueError as e:
+            raise ValueError(f"{what} {value!r}: {e}") from None
 
 
 def _size(f: str) -> int:

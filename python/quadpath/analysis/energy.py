@@ -26,9 +26,10 @@ END_WINDOW_S = 2.0
 
 @dataclass
 class EnergyOptions:
-    battery: str = "ardrone2_3s1050"  #: quadpath battery preset (models.md section 4: 3S 1050 mAh)
+    battery: str = "ardrone2_3s1050"  #: battery spec: preset, NsCAPACITY (4s5000), FIELD=VALUE items or @FILE
+    #: (models.md section 4: the default is the paper's 3S 1050 mAh pack)
     capacity_mah: float | None = None  #: overrides the preset's capacity
-    vehicle: str = "ardrone2"          #: vehicle / power preset for source 4
+    vehicle: str = "ardrone2"          #: vehicle spec for source 4: preset, FIELD=VALUE items or @FILE
     source: str = "auto"               #: auto | current | soc | voltage | model
 
     def __post_init__(self):
@@ -53,11 +54,37 @@ def _sym(name: str):
     return obj
 
 
+def resolve_spec(spec: str, what: str) -> str:
+    """A --battery/--vehicle value as a spec string: ``@FILE`` is read (a regular file, bounded) and its
+    lines joined by the core's ``spec_from_text``; anything else is the spec itself."""
+    if not spec.startswith("@"):
+        return spec
+    from ..errors import LimitExceeded, UnreadableLogError
+    from ..io.files import read_limited
+
+    try:
+        text = read_limited(spec[1:], 64 * 1024, f"{what} spec file").decode("utf-8", "replace")
+    except (UnreadableLogError, LimitExceeded) as e:
+        raise ValueError(f"{what} {spec!r}: {e}") from None
+    return _sym("spec_from_text")(text)
+
+
+def battery_params(spec: str):
+    """BatteryParams from a --battery value (preset, NsCAPACITY, FIELD=VALUE items, @FILE): the core's one
+    parser (quadpath.battery_from_spec), shared with quadpath-sim-vehicle. ValueError naming the problem."""
+    return _sym("battery_from_spec")(resolve_spec(spec, "--battery"))
+
+
+def vehicle_params(spec: str):
+    """(VehicleParams, PowerParams) from a --vehicle value, through the core's parser."""
+    s = resolve_spec(spec, "--vehicle")
+    return _sym("vehicle_from_spec")(s), _sym("power_from_spec")(s)
+
+
 def _battery_params(opt: EnergyOptions):
-    preset = _sym("battery_preset")
-    if preset is None or _sym("Battery") is None:
+    if _sym("battery_from_spec") is None or _sym("Battery") is None:
         return None
-    p = preset(opt.battery)
+    p = battery_params(opt.battery)
     if opt.capacity_mah is not None:
         p.capacity = opt.capacity_mah / 1000.0
     return p
@@ -314,11 +341,11 @@ def _ocv_energy_wh(params, soc0: float, soc1: float) -> float:
 
 
 def _power_model_energy(flight: Flight, opt: EnergyOptions, params, t_start: float, t_end: float):
-    PowerModel, power_preset, vehicle_preset = _sym("PowerModel"), _sym("power_preset"), _sym("vehicle_preset")
+    PowerModel = _sym("PowerModel")
     if params is None or PowerModel is None:
         return None
-    pm = PowerModel(power_preset(opt.vehicle))
-    vehicle = vehicle_preset(opt.vehicle)
+    vehicle, power = vehicle_params(opt.vehicle)
+    pm = PowerModel(power)
     m = _window(flight.t, t_start, t_end)
     t = flight.t[m]
     if len(t) < 2:

@@ -1,5 +1,5 @@
 """PNG plots of one flight (matplotlib, Agg backend): XY and 3-D flown vs reference path, speed over
-time, SOC and voltage over time."""
+time, tracking error over time, SOC and voltage over time; each titled with the log's file name."""
 from __future__ import annotations
 
 import os
@@ -23,10 +23,13 @@ def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) ->
     from ..io.files import create_unique
 
     os.makedirs(out_dir, exist_ok=True)
+    stem_title = stem  # the file name as the user knows it, on every plot
     stem = _safe(stem)
     written = []
 
     def save(fig, kind):
+        if fig._suptitle is None:
+            fig.suptitle(f"{stem_title}: {kind}", fontsize=9)
         # created exclusively: never over an existing file, never through a symlink (dangling or not), and
         # two workers (-j) plotting inputs of the same name each get their own file
         name, f = create_unique(out_dir, f"{stem}_{kind}", ".png")
@@ -71,6 +74,19 @@ def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) ->
     ax.set_ylabel("speed [m/s]")
     ax.legend(loc="best", fontsize=8)
     save(fig, "speed")
+
+    if errors is not None and len(errors):
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        t_err = flight.t if flight.airborne.all() else flight.t[flight.airborne]
+        ax.plot(t_err[:len(errors)], errors, lw=0.8, label="distance to the path")
+        ok = np.isfinite(errors)
+        if np.any(ok):
+            r = float(np.sqrt(np.mean(errors[ok] ** 2)))
+            ax.axhline(r, color="k", ls="--", lw=0.8, label=f"RMSE {r:.3f} m")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("tracking error [m]")
+        ax.legend(loc="best", fontsize=8)
+        save(fig, "error")
 
     if energy_series or "voltage" in flight.electrical or "soc" in flight.electrical:
         fig, ax = plt.subplots(figsize=(7, 3.5))
