@@ -1,0 +1,158 @@
+"""PX4 ULog: quadpath's own reader against pyulog on the real logs of shared/samples/px4 (MANIFEST.md), and
+the analysis of those flights: distance, airborne time, consumed mAh/Wh and their source, modes, the
+0 V brownout pack, the ground-only logs, multi-instance topics and dropouts."""
+import math
+
+import numpy as np
+import pytest
+from _analyze_helpers import SAMPLES, needs_samples
+from quadpath.analysis import AnalyzeOptions, FlightOptions, analyze_file
+from quadpath.io import open_log
+
+pyulog = pytest.importorskip("pyulog")
+PX4 = SAMPLES / "px4"
+FILES = ["motor_failure", "battery_brownout", "sample_log_small", "sample_px4_events", "sample_appended_multiple"]
+pytestmark = needs_samples
+
+
+def _ref(name, topics=None):
+    u = pyulog.ULog(str(PX4 / f"{name}.ulg"), topics)
+    return {(d.name, d.multi_id): d.data for d in u.data_list}, u
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_every_topic_reads_as_pyulog_reads_it(name):
+    ref, u = _ref(name)
+    log = open_log(PX4 / f"{name}.ulg")
+    rows = {}
+    for ch, t, data in log.iter_messages():
+        rows.setdefault(ch.key, []).append((t, data))
+    assert set(rows) == set(ref)
+    for key, got in rows.items():
+        r = ref[key]
+        assert len(got) == len(r["timestamp"]), key
+        assert np.array_equal(np.array([t for t, _ in got]) // 1000, r["timestamp"].astype(np.int64)), key
+        arr = np.frombuffer(b"".join(d for _, d in got), log.dtype_for(log.channels[key]))
+        for field, typ in log.fields_of(log.channels[key]):
+            if "[" in field or "." in field or typ.startswith("char"):
+                continue
+            a, b = arr[field], r[field]
+            if b.dtype.kind == "f":
+                assert np.array_equal(a, b, equal_nan=True), (key, field)
+            else:  # pyulog reads bool as int8: the same bytes
+                assert a.dtype.itemsize == b.dtype.itemsize, (key, field)
+                assert np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes(), (key, field)
+    assert log.start_us == u.start_timestamp
+    assert len(log.dropouts) == len(u.dropouts)
+
+
+def test_routing_yields_only_the_topics_asked_for_and_counts_every_one():
+    log = open_log(PX4 / "motor_failure.ulg")
+    seen = {ch.topic for ch, _, _ in log.iter_messages(topics=["battery_status"])}
+    assert seen == {"battery_status"}
+    assert log.channels[("vehicle_attitude", 0)].count == 1099  # counted, never yielded
+
+
+def _airborne_mask(ref, t_pos):
+    ld = ref[("vehicle_land_detected", 0)]
+    i = np.clip(np.searchsorted(ld["timestamp"], t_pos, side="right") - 1, 0, len(ld["timestamp"]) - 1)
+    return ld["landed"][i] == 0
+
+
+def test_motor_failure_flight_figures_match_pyulog():
+    """MANIFEST: 44 s, 39 s airborne; 90.2 m of 3-D steps; current integrated 609 mAh / 13.4 Wh over the log,
+    discharged_mah 616. The analyzer's figures are over the airborne span, computed here from pyulog's
+    arrays independently."""
+    ref, _ = _ref("motor_failure")
+    lp = ref[("vehicle_local_position", 0)]
+    t = lp["timestamp"].astype(np.int64)
+    air = _airborne_mask(ref, t)
+    p = np.column_stack([lp["x"], lp["y"], lp["z"]]).astype(float)
+    steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    both = air[:-1] & air[1:]
+    ts = (t - t[0]) * 1e-6
+    span = ts[air][0], ts[air][-1]
+    bs = ref[("battery_status", 0)]
+    tb = (bs["timestamp"].astype(np.int64) - t[0]) * 1e-6
+    m = (tb >= span[0]) & (tb <= span[1])
+    mah = np.trapezoid(bs["current_a"][m], tb[m]) / 3.6
+    wh = np.trapezoid(bs["voltage_v"][m] * bs["current_a"][m], tb[m]) / 3600.0
+
+    r = analyze_file(str(PX4 / "motor_failure.ulg"))
+    assert r["exit_code"] == 0, r.get("error")
+    mt = r["metrics"]
+    assert mt["distance_m"] == pytest.approx(float(steps[both].sum()), rel=1e-5)
+    assert mt["distance_m"] == pytest.approx(90.2, abs=0.5)  # MANIFEST (all samples: the ground steps are tiny)
+    assert mt["airborne_s"] == pytest.approx(float(np.diff(ts)[both].sum()), rel=1e-9)
+    assert mt["airborne_s"] == pytest.approx(39.0, abs=1.0)
+    # the default 3S preset is not this 6S pack: the log's own coulomb count, and the analyzer says so
+    assert "coulomb count" in mt["energy_source"] and "not used" in mt["energy_source"]
+    assert mt["energy_mah"] == pytest.approx(mah, rel=1e-3)
+    assert mt["energy_wh"] == pytest.approx(wh, rel=1e-3)
+    assert 0.9 * 609 < mt["energy_mah"] < 609 and 0.9 * 13.4 < mt["energy_wh"] < 13.4
+    dm = bs["discharged_mah"][m]
+    assert mt["logged_mah"] == pytest.approx(float(dm[-1] - dm[0]), rel=1e-6)
+    assert abs(mt["mah_difference_pct"]) < 5.0  # coulomb count vs PX4's own: the cross-check
+    assert mt["min_voltage_v"] == pytest.approx(float(bs["voltage_v"][m].min()), rel=1e-6)
+    assert mt["max_current_a"] == pytest.approx(float(bs["current_a"][m].max()), rel=1e-6)
+    assert set(mt["time_by_mode_s"]) <= {"Mission", "Return"} and mt["time_by_mode_s"]
+    assert sum(mt["time_by_mode_s"].values()) == pytest.approx(mt["airborne_s"], rel=1e-9)
+    assert {n for _, _, n in r["mode_segments"]} == {"Mission", "Return"}
+    assert "position setpoints" in r["path"] and math.isfinite(mt["rmse_m"])
+    assert r["time_sources"]["vehicle_local_position"] == "message timestamps (ULog timestamp)"
+    # speeds from the logged velocity, within what this hexacopter flew (no differencing spikes)
+    assert r["sources"]["speed"].startswith("logged velocity")
+    v = np.hypot(np.hypot(lp["vx"], lp["vy"]), lp["vz"])[air]
+    assert mt["max_speed_mps"] == pytest.approx(float(v.max()), rel=1e-5)
+
+
+def test_a_battery_with_the_right_pack_runs_the_model():
+    r = analyze_file(str(PX4 / "motor_failure.ulg"), AnalyzeOptions(energy=__import__(
+        "quadpath.analysis", fromlist=["EnergyOptions"]).EnergyOptions(battery="6s5000")))
+    mt = r["metrics"]
+    assert mt["energy_source"].startswith("logged current through the battery model")
+    assert 5.0 < mt["energy_soc_pct"] < 20.0  # ~600 mAh of 5000
+
+
+def test_the_brownout_pack_reading_0_volts_gives_no_energy_and_says_why():
+    r = analyze_file(str(PX4 / "battery_brownout.ulg"))
+    assert r["exit_code"] == 0, r.get("error")
+    mt = r["metrics"]
+    assert mt["energy_source"].startswith("none:") and "0.00-0.13 V" in mt["energy_source"]
+    assert "not a physical pack" in mt["energy_source"]
+    for k in ("energy_wh", "energy_mah", "energy_soc_pct", "min_voltage_v", "mean_current_a"):
+        assert math.isnan(mt[k]), k
+    assert mt["distance_m"] > 5.0  # the flight itself is still analysed
+
+
+@pytest.mark.parametrize("name", ["sample_log_small", "sample_appended_multiple"])
+def test_ground_only_logs_give_no_distance_and_say_why(name):
+    r = analyze_file(str(PX4 / f"{name}.ulg"))
+    assert r["exit_code"] == 0, r.get("error")
+    mt = r["metrics"]
+    assert math.isnan(mt["distance_m"]) and math.isnan(mt["max_speed_mps"])
+    assert "never valid" in mt["distance_note"] and "vehicle_local_position" in mt["distance_note"]
+
+
+def test_multi_instance_topics_and_dropouts_are_reported():
+    r = analyze_file(str(PX4 / "sample_log_small.ulg"))
+    topics = {c["topic"] for c in r["summary"]["channels"]}
+    assert {"battery_status", "battery_status[1]"} <= topics
+    assert r["sources"]["voltage"] == "battery_status"  # instance 0 first
+    assert any("1 logging dropouts" in n for n in r["notes"])
+
+
+def test_appended_data_is_read_at_its_offsets():
+    ref, _ = _ref("sample_appended_multiple")
+    log = open_log(PX4 / "sample_appended_multiple.ulg")
+    n = sum(1 for _ in log.iter_messages())
+    assert n == sum(len(d["timestamp"]) for d in ref.values())
+    assert any("appended" in x for x in log.notes)
+
+
+def test_a_window_cuts_the_analysed_span_and_is_stated():
+    full = analyze_file(str(PX4 / "motor_failure.ulg"))["metrics"]
+    r = analyze_file(str(PX4 / "motor_failure.ulg"), AnalyzeOptions(flight=FlightOptions(settle=10.0)))
+    assert "10 s after take-off left out" in r["window"]
+    assert r["metrics"]["airborne_s"] == pytest.approx(full["airborne_s"] - 10.0, abs=0.3)
+    assert r["metrics"]["energy_mah"] < full["energy_mah"]
