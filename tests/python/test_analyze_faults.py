@@ -4,6 +4,7 @@ QUADPATH_FAULT_CASES=500 (default 40 per base file)."""
 import hashlib
 import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +16,8 @@ from quadpath.io.writers import write_log
 CASES = int(os.environ.get("QUADPATH_FAULT_CASES", "40"))
 ALLOWED = {0, 3, 4, 5}  # never 1 (internal error) or an exception
 BASES = ["mcap-ros2", "mcap-lcm", "ros1", "ros2-sqlite3", "lcm"]
+#: The vehicles' own formats (issue 11), written by quadpath.io.autopilot_writers and checked by their libraries.
+VEHICLE_BASES = ["ulog", "dataflash-bin", "dataflash-log", "csv"]
 
 
 @pytest.fixture(scope="module")
@@ -27,6 +30,18 @@ def base_files(tmp_path_factory):
         if p.is_dir():  # a rosbag2 folder: corrupt its storage file
             p = next(p.glob("*.db3"))
         out[fmt] = p
+    from quadpath.io.autopilot_writers import record_to_dataflash, record_to_ulog
+
+    out["ulog"] = Path(record_to_ulog(rec, d / "base.ulg"))
+    out["dataflash-bin"] = Path(record_to_dataflash(rec, d / "base.bin"))
+    out["dataflash-log"] = Path(record_to_dataflash(rec, d / "base.log", text=True))
+    csv = d / "base.csv"
+    with open(csv, "w") as fh:
+        fh.write("time,x,y,z,voltage,current\n")
+        for k in range(len(rec.t)):
+            fh.write(f"{rec.t[k]:.4f},{rec.position[k, 0]:.4f},{rec.position[k, 1]:.4f},{rec.position[k, 2]:.4f},"
+                     f"{rec.voltage[k]:.3f},{rec.current[k]:.3f}\n")
+    out["csv"] = csv
     return out
 
 
@@ -51,7 +66,7 @@ def _mutate(data: bytes, rng: np.random.Generator) -> tuple[bytes, str]:
     return data[:start] + data[start + int(rng.integers(1, 64)):], f"bytes deleted at {start}"
 
 
-@pytest.mark.parametrize("fmt", BASES)
+@pytest.mark.parametrize("fmt", BASES + VEHICLE_BASES)
 def test_corrupt_files_are_read_as_far_as_possible_without_crashing(tmp_path, base_files, fmt):
     data = base_files[fmt].read_bytes()
     ext = base_files[fmt].suffix or ".log"

@@ -246,8 +246,8 @@ class ColumnCollector:
     def flush(self) -> None:
         if not self.data:
             return
-        t = np.array(self.t, dtype=np.int64)
         try:
+            t = np.array(self.t, dtype=np.int64)
             arr = self.decode(self.data)
         except Exception:
             self.failed += len(self.data)

@@ -186,3 +186,59 @@ def write_dataflash(path: str | os.PathLike, messages: Iterable[tuple[str, dict]
         for name, d in msgs:
             emit(name, d)
     return os.fspath(path)
+
+
+# ------------------------------------------------------------------------- flights in the autopilots' frames
+def _world_velocity(rec):
+    v = np.asarray(rec.velocity_body, dtype=float)
+    c, s = np.cos(rec.yaw), np.sin(rec.yaw)
+    return c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1], v[:, 2]
+
+
+def record_to_ulog(rec, path, battery_every: int = 5, start_us: int = 10_000_000) -> str:
+    """A FlightRecord (REP-103) as PX4 logs it: NED vehicle_local_position (heading clockwise from north),
+    vehicle_attitude, battery_status (every ``battery_every`` samples), vehicle_land_detected, all airborne."""
+    t_us = (start_us + np.round(np.asarray(rec.t) * 1e6)).astype(np.uint64)
+    ve, vn, vu = _world_velocity(rec)
+    heading = np.angle(np.exp(1j * (np.pi / 2 - np.asarray(rec.yaw))))
+    p = np.asarray(rec.position)
+    n = len(t_us)
+    topics = {
+        "vehicle_local_position": {"timestamp": t_us, "xy_valid": 1, "z_valid": 1, "v_xy_valid": 1,
+                                   "v_z_valid": 1, "x": p[:, 1], "y": p[:, 0], "z": -p[:, 2], "vx": vn,
+                                   "vy": ve, "vz": -vu, "heading": heading},
+        "vehicle_attitude": {"timestamp": t_us, "q": np.column_stack([np.cos(heading / 2), np.zeros(n),
+                                                                      np.zeros(n), np.sin(heading / 2)])},
+        "vehicle_land_detected": {"timestamp": t_us[:1], "landed": 0},
+    }
+    if rec.current is not None:
+        k = slice(None, None, battery_every)
+        dt = np.diff(np.asarray(rec.t), prepend=rec.t[0])
+        mah = np.cumsum(np.asarray(rec.current) * dt) / 3.6
+        topics["battery_status"] = {"timestamp": t_us[k], "voltage_v": np.asarray(rec.voltage)[k],
+                                    "current_a": np.asarray(rec.current)[k], "discharged_mah": mah[k],
+                                    "remaining": -1.0, "connected": 1}
+    return write_ulog(path, topics)
+
+
+def record_to_dataflash(rec, path, text: bool = False, battery_every: int = 5) -> str:
+    """A FlightRecord (REP-103) as ArduPilot logs it: XKF1 (NED, Yaw in degrees clockwise from north), ATT,
+    BAT (every ``battery_every`` samples) and one MODE."""
+    ve, vn, vu = _world_velocity(rec)
+    heading = np.degrees(np.pi / 2 - np.asarray(rec.yaw)) % 360.0
+    p = np.asarray(rec.position)
+    t_us = (1_000_000 + np.round(np.asarray(rec.t) * 1e6)).astype(np.int64)
+    msgs = [("MODE", {"TimeUS": int(t_us[0]), "Mode": 3, "ModeNum": 3, "Rsn": 1})]
+    mah = 0.0
+    for i in range(len(t_us)):
+        us = int(t_us[i])
+        msgs.append(("XKF1", {"TimeUS": us, "C": 0, "Yaw": heading[i], "VN": vn[i], "VE": ve[i], "VD": -vu[i],
+                              "PN": p[i, 1], "PE": p[i, 0], "PD": -p[i, 2]}))
+        if i % battery_every == 0:
+            msgs.append(("ATT", {"TimeUS": us, "Yaw": heading[i]}))
+            if rec.current is not None:
+                if i:
+                    mah += rec.current[i] * (rec.t[i] - rec.t[i - battery_every]) / 3.6
+                msgs.append(("BAT", {"TimeUS": us, "Inst": 0, "Volt": rec.voltage[i], "Curr": rec.current[i],
+                                     "CurrTot": mah}))
+    return write_dataflash(path, msgs, text=text)

@@ -60,6 +60,36 @@ class _Capture(io.StringIO):
         return len(s)
 
 
+@contextlib.contextmanager
+def _fd_capture(cap: _Capture, limit: int = 1 << 16):
+    """Captures what is written to file descriptors 1 and 2 (pymavlink's C indexer prints there) into
+    ``cap`` (its first ``limit`` bytes)."""
+    import sys
+    import tempfile
+
+    for s in (sys.stdout, sys.stderr):
+        try:
+            s.flush()
+        except (OSError, ValueError):
+            pass
+    saved = []
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            for fd in (1, 2):
+                try:
+                    saved.append((fd, os.dup(fd)))
+                    os.dup2(tmp.fileno(), fd)
+                except OSError:
+                    pass
+            yield
+        finally:
+            for fd, old in saved:
+                os.dup2(old, fd)
+                os.close(old)
+            tmp.seek(0)
+            cap.write(tmp.read(limit).decode("utf-8", "replace"))
+
+
 @register_reader
 class DataFlashReader(LogReader):
     """An ArduPilot DataFlash log (binary or text) through pymavlink's DFReader."""
@@ -100,7 +130,7 @@ class DataFlashReader(LogReader):
         self.profile = "text" if self.text else "binary"
         cap = _Capture()
         try:
-            with contextlib.redirect_stdout(cap), contextlib.redirect_stderr(cap):
+            with _fd_capture(cap), contextlib.redirect_stdout(cap), contextlib.redirect_stderr(cap):
                 r = (DFReader.DFReader_text if self.text else DFReader.DFReader_binary)(os.fspath(self.path))
         except (MemoryError, RecursionError) as e:
             raise UnreadableLogError(f"{self.path}: pymavlink could not index the DataFlash log "

@@ -39,6 +39,8 @@ HEADER_SIZE = 16
 BLOCK = 1 << 22
 #: Depth of nested ULog types accepted (PX4's deepest is 2).
 MAX_NESTING = 8
+#: A timestamp past this is damage, not time [us since boot] (2^52 us: 142 years).
+MAX_TIMESTAMP_US = 1 << 52
 #: Damaged regions reported one by one; further ones are only counted.
 MAX_DAMAGE_WARNINGS = 20
 
@@ -285,6 +287,10 @@ class UlogReader(LogReader):
                             if sub.size <= plen <= sub.full:
                                 q = p + 5
                                 t = _U64.unpack_from(buf, q + sub.toff)[0]
+                                if t > MAX_TIMESTAMP_US:  # a flipped byte: centuries after boot
+                                    self._damage(f"data of {sub.name} with timestamp {t} us", at)
+                                    p = end
+                                    continue
                                 ch = sub.channel
                                 if t >= last_t:
                                     last_t = t
