@@ -109,3 +109,60 @@ def hostile_lcm_source(marker: Path, real_source: str) -> str:
 
 def bz2_zeros(n: int) -> bytes:
     return bz2.compress(b"\0" * n, 9)
+
+
+# ---- PX4 ULog records from the format's documentation (docs.px4.io, "ULog File Format") ----
+ULOG_HEADER = b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 0)
+
+
+def ulog_rec(typ: bytes, body: bytes) -> bytes:
+    return struct.pack("<HB", len(body), typ[0]) + body
+
+
+def ulog_format(text: str) -> bytes:
+    return ulog_rec(b"F", text.encode())
+
+
+def ulog_add(msg_id: int, name: str, multi: int = 0) -> bytes:
+    return ulog_rec(b"A", struct.pack("<BH", multi, msg_id) + name.encode())
+
+
+def ulog_data(msg_id: int, payload: bytes) -> bytes:
+    return ulog_rec(b"D", struct.pack("<H", msg_id) + payload)
+
+
+def ulog_hostile_formats() -> bytes:
+    """A type that contains itself, two that contain each other, an array of 2^31 floats, an array of a
+    nested type multiplying past 64 KiB, and a good topic after them."""
+    good = ulog_format("good:uint64_t timestamp;float x;")
+    return (ULOG_HEADER + ulog_format("loop:uint64_t timestamp;loop inner;") + ulog_add(0, "loop")
+            + ulog_format("a:uint64_t timestamp;b inner;") + ulog_format("b:a inner;") + ulog_add(1, "a")
+            + ulog_format("huge:uint64_t timestamp;float[2147483647] x;") + ulog_add(2, "huge")
+            + ulog_format("cell:float[1000] v;") + ulog_format("grid:uint64_t timestamp;cell[1000] c;")
+            + ulog_add(3, "grid") + good + ulog_add(4, "good")
+            + b"".join(ulog_data(4, struct.pack("<Qf", 1000 * i, float(i))) for i in range(100)))
+
+
+def ulog_garbage_between_records() -> bytes:
+    """Good data, 64 KiB of random bytes (no sync record), good data again, then a record cut short."""
+    import random
+
+    rnd = random.Random(3)
+    junk = bytes(rnd.getrandbits(8) for _ in range(1 << 16))
+    good = ulog_format("good:uint64_t timestamp;float x;") + ulog_add(0, "good")
+    first = b"".join(ulog_data(0, struct.pack("<Qf", 1000 * i, float(i))) for i in range(200))
+    second = b"".join(ulog_data(0, struct.pack("<Qf", 1000 * i, float(i))) for i in range(200, 400))
+    return ULOG_HEADER + good + first + junk + second + struct.pack("<HB", 60000, ord("D")) + b"\0" * 100
+
+
+# ---- ArduPilot DataFlash ----
+def dataflash_damage_train(n: int = 200_000) -> bytes:
+    """A valid FMT then n bytes that are message headers of an unknown type: pymavlink steps over damage by
+    recursing once per bad message."""
+    fmt = b"\xa3\x95\x80" + struct.pack("<BB4s16s64s", 128, 89, b"FMT", b"BBnNZ", b"Type,Length,Name,Format,Columns")
+    return fmt + b"\xa3\x95\x81" * (n // 3)
+
+
+def csv_with_a_huge_line(rows: int = 100) -> bytes:
+    head = b"time,x,y,z\n" + b"".join(f"{i * 0.1:.1f},{i * 0.1:.1f},0,1\n".encode() for i in range(rows))
+    return head + b"1," + b"9" * (8 << 20) + b",0,1\n" + f"{rows * 0.1:.1f},0,0,1\n".encode()

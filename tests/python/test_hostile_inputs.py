@@ -392,3 +392,52 @@ def _mcap_chunk_offsets(data: bytes) -> list[tuple[int, int]]:
             break
         p += 9 + ln
     return out
+
+
+# ---- the vehicles' own formats (issue 11) ----
+def test_ulog_formats_that_recurse_or_explode_are_refused_and_the_good_topic_read(tmp_path):
+    from hostile_corpus import ulog_hostile_formats
+
+    f = tmp_path / "formats.ulg"
+    f.write_bytes(ulog_hostile_formats())
+    r = run_case(Case("ULog hostile formats", [f, "--signal", "x=good:x"], [f], codes=(0, 4),
+                      expect=["nested deeper than", "larger than"]), tmp_path)
+    good = [c for c in r["summary"]["channels"] if c["topic"] == "good"]
+    assert good and good[0]["count"] == 100
+
+
+def test_ulog_garbage_mid_file_is_skipped_and_the_rest_read(tmp_path):
+    from hostile_corpus import ulog_garbage_between_records
+
+    f = tmp_path / "garbage.ulg"
+    f.write_bytes(ulog_garbage_between_records())
+    r = run_case(Case("ULog garbage", [f, "--signal", "x=good:x"], [f], codes=(0, 4),
+                      expect=["damaged record", "truncated"]), tmp_path)
+    assert [c["count"] for c in r["summary"]["channels"] if c["topic"] == "good"] == [400]
+
+
+def test_a_dataflash_train_of_bad_messages_does_not_overflow_pymavlinks_stack(tmp_path):
+    from hostile_corpus import dataflash_damage_train
+
+    f = tmp_path / "train.bin"
+    f.write_bytes(dataflash_damage_train())
+    run_case(Case("DataFlash damage train", [f], [f], codes=(4, 5)), tmp_path)
+
+
+def test_a_dataflash_log_over_the_total_limit_is_refused_before_pymavlink_maps_it(tmp_path):
+    from quadpath.io.autopilot_writers import record_to_dataflash
+
+    path, rec = kinematic_flight("ellipse", 1.5, 0.05, 400)
+    f = tmp_path / "big.bin"
+    record_to_dataflash(rec, f)
+    run_case(Case("DataFlash over total_bytes", [f, "--limit", "total_bytes=4K"], [f], codes=(4, 5),
+                  expect=["total_bytes"]), tmp_path)
+
+
+def test_a_csv_line_of_8_mib_is_skipped(tmp_path):
+    from hostile_corpus import csv_with_a_huge_line
+
+    f = tmp_path / "huge_line.csv"
+    f.write_bytes(csv_with_a_huge_line())
+    r = run_case(Case("CSV huge line", [f], [f], codes=(0, 3), expect=["a line longer than"]), tmp_path)
+    assert r["summary"]["messages"] == 101

@@ -111,10 +111,17 @@ class CsvLogReader(LogReader):
             damaged = 0
             pos = len(first)
             step = 1e9 / rate if factor is None else 0.0
-            for raw in f:
+            while True:
+                raw = f.readline(MAX_LINE + 1)  # bounded: a line of gigabytes is never held whole
+                if not raw:
+                    break
                 pos += len(raw)
                 if len(raw) > MAX_LINE:
+                    while raw and not raw.endswith(b"\n"):
+                        raw = f.readline(MAX_LINE + 1)
+                        pos += len(raw)
                     damaged += 1
+                    self.warn(f"a line longer than {MAX_LINE} bytes after row {row}: skipped")
                     continue
                 line = raw.decode("utf-8", "replace").strip()
                 if not line:
