@@ -4,10 +4,12 @@ A synthetic one-hour flight at 200 Hz (state + battery: 720,000 samples of each,
 written through the real writers as
   - MCAP (ROS 2 CDR: nav_msgs/Odometry /odom + sensor_msgs/BatteryState /battery, zstd chunks),
   - a ROS 2 bag (rosbags rosbag2 writer, sqlite3 storage, same topics),
-  - an LCM eventlog (lcm.EventLog: quadpath_msgs vehicle_state_t + battery_state_t).
+  - an LCM eventlog (lcm.EventLog: quadpath_msgs vehicle_state_t + battery_state_t),
+  - a PX4 ULog (quadpath.io.autopilot_writers: vehicle_local_position + battery_status, NED, as PX4 logs).
 For each file, in fresh child processes (so peak memory is per run), it times
   - the raw read: iterating every message with mcap (make_reader().iter_messages(), and also the linear
-    StreamReader quadpath itself uses) / rosbags (AnyReader.messages()) / lcm (EventLog) without decoding, and
+    StreamReader quadpath itself uses) / rosbags (AnyReader.messages()) / lcm (EventLog) without decoding;
+    for the ULog, pyulog's own read (ULog(path): every topic parsed into numpy arrays), and
   - the analyzer: quadpath.analysis.analyze_file (read, decode, dead reckoning, closest points, energy),
 and prints the medians over --repeat runs, the ratio analyzer / raw read, and each run's peak RSS.
 Targets (issue 5): <= 2x the raw read time and <= 200 MB peak memory.
@@ -173,6 +175,23 @@ def write_lcm(f, out: Path):
     log.close()
 
 
+def write_ulog(f, out: Path):
+    from quadpath.io.autopilot_writers import write_ulog as _write
+
+    ts = (10_000_000 + np.round(f["t"] * 1e6)).astype(np.uint64)
+    heading = np.pi / 2 - f["yaw"]  # NED: clockwise from north
+    ve = np.cos(f["yaw"]) * f["vx"]
+    vn = np.sin(f["yaw"]) * f["vx"]
+    dt = 1.0 / (len(ts) / (f["t"][-1] - f["t"][0]))
+    _write(out, {
+        "vehicle_local_position": {"timestamp": ts, "xy_valid": 1, "z_valid": 1, "v_xy_valid": 1, "v_z_valid": 1,
+                                   "x": f["y"], "y": f["x"], "z": -f["z"], "vx": vn, "vy": ve, "vz": -f["vz"],
+                                   "heading": heading},
+        "battery_status": {"timestamp": ts, "voltage_v": f["voltage"], "current_a": f["current"],
+                           "discharged_mah": np.cumsum(f["current"]) * dt / 3.6, "remaining": f["soc"] / 100.0,
+                           "connected": 1}})
+
+
 # ---- the measured work, run in a child process ----
 def _raw_stream(path: str) -> int:
     """MCAP's linear StreamReader over every record (what quadpath's MCAP reader uses), no decoding."""
@@ -203,6 +222,10 @@ def _raw_read(path: str) -> int:
         with AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
             for _ in r.messages():
                 n += 1
+    elif p.suffix == ".ulg":
+        from pyulog import ULog
+
+        n = sum(len(d.data["timestamp"]) for d in ULog(str(p)).data_list)
     else:
         import lcm
 
@@ -230,6 +253,7 @@ def child(kind: str, path: str) -> None:
     else:
         import lcm  # noqa: F401
         import mcap.reader  # noqa: F401
+        import pyulog  # noqa: F401
         import rosbags.highlevel  # noqa: F401
     t0 = time.perf_counter()
     n = {"raw": _raw_read, "stream": _raw_stream, "analyze": _analyze, "imports": lambda p: 0}[kind](path)
@@ -263,6 +287,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rate", type=float, default=200.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--keep", help="write the logs into this folder (kept) instead of a temporary one")
+    ap.add_argument("--only", help="only the formats whose name contains this (e.g. ULog)")
     ap.add_argument("--child", nargs=2, metavar=("KIND", "PATH"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
@@ -281,7 +306,10 @@ def main(argv=None) -> int:
           f"({2 * n} messages); python {sys.version.split()[0]}, {os.cpu_count()} cores")
     files = {"MCAP (ROS 2 CDR)": (d / "flight.mcap", write_mcap),
              "ROS 2 bag (sqlite3)": (d / "flight_ros2", write_ros2),
-             "LCM eventlog": (d / "flight.lcmlog", write_lcm)}
+             "LCM eventlog": (d / "flight.lcmlog", write_lcm),
+             "PX4 ULog": (d / "flight.ulg", write_ulog)}
+    if a.only:
+        files = {k: v for k, v in files.items() if a.only.lower() in k.lower()}
     for name, (p, writer) in files.items():
         if not p.exists():
             t0 = time.perf_counter()

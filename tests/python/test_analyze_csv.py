@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 from _analyze_helpers import SAMPLES, needs_samples
-from quadpath.analysis import AnalyzeOptions, analyze_file, load_mapping_file, parse_mapping
+from quadpath.analysis import AnalyzeOptions, EnergyOptions, analyze_file, load_mapping_file, parse_mapping
 from quadpath.analysis.cli import main
 from quadpath.analysis.errors import MappingError
 
@@ -42,9 +42,7 @@ def test_crazyflie_flights_at_100_hz(n):
 
 @needs_samples
 def test_the_crazyflie_pack_by_spec():
-    r = analyze_file(str(FLOWN / "Real_path_1.csv"), AnalyzeOptions(
-        rate_hz=100.0, energy=__import__("quadpath.analysis", fromlist=["EnergyOptions"]).EnergyOptions(
-            battery="1s240")))
+    r = analyze_file(str(FLOWN / "Real_path_1.csv"), AnalyzeOptions(rate_hz=100.0, energy=EnergyOptions(battery="1s240")))
     m = r["metrics"]
     assert m["energy_source"].startswith("logged voltage fitted by the battery model")
     assert 0.0 < m["energy_mah"] < 240.0

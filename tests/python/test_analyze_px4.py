@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from _analyze_helpers import SAMPLES, needs_samples
-from quadpath.analysis import AnalyzeOptions, FlightOptions, analyze_file
+from quadpath.analysis import AnalyzeOptions, EnergyOptions, FlightOptions, analyze_file
 from quadpath.io import open_log
 
 pyulog = pytest.importorskip("pyulog")
@@ -107,8 +107,7 @@ def test_motor_failure_flight_figures_match_pyulog():
 
 
 def test_a_battery_with_the_right_pack_runs_the_model():
-    r = analyze_file(str(PX4 / "motor_failure.ulg"), AnalyzeOptions(energy=__import__(
-        "quadpath.analysis", fromlist=["EnergyOptions"]).EnergyOptions(battery="6s5000")))
+    r = analyze_file(str(PX4 / "motor_failure.ulg"), AnalyzeOptions(energy=EnergyOptions(battery="6s5000")))
     mt = r["metrics"]
     assert mt["energy_source"].startswith("logged current through the battery model")
     assert 5.0 < mt["energy_soc_pct"] < 20.0  # ~600 mAh of 5000
@@ -156,3 +155,25 @@ def test_a_window_cuts_the_analysed_span_and_is_stated():
     assert "10 s after take-off left out" in r["window"]
     assert r["metrics"]["airborne_s"] == pytest.approx(full["airborne_s"] - 10.0, abs=0.3)
     assert r["metrics"]["energy_mah"] < full["energy_mah"]
+
+
+def test_a_written_ulog_reads_back_through_pyulog_and_analyses_as_flown(tmp_path):
+    """quadpath's ULog writer (tests, corpus, benchmark) checked by pyulog; the analysis of a REP-103 flight
+    written in PX4's NED frames gives back the flight's own figures."""
+    from _analyze_helpers import kinematic_flight, record_metrics
+    from quadpath.io.autopilot_writers import record_to_ulog
+
+    path, rec = kinematic_flight("ellipse", 1.5, 0.02, 2000)
+    f = tmp_path / "flight.ulg"
+    record_to_ulog(rec, f)
+    u = pyulog.ULog(str(f))
+    assert not u.file_corruption
+    lp = next(d.data for d in u.data_list if d.name == "vehicle_local_position")
+    assert np.allclose(lp["x"], rec.position[:, 1], atol=1e-5) and np.allclose(lp["y"], rec.position[:, 0], atol=1e-5)
+    assert np.allclose(lp["z"], -rec.position[:, 2], atol=1e-5)
+    r = analyze_file(str(f), AnalyzeOptions(path_spec="ellipse"))
+    assert r["exit_code"] == 0, r.get("error")
+    want = record_metrics(path, rec)
+    assert r["metrics"]["distance_m"] == pytest.approx(want["distance_m"], rel=1e-4)
+    assert r["metrics"]["rmse_m"] == pytest.approx(want["rmse_m"], rel=1e-3)
+    assert r["drift"]["max_m"] < 0.05  # NED velocities + heading back to REP-103 agree (a sign error: metres)

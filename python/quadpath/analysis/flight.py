@@ -266,8 +266,11 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     # jitter), else from the positions
     if vel is not None:
         c = vel[2]
-        vz = c["vz"] if "vz" in c else 0.0
-        sp = np.sqrt(c["vx"] ** 2 + c["vy"] ** 2 + np.square(vz))
+        sp = np.square(c["vx"])  # |v| in place: one array on long logs
+        sp += np.square(c["vy"])
+        if "vz" in c:
+            sp += np.square(c["vz"])
+        np.sqrt(sp, out=sp)
         ok = np.isfinite(sp)
         tv = secs(vel[1])
         if use_logged and np.count_nonzero(ok) >= 2:
@@ -346,18 +349,21 @@ SPIKE_SPEED_MPS = 30.0
 
 def remove_spikes(t: np.ndarray, p: np.ndarray) -> int:
     """Replaces one-sample spikes of ``p`` (N, 3) in place (out and back faster than SPIKE_SPEED_MPS while
-    the neighbours agree); returns how many."""
-    if len(t) < 3:
-        return 0
-    dt1 = np.diff(t)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        step = np.linalg.norm(np.diff(p, axis=0), axis=1) / dt1
-        across = np.linalg.norm(p[2:] - p[:-2], axis=1) / (t[2:] - t[:-2])
-    spike = (step[:-1] > SPIKE_SPEED_MPS) & (step[1:] > SPIKE_SPEED_MPS) & (across < SPIKE_SPEED_MPS)
-    idx = np.flatnonzero(spike) + 1
-    if len(idx):
-        p[idx] = 0.5 * (p[idx - 1] + p[idx + 1])
-    return int(len(idx))
+    the neighbours agree); returns how many. In blocks: few temporaries on long logs."""
+    n = len(t)
+    found = 0
+    for a in range(1, n - 1, _BLOCK):
+        b = min(n - 1, a + _BLOCK)  # candidates a..b-1, each with both neighbours
+        prev, mid, nxt = p[a - 1:b - 1], p[a:b], p[a + 1:b + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = np.linalg.norm(mid - prev, axis=1) / (t[a:b] - t[a - 1:b - 1])
+            back = np.linalg.norm(nxt - mid, axis=1) / (t[a + 1:b + 1] - t[a:b])
+            across = np.linalg.norm(nxt - prev, axis=1) / (t[a + 1:b + 1] - t[a - 1:b - 1])
+        idx = np.flatnonzero((out > SPIKE_SPEED_MPS) & (back > SPIKE_SPEED_MPS) & (across < SPIKE_SPEED_MPS)) + a
+        if len(idx):
+            p[idx] = 0.5 * (p[idx - 1] + p[idx + 1])
+            found += len(idx)
+    return int(found)
 
 
 def _add_constants(groups, constants: dict) -> None:

@@ -17,7 +17,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from .ulog import MAGIC as ULOG_MAGIC
-from .ulog import SYNC_MAGIC, TYPES
+from .ulog import SYNC_MAGIC, TYPES, trimmed_dtype
 
 # ---------------------------------------------------------------------------------------------- ULog
 #: PX4 uORB layouts (subset of the fields, in PX4's order) of the topics the analyzer maps.
@@ -89,7 +89,9 @@ def write_ulog(path: str | os.PathLike, topics: dict, start_us: int = 0, info: d
         d = 0
         count = 0
         out = bytearray()
-        heads = [struct.pack("<HBH", a.dtype.itemsize + 2, ord("D"), i) for i, (_, _, a) in enumerate(items)]
+        # PX4 leaves the trailing padding out of the data (pyulog refuses it there): each row's used bytes
+        used = [trimmed_dtype(a.dtype).itemsize for _, _, a in items]
+        heads = [struct.pack("<HBH", used[i] + 2, ord("D"), i) for i in range(len(items))]
         raw = [a.tobytes() for _, _, a in items]
         size = [a.dtype.itemsize for _, _, a in items]
         for k in order:
@@ -97,7 +99,7 @@ def write_ulog(path: str | os.PathLike, topics: dict, start_us: int = 0, info: d
             while d < len(drops) and drops[d][0] < int(ts[k]):
                 out += _rec(b"O", struct.pack("<H", drops[d][1]))
                 d += 1
-            out += heads[i] + raw[i][r * size[i]:(r + 1) * size[i]]
+            out += heads[i] + raw[i][r * size[i]:r * size[i] + used[i]]
             count += 1
             if sync_every and count % sync_every == 0:
                 out += _rec(b"S", SYNC_MAGIC)
