@@ -102,3 +102,16 @@ def test_a_csv_of_damaged_rows_still_gives_an_answer(tmp_path):
     r = analyze_file(str(f))
     assert r["exit_code"] == 0 and any("fields where the header has 4" in w for w in r["warnings"])
     assert math.isfinite(r["metrics"]["distance_m"])
+
+
+def test_battery_and_vehicle_specs_from_a_file(tmp_path):
+    from quadpath.analysis.energy import battery_params, vehicle_params
+
+    f = tmp_path / "pack.txt"
+    f.write_text("# the Crazyflie's pack\n1s240\nr0 = 0.1\n")
+    p = battery_params(f"@{f}")
+    assert p.series_cells == 1 and p.capacity == pytest.approx(0.24) and p.r0 == pytest.approx(0.1)
+    v, pw = vehicle_params("mass=0.027,max_thrust=0.6,rotor_radius=0.023")
+    assert v.mass == pytest.approx(0.027) and pw.rotor_radius == pytest.approx(0.023)
+    with pytest.raises(ValueError, match="mass"):
+        vehicle_params("mass=-1")

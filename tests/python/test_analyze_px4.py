@@ -138,6 +138,7 @@ def test_multi_instance_topics_and_dropouts_are_reported():
     topics = {c["topic"] for c in r["summary"]["channels"]}
     assert {"battery_status", "battery_status[1]"} <= topics
     assert r["sources"]["voltage"] == "battery_status"  # instance 0 first
+    assert any(n.startswith("battery_status: 2 instances") and "uses battery_status" in n for n in r["notes"])
     assert any("1 logging dropouts" in n for n in r["notes"])
 
 

@@ -116,3 +116,21 @@ def test_a_flight_that_never_converges_fails_its_check(private_netns, tmp_path):
     checks = json.loads(r.stdout)["checks"]
     failed = [k for k, ok in checks.items() if not ok]
     assert failed == ["converged to the path (RMSE after 1 s < 0.30 m)"], checks
+
+
+def test_the_recording_has_speeds_the_vehicle_can_fly_and_the_analyzer_agrees(flight):
+    """Issue 11: timed by the states' own utime and taken from their logged velocities, the recording's max
+    speed is within the AR.Drone's range (models.md section 2: top speed about 5 m/s; V_d <= 2 m/s here), and
+    quadpath-analyze gives quadpath-fly's RMSE on the same file and window."""
+    from quadpath.analysis import AnalyzeOptions, FlightOptions, analyze_file
+
+    summary, out, _ = flight
+    fl = summary["flight"]
+    assert 0.5 < fl["max_speed_mps"] < 5.0
+    mcap = summary["files"]["mcap"]
+    r = analyze_file(mcap)
+    assert r["time_sources"]["QUADPATH_STATE"] == "message stamps (utime)"
+    assert r["metrics"]["max_speed_mps"] == fl["max_speed_mps"] and r["metrics"]["rmse_m"] == fl["rmse_m"]
+    a, b = fl["converged_window_s"]
+    w = analyze_file(mcap, AnalyzeOptions(flight=FlightOptions(t_from=a, t_to=b)))
+    assert w["metrics"]["rmse_m"] == fl["rmse_converged_m"]

@@ -158,3 +158,19 @@ def test_hostile_commands_are_rejected_counted_and_the_vehicle_keeps_its_rate(pr
     assert st["commands_rejected"] == st["commands_received"] == res["sent"] > 300
     assert st["ticks"] == 250  # 2.5 s at 100 Hz, every tick run through the flood
     assert st["hold_ticks"] == st["ticks"]  # no command accepted: it held a hover throughout
+
+
+@pytest.mark.parametrize("args, names", [(["--battery", "4x5000"], "series_cells"),
+                                         (["--battery", "4s5000,volts=3"], "volts"),
+                                         (["--vehicle", "mass=-1"], "mass"),
+                                         (["--battery", "@/nonexistent/pack.txt"], "/nonexistent/pack.txt")])
+def test_vehicle_and_battery_specs_are_the_analyzers_and_bad_ones_exit_2(args, names):
+    """One parser of specs in the core (model_spec.hpp): the same errors as quadpath-analyze's."""
+    r = subprocess.run([find_executable("quadpath-sim-vehicle"), *args], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 2, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and names in r.stderr
+    from quadpath.analysis.cli import main
+
+    if not args[1].startswith("@"):
+        flag = args[0]
+        assert main(["/dev/null", flag, args[1]]) == 2

@@ -107,6 +107,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         res["position_source"] = flight.position_source
         res["airborne_source"] = flight.airborne_source
         res["drift"] = flight.drift
+        res["notes"] += _instance_notes(log, flight.sources)
         res["time_sources"] = flight.time_sources
         if opt.flight.window_label():
             res["window"] = opt.flight.window_label()
@@ -164,6 +165,23 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         if "summary" not in res and log.channels:
             res["summary"] = _summary(log, None)
     return res
+
+
+def _instance_notes(log, sources: dict) -> list[str]:
+    """Topics logged in several instances (ULog multi-id, DataFlash instance column): which one was used."""
+    groups: dict[str, list[str]] = {}
+    for c in log.channels.values():
+        base = c.topic.rsplit("[", 1)[0] if c.topic.endswith("]") else c.topic
+        groups.setdefault(base, []).append(c.topic)
+    used = set(sources.values())
+    out = []
+    for base, topics in groups.items():
+        if len(topics) > 1:
+            pick = [t for t in topics if t in used]
+            out.append(f"{base}: {len(topics)} instances ({', '.join(sorted(topics))}); "
+                       + (f"the analysis uses {', '.join(pick)}" if pick else "none of them is used")
+                       + " (map another with --signal SIGNAL=TOPIC[k]:FIELD)")
+    return out
 
 
 def _check_mapping_topics(mapping: list[MappingSpec], log, res) -> None:

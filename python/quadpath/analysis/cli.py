@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "ardrone2), FIELD=VALUE items (mass=1.5,max_thrust=30,rotor_radius=0.12) or @FILE")
     p.add_argument("--energy-source", choices=["auto", "current", "soc", "voltage", "model"], default="auto",
                    help="force the energy source (default: current, else SOC, else voltage, else model)")
-    p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed, tracking error, SOC/voltage), "
+    p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed with the tracking error, SOC/voltage), "
                                                  "titled with the file name, into DIR; an existing file is never "
                                                  "overwritten (a new name is taken) and every file written is listed")
     p.add_argument("--jobs", "-j", type=int, default=1, help="files analysed in parallel (0 = all cores)")

@@ -1,5 +1,5 @@
 """PNG plots of one flight (matplotlib, Agg backend): XY and 3-D flown vs reference path, speed over
-time, tracking error over time, SOC and voltage over time; each titled with the log's file name."""
+time with the tracking error under it, SOC and voltage over time; each titled with the log's file name."""
 from __future__ import annotations
 
 import os
@@ -66,27 +66,31 @@ def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) ->
     ax.legend(loc="best", fontsize=8)
     save(fig, "3d")
 
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    # speed and, under it on the same time axis, the tracking error (one figure: the two read together)
+    has_err = errors is not None and len(errors) > 0
+    if has_err:
+        fig, (ax, ax_e) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    else:
+        fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(flight.t, flight.speed, lw=0.8, label="speed")
     if flight.desired_speed is not None:
         ax.plot(flight.desired_speed[0], flight.desired_speed[1], lw=0.8, label="V_d")
-    ax.set_xlabel("t [s]")
     ax.set_ylabel("speed [m/s]")
     ax.legend(loc="best", fontsize=8)
-    save(fig, "speed")
-
-    if errors is not None and len(errors):
-        fig, ax = plt.subplots(figsize=(7, 3.5))
+    if has_err:
         t_err = flight.t if flight.airborne.all() else flight.t[flight.airborne]
-        ax.plot(t_err[:len(errors)], errors, lw=0.8, label="distance to the path")
+        ax_e.plot(t_err[:len(errors)], errors, lw=0.8, color="C3", label="distance to the path")
         ok = np.isfinite(errors)
         if np.any(ok):
             r = float(np.sqrt(np.mean(errors[ok] ** 2)))
-            ax.axhline(r, color="k", ls="--", lw=0.8, label=f"RMSE {r:.3f} m")
+            ax_e.axhline(r, color="k", ls="--", lw=0.8, label=f"RMSE {r:.3f} m")
+        ax_e.set_ylabel("tracking error [m]")
+        ax_e.legend(loc="best", fontsize=8)
+        ax_e.set_xlabel("t [s]")
+    else:
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("tracking error [m]")
-        ax.legend(loc="best", fontsize=8)
-        save(fig, "error")
+    fig.suptitle(f"{stem_title}: speed" + (" and tracking error" if has_err else ""), fontsize=9)
+    save(fig, "speed")
 
     if energy_series or "voltage" in flight.electrical or "soc" in flight.electrical:
         fig, ax = plt.subplots(figsize=(7, 3.5))
