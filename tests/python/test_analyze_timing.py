@@ -115,3 +115,20 @@ def test_fly_and_analyze_give_the_same_rmse_on_the_same_window(tmp_path):
     assert r["window"] == f"from {a:g} s, to {b:g} s"
     full = analyze_file(str(f))["metrics"]
     assert fl["rmse_m"] == full["rmse_m"]
+
+
+def test_info_lists_the_fields_of_lcm_and_ros_channels(tmp_path):
+    """--info: each topic's fields with their types, from the schema (what --signal can name)."""
+    u = T0_US + 10_000 * np.arange(50)
+    f = tmp_path / "f.mcap"
+    write_states(f, u, u * 1000)
+    r = analyze_file(str(f), AnalyzeOptions(info=True))
+    fields = dict(map(tuple, r["summary"]["channels"][0]["fields"]))
+    assert fields["utime"] == "int64_t" and fields["position[3]"] == "double[3]" and fields["yaw"] == "double"
+    st = 1_700_000_000 * 10**9 + 20_000_000 * np.arange(5)
+    bag = tmp_path / "odom"
+    _odom_bag(bag, st, st)
+    r = analyze_file(str(bag), AnalyzeOptions(info=True))
+    fields = dict(map(tuple, next(c for c in r["summary"]["channels"] if c["topic"] == "/odom")["fields"]))
+    assert fields["header.stamp.sec"] == "int32" and fields["pose.pose.position.x"] == "float64"
+    assert fields["pose.covariance[36]"] == "float64[36]"

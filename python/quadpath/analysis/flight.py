@@ -273,10 +273,12 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
         np.sqrt(sp, out=sp)
         ok = np.isfinite(sp)
         tv = secs(vel[1])
-        if use_logged and np.count_nonzero(ok) >= 2:
-            speed = np.interp(t_used, tv[ok], sp[ok])
+        if tv is t_used and ok.all():  # the same channel gives both: no interpolation, no copy
+            speed = sp
+        elif use_logged and np.count_nonzero(ok) >= 2:
+            speed = np.interp(t_used, tv, sp) if ok.all() else np.interp(t_used, tv[ok], sp[ok])
         else:
-            speed = np.nan_to_num(sp)
+            speed = np.nan_to_num(sp, copy=False)
         sources["speed"] = f"logged velocity ({vel[0].topic})"
     else:
         speed = _speed_from_positions(t_used, p_used)

@@ -415,6 +415,8 @@ class SignalGroup:
     reader_time: str = "log time"  #: what the reader's time is (the format's own stamp for ULog, DataFlash)
     stamps: array = field(default_factory=lambda: array("q"))
     time_source: str = ""  #: what timed the samples, said in the output (set by arrays())
+    _time_label: str = ""  #: what timed the samples, once the stamps were chosen
+    _stamp_offset: int = 0  #: the stamps' clock offset from the log's, once chosen [ns]
     reordered: int = 0  #: samples whose time went backwards in file order (sorted)
     duplicates: int = 0  #: samples with the time of the sample before them (dropped)
 
@@ -453,23 +455,31 @@ class SignalGroup:
     def _times(self, t: np.ndarray) -> np.ndarray:
         """The samples' times: their own stamps where the type has them (and they are set), else ``t``
         (the reader's time). Stamps on another clock than the log (an offset over CLOCK_OFFSET_NS) are
-        moved onto it by their median offset, their intervals unchanged, so channels stay comparable."""
+        moved onto it by their median offset, their intervals unchanged, so channels stay comparable.
+        Once the stamps are chosen they replace the log times in the group (one array kept, not two)."""
+        if self.stamp is None:  # no stamps, or chosen before (t_ns holds them then)
+            self.time_source = self._time_label or self.reader_time
+            return t - self._stamp_offset if self._stamp_offset else t
         self.time_source = self.reader_time
-        if self.stamp is None or len(self.stamps) != len(t) or not len(t):
+        if len(self.stamps) != len(t) or not len(t):
             return t
         st = np.frombuffer(self.stamps, dtype=np.int64)
-        unset = st <= 0
-        if np.count_nonzero(unset) > UNSET_STAMP_FRACTION * len(st):
+        k = max(1, len(st) // CLOCK_SAMPLES)  # judged on an even subsample: no full-length temporaries
+        sub, tsub = st[::k], t[::k]
+        unset = sub <= 0
+        if np.count_nonzero(unset) > UNSET_STAMP_FRACTION * len(sub):
             self.time_source = f"{self.reader_time} ({self.stamp_kind.replace('message ', '')} unset: 0)"
             return t
-        st = st.copy()
-        offset = int(np.median(st[~unset] - t[~unset]))
+        offset = int(np.median(sub[~unset] - tsub[~unset]))
         if abs(offset) > CLOCK_OFFSET_NS:
-            st -= offset
             self.time_source = (f"{self.stamp_kind}, on another clock than the log: moved by their median "
                                 f"offset {offset * 1e-9:+.3f} s")
+            self._stamp_offset = offset
+            st = st - offset
         else:
             self.time_source = self.stamp_kind
+        self._time_label = self.time_source
+        self.t_ns, self.stamps, self.stamp = self.stamps, array("q"), None  # the log times are freed
         return st
 
     def __len__(self) -> int:
@@ -524,6 +534,8 @@ class SignalGroup:
 
 #: Stamps farther than this from the log time (median) are on another clock [ns].
 CLOCK_OFFSET_NS = 1_000_000_000
+#: Samples a channel's stamps are judged on (evenly spread).
+CLOCK_SAMPLES = 10_000
 #: More unset stamps (0) than this fraction of a channel's: the channel is timed by the log.
 UNSET_STAMP_FRACTION = 0.5
 
