@@ -197,6 +197,8 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
             notes.append(f"{g.topic}: {len(ok) - np.count_nonzero(ok)} of {len(ok)} positions not valid "
                          "(NaN or flagged invalid by the estimator): left out")
             logged_t, logged = logged_t[ok], logged[ok]
+        if logged_t is secs(t):  # every row kept: the flight holds the positions now, the channel need not
+            g.release("x", "y", "z")
         k = remove_spikes(logged_t, logged)
         if k:
             notes.append(f"{g.topic}: {k} one-sample position spikes (out and back faster than "
@@ -280,6 +282,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
         else:
             speed = np.nan_to_num(sp, copy=False)
         sources["speed"] = f"logged velocity ({vel[0].topic})"
+        vel[0].release("vx", "vy", "vz")  # dead-reckoned and turned into speed: not needed again
     else:
         speed = _speed_from_positions(t_used, p_used)
         sources["speed"] = f"positions differenced over {SPEED_WINDOW_S:g} s"

@@ -485,6 +485,19 @@ class SignalGroup:
     def __len__(self) -> int:
         return len(self.t_ns)
 
+    def release(self, *names: str) -> None:
+        """Drops the columns of ``names`` once the flight holds copies of them (long logs: memory)."""
+        cached = getattr(self, "_arrays", None)
+        for n in names:
+            if n in self.names:
+                i = self.names.index(n)
+                del self.names[i]
+                for lst in (self.cols, self.getters):  # aligned with names (a constant has neither)
+                    if i < len(lst):
+                        del lst[i]
+            if cached is not None:
+                cached[1][1].pop(n, None)
+
     def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """(time [ns], {signal: values}): timed by the messages' own stamps where the type has them (else the
         reader's time), sorted (samples out of order counted in ``reordered``), one sample per time (repeats

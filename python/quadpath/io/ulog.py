@@ -35,6 +35,8 @@ from .files import open_regular
 MAGIC = b"ULog\x01\x12\x35"
 SYNC_MAGIC = bytes([0x2F, 0x73, 0x13, 0x20, 0x25, 0x0C, 0xBB, 0x12])
 HEADER_SIZE = 16
+#: Largest record body the format can hold (its size field is a uint16) [bytes].
+MAX_RECORD = 0xFFFF
 #: Bytes read per block.
 BLOCK = 1 << 22
 #: Depth of nested ULog types accepted (PX4's deepest is 2).
@@ -239,7 +241,6 @@ class UlogReader(LogReader):
     def _messages(self):
         self._subs_by_key = {}
         subs: dict[int, _Sub] = {}
-        lim = self.limits
         appended: list[int] = []
         last_t = 0
         with open_regular(self.path, "log") as f:
@@ -366,7 +367,8 @@ class UlogReader(LogReader):
 
     def _subscribe(self, subs, multi: int, msg_id: int, name: str, at: int) -> None:
         try:
-            full = build_dtype(name, self.formats, limit=self.limits.message_bytes)
+            # a data record's size is a uint16: no topic can be larger than that
+            full = build_dtype(name, self.formats, limit=min(self.limits.message_bytes, MAX_RECORD))
         except UlogFormatError as e:
             self._damage(f"subscription {name}: {e}", at)
             return
