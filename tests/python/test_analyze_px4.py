@@ -131,6 +131,8 @@ def test_ground_only_logs_give_no_distance_and_say_why(name):
     mt = r["metrics"]
     assert math.isnan(mt["distance_m"]) and math.isnan(mt["max_speed_mps"])
     assert "never valid" in mt["distance_note"] and "vehicle_local_position" in mt["distance_note"]
+    if name == "sample_appended_multiple":  # no battery_status in it: no energy, and why
+        assert mt["energy_source"].startswith("none: no electrical signal")
 
 
 def test_multi_instance_topics_and_dropouts_are_reported():

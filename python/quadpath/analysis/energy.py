@@ -240,6 +240,9 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
                 return out
     if out["energy_source"] == "none" and params is None:
         out["energy_source"] = "none (no current/SOC signal and the battery/power model is not available)"
+    elif out["energy_source"] == "none" and flight.no_position:
+        out["energy_source"] = ("none: no electrical signal in the log, and no position for the power model "
+                                f"({flight.no_position.split(':')[0]} never valid)")
     return out
 
 
