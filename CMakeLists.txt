@@ -39,6 +39,7 @@ set(QUADPATH_CORE_SOURCES
   cpp/src/dead_reckoning.cpp
   cpp/src/frames.cpp
   cpp/src/kinematics.cpp
+  cpp/src/model_spec.cpp
   cpp/src/navdata.cpp
   cpp/src/path.cpp
   cpp/src/path_spec.cpp
@@ -94,6 +95,7 @@ if(QUADPATH_BUILD_TESTS)
     tests/cpp/dead_reckoning_test.cpp
     tests/cpp/frames_test.cpp
     tests/cpp/kinematics_test.cpp
+    tests/cpp/model_spec_test.cpp
     tests/cpp/navdata_test.cpp
     tests/cpp/path_spec_test.cpp
     tests/cpp/path_test.cpp

@@ -59,10 +59,14 @@ from ._core import (  # noqa: F401,E402
     VehicleParams,
     VehicleState,
     VehicleStatus,
+    battery_from_spec,
     battery_preset,
     level_flight_trim,
+    power_from_spec,
     power_preset,
     simulate_flight,
+    spec_from_text,
+    vehicle_from_spec,
     vehicle_preset,
 )
 # ---- the paper's vehicle and measurement (issue 14): identified models, navdata, dead reckoning, set-ups ----

@@ -46,6 +46,8 @@ class AnalyzeOptions:
     fast: bool = True
     debug: bool = False
     limits: Limits = DEFAULT_LIMITS  #: what reading one file may cost (--limit NAME=VALUE)
+    rate_hz: float | None = None  #: --rate: the logging rate of a CSV without a time column [Hz]
+    info: bool = False  #: --info: list each channel's fields and types in the summary
 
 
 def load_reference_path(spec: str):
@@ -74,7 +76,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
     log = None
     try:
         try:
-            log = open_log(path, opt.limits)
+            log = open_log(path, opt.limits, {"rate_hz": opt.rate_hz} if opt.rate_hz else None)
         except UnknownFormatError as e:
             msg = str(e)
             try:
@@ -93,7 +95,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         ex = extract(log, opt.mapping, registry, progress=opt.progress, fast=opt.fast)
         res["warnings"] = list(log.warnings)
         res["notes"] = list(log.notes) + ex.notes + registry.notes
-        res["summary"] = _summary(log, ex)
+        res["summary"] = _summary(log, ex, registry if opt.info else None)
         _check_mapping_topics(opt.mapping, log, res)
         if ex.message_count == 0:
             raise NoSignalError("the log holds no messages")
@@ -105,14 +107,27 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         res["position_source"] = flight.position_source
         res["airborne_source"] = flight.airborne_source
         res["drift"] = flight.drift
+        res["notes"] += _instance_notes(log, flight.sources)
+        res["time_sources"] = flight.time_sources
+        if opt.flight.window_label():
+            res["window"] = opt.flight.window_label()
+        from .metrics import mode_segments
+
+        if flight.modes is not None:
+            res["mode_segments"] = mode_segments(flight)
         ref = reference_path
         if ref is None and opt.path_spec:
             ref = load_reference_path(opt.path_spec)
         if ref is not None:
             res["path"] = opt.path_spec or "given"
         elif flight.path is not None:
-            ref = _path_from_log(flight.path)
-            res["path"] = f"from the log ({flight.path.topic}, {len(flight.path.points)} points)"
+            try:
+                ref = _path_from_log(flight.path)
+                what = "position setpoints" if flight.path.name == "setpoints" else "path message"
+                res["path"] = f"from the log ({what} on {flight.path.topic}, {len(flight.path.points)} points)"
+            except ValueError as e:
+                res["notes"].append(f"the log's reference ({flight.path.topic}) is no usable path ({e}): "
+                                    "RMSE not computed")
         else:
             res["notes"].append("no reference path (--path or a path message in the log): RMSE not computed")
         metrics = flight_metrics(flight, ref)
@@ -152,6 +167,23 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
     return res
 
 
+def _instance_notes(log, sources: dict) -> list[str]:
+    """Topics logged in several instances (ULog multi-id, DataFlash instance column): which one was used."""
+    groups: dict[str, list[str]] = {}
+    for c in log.channels.values():
+        base = c.topic.rsplit("[", 1)[0] if c.topic.endswith("]") else c.topic
+        groups.setdefault(base, []).append(c.topic)
+    used = set(sources.values())
+    out = []
+    for base, topics in groups.items():
+        if len(topics) > 1:
+            pick = [t for t in topics if t in used]
+            out.append(f"{base}: {len(topics)} instances ({', '.join(sorted(topics))}); "
+                       + (f"the analysis uses {', '.join(pick)}" if pick else "none of them is used")
+                       + " (map another with --signal SIGNAL=TOPIC[k]:FIELD)")
+    return out
+
+
 def _check_mapping_topics(mapping: list[MappingSpec], log, res) -> None:
     topics = {c.topic for c in log.channels.values()}
     for spec in mapping:
@@ -160,16 +192,23 @@ def _check_mapping_topics(mapping: list[MappingSpec], log, res) -> None:
                                 f"(topics: {', '.join(sorted(topics)) or 'none'})")
 
 
-def _summary(log, ex) -> dict:
+def _summary(log, ex, fields_registry=None) -> dict:
+    """What the file holds; with ``fields_registry`` (--info) each channel's fields and their types."""
+    from .decoders import channel_fields
+
     chans = []
     firsts, lasts = [], []
     for key, c in log.channels.items():
         sig = (ex.channel_signals.get(key, []) if ex else [])
         chans.append({"topic": c.topic, "type": c.type_name, "encoding": c.encoding, "count": c.count,
                       "rate_hz": c.rate_hz, "signals": list(sig)})
+        if fields_registry is not None:
+            chans[-1]["fields"] = [list(f) for f in channel_fields(log, c, fields_registry)]
         if c.first_ns is not None:
-            firsts.append(c.first_ns)
-            lasts.append(c.last_ns)
+            if c.first_ns:  # 0: a message never stamped (PX4 logs a few so), not the log's start
+                firsts.append(c.first_ns)
+            if c.last_ns:
+                lasts.append(c.last_ns)
     chans.sort(key=lambda c: c["topic"])
     return {"format": log.format, "profile": log.profile, "messages": sum(c["count"] for c in chans),
-            "duration_s": (max(lasts) - min(firsts)) * 1e-9 if firsts else None, "channels": chans}
+            "duration_s": (max(lasts) - min(firsts)) * 1e-9 if firsts and lasts else None, "channels": chans}

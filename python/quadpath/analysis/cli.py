@@ -1,6 +1,9 @@
-"""``quadpath-analyze``: post-flight analysis of MCAP, ROS 1 / ROS 2 bag and LCM logs.
+"""``quadpath-analyze``: post-flight analysis of MCAP, ROS 1 / ROS 2 bag, LCM, PX4 ULog, ArduPilot
+DataFlash and CSV logs.
 
     quadpath-analyze flight.mcap --path ellipse
+    quadpath-analyze flight.ulg --battery 6s5000 --settle 5
+    quadpath-analyze Real_path_1.csv --rate 100 --battery 1s240
     quadpath-analyze runs/*.bag --path hyperellipse --format markdown --jobs 4 --plot out/
     quadpath-analyze log.mcap --info
     quadpath-analyze odd.mcap --signal vx=/state:vel.fwd@mm/s --signal yaw=/state:heading@deg
@@ -39,13 +42,14 @@ from .energy import EnergyOptions
 from ..errors import MappingError
 from .flight import FlightOptions
 from .output import FORMATS, render, summary_text
-from .signals import load_mapping_file, parse_mapping
+from .signals import MAPPING_SYNTAX, SIGNAL_UNITS, UNITS, load_mapping_file, parse_mapping
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="quadpath-analyze", formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Post-flight analysis of quadrotor logs (MCAP, ROS 1 .bag, ROS 2 bag, LCM eventlog): "
+        description="Post-flight analysis of quadrotor logs (MCAP, ROS 1 .bag, ROS 2 bag, LCM eventlog, PX4 "
+                    "ULog, ArduPilot DataFlash .bin/.log, CSV): "
                     "dead-reckoned position (Section V), tracking error, distance and consumed energy "
                     "in the columns of the paper's Tables I-IV.",
         epilog="Exit codes" + __doc__.split("Exit codes", 1)[1])
@@ -55,11 +59,24 @@ def build_parser() -> argparse.ArgumentParser:
                         "e.g. ellipse:a=8,b=4,z=1) or a CSV file x,y,z; default: a path message in the log")
     p.add_argument("--format", choices=FORMATS, default="table", help="output format (default table)")
     p.add_argument("--info", action="store_true", help="print what each file holds (topics, types, counts, "
-                                                       "rates, signals found) before the table")
+                                                       "rates, signals found, each topic's fields and their "
+                                                       "types: what --signal can name) before the table")
     p.add_argument("--signal", action="append", default=[], metavar="SIG=TOPIC:FIELD[@UNIT][*SCALE]",
-                   help="map a field to a signal (vx vy vz yaw yaw_rate altitude x y z voltage current soc "
-                        "power desired_speed flying); repeatable")
-    p.add_argument("--mapping", metavar="FILE", help="signal mapping file (JSON or TOML, 'signals' table)")
+                   help="map a field to a signal: " + MAPPING_SYNTAX + "; signals: " + ", ".join(SIGNAL_UNITS)
+                        + "; units: " + ", ".join(UNITS).replace("%", "%%") + "; repeatable (--info lists the fields)")
+    p.add_argument("--mapping", metavar="FILE",
+                   help="signal mapping file: one --signal string per line ('#' comments), or JSON / TOML "
+                        "with a 'signals' table whose values are the strings after 'SIG=' "
+                        '({"signals": {"vx": "/navdata:vx@mm/s", "vy": 0}}) or {topic, field, unit, scale, '
+                        "offset} tables")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="logging rate of a CSV without a time column [Hz] (row n is at n / HZ s)")
+    p.add_argument("--from", dest="t_from", type=float, metavar="S",
+                   help="analyse from S seconds after the log's first sample (stated in the output)")
+    p.add_argument("--to", dest="t_to", type=float, metavar="S",
+                   help="analyse up to S seconds after the log's first sample")
+    p.add_argument("--settle", type=float, metavar="S",
+                   help="leave out the first S seconds after take-off (the first airborne sample)")
     p.add_argument("--lcm-types", action="append", default=[], metavar="DIR",
                    help="folder or .lcm file with LCM type definitions (repeatable)")
     p.add_argument("--yaw-sign", type=float, choices=[1.0, -1.0], default=1.0,
@@ -70,13 +87,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="dead-reckoning start position [m] (default: the first logged position, else 0,0,0)")
     p.add_argument("--airborne-altitude", type=float, default=0.2, metavar="M",
                    help="altitude above which the vehicle is airborne when no flying state is logged [m]")
-    p.add_argument("--battery", default="ardrone2_3s1050", help="battery model preset (default: the "
-                                                                "paper's 3S 1050 mAh pack)")
+    p.add_argument("--battery", default="ardrone2_3s1050", metavar="SPEC",
+                   help="battery model: a preset (default ardrone2_3s1050, the paper's 3S 1050 mAh pack), "
+                        "NsCAPACITY (4s5000: 4 cells, 5000 mAh), FIELD=VALUE items (4s5000,r0=0.004) or @FILE "
+                        "(one item per line); the same specs as quadpath-sim-vehicle --battery")
     p.add_argument("--capacity-mah", type=float, help="battery capacity override [mAh]")
-    p.add_argument("--vehicle", default="ardrone2", help="vehicle / power model preset (default ardrone2)")
+    p.add_argument("--vehicle", default="ardrone2", metavar="SPEC",
+                   help="vehicle and power model (energy without an electrical signal): a preset (default "
+                        "ardrone2), FIELD=VALUE items (mass=1.5,max_thrust=30,rotor_radius=0.12) or @FILE")
     p.add_argument("--energy-source", choices=["auto", "current", "soc", "voltage", "model"], default="auto",
                    help="force the energy source (default: current, else SOC, else voltage, else model)")
-    p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed, SOC/voltage) into DIR")
+    p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed with the tracking error, SOC/voltage), "
+                                                 "titled with the file name, into DIR; an existing file is never "
+                                                 "overwritten (a new name is taken) and every file written is listed")
     p.add_argument("--jobs", "-j", type=int, default=1, help="files analysed in parallel (0 = all cores)")
     p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
                    help="progress bar on stderr (auto: on a terminal, for files > 20 MB)")
@@ -185,7 +208,10 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError:
                 raise ValueError(f"--start {a.start!r}: expected X,Y or X,Y,Z in metres") from None
         flight_opt = FlightOptions(yaw_sign=a.yaw_sign, position=a.position,
-                                   airborne_altitude=a.airborne_altitude, start=start)
+                                   airborne_altitude=a.airborne_altitude, start=start, t_from=a.t_from,
+                                   t_to=a.t_to, settle=a.settle)
+        if a.rate is not None and not (a.rate > 0 and a.rate < 1e7):
+            raise ValueError(f"--rate must be a positive rate in Hz, got {a.rate:g}")
         energy_opt = EnergyOptions(battery=a.battery, capacity_mah=a.capacity_mah, vehicle=a.vehicle,
                                    source=a.energy_source)
         if a.path_spec:
@@ -198,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
         err.write(f"quadpath-analyze: error: {e}\n")
         return EXIT_USAGE
     opt = AnalyzeOptions(mapping=mapping, lcm_types=a.lcm_types, path_spec=a.path_spec, flight=flight_opt,
-                         energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug, limits=limits)
+                         energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug, limits=limits,
+                         rate_hz=a.rate, info=a.info)
     jobs = a.jobs or os.cpu_count() or 1
     jobs = min(jobs, len(a.logs))
     results = []
@@ -222,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
             if not a.info:
                 for n in r.get("notes", []):
                     err.write(f"note: {r['file']}: {n}\n")
+        if r.get("plots"):  # what a run wrote (never over an existing file: a new name is taken instead)
+            err.write(f"wrote: {', '.join(r['plots'])}\n")
         if r.get("traceback"):
             err.write(r["traceback"])
         c = r.get("exit_code", EXIT_OK)
@@ -235,16 +264,17 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _check_presets(energy_opt: EnergyOptions) -> None:
-    from .energy import _sym
+    """Fails early on a bad --battery / --vehicle spec (the core's parser names the item and the fields)."""
+    from .energy import _sym, battery_params, vehicle_params
 
-    for name, value, what in (("battery_preset", energy_opt.battery, "--battery"),
-                              ("power_preset", energy_opt.vehicle, "--vehicle")):
-        fn = _sym(name)
-        if fn is not None:
-            try:
-                fn(value)
-            except ValueError as e:
-                raise ValueError(f"{what} {value!r}: {e}") from None
+    if _sym("battery_from_spec") is None:
+        return
+    for fn, value, what in ((battery_params, energy_opt.battery, "--battery"),
+                            (vehicle_params, energy_opt.vehicle, "--vehicle")):
+        try:
+            fn(value)
+        except ValueError as e:
+            raise ValueError(f"{what} {value!r}: {e}") from None
 
 
 def _size(f: str) -> int:

@@ -1,5 +1,5 @@
 """PNG plots of one flight (matplotlib, Agg backend): XY and 3-D flown vs reference path, speed over
-time, SOC and voltage over time."""
+time with the tracking error under it, SOC and voltage over time; each titled with the log's file name."""
 from __future__ import annotations
 
 import os
@@ -23,10 +23,13 @@ def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) ->
     from ..io.files import create_unique
 
     os.makedirs(out_dir, exist_ok=True)
+    stem_title = stem  # the file name as the user knows it, on every plot
     stem = _safe(stem)
     written = []
 
     def save(fig, kind):
+        if fig._suptitle is None:
+            fig.suptitle(f"{stem_title}: {kind}", fontsize=9)
         # created exclusively: never over an existing file, never through a symlink (dangling or not), and
         # two workers (-j) plotting inputs of the same name each get their own file
         name, f = create_unique(out_dir, f"{stem}_{kind}", ".png")
@@ -63,13 +66,30 @@ def plot_flight(flight, path, energy_series, errors, out_dir: str, stem: str) ->
     ax.legend(loc="best", fontsize=8)
     save(fig, "3d")
 
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    # speed and, under it on the same time axis, the tracking error (one figure: the two read together)
+    has_err = errors is not None and len(errors) > 0
+    if has_err:
+        fig, (ax, ax_e) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    else:
+        fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(flight.t, flight.speed, lw=0.8, label="speed")
     if flight.desired_speed is not None:
         ax.plot(flight.desired_speed[0], flight.desired_speed[1], lw=0.8, label="V_d")
-    ax.set_xlabel("t [s]")
     ax.set_ylabel("speed [m/s]")
     ax.legend(loc="best", fontsize=8)
+    if has_err:
+        t_err = flight.t if flight.airborne.all() else flight.t[flight.airborne]
+        ax_e.plot(t_err[:len(errors)], errors, lw=0.8, color="C3", label="distance to the path")
+        ok = np.isfinite(errors)
+        if np.any(ok):
+            r = float(np.sqrt(np.mean(errors[ok] ** 2)))
+            ax_e.axhline(r, color="k", ls="--", lw=0.8, label=f"RMSE {r:.3f} m")
+        ax_e.set_ylabel("tracking error [m]")
+        ax_e.legend(loc="best", fontsize=8)
+        ax_e.set_xlabel("t [s]")
+    else:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(f"{stem_title}: speed" + (" and tracking error" if has_err else ""), fontsize=9)
     save(fig, "speed")
 
     if energy_series or "voltage" in flight.electrical or "soc" in flight.electrical:
