@@ -1,4 +1,4 @@
-"""What PX4 (ULog) and ArduPilot (DataFlash) log, mapped to quadpath's signals in REP-103 and SI.
+"""What PX4 (ULog), ArduPilot (DataFlash) and MAVLink (tlog) log, mapped to quadpath's signals in REP-103 and SI.
 
 Each mapping is ``(signal, fn)`` where ``fn`` takes one record (a ULog :class:`~quadpath.io.ulog.UlogRecord`,
 a DataFlash message as a dict) or a batch of them (a numpy structured array, a dict of columns) and returns
@@ -20,6 +20,18 @@ ArduPilot (DataFlash, pymavlink's DFReader applies the format's multipliers: deg
   vz = -VD; yaw. ``POS``: x, y from Lat/Lng projected about the log's first fix (the reader adds it),
   z = RelHomeAlt. ``ATT``: yaw. ``BAT`` / ``CURR``: voltage Volt, current Curr, charge_mah CurrTot,
   energy_wh EnrgTot, soc RemPct. ``MODE``: mode = ModeNum.
+MAVLink (tlog, the vehicle's own messages; the reader adds ``_yaw`` and the first fix ``_lat0``, ``_lon0``):
+  ``LOCAL_POSITION_NED``: x, y, z from the NED (x, y, z); vx, vy in the yaw frame from the NED (vx, vy) and the last
+  ATTITUDE yaw (``_yaw``), which is also its yaw; vz = -vz. ``GLOBAL_POSITION_INT``: x, y from lat/lon [degE7]
+  projected about the log's first fix, z = relative_alt [mm]. ``ATTITUDE``: yaw.
+  ``SYS_STATUS``: voltage voltage_battery [mV] (UINT16_MAX or 0: not sent, NaN), current current_battery [cA]
+  (-1: NaN), soc battery_remaining [%] (-1: NaN). ``BATTERY_STATUS``: voltage the sum of the measured
+  voltages[0..9] (UINT16_MAX: no cell) and voltages_ext[0..3] (0: none) [mV] (a pack without cells sends its total
+  in voltages[0]; none: NaN), current current_battery [cA] (-1: NaN), charge_mah current_consumed [mAh] (-1: NaN),
+  energy_wh energy_consumed [hJ] (-1: NaN), soc battery_remaining (-1: NaN).
+  ``HEARTBEAT``: mode = custom_mode for PX4 (main mode << 16 | sub mode << 24, named by :func:`px4_custom_mode_name`)
+  and ArduPilot copters (the mode number, :data:`COPTER_MODES`); NaN for other autopilots or vehicles.
+  ``EXTENDED_SYS_STATE``: flying = landed_state in air, taking off or landing (0 on the ground, undefined NaN).
 """
 from __future__ import annotations
 
@@ -106,6 +118,66 @@ def _ap_pos(r, k):
     return ned_to_enu(_f(r, "PN"), _f(r, "PE"), _f(r, "PD"))[k]
 
 
+def _mav_pos(r, k):
+    return ned_to_enu(_f(r, "x"), _f(r, "y"), _f(r, "z"))[k]
+
+
+def _mav_body_v(r, k):
+    return ned_velocity_to_body(_f(r, "vx"), _f(r, "vy"), _f(r, "_yaw"))[k]
+
+
+def _mav_gps(r, k):
+    return geodetic_to_local(_f(r, "lat") * 1e-7, _f(r, "lon") * 1e-7, _f(r, "_lat0"), _f(r, "_lon0"))[k]
+
+
+#: MAVLink's "not sent" values.
+MAV_UINT16_UNKNOWN = 65535
+MAV_NOT_SENT = -1
+
+
+def _mav_unknown(v, *unknown):
+    """NaN where a MAVLink field holds one of its "unknown" values."""
+    v = np.asarray(v, dtype=float)
+    return np.where(np.isin(v, unknown), np.nan, v)
+
+
+def _mav_sys_voltage(r):
+    return 1e-3 * _mav_unknown(_f(r, "voltage_battery"), MAV_UINT16_UNKNOWN, 0)
+
+
+def _mav_battery_voltage(r):
+    """The pack [V]: the sum of the cells measured (voltages[] UINT16_MAX and voltages_ext[] 0 are none); NaN when
+    none is (or the sum is 0 V)."""
+    cells = np.asarray(_f(r, "voltages"), dtype=float)
+    total = np.where(cells == MAV_UINT16_UNKNOWN, 0.0, cells).sum(axis=-1)
+    if "voltages_ext" in _names(r):
+        ext = np.asarray(_f(r, "voltages_ext"), dtype=float)
+        total = total + np.where(ext == MAV_UINT16_UNKNOWN, 0.0, ext).sum(axis=-1)
+    return 1e-3 * np.where(total > 0, total, np.nan)
+
+
+#: MAV_AUTOPILOT and MAV_TYPE values the HEARTBEAT mode mapping tells apart.
+MAV_AUTOPILOT_PX4, MAV_AUTOPILOT_ARDUPILOTMEGA = 12, 3
+MAV_TYPE_COPTERS = frozenset({2, 3, 4, 13, 14, 15, 29, 35})  # quad, coaxial, heli, hexa, octo, tri, dodeca, deca
+
+
+def _mav_mode(r):
+    """The HEARTBEAT's mode number: PX4's custom_mode (main mode >= 1, so >= 65536) or an ArduPilot copter's mode
+    number (< 256); NaN for anything else (another autopilot or vehicle, PX4 before its main mode is set)."""
+    cm = _f(r, "custom_mode")
+    ap = _f(r, "autopilot")
+    typ = _f(r, "type")
+    px4 = (ap == MAV_AUTOPILOT_PX4) & (((cm.astype(np.int64) >> 16) & 0xFF) > 0)
+    copter = (ap == MAV_AUTOPILOT_ARDUPILOTMEGA) & np.isin(typ, list(MAV_TYPE_COPTERS)) & (cm < 256)
+    return np.where(px4 | copter, cm, np.nan)
+
+
+def _mav_flying(r):
+    """MAV_LANDED_STATE: 1 on ground -> 0; 2 in air, 3 taking off, 4 landing -> 1; 0 undefined -> NaN."""
+    s = _f(r, "landed_state")
+    return np.where(s == 1, 0.0, np.where((s >= 2) & (s <= 4), 1.0, np.nan))
+
+
 _EKF = [
     ("x", lambda r: _ap_pos(r, 0)), ("y", lambda r: _ap_pos(r, 1)), ("z", lambda r: _ap_pos(r, 2)),
     ("yaw", lambda r: ned_yaw_to_enu(np.radians(_f(r, "Yaw")))),
@@ -146,6 +218,25 @@ COLUMN_SPECS: dict[str, list] = {
                                     ("soc", lambda r: _f(r, "RemPct"))],
     "dataflash/CURR": _AP_BATTERY,
     "dataflash/MODE": [("mode", lambda r: _f(r, "ModeNum", "Mode"))],
+    "mavlink/LOCAL_POSITION_NED": [
+        ("x", lambda r: _mav_pos(r, 0)), ("y", lambda r: _mav_pos(r, 1)), ("z", lambda r: _mav_pos(r, 2)),
+        ("yaw", lambda r: ned_yaw_to_enu(_f(r, "_yaw"))),
+        ("vx", lambda r: _mav_body_v(r, 0)), ("vy", lambda r: _mav_body_v(r, 1)), ("vz", lambda r: -_f(r, "vz"))],
+    "mavlink/GLOBAL_POSITION_INT": [("x", lambda r: _mav_gps(r, 0)), ("y", lambda r: _mav_gps(r, 1)),
+                                    ("z", lambda r: 1e-3 * _f(r, "relative_alt"))],
+    "mavlink/ATTITUDE": [("yaw", lambda r: ned_yaw_to_enu(_f(r, "yaw")))],
+    "mavlink/BATTERY_STATUS": [
+        ("voltage", _mav_battery_voltage),
+        ("current", lambda r: 1e-2 * _mav_unknown(_f(r, "current_battery"), MAV_NOT_SENT)),
+        ("charge_mah", lambda r: _mav_unknown(_f(r, "current_consumed"), MAV_NOT_SENT)),
+        ("energy_wh", lambda r: _mav_unknown(_f(r, "energy_consumed"), MAV_NOT_SENT) / 36.0),  # hJ -> Wh
+        ("soc", lambda r: _mav_unknown(_f(r, "battery_remaining"), MAV_NOT_SENT))],
+    "mavlink/SYS_STATUS": [
+        ("voltage", _mav_sys_voltage),
+        ("current", lambda r: 1e-2 * _mav_unknown(_f(r, "current_battery"), MAV_NOT_SENT)),
+        ("soc", lambda r: _mav_unknown(_f(r, "battery_remaining"), MAV_NOT_SENT))],
+    "mavlink/HEARTBEAT": [("mode", _mav_mode)],
+    "mavlink/EXTENDED_SYS_STATE": [("flying", _mav_flying)],
 }
 
 #: Which of several types giving the same signal is preferred (first wins).
@@ -153,6 +244,8 @@ COLUMN_PRIORITY = [
     "ulog/vehicle_local_position", "ulog/vehicle_attitude", "ulog/battery_status",
     "ulog/trajectory_setpoint", "ulog/vehicle_local_position_setpoint",
     "dataflash/XKF1", "dataflash/NKF1", "dataflash/POS", "dataflash/ATT", "dataflash/BAT", "dataflash/CURR",
+    "mavlink/LOCAL_POSITION_NED", "mavlink/GLOBAL_POSITION_INT", "mavlink/ATTITUDE", "mavlink/BATTERY_STATUS",
+    "mavlink/SYS_STATUS",
 ]
 
 #: Signals a type may lack in some versions (e.g. BAT's RemPct, CURR's CurrTot): a missing field there
@@ -174,11 +267,36 @@ COPTER_MODES = {
     25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL", 28: "TURTLE",
 }
 
-#: normalised type -> mode number -> name
-MODE_NAMES = {"ulog/vehicle_status": PX4_NAV_STATES, "dataflash/MODE": COPTER_MODES}
+#: PX4's custom modes (px4_custom_mode.h: main mode, sub mode), named as PX4_NAV_STATES names the navigation state
+#: each one selects (Flight Review's names), so that a tlog and a ULog of one flight name its modes alike.
+PX4_MAIN_MODES = {1: "Manual", 2: "Altitude", 3: "Position", 5: "Acro", 6: "Offboard", 7: "Stabilized",
+                  8: "Rattitude", 9: "Simple", 10: "Termination"}
+PX4_POSCTL_SUB_MODES = {0: "Position", 1: "Orbit", 2: "Position slow"}
+PX4_AUTO_SUB_MODES = {1: "Ready", 2: "Takeoff", 3: "Hold", 4: "Mission", 5: "Return", 6: "Land", 7: "Return to GS",
+                      8: "Follow target", 9: "Precision land", 10: "VTOL takeoff"}
+
+
+def px4_custom_mode_name(custom_mode: int) -> str:
+    """PX4's mode of a HEARTBEAT custom_mode (main mode in bits 16-23, sub mode in bits 24-31)."""
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    if main == 4:
+        return PX4_AUTO_SUB_MODES.get(sub, f"Auto (sub mode {sub})")
+    if main == 3 and sub:
+        return PX4_POSCTL_SUB_MODES.get(sub, f"Position (sub mode {sub})")
+    return PX4_MAIN_MODES.get(main, f"mode {custom_mode:#x}")
+
+
+def _heartbeat_mode_name(k: int) -> str:
+    """A tlog HEARTBEAT's mode number (see _mav_mode): PX4's custom_mode from 65536 on, an ArduCopter mode below."""
+    return px4_custom_mode_name(k) if k >= 1 << 16 else COPTER_MODES.get(k, f"mode {k}")
+
+
+#: normalised type -> mode number -> name (a dict, or a function of the number)
+MODE_NAMES = {"ulog/vehicle_status": PX4_NAV_STATES, "dataflash/MODE": COPTER_MODES,
+              "mavlink/HEARTBEAT": _heartbeat_mode_name}
 
 
 def mode_name(type_name: str, number: float) -> str:
     names = MODE_NAMES.get(type_name, {})
     k = int(number)
-    return names.get(k, f"mode {k}")
+    return names(k) if callable(names) else names.get(k, f"mode {k}")

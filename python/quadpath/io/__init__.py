@@ -22,7 +22,7 @@ from .lcmtypes import LcmMessage, LcmType, LcmTypeRegistry  # noqa: F401
 from .limits import DEFAULT_LIMITS, Limits, parse_size  # noqa: F401
 
 # the readers, in detection order (importing a reader module registers it)
-from . import mcapfile, ros1, ros2, lcmlog, ulog, dataflash, csvlog  # noqa: F401,E402,I001
+from . import mcapfile, ros1, ros2, lcmlog, ulog, dataflash, tlog, csvlog  # noqa: F401,E402,I001
 
 #: The formats open_log recognises.
 FORMATS = formats()
