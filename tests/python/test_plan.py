@@ -124,3 +124,20 @@ def test_a_speed_table_file_is_a_profile(tmp_path, capsys):
     assert p.profile_kind == "table" and p.fits
     assert p.flight.metrics["mean_speed"] == pytest.approx(1.0, rel=0.1)
     assert math.isfinite(p.reserve_minutes)
+
+
+def test_the_optimal_profile_says_which_profile_it_returned_and_never_loses_to_eq22(capsys):
+    # quadpath-plan --profile optimal: the closed-loop check's line, and the plan's flight against eq. (22)'s plan of
+    # the same mission (same V_max, the paper's k_sc, k_c) on the paper's set-up.
+    assert main(["lemniscate", "--profile", "optimal", "--distance", "60", "--format", "json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    check = d["closed_loop_check"]
+    assert check["returned"] in ("optimal", "eq22") and check["distance"] == pytest.approx(60.0)
+    assert check["summary"] in " ".join(d["notes"])
+    opt = qp.plan("lemniscate", profile="optimal", distance=60.0, min_soc=0.0)
+    e22 = qp.plan("lemniscate", profile="eq22", distance=60.0, min_soc=0.0)
+    assert opt.energy_wh <= e22.energy_wh and opt.flight.metrics["rmse"] <= e22.flight.metrics["rmse"]
+    assert opt.optimum.saving_percent == pytest.approx(100.0 * (1.0 - opt.energy_wh / e22.energy_wh), abs=1e-9)
+    assert main(["lemniscate", "--profile", "optimal", "--distance", "60"]) == 0
+    text = capsys.readouterr().out
+    assert "closed-loop check:" in text and "in closed loop" in text

@@ -38,6 +38,10 @@ PROFILES = ("optimal", "eq22", "constant")
 #: Reserve kept by default: land with at least this SOC [0-1] (a common LiPo practice, an estimate [E]).
 DEFAULT_MIN_SOC = 0.2
 
+#: The optimal profile's closed-loop check (energy.optimal_profile) flies the mission's distance up to this [m]
+#: (or one lap of a longer closed path): a long mission is checked on its first CHECK_DISTANCE_MAX metres.
+CHECK_DISTANCE_MAX = 500.0
+
 
 def soc_from_voltage(battery, voltage: float) -> float:
     """The SOC [0-1] whose resting pack voltage N_s OCV(SOC) is ``voltage`` [V] (the battery model's OCV curve,
@@ -106,6 +110,13 @@ class MissionPlan:
         d["path"] = {"length": self.path.length, "closed": self.path.closed, "points": self.path.size,
                      "stops": len(self.path.stops)}
         d["flight"] = {k: v for k, v in self.flight.metrics.items() if k not in ("wall_time_s", "real_time_factor")}
+        if isinstance(self.optimum, energy.ClosedLoopProfile):
+            o = self.optimum
+            d["closed_loop_check"] = {"returned": o.kind, "knobs": o.knobs, "energy_wh": o.energy_wh,
+                                      "rmse": o.rmse, "eq22_energy_wh": o.eq22_energy_wh, "eq22_rmse": o.eq22_rmse,
+                                      "saving_percent": o.saving_percent, "flights": o.flights,
+                                      "wall_time_s": o.wall_time_s, "distance": o.flight.get("distance"),
+                                      "summary": o.summary()}
         if self.optimum is not None:
             o = self.optimum
             d["optimiser"] = {"time": o.time, "length": o.length, "electrical_energy_wh": o.electrical_energy,
@@ -135,8 +146,10 @@ def _mission_path(mission, spacing: Optional[float], closed: Optional[bool]) -> 
         raise PlanError(f"mission {mission!r}: {e}") from None
 
 
-def _profile(kind, path: Path, vcfg, *, vmax, speed, ksc, kc, energy_fields) -> tuple[str, SpeedProfileParams,
-                                                                                      Optional[EnergyProfile]]:
+def _profile(kind, path: Path, vcfg, *, vmax, speed, ksc, kc, energy_fields, setup=None, distance=None,
+             simulate_kw=None) -> tuple[str, SpeedProfileParams, Optional[EnergyProfile]]:
+    if isinstance(kind, energy.ClosedLoopProfile):
+        return "optimal", kind, kind
     if isinstance(kind, SpeedProfileParams):
         return {SpeedMode.Constant: "constant", SpeedMode.Curvature: "eq22"}.get(kind.mode, "table"), kind, None
     if isinstance(kind, EnergyProfile):
@@ -157,12 +170,15 @@ def _profile(kind, path: Path, vcfg, *, vmax, speed, ksc, kc, energy_fields) -> 
         p.validate()
         return "constant", p, None
     if kind == "optimal":
+        # The programme's candidates and eq. (22) (the same V_max, k_sc, k_c) flown in closed loop on this set-up
+        # and vehicle (wind included): the least energy at no higher RMSE (energy.optimal_profile).
         fields = dict(energy_fields)
         if vmax is not None:
             fields["vmax"] = float(vmax)
-        prm = energy.energy_params(**fields)
-        opt = _core.optimal_speed_profile(path, vcfg.vehicle, vcfg.power, vcfg.battery, prm)
-        return "optimal", opt.table(), opt
+        check = None if distance is None else min(float(distance), max(CHECK_DISTANCE_MAX, path.length))
+        opt = energy.optimal_profile(path, setup, vehicle=vcfg, ksc=ksc, kc=kc, distance=check,
+                                     simulate_kw=simulate_kw, **fields)
+        return "optimal", opt, opt
     try:
         return "table", energy.read_speed_table(kind), None
     except QuadpathError as e:
@@ -200,8 +216,11 @@ def plan(mission: Union[str, Path], *, profile: Union[str, SpeedProfileParams, E
 
     mission: a path spec, a CSV / ``.plan`` waypoint file (``quadpath.paths.from_spec``) or a Path. A closed path is
     flown ``laps`` times (default 1) or for ``distance`` [m]; an open one to its end (or ``distance``).
-    profile: ``"optimal"`` (energy_profile.hpp: V_max ``vmax``, ``max_acceleration``, ``max_lateral_acceleration``,
-    ``time_weight``; the set-up's tilt limit), ``"eq22"`` (``vmax``, ``ksc``, ``kc``; the C++ defaults otherwise),
+    profile: ``"optimal"`` (``quadpath.energy.optimal_profile``: the programme of energy_profile.hpp, V_max ``vmax``,
+    its knobs ``max_acceleration``, ``max_lateral_acceleration``, ``time_weight`` searched in closed loop where not
+    given, against eq. (22) at the same V_max and ``ksc`` / ``kc`` (default the paper's 2, 0.8) on this set-up and
+    vehicle over the mission's first CHECK_DISTANCE_MAX m: eq. (22) itself when nothing uses less energy at no
+    higher RMSE; a note says which was returned and by how much it wins), ``"eq22"`` (``vmax``, ``ksc``, ``kc``; the C++ defaults otherwise),
     ``"constant"`` (``speed``, else ``vmax``), a speed-table file, a SpeedProfileParams or an EnergyProfile.
     setup: ``"paper"`` (default: the paper's AR.Drone set-up, take-off/landing overhead and aged pack included),
     ``"default"`` or a SimulationSetup; ``vehicle`` / ``battery`` / ``power`` replace its parts (preset names,
@@ -261,11 +280,6 @@ def plan(mission: Union[str, Path], *, profile: Union[str, SpeedProfileParams, E
                      "[E]; the optimiser plans in still air")
     energy_fields = dict(max_acceleration=max_acceleration, max_lateral_acceleration=max_lateral_acceleration,
                          time_weight=time_weight, initial_soc=soc0)
-    try:
-        kind, prof, opt = _profile(profile, path, vcfg, vmax=vmax, speed=speed, ksc=ksc, kc=kc,
-                                   energy_fields=energy_fields)
-    except ValueError as e:
-        raise PlanError(f"profile: {e}") from None
     if distance is not None and laps is not None:
         raise PlanError("give distance or laps, not both")
     if distance is None:
@@ -275,6 +289,12 @@ def plan(mission: Union[str, Path], *, profile: Union[str, SpeedProfileParams, E
             raise PlanError("laps: the mission is an open path (flown once, to its end)")
     if distance is not None and not (math.isfinite(distance) and distance > 0.0):
         raise PlanError(f"distance must be > 0 [m], got {distance!r}")
+    try:
+        kind, prof, opt = _profile(profile, path, vcfg, vmax=vmax, speed=speed, ksc=ksc, kc=kc,
+                                   energy_fields=energy_fields, setup=chosen, distance=distance,
+                                   simulate_kw=dict(simulate_kw, stop_when_battery_empty=True))
+    except ValueError as e:
+        raise PlanError(f"profile: {e}") from None
     slowest = SpeedProfile(path, prof).table.min()
     horizon = (distance if distance is not None else path.length) / max(slowest, 0.05)
     duration = min(max_duration, 3.0 * horizon + 120.0)
@@ -308,13 +328,21 @@ def plan(mission: Union[str, Path], *, profile: Union[str, SpeedProfileParams, E
     plan_.reserve_minutes = plan_.reserve_mah / mean_current if mean_current > 0 else math.inf
     plan_.fits = plan_.completed and plan_.crossing is None
     plan_.verdict = _verdict(plan_, stop)
+    if isinstance(opt, energy.ClosedLoopProfile):
+        plan_.notes.append("closed-loop check: " + opt.summary() + f" (over {_check_label(opt, path)})")
     if kind == "optimal" and opt is not None:
         plan_.notes.append(f"optimiser (still air, steady models): {opt.time:.1f} s, {opt.battery_energy:.2f} Wh "
-                           f"from the cells, {opt.charge:.0f} mAh for one pass of {opt.length:.1f} m")
+                           f"from the cells, {opt.charge:.0f} mAh for one pass of {opt.length:.1f} m"
+                           + (" (eq. (22)'s profile evaluated)" if getattr(opt, "kind", "") == "eq22" else ""))
     if chosen.simulation.hover_overhead > 0.0:
         plan_.notes.append(f"includes {chosen.simulation.hover_overhead:g} s of hover for take-off and landing (the "
                            "set-up's overhead, drawn before the flight)")
     return plan_
+
+
+def _check_label(opt, path: Path) -> str:
+    d = opt.flight.get("distance")
+    return f"{d:.1f} m" if d is not None else f"the path to its end, {path.length:.1f} m"
 
 
 def _verdict(p: MissionPlan, stop: str) -> str:
@@ -380,7 +408,12 @@ def _profile_summary(p: MissionPlan) -> str:
     if prof.mode == SpeedMode.Constant:
         return f" ({prof.vmax:g} m/s)"
     v = np.asarray(prof.table_speed)
-    return f" (V_d {v.min():.2f}-{v.max():.2f} m/s over {len(v)} knots)"
+    knots = f"V_d {v.min():.2f}-{v.max():.2f} m/s over {len(v)} knots"
+    if isinstance(prof, energy.ClosedLoopProfile):
+        if prof.kind == "optimal":
+            return f" (the programme's, {prof.saving_percent:.2f} % less energy than eq. (22) in closed loop; {knots})"
+        return f" (returned eq. (22): nothing used less energy at no higher RMSE in closed loop; {knots})"
+    return f" ({knots})"
 
 
 def _vector(text: str) -> list[float]:
@@ -401,7 +434,9 @@ def main(argv: Optional[list[str]] = None) -> int:
                     "1 does not fit (or cannot be flown), 2 bad input.")
     parser.add_argument("mission", help="path spec, CSV or .plan waypoint file (see quadpath-node --help)")
     parser.add_argument("--profile", default="optimal",
-                        help="optimal (energy-optimal, default), eq22, constant, or a CSV s,v speed table")
+                        help="optimal (default: the energy-optimal profile checked in closed loop against eq. (22) at the same "
+                             "V_max, k_sc, k_c; eq. (22) itself when nothing beats it), eq22, constant, or a CSV s,v "
+                             "speed table")
     parser.add_argument("--setup", choices=["paper", "default"], default="paper",
                         help="simulation set-up (default: %(default)s)")
     parser.add_argument("--vehicle", default=None, help="vehicle preset replacing the set-up's")
