@@ -1,8 +1,10 @@
 """Per-flight metrics, the paper's Tables I-IV columns: pure functions of the flight's arrays.
 
 - duration: log span [s]; airborne time [s]: sum of the sample intervals that start airborne.
-- TD (travelled distance) [m]: sum of |p[i+1] - p[i]| over airborne intervals (3-D).
-- mean speed [m/s] = TD / airborne time (Table I's "Mean Speed").
+- TD (travelled distance) [m]: the length of the airborne track, counted by :func:`track_motion` so that
+  the estimate's noise and quantisation are not summed as flight (below).
+- mean speed [m/s] = TD / airborne time (Table I's "Mean Speed"); max speed: the logged velocity's, else the
+  same smoothed track's (:func:`track_motion`).
 - RMSE [m] = sqrt(mean(d_i^2)) and max error [m] = max d_i, with d_i the minimum distance from each
   airborne position to the reference path P (eq. (3)'s x_r, from ``quadpath.closest_points``).
 - V_d: the logged desired speed while airborne: a number when constant, "profile" when it varies.
@@ -22,6 +24,229 @@ def airborne_intervals(t: np.ndarray, airborne: np.ndarray) -> np.ndarray:
     if len(t) < 2:
         return np.zeros(0, dtype=bool)
     return airborne[:-1] & airborne[1:]
+
+
+# ---- travelled distance and speed that count motion, not the estimate's noise ----
+#: Width (sigma) of the Gaussian that smooths noisy positions before they are differenced [s]. A multirotor's
+#: position loop has a bandwidth of about 1 Hz (an estimate: the inner velocity loop's time constant is
+#: 0.2-0.4 s, models.md section 2); this Gaussian passes 1 Hz at 82 % and attenuates 3 Hz to 17 %, while a
+#: Crazyflie's 1 cm steps at 100 Hz and a few mm of noise (0.5-1 m/s of apparent speed when differenced
+#: sample to sample) are averaged over about 35 samples.
+MOTION_SMOOTHING_S = 0.2
+#: The smoothing never spans more path than this at the flight's typical (median) speed [m]: a fast flight is
+#: smoothed over a shorter time (10 m/s: 10 ms), so that corners are not cut (the Gaussian shortens an arc of
+#: radius R by about (scale / R)^2 / 2: 0.1 % at R = 2 m), while its noise matters less against its steps.
+MOTION_SMOOTHING_SCALE_M = 0.1
+#: The shortest smoothing [s].
+MIN_MOTION_SMOOTHING_S = 0.005
+#: Position noise below this is no real estimator's: such positions (a simulator's record, a post-processed
+#: track) are summed as logged, without smoothing [m].
+NOISE_NEGLIGIBLE_M = 1e-4
+#: Noise below this fraction of the typical step between samples adds under about 1 % to their sum (the excess
+#: of a step d with perpendicular noise n is about n^2 / d): such positions (an EKF's output at 5-50 Hz, a fast
+#: flight) are summed as logged.
+NOISE_STEP_FRACTION = 0.1
+#: A step of the smoothed track is counted once it is this many sigma of the smoothed noise (3-D) away from
+#: the last counted point: a hover's residual jitter is never summed as flight.
+STEP_THRESHOLD_SIGMA = 4.0
+#: Samples further apart than this are a gap in the log: the track is smoothed on each side apart, and the
+#: straight line across the gap is counted [s].
+MOTION_GAP_S = 1.0
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[(first, last)] sample indices of the runs of True in an interval mask (interval i joins samples i, i+1)."""
+    if not len(mask):
+        return []
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    d = np.diff(m)
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1)  # interval index one past the run: sample index of the run's last sample
+    return [(int(a), int(b)) for a, b in zip(starts, ends)]
+
+
+def position_noise(t: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """(sigma [m], quantum [m]) of a position estimate: the 3-D white-noise level from the robust spread of the
+    second differences at the native rate (sqrt(6) sigma for white noise; a smooth motion adds only a dt^2),
+    and the grid the positions lie on (0 when they lie on none: 1 cm for a Crazyflie's log)."""
+    n = len(p)
+    if n < 5:
+        return 0.0, 0.0
+    step = min(n - 2, 200_000)  # a bounded, evenly spread subset of long logs
+    idx = np.unique(np.linspace(1, n - 2, step).astype(int))
+    dt = np.diff(t)
+    med = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
+    ok = (np.abs(t[idx + 1] - t[idx] - med) <= 0.5 * med) & (np.abs(t[idx] - t[idx - 1] - med) <= 0.5 * med)
+    idx = idx[ok]
+    sig2, quantum = 0.0, 0.0
+    for k in range(p.shape[1]):
+        x = p[:, k]
+        if len(idx) >= 3:
+            d2 = x[idx + 1] - 2.0 * x[idx] + x[idx - 1]
+            d2 = d2[np.isfinite(d2)]
+            if len(d2):
+                mad = float(np.median(np.abs(d2 - np.median(d2))))
+                sig2 += (1.4826 * mad / np.sqrt(6.0)) ** 2
+        steps = np.abs(np.diff(x[idx[:20000]] if len(idx) else x[:20000]))
+        steps = steps[np.isfinite(steps) & (steps > 1e-9)]
+        if len(steps) >= 20:
+            q = float(np.percentile(steps, 5))
+            r = steps / q
+            if q > 1e-6 and np.mean(np.abs(r - np.round(r)) < 0.05) > 0.9:
+                quantum = max(quantum, q)
+    # a dithered quantiser adds q / sqrt(12) per axis of noise that the second differences may not show (a
+    # hover sitting on one grid value differences to zero)
+    sigma = float(np.sqrt(max(sig2, 3.0 * (quantum / np.sqrt(12.0)) ** 2)))
+    return sigma, quantum
+
+
+def _gauss_smooth(x: np.ndarray, sigma_idx: float) -> np.ndarray:
+    """Gaussian smoothing along axis 0 with sigma in samples; the kernel renormalised at the ends (no pull to 0)."""
+    if sigma_idx <= 0.3 or len(x) < 3:
+        return x.copy()
+    half = min(int(np.ceil(3.0 * sigma_idx)), (len(x) - 1) // 2)  # "same" keeps the length only so
+    k = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma_idx) ** 2)
+    k /= k.sum()
+    ones = np.convolve(np.ones(len(x)), k, mode="same")
+    return np.column_stack([np.convolve(x[:, j], k, mode="same") / ones for j in range(x.shape[1])])
+
+
+def _counted_length(q: np.ndarray, threshold: float) -> float:
+    """Length of a track counted step by step, a step once the track is ``threshold`` from the last counted
+    point (every step when 0), the remainder to the last point added."""
+    if len(q) < 2:
+        return 0.0
+    if threshold <= 0.0:
+        return float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum())
+    total = 0.0
+    ax, ay, az = (float(v) for v in q[0])
+    th2 = threshold * threshold
+    for x, y, z in q[1:].tolist():
+        dx, dy, dz = x - ax, y - ay, z - az
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= th2:
+            total += d2 ** 0.5
+            ax, ay, az = x, y, z
+    last = q[-1]
+    total += float(np.sqrt((last[0] - ax) ** 2 + (last[1] - ay) ** 2 + (last[2] - az) ** 2))
+    return total
+
+
+class Motion:
+    """What :func:`track_motion` found: TD [m], the speed along the flight's samples [m/s] (None when the positions
+    were clean and summed as logged) and the method's parameters and error bound, for the output."""
+
+    def __init__(self, distance_m: float, speed, method: dict):
+        self.distance_m = distance_m
+        self.speed = speed
+        self.method = method
+
+
+def track_motion(t: np.ndarray, position: np.ndarray, mask: np.ndarray | None = None,
+                 smoothing_s: float | None = None) -> Motion:
+    """TD and speed that count motion, not the estimate's noise or quantisation.
+
+    The position noise (sigma) and grid are measured from the log (:func:`position_noise`). Clean positions
+    (sigma < NOISE_NEGLIGIBLE_M, or under NOISE_STEP_FRACTION of the typical step) are summed as logged. Noisy ones are, per airborne run (``mask``: the airborne
+    intervals; split at gaps over MOTION_GAP_S): averaged into bins of smoothing_s / 4, smoothed by a Gaussian
+    of ``smoothing_s``, and counted by steps of at least STEP_THRESHOLD_SIGMA times the smoothed noise.
+    ``smoothing_s`` None: MOTION_SMOOTHING_S (the vehicle's bandwidth), shortened so that it spans at most
+    MOTION_SMOOTHING_SCALE_M of path at the flight's median speed.
+
+    Error bound (``method["bound_m"]``): the smoothing cuts corners by about 1 - exp(-(w s)^2 / 2) at turn rate
+    w; that bias is estimated from the data as TD(s) - TD(s sqrt 2) (the bias grows as s^2), and the bound is
+    twice that (the s^2 law holds for small w s only), plus one threshold per run for the remainder."""
+    n = len(position)
+    mask = np.ones(max(0, n - 1), dtype=bool) if mask is None else mask
+    runs = _runs(mask)
+    if n < 2 or not runs:
+        return Motion(0.0, None, {"method": "none"})
+    air = np.zeros(n, dtype=bool)
+    for a, b in runs:
+        air[a:b + 1] = True
+    finite = np.all(np.isfinite(position), axis=1)
+    sel = air & finite
+    sigma, quantum = position_noise(t[sel], position[sel])
+    steps = np.linalg.norm(np.diff(position[sel][:200_001], axis=0), axis=1)
+    typical_step = float(np.median(steps)) if len(steps) else 0.0
+    if sigma < NOISE_NEGLIGIBLE_M or sigma < NOISE_STEP_FRACTION * typical_step:
+        return Motion(travelled_distance(position, mask), None,
+                      {"method": "as logged", "noise_m": sigma, "quantum_m": quantum, "typical_step_m": typical_step})
+    dts = np.diff(t)
+    med_dt = float(np.median(dts[dts > 0])) if np.any(dts > 0) else smoothing_s
+    if smoothing_s is None:  # adapted to the flight: MOTION_SMOOTHING_SCALE_M of path at its median speed
+        first = track_motion(t, position, mask, MOTION_SMOOTHING_S)
+        v_typ = float(np.nanmedian(first.speed[air])) if first.speed is not None and np.any(air) else 0.0
+        smoothing_s = MOTION_SMOOTHING_S
+        if v_typ > 0 and np.isfinite(v_typ):
+            smoothing_s = float(np.clip(MOTION_SMOOTHING_SCALE_M / v_typ, max(MIN_MOTION_SMOOTHING_S, med_dt),
+                                        MOTION_SMOOTHING_S))
+        if smoothing_s == MOTION_SMOOTHING_S:
+            first.method["typical_speed_mps"] = v_typ
+            return first
+        out = track_motion(t, position, mask, smoothing_s)
+        out.method["typical_speed_mps"] = v_typ
+        return out
+    h = max(smoothing_s / 4.0, med_dt)  # bin width [s]
+    n_eff = max(1.0, 2.0 * np.sqrt(np.pi) * smoothing_s / med_dt)  # samples a Gaussian of s averages
+    threshold = STEP_THRESHOLD_SIGMA * sigma / np.sqrt(n_eff)
+    speed = np.full(n, np.nan)
+    total = total_wide = 0.0
+    pieces = 0
+    prev_end = None
+    for a, b in runs:
+        # split the run at gaps, and at non-finite samples
+        seg_idx = np.arange(a, b + 1)
+        seg_idx = seg_idx[finite[seg_idx]]
+        if len(seg_idx) < 1:
+            continue
+        cuts = np.flatnonzero(np.diff(t[seg_idx]) > MOTION_GAP_S) + 1
+        for part in np.split(seg_idx, cuts):
+            tt, pp = t[part], position[part]
+            b_idx = np.floor((tt - tt[0]) / h).astype(np.int64)
+            b_idx -= b_idx[0]
+            nb = int(b_idx[-1]) + 1
+            cnt = np.bincount(b_idx, minlength=nb).astype(float)
+            keep = cnt > 0
+            tb = (np.bincount(b_idx, weights=tt, minlength=nb)[keep] / cnt[keep])
+            pb = np.column_stack([np.bincount(b_idx, weights=pp[:, j], minlength=nb)[keep] / cnt[keep]
+                                  for j in range(3)])
+            hb = float(np.median(np.diff(tb))) if len(tb) > 1 else h
+            sm = _gauss_smooth(pb, smoothing_s / hb)
+            wide = _gauss_smooth(pb, np.sqrt(2.0) * smoothing_s / hb)
+            if prev_end is not None:  # across a gap: the straight line
+                total += float(np.linalg.norm(sm[0] - prev_end))
+                total_wide += float(np.linalg.norm(wide[0] - prev_end))
+            total += _counted_length(sm, threshold)
+            total_wide += _counted_length(wide, threshold)
+            prev_end = sm[-1]
+            pieces += 1
+            if len(tb) >= 2:
+                v = np.gradient(sm, tb, axis=0)
+                sp = np.linalg.norm(v, axis=1)
+                speed[part] = np.interp(tt, tb, sp)
+            else:
+                speed[part] = 0.0
+    bias = max(0.0, total - total_wide)
+    return Motion(total, speed, {
+        "method": "smoothed", "noise_m": sigma, "quantum_m": quantum, "smoothing_s": smoothing_s,
+        "bin_s": h, "threshold_m": threshold, "runs": pieces,
+        "smoothing_bias_m": bias, "bound_m": 2.0 * bias + pieces * threshold})
+
+
+def describe_motion(method: dict) -> str:
+    """One line for the output: how TD and the speed were counted."""
+    m = method.get("method")
+    if m == "as logged":
+        return (f"TD summed over the logged positions (their noise, {method['noise_m'] * 1000:.2f} mm, is negligible "
+                f"against the {method.get('typical_step_m', 0.0) * 1000:.1f} mm between samples: no smoothing needed)")
+    if m == "smoothed":
+        q = f", on a {method['quantum_m'] * 100:g} cm grid" if method.get("quantum_m") else ""
+        return (f"TD and speed from the positions smoothed over {method['smoothing_s']:g} s (Gaussian sigma; "
+                f"the estimate's noise {method['noise_m'] * 1000:.1f} mm{q}), steps counted above "
+                f"{method['threshold_m'] * 1000:.1f} mm; error bound +-{method['bound_m']:.2f} m "
+                f"(smoothing bias {method['smoothing_bias_m']:.2f} m, {method['runs']} airborne run(s))")
+    return ""
 
 
 def travelled_distance(position: np.ndarray, mask: np.ndarray | None = None) -> float:
@@ -177,13 +402,20 @@ def flight_metrics(flight: Flight, path=None) -> dict:
     dt = np.diff(t) if len(t) > 1 else np.zeros(0)
     airborne_s = float(dt[mask].sum()) if len(dt) else 0.0
     del dt  # long logs: free each temporary before the next step allocates its own
-    td = travelled_distance(p, mask)
+    motion = track_motion(t, p, mask) if not flight.no_position else Motion(float("nan"), None, {})
+    td = motion.distance_m
+    if motion.speed is not None and not flight.sources.get("speed", "").startswith("logged velocity"):
+        # no logged velocity: the speed trace is the same smoothed track's, so TD, mean and max speed agree
+        ok = np.isfinite(motion.speed)
+        flight.speed = np.where(ok, motion.speed, flight.speed)
+        flight.sources["speed"] = f"smoothed positions (Gaussian {motion.method['smoothing_s']:g} s)"
     out = {
         "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
         "airborne_s": airborne_s,
         "distance_m": td,
         "mean_speed_mps": td / airborne_s if airborne_s > 0 else float("nan"),
         "max_speed_mps": _nanmax(flight.speed[flight.airborne]),
+        "distance_method": motion.method,
         "rmse_m": float("nan"),
         "max_error_m": float("nan"),
         "samples": len(t),
