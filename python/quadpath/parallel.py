@@ -4,13 +4,18 @@ One place for what ``quadpath.sweep`` and ``quadpath.analysis.analyze_logs`` sha
 order whatever the order they finish in, a progress callback counts finished tasks across every worker, and Dask
 is imported only when asked for (``pip install "quadpath[dask]"``). Tasks must be picklable top-level functions
 taking plain arguments: nothing unpicklable crosses a process.
+
+A Dask cluster runs code as the cluster decides: use only your own cluster (``dask_client`` says what each kind
+of address trusts; a local cluster is closed to other processes by TLS credentials made for the run).
 """
 from __future__ import annotations
 
 import concurrent.futures as cf
+import os
 from typing import Any, Callable, Iterable, Optional, Sequence
 
-__all__ = ["DASK_EXTRA_HINT", "require_dask", "dask_client", "map_ordered", "is_dask_client"]
+__all__ = ["DASK_EXTRA_HINT", "DASK_TRUST", "require_dask", "dask_client", "load_security", "map_ordered",
+           "is_dask_client"]
 
 #: How to get Dask, named in every error about its absence.
 DASK_EXTRA_HINT = 'pip install "quadpath[dask]"  (dask + distributed)'
@@ -33,14 +38,89 @@ def is_dask_client(executor: Any) -> bool:
     return type(executor).__module__.split(".")[0] == "distributed" and hasattr(executor, "gather")
 
 
-def dask_client(address: str, *, n_workers: Optional[int] = None):
-    """A ``distributed.Client`` for ``address``: ``"local"`` / ``"local:N"`` starts a ``LocalCluster`` of N worker
-    processes (one thread each; default 2, or ``n_workers``) on this machine, ``"tcp://HOST:PORT"`` (or any
-    scheduler address) connects to a running scheduler. Close it with ``client.close()`` (a local cluster is
-    closed with it). ImportError names the extra when Dask is missing; ValueError on a malformed address."""
+#: What a Dask address trusts, said in every --dask help text and docstring: Dask pickles both ways.
+DASK_TRUST = ("a Dask cluster runs code as the cluster decides: use only your own cluster (Dask pickles both ways: "
+              "whoever runs or can reach its scheduler can run code in this process and on its workers)")
+
+#: The longest --dask-security file read [bytes].
+SECURITY_FILE_BYTES = 64 * 1024
+
+_SECURITY_KEYS = {"ca": "tls_ca_file", "cert": "tls_client_cert", "key": "tls_client_key"}
+
+
+def load_security(filename: str | os.PathLike):
+    """A ``distributed.Security`` (mutual TLS required) from a ``--dask-security`` file: one ``NAME = PATH`` per
+    line, ``#`` comments, blank lines ignored, paths relative to the file's folder::
+
+        ca = ca.pem          # the CA that signed the scheduler's and the workers' certificates
+        cert = client.pem    # this client's certificate (may hold its private key too)
+        key = client.key     # the private key (optional when cert holds it)
+
+    ``ca`` and ``cert`` are required. ValueError naming the line or the file on anything else: an unknown name, a
+    repeated one, a path that is not a regular file."""
+    from .errors import QuadpathError
+    from .io.files import open_regular, read_limited
+
+    distributed = require_dask()
+    name = os.fspath(filename)
+    try:
+        text = read_limited(name, SECURITY_FILE_BYTES, "--dask-security file").decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"--dask-security {name}: not UTF-8 text") from None
+    except QuadpathError as e:
+        raise ValueError(f"--dask-security {e}") from None
+    base = os.path.dirname(os.path.abspath(name))
+    found: dict[str, str] = {}
+    for number, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        key, eq, value = (part.strip() for part in line.partition("="))
+        where = f"--dask-security {name}:{number}"
+        if not eq or not value:
+            raise ValueError(f"{where}: expected NAME = PATH (NAME one of {', '.join(_SECURITY_KEYS)})")
+        if key not in _SECURITY_KEYS:
+            raise ValueError(f"{where}: unknown name {key[:40]!r} (expected one of {', '.join(_SECURITY_KEYS)})")
+        if key in found:
+            raise ValueError(f"{where}: {key} given twice")
+        path = os.path.join(base, os.path.expanduser(value))
+        try:
+            open_regular(path, f"--dask-security {key}").close()
+        except QuadpathError as e:
+            raise ValueError(f"{where}: {key}: {e}") from None
+        found[key] = path
+    missing = [k for k in ("ca", "cert") if k not in found]
+    if missing:
+        raise ValueError(f"--dask-security {name}: {' and '.join(missing)} missing (NAME = PATH lines: ca, cert, "
+                         "key)")
+    return distributed.Security(require_encryption=True, **{_SECURITY_KEYS[k]: v for k, v in found.items()})
+
+
+def dask_client(address: str, *, n_workers: Optional[int] = None, security: Any = None):
+    """A ``distributed.Client`` for ``address``. Close it with ``client.close()`` (a local cluster is closed with
+    it). ImportError names the extra when Dask is missing; ValueError on a malformed address or security file.
+
+    Trust: a Dask cluster runs code as the cluster decides: use only your own cluster. Dask pickles both ways:
+    the scheduler and the workers run the functions a client sends, and the client unpickles what comes back, so
+    whoever runs the scheduler, or can connect to it, can run code in this process and on every worker.
+
+    - ``"local"`` / ``"local:N"``: a ``LocalCluster`` of N worker processes (one thread each; default 2, or
+      ``n_workers``) on this machine. Its scheduler, nannies and workers listen on 127.0.0.1 only, over mutual
+      TLS with credentials made for this run (``Security.temporary()``, in memory only): a process without them,
+      another user's or this user's, cannot connect. The dashboards are off.
+    - ``"tcp://HOST:PORT"``: a running scheduler (your own cluster), unauthenticated and unencrypted: anyone
+      who can reach that address can run code there, and through it here.
+    - ``"tls://HOST:PORT"``: a running scheduler over mutual TLS; ``security`` is a ``--dask-security`` file
+      (:func:`load_security`: the CA, this client's certificate and key) or a ``distributed.Security``; without
+      it, the ``distributed.comm.tls`` settings of Dask's own configuration are used when they name a CA."""
     distributed = require_dask()
     address = address.strip()
+    if isinstance(security, (str, os.PathLike)):
+        security = load_security(security)
     if address == "local" or address.startswith("local:"):
+        if security is not None:
+            raise ValueError(f"--dask {address!r}: a local cluster makes its own credentials; --dask-security is "
+                             "for a tls:// scheduler")
         n = n_workers if n_workers is not None else 2
         if address.startswith("local:"):
             text = address.split(":", 1)[1]
@@ -50,17 +130,46 @@ def dask_client(address: str, *, n_workers: Optional[int] = None):
                 raise ValueError(f"--dask {address!r}: expected local:N with N a whole number of workers") from None
         if n < 1:
             raise ValueError(f"--dask {address!r}: a local cluster needs >= 1 worker, got {n}")
-        # A Client given cluster keywords starts its own LocalCluster and closes it with itself. Its workers are
-        # not daemonic, so a task may start child processes (quadpath.analysis isolates each file in one).
-        import dask
-
-        with dask.config.set({"distributed.worker.daemon": False}):
-            return distributed.Client(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                      dashboard_address=":0")
+        return _local_client(distributed, n)
     if "://" not in address:
         raise ValueError(f"--dask {address!r}: expected local, local:N or a scheduler address such as "
-                         "tcp://HOST:PORT")
+                         "tcp://HOST:PORT or tls://HOST:PORT")
+    scheme = address.split("://", 1)[0].lower()
+    if scheme == "tls":
+        if security is None:
+            import dask
+
+            if not dask.config.get("distributed.comm.tls.ca-file", None):
+                raise ValueError(f"--dask {address!r}: a tls:// scheduler needs --dask-security FILE (the CA, this "
+                                 "client's certificate and key)")
+        return distributed.Client(address, security=security)
+    if security is not None:
+        raise ValueError(f"--dask {address!r}: --dask-security goes with a tls:// scheduler address")
     return distributed.Client(address)
+
+
+def _local_client(distributed, n: int):
+    """The Client of a new LocalCluster of ``n`` workers secured as dask_client says; closing it closes them."""
+    import dask
+
+    try:
+        import cryptography  # noqa: F401 (what Security.temporary() makes the credentials with)
+    except ImportError as e:
+        raise ImportError(f"a local Dask cluster is secured with TLS, which needs the cryptography package ({e}); "
+                          f"install the extra: {DASK_EXTRA_HINT}") from None
+    # Workers not daemonic, so a task may start child processes (quadpath.analysis isolates each file in one).
+    # Dask's HTTP servers (the scheduler's and each worker's) cannot be switched off: bound to 127.0.0.1 on a free
+    # port, with no dashboard and no routes (no cluster state, no proxy), they serve nothing but "not found".
+    config = {"distributed.worker.daemon": False, "distributed.scheduler.http.routes": [],
+              "distributed.worker.http.routes": []}
+    with dask.config.set(config):
+        # A Client given cluster keywords starts its own LocalCluster and closes it with itself; security=True
+        # makes credentials for this run only (Security.temporary(): a new key and self-signed certificate, in
+        # memory, handed to the workers through their spawn pipe, never written to disk), which the client, the
+        # scheduler, the nannies and the workers all require of every connection (mutual TLS).
+        return distributed.Client(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  protocol="tls://", security=True, dashboard_address="127.0.0.1:0",
+                                  scheduler_kwargs={"dashboard": False}, worker_dashboard_address=None)
 
 
 def map_ordered(fn: Callable[[Any], Any], items: Sequence[Any] | Iterable[Any], executor: Any = None,

@@ -6,7 +6,9 @@ and the metric columns) plus ``exit_code`` (0, or the exit code of the file's er
 :mod:`quadpath.analysis.cli`), in the order of ``paths``.
 
 Parallel runs: ``executor`` is any ``concurrent.futures.Executor`` or a Dask ``distributed.Client``
-(``quadpath.parallel.dask_client("local:2")`` / ``"tcp://HOST:PORT"``; ``pip install "quadpath[dask]"``). A
+(``quadpath.parallel.dask_client("local:2")`` / ``"tcp://HOST:PORT"`` / ``"tls://HOST:PORT"``; ``pip install
+"quadpath[dask]"``). A Dask cluster runs code as the cluster decides: use only your own cluster (Dask pickles both
+ways; ``dask_client`` says what each address trusts). A
 task is a chunk of paths and the plain options (AnalyzeOptions pickles) and returns the plain result dicts; the
 files are read by the workers (shared storage is the user's). On a worker the files are analysed in a forked
 child process, as ``quadpath-analyze --jobs`` does (``isolate``), so a file that crashes the decoder costs that file
@@ -97,18 +99,19 @@ def analyze_logs(paths: Iterable[str], options: Optional[AnalyzeOptions] = None,
 
 
 def analyze_dask(paths: list[str], options: AnalyzeOptions, address: str, progress: str = "auto",
-                 stream=None) -> Optional[list[dict]]:
-    """``quadpath-analyze --dask ADDRESS``: the results on a Dask cluster (local[:N] or a scheduler address),
-    with a bar counting files across the workers on ``stream`` (progress "on", or "auto" on a terminal). None
-    when the cluster cannot be had (the reason written to ``stream``)."""
+                 stream=None, security: Optional[str] = None) -> Optional[list[dict]]:
+    """``quadpath-analyze --dask ADDRESS [--dask-security FILE]``: the results on a Dask cluster (local[:N], or a
+    tcp:// / tls:// scheduler address: quadpath.parallel.dask_client), with a bar counting files across the workers
+    on ``stream`` (progress "on", or "auto" on a terminal). None when the cluster cannot be had (the reason written
+    to ``stream``). A Dask cluster runs code as the cluster decides: use only your own cluster."""
     import sys
 
     from ..parallel import dask_client
 
     stream = stream if stream is not None else sys.stderr
     try:
-        client = dask_client(address)
-    except (ImportError, ValueError, OSError) as e:
+        client = dask_client(address, security=security)
+    except (ImportError, ValueError, OSError, TimeoutError) as e:
         stream.write(f"quadpath-analyze: error: --dask {address}: {e}\n")
         return None
     try:

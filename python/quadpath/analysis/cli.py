@@ -116,8 +116,13 @@ def build_parser() -> argparse.ArgumentParser:
                                                  "overwritten (a new name is taken) and every file written is listed")
     p.add_argument("--jobs", "-j", type=int, default=1, help="files analysed in parallel (0 = all cores)")
     p.add_argument("--dask", metavar="ADDRESS", help="analyse on Dask: local[:N] (a LocalCluster of N worker "
-                   "processes, default 2) or tcp://HOST:PORT (a running scheduler; the workers read the files); "
-                   'needs pip install "quadpath[dask]"')
+                   "processes, default 2, on 127.0.0.1 over TLS with credentials made for this run, dashboard off), "
+                   "tcp://HOST:PORT (a running scheduler, unauthenticated) or tls://HOST:PORT (with "
+                   "--dask-security); the workers read the files. A Dask cluster runs code as the cluster decides: "
+                   'use only your own cluster (Dask pickles both ways). Needs pip install "quadpath[dask]"')
+    p.add_argument("--dask-security", metavar="FILE",
+                   help="with --dask tls://HOST:PORT: a file of NAME = PATH lines naming the CA (ca), this client's "
+                        "certificate (cert) and its key (key), paths relative to the file")
     p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
                    help="progress bar on stderr (auto: on a terminal, for files > 20 MB)")
     p.add_argument("--strict", action="store_true", help="exit 3 when a file had warnings")
@@ -298,10 +303,13 @@ def main(argv: list[str] | None = None) -> int:
     jobs = a.jobs or os.cpu_count() or 1
     jobs = min(jobs, len(a.logs))
     results = []
+    if a.dask_security and not a.dask:
+        err.write("quadpath-analyze: error: --dask-security goes with --dask tls://HOST:PORT\n")
+        return EXIT_USAGE
     if a.dask:
         from .batch import analyze_dask
 
-        results = analyze_dask(a.logs, opt, a.dask, a.progress, err)
+        results = analyze_dask(a.logs, opt, a.dask, a.progress, err, security=a.dask_security)
         if results is None:
             return EXIT_USAGE
     elif jobs <= 1:
