@@ -150,7 +150,8 @@ def test_a_circle_of_known_length_and_pack_reads_back(flight):
     assert abs(m["mean_current_a"] - AMPS_AIR) < 1e-6 and abs(m["min_voltage_v"] - VOLT) < 1e-6
     # the autopilot's own count (BATTERY_STATUS current_consumed) over the same window
     assert abs(m["logged_mah"] - TRUTH_MAH) / TRUTH_MAH < ENERGY_TOL
-    assert res["sources"]["current"] == "BATTERY_STATUS" and res["sources"]["mode"] == "HEARTBEAT"
+    assert res["sources"]["current"] == "SYS_STATUS" and res["sources"]["charge_mah"] == "BATTERY_STATUS"
+    assert res["sources"]["mode"] == "HEARTBEAT"
 
 
 def test_px4_modes_are_named_from_the_heartbeats_custom_mode(flight):

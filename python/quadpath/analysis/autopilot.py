@@ -244,8 +244,10 @@ COLUMN_PRIORITY = [
     "ulog/vehicle_local_position", "ulog/vehicle_attitude", "ulog/battery_status",
     "ulog/trajectory_setpoint", "ulog/vehicle_local_position_setpoint",
     "dataflash/XKF1", "dataflash/NKF1", "dataflash/POS", "dataflash/ATT", "dataflash/BAT", "dataflash/CURR",
-    "mavlink/LOCAL_POSITION_NED", "mavlink/GLOBAL_POSITION_INT", "mavlink/ATTITUDE", "mavlink/BATTERY_STATUS",
-    "mavlink/SYS_STATUS",
+    # SYS_STATUS before BATTERY_STATUS: the same pack (the first) in the same units, and autopilots stream it more
+    # often (PX4 5 Hz against 0.5 Hz); BATTERY_STATUS alone has the consumed charge and energy
+    "mavlink/LOCAL_POSITION_NED", "mavlink/GLOBAL_POSITION_INT", "mavlink/ATTITUDE", "mavlink/SYS_STATUS",
+    "mavlink/BATTERY_STATUS",
 ]
 
 #: Signals a type may lack in some versions (e.g. BAT's RemPct, CURR's CurrTot): a missing field there
