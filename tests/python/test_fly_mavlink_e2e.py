@@ -2,7 +2,8 @@
 quadpath-mavlink -> quadpath-sim-vehicle --mavlink (PX4 style) in a private network namespace: arm, take-off and
 OFFBOARD by the bridge, the pilot's switch to POSCTL, then the state stream cut. It records LCM (MCAP, LCM log)
 and MAVLink (flight.tlog, read back with pymavlink), and checks what the LCM flight checks plus the handshake,
-the setpoints and the override stop."""
+the setpoints and the override stop; and quadpath-analyze on the tlog (quadpath.io's tlog reader) agrees with it on
+the MCAP (issue 19 item 6)."""
 import json
 import subprocess
 import sys
@@ -30,7 +31,8 @@ def flight(private_netns, tmp_path_factory):  # noqa: F811
 def test_every_check_passes(flight):
     summary, _, rc = flight
     assert summary["checks"] and all(summary["checks"].values()), summary["checks"]
-    assert len(summary["checks"]) == 12  # the LCM flight's 7 (the stall check included) + the MAVLink 5
+    # the LCM flight's 7 (the stall check included) + the MAVLink 5 + the tlog's analysis against the MCAP's
+    assert len(summary["checks"]) == 13
     assert rc == 0
 
 
@@ -66,3 +68,22 @@ def test_the_tlog_is_pymavlinks_format_with_both_sides(flight):
             "SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
     # The battery reaches the node's side too: battery_state_t from BATTERY_STATUS / SYS_STATUS.
     assert summary["flight"]["battery_messages"] > 10
+
+
+def test_the_tlogs_analysis_agrees_with_the_mcaps(flight):
+    """The same flight through two recordings and two readers: over the same wall-clock window in OFFBOARD, the
+    travelled distance and the energy within 2 %; the tlog's modes are the heartbeats pymavlink reads."""
+    summary, _, _ = flight
+    tl = summary["tlog_vs_mcap"]
+    assert tl["agree"] and tl["tolerance"] == 0.02
+    span_s = (tl["window_wall_ns"][1] - tl["window_wall_ns"][0]) * 1e-9
+    assert span_s > 0.5 * FLIGHT_S
+    w_t, w_m = tl["tlog"]["window"], tl["mcap"]["window"]
+    assert w_t["position_source"] == "logged (LOCAL_POSITION_NED)" and w_m["position_source"] == "logged (QUADPATH_STATE)"
+    assert w_m["distance_m"] > 0.5 * span_s  # it flew (about 1.3 m/s on the ellipse)
+    assert abs(w_t["distance_m"] - w_m["distance_m"]) <= 0.02 * w_m["distance_m"]
+    e_t, e_m = tl["tlog"]["window_battery_status"]["energy_wh"], w_m["energy_wh"]
+    assert e_m > 0 and abs(e_t - e_m) <= 0.02 * e_m
+    assert abs(w_t["energy_wh"] - e_m) <= 0.05 * e_m  # the tlog's own choice (SYS_STATUS, 5 Hz): printed beside it
+    named = {"AUTO.LOITER": "Hold", "AUTO.TAKEOFF": "Takeoff", "OFFBOARD": "Offboard", "POSCTL": "Position"}
+    assert tl["tlog"]["whole"]["modes"] == [named[m["mode"]] for m in summary["mavlink"]["modes"]]

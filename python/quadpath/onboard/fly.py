@@ -20,7 +20,8 @@ telemetry log format: an 8-byte big-endian timestamp in microseconds since the e
 here, read back with pymavlink). After ``--duration`` s in OFFBOARD a ground station (this process, MAVLink
 system 255) switches the vehicle to POSCTL, as a pilot would: the bridge must stop sending setpoints at once;
 then the vehicle is cut as above. The checks add the mode handshake, the setpoints' frame and type mask, and the
-override stop, all from the .tlog.
+override stop, all from the .tlog; and ``quadpath-analyze`` on the .tlog (quadpath.io's tlog reader) must agree with
+it on the MCAP within 2 % (distance and energy over the same wall-clock window, OFFBOARD to the pilot's switch).
 
 Exit codes: 0 the flight met every check, 1 a check failed (the report says which), 2 bad arguments or an
 existing output directory, 3 a process or the network namespace could not be set up.
@@ -544,8 +545,12 @@ def analyze_mavlink(tlog_path: str, override_request_s: Optional[float], node_ra
     modes, setpoints, requests, acks = [], [], [], []
     bridge_heartbeats = 0
     last_mode = None
+    clock_offset_us = None  # tlog time - the autopilot's time_boot_ms, the least over its ATTITUDE messages [us]
     for t, m in frames:
         kind, comp = m.get_type(), m.get_srcComponent()
+        if kind == "ATTITUDE" and comp == AUTOPILOT_COMPONENT:
+            d = round(t * 1e6) - int(m.time_boot_ms) * 1000
+            clock_offset_us = d if clock_offset_us is None else min(clock_offset_us, d)
         if kind == "HEARTBEAT" and comp == AUTOPILOT_COMPONENT:
             if m.custom_mode != last_mode:
                 modes.append({"t": t, "mode": px4_mode_name(m.custom_mode), "armed": bool(m.base_mode & 128)})
@@ -575,6 +580,7 @@ def analyze_mavlink(tlog_path: str, override_request_s: Optional[float], node_ra
     sequence = [r["request"] for r in requests if r["confirmation"] == 0]
     return {
         "frames": len(frames),
+        "clock_offset_us": clock_offset_us,
         "modes": modes,
         "requests": requests,
         "acks": acks,
@@ -596,6 +602,89 @@ def analyze_mavlink(tlog_path: str, override_request_s: Optional[float], node_ra
         "last_setpoint_after_override_ms": ((max(t for t, _ in setpoints) - override_t) * 1e3
                                             if override_t is not None and setpoints else None),
     }
+
+
+#: quadpath-analyze on the flight's .tlog agrees with it on its MCAP: distance and energy within this fraction.
+TLOG_AGREEMENT = 0.02
+
+
+def _figures(res: dict) -> dict:
+    m = res.get("metrics") or {}
+    return {"error": res.get("error"), "distance_m": m.get("distance_m"), "energy_wh": m.get("energy_wh"),
+            "energy_mah": m.get("energy_mah"), "airborne_s": m.get("airborne_s"),
+            "energy_source": m.get("energy_source"), "position_source": res.get("position_source"),
+            "modes": [name for _, _, name in res.get("mode_segments", [])]}
+
+
+def _difference(a, b) -> Optional[float]:
+    """|a - b| / |b|, None when either is missing or not finite (or b is 0)."""
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (a, b)) or b == 0:
+        return None
+    return abs(a - b) / abs(b)
+
+
+#: With these, the tlog's analysis takes the pack from BATTERY_STATUS: the messages the bridge forwards to the MCAP
+#: as battery_state_t (by default it prefers SYS_STATUS, which this autopilot sends ten times as often).
+TLOG_BATTERY_STATUS_MAPPING = ("current=BATTERY_STATUS:current_battery@A*0.01",
+                               "voltage=BATTERY_STATUS:voltages[0]@mV")
+#: The compared window reaches this far beyond the MCAP's first and last battery message in it [s] (more than a
+#: position period at 30 Hz, so that the airborne span inside it holds both messages).
+TLOG_WINDOW_MARGIN_S = 0.05
+
+
+def compare_tlog_mcap(tlog_path: str, mcap_path: str, from_ns: int, until_ns: int, clock_offset_us: int) -> dict:
+    """``quadpath-analyze`` on the flight's .tlog and on its MCAP over the same wall-clock window, and over each
+    whole log (printed only: the two airborne spans differ, the tlog's from EXTENDED_SYS_STATE, the MCAP's from the
+    height). Distance and energy must agree within TLOG_AGREEMENT where both have them.
+
+    The window: from the MCAP's first battery message at or after `from_ns` (OFFBOARD) to its last one at or before
+    `until_ns` (the pilot's switch), TLOG_WINDOW_MARGIN_S wider on each side; [from_ns, until_ns] when the MCAP has
+    fewer than two. The analyzer integrates the current between the samples inside a window, and the MCAP has them
+    at BATTERY_STATUS's 0.5 Hz: so its energy covers the window whole only when the window starts and ends at its
+    samples. The energy compared is the tlog's from those same BATTERY_STATUS messages (TLOG_BATTERY_STATUS_MAPPING);
+    its default (SYS_STATUS, 5 Hz) is reported beside it. The MCAP's log time is the recorder's wall clock; the
+    tlog's times are the autopilot's boot clock: the wall clock minus `clock_offset_us`, taken from pymavlink's
+    reading of the same tlog (not from quadpath's tlog reader, which is what is checked)."""
+    from ..analysis import AnalyzeOptions, FlightOptions, analyze_file
+    from ..analysis.signals import parse_mapping
+
+    out: dict = {"tolerance": TLOG_AGREEMENT}
+    runs = {}
+    for name, path in (("mcap", mcap_path), ("tlog", tlog_path)):
+        keep: dict = {}
+        whole = analyze_file(path, AnalyzeOptions(), keep=keep)
+        out[name] = {"whole": _figures(whole)}
+        runs[name] = None if whole.get("error") else keep["flight"]
+    mcap = runs["mcap"]
+    margin = 0
+    if mcap is not None and "current" in mcap.electrical:
+        tb = mcap.t0_ns + np.round(mcap.electrical["current"][0] * 1e9).astype(np.int64)
+        inside = tb[(tb >= from_ns) & (tb <= until_ns)]
+        if len(inside) >= 2:
+            from_ns, until_ns, margin = int(inside[0]), int(inside[-1]), int(TLOG_WINDOW_MARGIN_S * 1e9)
+    out["window_wall_ns"] = [int(from_ns), int(until_ns)]
+    mapping = [parse_mapping(m) for m in TLOG_BATTERY_STATUS_MAPPING]
+    for name, path, shift_ns in (("mcap", mcap_path, 0), ("tlog", tlog_path, int(clock_offset_us) * 1000)):
+        fl = runs[name]
+        if fl is None:
+            out[name]["window"] = {"error": out[name]["whole"]["error"]}
+            continue
+        a = round((from_ns - margin - shift_ns - fl.t0_ns) * 1e-9, 3)
+        b = round((until_ns + margin - shift_ns - fl.t0_ns) * 1e-9, 3)
+        out[name]["window_s"] = [a, b]
+        win = FlightOptions(t_from=a, t_to=b)
+        out[name]["window"] = _figures(analyze_file(path, AnalyzeOptions(flight=win)))
+        if name == "tlog":
+            out[name]["window_battery_status"] = _figures(analyze_file(path, AnalyzeOptions(flight=win,
+                                                                                            mapping=mapping)))
+    w_t, w_m = out["tlog"]["window"], out["mcap"]["window"]
+    out["distance_difference"] = _difference(w_t.get("distance_m"), w_m.get("distance_m"))
+    out["energy_difference"] = _difference(out["tlog"].get("window_battery_status", {}).get("energy_wh"),
+                                           w_m.get("energy_wh"))
+    out["energy_difference_default"] = _difference(w_t.get("energy_wh"), w_m.get("energy_wh"))
+    out["agree"] = (out["distance_difference"] is not None and out["distance_difference"] <= TLOG_AGREEMENT
+                    and (out["energy_difference"] is None or out["energy_difference"] <= TLOG_AGREEMENT))
+    return out
 
 
 def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state_rate: float = 100.0,
@@ -759,6 +848,8 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         summary["bridge"]["exit_code"] = bridge_code
         mv = summary["mavlink"] = analyze_mavlink(files["tlog"], override_request_s, rate)
         mv["pilot_switch_ack"] = override_result
+        tl = summary["tlog_vs_mcap"] = compare_tlog_mcap(files["tlog"], files["mcap"], offboard_ns,
+                                                         min(cut_ns, override_ns), mv["clock_offset_us"] or 0)
         expected = (["arm", "takeoff"] if start[2] <= 0.0 else []) + ["set mode OFFBOARD"]
         summary["checks"].update({
             "mode handshake: " + ", ".join(expected) + ", each accepted, then OFFBOARD":
@@ -773,6 +864,8 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
             "no setpoint after the pilot's switch to POSCTL, the bridge in override":
                 mv["override_at_s"] is not None and mv["setpoints_after_override"] == 0
                 and summary["bridge"]["state"] == "override" and bridge_code == 5,
+            f"quadpath-analyze agrees on the tlog and the MCAP within {100 * TLOG_AGREEMENT:g} % "
+            "(distance, energy; OFFBOARD to the pilot's switch)": tl["agree"],
         })
     summary["switches"] = sent
     summary["checks"].update(_switch_checks(sent, fl["path_switches"], settle, rate))
@@ -785,6 +878,37 @@ def _last_setpoint_text(ms: Optional[float]) -> str:
     if ms is None:
         return ""
     return f" (the last one {abs(ms):.1f} ms {'before' if ms <= 0 else 'after'} it)"
+
+
+def _num(v, fmt: str) -> str:
+    return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
+
+
+def _pct(v) -> str:
+    return f"{100 * v:.2f} %" if v is not None else "-"
+
+
+def _tlog_vs_mcap_lines(tl: dict) -> list:
+    """The tlog's and the MCAP's figures side by side (tlog / MCAP)."""
+    lines = []
+    span = (tl["window_wall_ns"][1] - tl["window_wall_ns"][0]) * 1e-9
+    for label, key in ((f"the same {span:.1f} s in OFFBOARD", "window"), ("whole logs, each its airborne span", "whole")):
+        t, m = tl["tlog"].get(key, {}), tl["mcap"].get(key, {})
+        if t.get("error") or m.get("error"):
+            lines.append(f"  tlog vs MCAP ({label}): {t.get('error') or m.get('error')}")
+            continue
+        line = (f"  tlog vs MCAP ({label}): distance {_num(t['distance_m'], '.2f')} / {_num(m['distance_m'], '.2f')} m"
+                f" ({_pct(tl['distance_difference']) if key == 'window' else ''})".replace(" ()", ""))
+        if key == "window":
+            bs = tl["tlog"].get("window_battery_status", {})
+            line += (f", energy {_num(bs.get('energy_wh'), '.4f')} / {_num(m['energy_wh'], '.4f')} Wh from the same "
+                     f"BATTERY_STATUS messages ({_pct(tl['energy_difference'])}; at most {100 * tl['tolerance']:g} %)"
+                     f", the tlog's SYS_STATUS gives {_num(t['energy_wh'], '.4f')} Wh")
+        else:
+            line += (f", energy {_num(t['energy_wh'], '.4f')} / {_num(m['energy_wh'], '.4f')} Wh"
+                     f", airborne {_num(t['airborne_s'], '.1f')} / {_num(m['airborne_s'], '.1f')} s")
+        lines.append(line)
+    return lines
 
 
 def format_summary(s: dict) -> str:
@@ -831,6 +955,8 @@ def format_summary(s: dict) -> str:
             f"p99 {br['command_to_setpoint_us']['p99']:.1f} us; after the heartbeat that showed the pilot's switch: "
             f"{mv['setpoints_after_override']} setpoints" + _last_setpoint_text(mv['last_setpoint_after_override_ms']),
         ]
+    if "tlog_vs_mcap" in s:
+        lines += _tlog_vs_mcap_lines(s["tlog_vs_mcap"])
     lines.append("checks:")
     lines += [f"  [{'ok' if ok else 'FAILED'}] {name}" for name, ok in s["checks"].items()]
     return "\n".join(lines)
