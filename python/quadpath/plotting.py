@@ -17,7 +17,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .sim import FlightResult
     from .sim.experiments import TableResult
 
-__all__ = ["plot_paths", "plot_speeds", "plot_energy", "table_figures", "plot_log_flight"]
+__all__ = ["plot_paths", "plot_speeds", "plot_energy", "table_figures", "TABLE_FIGURES", "plot_log_flight"]
 
 #: Smallest y span of a speed axis [m/s or rad/s]: a signal that is ~0 (v_az on a level path) is shown flat
 #: instead of magnifying rounding noise of 1e-16.
@@ -63,6 +63,23 @@ def _floor_span(ax, values: list[np.ndarray], span: float = MIN_SPEED_SPAN) -> N
     pad = 0.05 * (hi - lo)
     ax.set_ylim(lo - pad, hi + pad)
     ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+
+
+def _save(plt, fig, filename: str) -> None:
+    """The figure as a PNG file created exclusively (io.files.create_exclusive): never over an existing file, never
+    through a symlink (FileExistsError naming it, the target untouched); a file left half-written is removed."""
+    from .io.files import create_exclusive
+
+    try:
+        with create_exclusive(filename) as f:
+            try:
+                fig.savefig(f, format="png", dpi=100)
+            except BaseException:
+                f.close()
+                os.unlink(filename)
+                raise
+    finally:
+        plt.close(fig)
 
 
 def plot_paths(flights: dict[str, "FlightResult"], filename: str, title: str = "") -> str:
@@ -112,8 +129,7 @@ def plot_paths(flights: dict[str, "FlightResult"], filename: str, title: str = "
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0.05, 1, 0.96))
-    fig.savefig(filename, dpi=100)
-    plt.close(fig)
+    _save(plt, fig, filename)
     return filename
 
 
@@ -146,8 +162,7 @@ def plot_speeds(flight: "FlightResult", filename: str, title: str = "") -> str:
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
-    fig.savefig(filename, dpi=100)
-    plt.close(fig)
+    _save(plt, fig, filename)
     return filename
 
 
@@ -171,8 +186,7 @@ def plot_energy(flights: dict[str, "FlightResult"], filename: str, title: str = 
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
-    fig.savefig(filename, dpi=100)
-    plt.close(fig)
+    _save(plt, fig, filename)
     return filename
 
 
@@ -214,19 +228,29 @@ def plot_energy_vs_rmse(result: "TableResult", filename: str) -> str:
     axes[0][0].legend(fontsize=7, loc="best")
     fig.suptitle("Table V (simulated, beyond the paper): energy against RMSE at the paper's V_max")
     fig.tight_layout()
-    fig.savefig(filename, dpi=100)
-    plt.close(fig)
+    _save(plt, fig, filename)
     return filename
 
 
+#: The PNG files each table writes (table_figures), by table name: what ``quadpath-experiments --out`` creates.
+TABLE_FIGURES: dict[str, tuple[str, ...]] = {
+    "table1": ("table1_energy.png",),
+    "table2": ("fig5_ellipse_paths.png", "fig6_ellipse_speeds.png"),
+    "table3": ("fig7_hyperellipse_paths.png", "fig8_hyperellipse_speeds.png"),
+    "table4": ("table4_energy.png",),
+    "table5": ("table5_energy_vs_rmse.png",),
+}
+
+
 def table_figures(result: "TableResult", out_dir: str) -> list[str]:
-    """The figures of one reproduced table, written into out_dir; returns the file names. Each title names the
-    paper's figure it stands beside."""
+    """The figures of one reproduced table (the files of TABLE_FIGURES), written into out_dir; returns the file
+    names. Each title names the paper's figure it stands beside. Each file is created exclusively: a name already
+    taken (a file, a symlink) raises FileExistsError naming it and nothing is written there."""
     fl = result.flights
     files: list[str] = []
-    j = lambda name: os.path.join(out_dir, name)  # noqa: E731
+    j = lambda k: os.path.join(out_dir, TABLE_FIGURES[result.name][k])  # noqa: E731
     if result.name == "table1":
-        files.append(plot_energy({f"{k} m/s": v for k, v in fl.items()}, j("table1_energy.png"),
+        files.append(plot_energy({f"{k} m/s": v for k, v in fl.items()}, j(0),
                                  f"Table I (simulated): {result.title.split(' - ')[-1]}, SOC along the way",
                                  x="distance"))
     elif result.name == "table2":
@@ -234,8 +258,8 @@ def table_figures(result: "TableResult", out_dir: str) -> list[str]:
         dur = result.title.split(" and ")[-1].replace(" of navigation", "")
         files.append(plot_paths({"(left) V_d = f(V_max = 2 m/s, Γ)": fl["profile"],
                                  f"(right) V_d = {v_eq} m/s, the equal-RMSE constant": fl["constant"]},
-                                j("fig5_ellipse_paths.png"), f"Simulated, beside the paper's Fig. 5: ellipse, {dur}"))
-        files.append(plot_speeds(fl["profile"], j("fig6_ellipse_speeds.png"),
+                                j(0), f"Simulated, beside the paper's Fig. 5: ellipse, {dur}"))
+        files.append(plot_speeds(fl["profile"], j(1),
                                  "Simulated, beside the paper's Fig. 6: ellipse, V_d = f(V_max = 2 m/s, Γ)"
                                  " (Fig. 6's caption says V_max = 3)"))
     elif result.name == "table3":
@@ -249,17 +273,17 @@ def table_figures(result: "TableResult", out_dir: str) -> list[str]:
         if "3_unlimited" in fl:
             chosen["(not in the paper) V_d = 3 m/s, no forced landing"] = fl["3_unlimited"]
         dur = result.title.split(" and ")[-1].replace(" of navigation", "")
-        files.append(plot_paths(chosen, j("fig7_hyperellipse_paths.png"),
+        files.append(plot_paths(chosen, j(0),
                                 f"Simulated, beside the paper's Fig. 7: hyperellipse, {dur}"))
-        files.append(plot_speeds(fl["profile"], j("fig8_hyperellipse_speeds.png"),
+        files.append(plot_speeds(fl["profile"], j(1),
                                  "Simulated, beside the paper's Fig. 8: hyperellipse, V_d = f(V_max = 3 m/s, Γ)"))
     elif result.name == "table5":
-        files.append(plot_energy_vs_rmse(result, j("table5_energy_vs_rmse.png")))
+        files.append(plot_energy_vs_rmse(result, j(0)))
     elif result.name == "table4":
         v_eq = _vd(result.rows[0]["vd"])
         files.append(plot_energy({"V_d = f(V_max = 2 m/s, Γ)": fl["profile"],
                                   f"V_d = {v_eq} m/s (equal RMSE)": fl["constant"],
-                                  "V_d = 1.5 m/s (the paper's)": fl["paper_constant"]}, j("table4_energy.png"),
+                                  "V_d = 1.5 m/s (the paper's)": fl["paper_constant"]}, j(0),
                                  f"Table IV (simulated): {result.title.split(' - ')[-1]}, SOC along the way",
                                  x="distance"))
     return files

@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import errno
 import os
 import stat
 from pathlib import Path
@@ -90,12 +91,59 @@ def confined(folder: Path, member: str) -> Path | None:
     return folder / member
 
 
+def _what_is_there(path: str) -> str:
+    """What holds ``path`` already, for the message of a refused output."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return "something"
+    if stat.S_ISLNK(st.st_mode):
+        try:
+            return f"a symlink (to {os.readlink(path)!r}, left untouched)"
+        except OSError:
+            return "a symlink"
+    return "a file" if stat.S_ISREG(st.st_mode) else _kind(st.st_mode)
+
+
+def _exists(path: str) -> FileExistsError:
+    e = FileExistsError(f"{path}: {_what_is_there(path)} is there already: refused as an output, never "
+                        "overwritten")
+    e.errno = errno.EEXIST  # str(e) stays the message
+    return e
+
+
 def create_exclusive(path: str | os.PathLike, mode: int = 0o644):
-    """A new file opened for binary writing; FileExistsError when anything (a file, a symlink, even a
-    dangling one) is already there."""
+    """A new file opened for binary writing; FileExistsError (naming the path and what is there) when anything
+    (a file, a symlink, even a dangling one) is already there: nothing is ever written over or through."""
+    p = os.fspath(path)
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
-    fd = os.open(os.fspath(path), flags, mode)
+    try:
+        fd = os.open(p, flags, mode)
+    except FileExistsError:
+        raise _exists(p) from None
     return os.fdopen(fd, "wb")
+
+
+def replace_exclusive(path: str | os.PathLike, mode: int = 0o644):
+    """A new file opened for binary writing that replaces ``path`` (the ``--force`` of an output): whatever name
+    is there (a file or a symlink) is removed and a new file created exclusively, so a symlink is replaced itself
+    and its target never written. A folder is refused (IsADirectoryError)."""
+    p = os.fspath(path)
+    try:
+        if stat.S_ISDIR(os.lstat(p).st_mode):
+            raise IsADirectoryError(f"{p}: a folder: refused as an output")
+        os.unlink(p)
+    except FileNotFoundError:
+        pass
+    return create_exclusive(p, mode)
+
+
+def check_new_output(path: str | os.PathLike) -> None:
+    """FileExistsError (the message of create_exclusive) when ``path`` is taken already: the check made before a
+    long run, so that it fails at once rather than at the end. The file is still created with create_exclusive."""
+    p = os.fspath(path)
+    if os.path.lexists(p):
+        raise _exists(p)
 
 
 def create_unique(folder: str | os.PathLike, stem: str, suffix: str, tries: int = 10_000):

@@ -12,7 +12,11 @@ by ``calibration/calibrate_paper.py``. Every energy figure comes from the batter
 simulated power draw; nothing is scaled per table.
 
 Exit codes: 0 = ran and every trend of the paper was reproduced; 1 = ran, but at least one trend was not
-reproduced (the output says which); 2 = bad command line.
+reproduced (the output says which); 2 = bad command line, or a figure's name in ``--out`` already taken (a file or
+a symlink: refused, never written over or through).
+
+``--dask`` runs the equal-RMSE scans on a Dask cluster. A Dask cluster runs code as the cluster decides: use only
+your own cluster (quadpath.parallel.dask_client says what local, tcp:// and tls:// trust).
 """
 from __future__ import annotations
 
@@ -908,7 +912,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     parser.add_argument("tables", nargs="*", default=["all"], metavar="TABLE",
                         help="table1, table2, table3, table4, all (the paper's four; default) or table5 (beyond "
                              "the paper: the energy-optimal profile against eq. (22) at its best)")
-    parser.add_argument("--out", default="experiments_out", help="directory for the PNG figures (default: %(default)s)")
+    parser.add_argument("--out", default="experiments_out",
+                        help="directory for the PNG figures (default: %(default)s); each file is created new: a name "
+                             "already taken there (a file, a symlink) is refused before anything flies, never "
+                             "overwritten")
     parser.add_argument("--no-plots", action="store_true", help="do not write figures")
     parser.add_argument("--quick", action="store_true",
                         help="shortened runs (1/4 of the durations and distances; not compared with the paper)")
@@ -924,14 +931,23 @@ def main(argv: Optional[list[str]] = None) -> int:
     parser.add_argument("--jobs", "-j", type=int, default=1,
                         help="fly the equal-RMSE scans on N local processes (default: 1, serially)")
     parser.add_argument("--dask", default=None, metavar="ADDRESS",
-                        help="fly the equal-RMSE scans on Dask: local[:N] (a LocalCluster of N workers, default 2) "
-                             "or tcp://HOST:PORT (a running scheduler); needs pip install \"quadpath[dask]\"")
+                        help="fly the equal-RMSE scans on Dask: local[:N] (a LocalCluster of N workers, default 2, "
+                             "on 127.0.0.1 over TLS with credentials made for this run), tcp://HOST:PORT (a running "
+                             "scheduler, unauthenticated) or tls://HOST:PORT (with --dask-security). A Dask cluster "
+                             "runs code as the cluster decides: use only your own cluster (Dask pickles both ways). "
+                             "Needs pip install \"quadpath[dask]\"")
+    parser.add_argument("--dask-security", default=None, metavar="FILE",
+                        help="with --dask tls://HOST:PORT: a file of NAME = PATH lines naming the CA (ca), this "
+                             "client's certificate (cert) and its key (key), paths relative to the file")
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:
         return 0 if e.code == 0 else 2
     if args.jobs < 1:
         print(f"quadpath-experiments: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    if args.dask_security is not None and args.dask is None:
+        print("quadpath-experiments: --dask-security goes with --dask tls://HOST:PORT", file=sys.stderr)
         return 2
     if args.dask is not None and args.jobs > 1:
         print("quadpath-experiments: give --jobs or --dask, not both", file=sys.stderr)
@@ -948,8 +964,8 @@ def _executor(args):
     if args.dask is not None:
         from ..parallel import dask_client
         try:
-            client = dask_client(args.dask)
-        except (ImportError, ValueError, OSError) as e:
+            client = dask_client(args.dask, security=args.dask_security)
+        except (ImportError, ValueError, OSError, TimeoutError) as e:
             print(f"quadpath-experiments: --dask {args.dask}: {e}", file=sys.stderr)
             yield False
             return
@@ -980,6 +996,20 @@ def _run(args, executor) -> int:
             import matplotlib  # noqa: F401
         except ImportError:
             print("quadpath-experiments: the figures need matplotlib (pip install matplotlib), or use --no-plots",
+                  file=sys.stderr)
+            return 2
+    if not args.no_plots:  # every figure's name is free before anything flies (each is still created exclusively)
+        from ..io.files import check_new_output
+        from ..plotting import TABLE_FIGURES
+
+        try:
+            if os.path.lexists(args.out) and not os.path.isdir(args.out):
+                raise FileExistsError(f"{args.out}: exists and is not a folder")
+            for name in dict.fromkeys(names):
+                for f in TABLE_FIGURES.get(name, ()):
+                    check_new_output(os.path.join(args.out, f))
+        except FileExistsError as e:
+            print(f"quadpath-experiments: --out {args.out}: {e}; remove it or choose another --out",
                   file=sys.stderr)
             return 2
     try:
@@ -1014,8 +1044,13 @@ def _run(args, executor) -> int:
             out.write(format_markdown(r))
         if not args.no_plots:
             from .. import plotting
-            os.makedirs(args.out, exist_ok=True)
-            for f in plotting.table_figures(r, args.out):
+            try:
+                os.makedirs(args.out, exist_ok=True)
+                written = plotting.table_figures(r, args.out)
+            except OSError as e:  # a name taken since the check above (a file, a symlink): refused, never written
+                print(f"quadpath-experiments: --out {args.out}: {e}", file=sys.stderr)
+                return 2
+            for f in written:
                 if args.format == "text":
                     out.write(f"  wrote {f}")
         if args.format != "json":

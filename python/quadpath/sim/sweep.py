@@ -25,9 +25,10 @@ and the vehicle's velocity noise (``VehicleParams.seed``) unless the run sets th
 records the navdata seed each run flew with.
 
 Executors: ``None`` (serial, in this process), any ``concurrent.futures.Executor`` (e.g.
-``ProcessPoolExecutor(2)``), or a Dask ``distributed.Client`` (``quadpath.parallel.dask_client("local:2")`` or
-``"tcp://HOST:PORT"``; ``pip install "quadpath[dask]"``). Each task is a run's plain parameters (the Path and the
-configuration structs are picklable) and returns a plain row; a worker keeps no state between tasks.
+``ProcessPoolExecutor(2)``), or a Dask ``distributed.Client`` (``quadpath.parallel.dask_client("local:2")``,
+``"tcp://HOST:PORT"`` or ``"tls://HOST:PORT"``; ``pip install "quadpath[dask]"``). Each task is a run's plain
+parameters (the Path and the configuration structs are picklable) and returns a plain row; a worker keeps no state
+between tasks. A Dask cluster runs code as the cluster decides: use only your own cluster (Dask pickles both ways).
 """
 from __future__ import annotations
 
