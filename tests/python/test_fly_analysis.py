@@ -191,3 +191,49 @@ def test_the_switch_message_carries_the_waypoints_or_the_points_with_their_yaw(t
     p = qp.paths.from_spec(str(csv))
     assert m.has_yaw and m.num_points == p.size
     np.testing.assert_array_equal(np.asarray(m.yaw), p.yaw)
+
+
+def _circle_mcap(path, epoch_at_boot_us, delay_s):
+    """The flight of test_analyze_tlog's tlog as quadpath-fly's MCAP would hold it: vehicle_state_t at 10 Hz (ENU,
+    body velocities), battery_state_t at 0.5 Hz, at the same wall-clock times as the tlog's records."""
+    import test_analyze_tlog as tl
+
+    with McapLcmWriter(path) as w:
+        for i in range(int(tl.T_END * 10) + 1):
+            t = i / 10
+            n, e, d, vn, ve, _, hdg = tl._state(t)
+            yaw = math.pi / 2 - hdg
+            s = msgs.vehicle_state_t()
+            s.utime = epoch_at_boot_us + int(t * 1e6)
+            s.seq, s.position, s.yaw, s.source = i, [e, n, -d], yaw, "sim"
+            s.velocity_body = [math.cos(yaw) * ve + math.sin(yaw) * vn, -math.sin(yaw) * ve + math.cos(yaw) * vn, 0.0]
+            w.write("QUADPATH_STATE", s.encode(), int((s.utime + delay_s * 1e6) * 1000))
+            if i % 20 == 0:
+                b = msgs.battery_state_t()
+                b.utime, b.voltage, b.soc = s.utime, tl.VOLT, 80.0
+                b.current = tl.AMPS_AIR if tl.T_UP <= t <= tl.T_DOWN else tl.AMPS_GROUND
+                w.write("QUADPATH_BATTERY", b.encode(), int((s.utime + delay_s * 1e6) * 1000))
+
+
+def test_the_tlog_and_the_mcap_of_one_flight_agree_and_a_wrong_clock_is_caught(tmp_path):
+    """compare_tlog_mcap on a tlog and an MCAP of one known flight: agreement within 2 % over the same wall-clock
+    window; with the tlog's clock mapped 15 s wrong, its window runs past the landing and the check fails."""
+    import test_analyze_tlog as tl
+    from quadpath.onboard.fly import TLOG_AGREEMENT, compare_tlog_mcap, format_summary  # noqa: F401
+
+    tlog, mcap = tmp_path / "flight.tlog", tmp_path / "flight.mcap"
+    tl.write_tlog(tlog)
+    _circle_mcap(mcap, tl.EPOCH_AT_BOOT_US, tl.DELAY_S)
+    offset_us = tl.EPOCH_AT_BOOT_US + int(tl.DELAY_S * 1e6)  # wall clock - boot clock, as the tlog's prefixes say
+    wall = lambda t: (tl.EPOCH_AT_BOOT_US + int((t + tl.DELAY_S) * 1e6)) * 1000  # noqa: E731
+    res = compare_tlog_mcap(str(tlog), str(mcap), wall(10.0), wall(50.0), offset_us)
+    assert res["agree"], res
+    assert res["distance_difference"] < 0.01 and res["energy_difference"] < 0.01
+    w_m, w_t = res["mcap"]["window"], res["tlog"]["window"]
+    span = (res["window_wall_ns"][1] - res["window_wall_ns"][0]) * 1e-9
+    assert 38.0 <= span <= 40.0  # between the MCAP's battery messages at 10 s and 50 s (0.5 Hz)
+    assert abs(w_m["distance_m"] - tl.V * span) / (tl.V * span) < 0.02
+    assert abs(res["mcap"]["window"]["energy_wh"] - tl.VOLT * tl.AMPS_AIR * span / 3600) < 0.02 * w_m["energy_wh"]
+    assert w_t["modes"] == ["Hold", "Offboard", "Position"]  # the whole log's segments
+    wrong = compare_tlog_mcap(str(tlog), str(mcap), wall(10.0), wall(50.0), offset_us - 15_000_000)
+    assert not wrong["agree"] and wrong["distance_difference"] > TLOG_AGREEMENT
