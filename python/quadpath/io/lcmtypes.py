@@ -31,6 +31,14 @@ PRIMITIVES = {"int8_t": ("b", 1), "int16_t": ("h", 2), "int32_t": ("i", 4), "int
 _INTEGER = ("int8_t", "int16_t", "int32_t", "int64_t", "byte")
 #: Deepest nesting of struct members decoded.
 MAX_DEPTH = 32
+#: Steps (struct visits) of one fingerprint computation; memoised, a type needs one per struct it uses,
+#: only a recursive type that fans out needs more.
+MAX_HASH_STEPS = 100_000
+#: Deepest nesting of struct types a fingerprint is computed through.
+MAX_HASH_DEPTH = 200
+#: Nested structs one message may decode into beyond one per byte of the message (every struct holds
+#: at least one byte, unless all of its members are empty arrays): bounds a fan-out of empty types.
+STRUCT_SLACK = 1024
 _MAX_STRUCTS = 1000
 _MAX_MEMBERS = 10_000
 _TOKEN = re.compile(r"\s+|//[^\n]*|/\*.*?\*/|(?P<tok>[A-Za-z_][A-Za-z0-9_]*|[-+]?(?:0[xX][0-9a-fA-F]+|"
@@ -271,11 +279,12 @@ class LcmMessage:
 
 
 class _Decoder:
-    __slots__ = ("buf", "pos", "reg", "limits", "left")
+    __slots__ = ("buf", "pos", "reg", "limits", "left", "structs")
 
     def __init__(self, buf, reg):
         self.buf, self.pos, self.reg, self.limits = buf, 8, reg, reg.limits
         self.left = reg.limits.array_length  # array elements one message may decode into
+        self.structs = len(buf) + STRUCT_SLACK  # nested structs it may decode into (see STRUCT_SLACK)
 
     def take(self, n: int):
         p = self.pos
@@ -306,6 +315,10 @@ class _Decoder:
     def struct(self, s: Struct, depth: int) -> LcmMessage:
         if depth > MAX_DEPTH:
             raise ValueError(f"nested deeper than {MAX_DEPTH} structs")
+        self.structs -= 1
+        if self.structs < 0:
+            raise ValueError(f"{s.name}: more nested structs than the message's {len(self.buf)} bytes can hold "
+                             "(a schema that fans out over empty types)")
         values: dict = {}
         for m in s.members:
             if not m.dims:
@@ -386,6 +399,11 @@ class LcmTypeRegistry:
         self._structs: dict[str, Struct] = {}
         self._by_fp: dict[bytes, LcmType] = {}
         self._sources: set[str] = set()
+        self._pending: set[str] = set()  #: structs not registered by fingerprint yet (a nested type unknown)
+        self._hashes: dict[str, int] = {}  #: memoised fingerprint hashes (see _hash)
+        self._base: dict[str, int] = {}  #: memoised base_hash of each struct
+        self._acyc: dict[str, bool] = {}  #: memoised: no cycle of types reachable from the struct
+        self._steps = 0
         self.notes: list[str] = []
 
     def __len__(self) -> int:
@@ -421,38 +439,90 @@ class LcmTypeRegistry:
                     self.notes.append(f"{label}: a second, different definition of {s.full_name} ignored")
                 continue
             self._structs[s.full_name] = s
+            self._pending.add(s.full_name)
         return self._resolve()
 
     def _resolve(self) -> list[LcmType]:
-        """Registers by fingerprint every struct whose nested types are all known."""
+        """Registers by fingerprint every struct whose nested types are all known (each struct once: the
+        ones already registered are not looked at again)."""
         added = []
-        known = {t.name for t in self._by_fp.values()}
-        for name, s in self._structs.items():
-            if name in known:
+        for name in list(self._pending):
+            s = self._structs[name]
+            try:
+                h = self._hash(s)
+            except SchemaError as e:
+                self._pending.discard(name)
+                self.notes.append(f"{name}: not registered: {e}")
                 continue
-            h = self._hash(s, ())
             if h is None:
-                continue
+                continue  # a nested type is not known (yet): tried again when more sources come
+            self._pending.discard(name)
             t = LcmType(s, struct.pack(">Q", h), self)
             self._by_fp.setdefault(t.fingerprint, t)
             added.append(t)
         return added
 
-    def _hash(self, s: Struct, parents: tuple) -> int | None:
-        if s.full_name in parents:
+    def _hash(self, s: Struct) -> int | None:
+        """The fingerprint hash as lcm-gen's ``_get_hash_recursive`` (a type already on the chain of parents
+        adds 0). A struct from which no cycle of types can be reached has one hash whatever the chain above
+        it: that is memoised, so a fan-out (each type using the next many times) costs one step per member,
+        not one per path. Only a recursive type is computed along every path, bounded by
+        :data:`MAX_HASH_STEPS` (SchemaError past them), as is the nesting (:data:`MAX_HASH_DEPTH`)."""
+        self._steps = 0
+        return self._hash_rec(s, set())
+
+    def _acyclic(self, name: str, visiting: set) -> bool:
+        """True when no cycle of struct types can be reached from ``name`` (memoised)."""
+        got = self._acyc.get(name)
+        if got is not None:
+            return got
+        if name in visiting:
+            return False
+        if len(visiting) > MAX_HASH_DEPTH:
+            raise SchemaError(f"{name}: types nested deeper than {MAX_HASH_DEPTH}")
+        visiting.add(name)
+        ok = True
+        for m in self._structs[name].members:
+            if not m.primitive and m.type in self._structs and not self._acyclic(m.type, visiting):
+                ok = False
+                break
+        visiting.discard(name)
+        self._acyc[name] = ok
+        return ok
+
+    def _hash_rec(self, s: Struct, parents: set) -> int | None:
+        name = s.full_name
+        if name in parents:
             return 0
-        parents = parents + (s.full_name,)
-        h = base_hash(s)
-        for m in s.members:
-            if not m.primitive:
-                nested = self._structs.get(m.type)
-                if nested is None:
-                    return None
-                sub = self._hash(nested, parents)
-                if sub is None:
-                    return None
-                h = (h + sub) & _M64
-        return (((h << 1) & _M64) + (h >> 63)) & _M64
+        memo = self._hashes.get(name)
+        if memo is not None:
+            return memo
+        self._steps += 1
+        if self._steps > MAX_HASH_STEPS:
+            raise SchemaError(f"the fingerprint of {name} takes more than {MAX_HASH_STEPS} steps "
+                              "(a recursive type that fans out)")
+        if len(parents) > MAX_HASH_DEPTH:
+            raise SchemaError(f"{name}: types nested deeper than {MAX_HASH_DEPTH}")
+        h = self._base.get(name)
+        if h is None:
+            h = self._base[name] = base_hash(s)
+        parents.add(name)
+        try:
+            for m in s.members:
+                if not m.primitive:
+                    nested = self._structs.get(m.type)
+                    if nested is None:
+                        return None
+                    sub = self._hash_rec(nested, parents)
+                    if sub is None:
+                        return None
+                    h = (h + sub) & _M64
+        finally:
+            parents.discard(name)
+        h = (((h << 1) & _M64) + (h >> 63)) & _M64
+        if self._acyclic(name, set()):
+            self._hashes[name] = h
+        return h
 
     def add_paths(self, paths) -> None:
         """``--lcm-types``: folders (their ``*.lcm``) and files; DecodeError naming a missing one."""
