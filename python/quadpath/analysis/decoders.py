@@ -167,6 +167,8 @@ def _lcm_decoder(channel, registry: LcmTypeRegistry) -> Decoder:
 
 #: Fields listed per channel (--info, the wrong-field error).
 MAX_FIELDS = 400
+#: Schema nodes visited to list one channel's fields (a fan-out of types without fields lists nothing).
+MAX_VISITS = 20_000
 
 
 def channel_fields(log, channel, lcm_registry: LcmTypeRegistry | None = None,
@@ -182,7 +184,7 @@ def channel_fields(log, channel, lcm_registry: LcmTypeRegistry | None = None,
         if enc in ("cdr", "ros1"):
             types = ros_types_for(channel, limits)
             out: list = []
-            _ros_fields(types.fielddefs, normalize_ros_type(channel.type_name, msg=True), "", out, 0)
+            _ros_fields(types.fielddefs, normalize_ros_type(channel.type_name, msg=True), "", out, 0, [MAX_VISITS])
             return out[:MAX_FIELDS]
         if enc == "lcm" and lcm_registry is not None:
             t = lcm_registry.lookup(channel.schema_data) if channel.schema_encoding == "lcm-fingerprint" else None
@@ -190,23 +192,26 @@ def channel_fields(log, channel, lcm_registry: LcmTypeRegistry | None = None,
             if st is None:
                 return []
             out = []
-            _lcm_fields(lcm_registry, st, "", out, 0)
+            _lcm_fields(lcm_registry, st, "", out, 0, [MAX_VISITS])
             return out[:MAX_FIELDS]
     except Exception:
         return []
     return []
 
 
-def _ros_fields(defs, t: str, prefix: str, out: list, depth: int) -> None:
+def _ros_fields(defs, t: str, prefix: str, out: list, depth: int, left: list) -> None:
     from ..io.rosmsg import _ARRAY, _BASE, _NAME, _SEQUENCE
 
     if depth > 8 or len(out) > MAX_FIELDS or t not in defs:
         return
     for name, (kind, desc) in defs[t][1]:
+        left[0] -= 1
+        if left[0] < 0 or len(out) > MAX_FIELDS:  # a fan-out of types without fields lists nothing: bounded
+            return
         if kind == _BASE:
             out.append((prefix + name, desc[0]))
         elif kind == _NAME:
-            _ros_fields(defs, desc, prefix + name + ".", out, depth + 1)
+            _ros_fields(defs, desc, prefix + name + ".", out, depth + 1, left)
         elif kind in (_ARRAY, _SEQUENCE):
             sub_kind, sub = desc[0]
             n = desc[1] if kind == _ARRAY else ""
@@ -214,14 +219,17 @@ def _ros_fields(defs, t: str, prefix: str, out: list, depth: int) -> None:
             out.append((f"{prefix}{name}[{n}]", f"{elem}[{n}]"))
 
 
-def _lcm_fields(registry, st, prefix: str, out: list, depth: int) -> None:
+def _lcm_fields(registry, st, prefix: str, out: list, depth: int, left: list) -> None:
     if depth > 8 or len(out) > MAX_FIELDS:
         return
     for m in st.members:
+        left[0] -= 1
+        if left[0] < 0 or len(out) > MAX_FIELDS:
+            return
         dims = "".join(f"[{d}]" for d in m.dims)
         if m.primitive or not dims and registry.struct_named(m.type) is None:
             out.append((prefix + m.name + dims, m.type + dims))
         elif not dims:
-            _lcm_fields(registry, registry.struct_named(m.type), prefix + m.name + ".", out, depth + 1)
+            _lcm_fields(registry, registry.struct_named(m.type), prefix + m.name + ".", out, depth + 1, left)
         else:
             out.append((prefix + m.name + dims, m.type + dims))

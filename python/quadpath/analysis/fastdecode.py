@@ -26,6 +26,9 @@ from .signals import FLYING_NAVDATA_STATES, SignalGroup, known_specs
 BATCH = 16384
 #: Bytes of raw messages buffered per channel before a batch is decoded (bounds the memory of big messages).
 BATCH_BYTES = 1 << 21
+#: Message shapes (layouts) kept per message length; a channel whose messages take more shapes than this
+#: is walked message by message (each walk is bounded by the message's bytes).
+MAX_LAYOUTS = 64
 
 _LCM_PRIM = {"int8_t": "int8", "int16_t": "int16", "int32_t": "int32", "int64_t": "int64", "float": "float32",
              "double": "float64", "boolean": "int8", "byte": "uint8"}
@@ -161,7 +164,9 @@ class FastCollector:
 
     def _bucket(self, L: int, rows: list[bytes], t: np.ndarray) -> None:
         # A layout applies to every row whose bytes at the layout's shape positions equal the values the
-        # walk read there: the walk's control flow depends on nothing else.
+        # walk read there: the walk's control flow depends on nothing else. Past MAX_LAYOUTS shapes of one
+        # length (each message shaped differently), the rest are walked and emitted one by one: matching
+        # every row against every shape would cost rows x shapes.
         arr = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(len(rows), L)
         todo = np.ones(len(rows), dtype=bool)
         cands = self.layouts.setdefault(L, [])
@@ -170,22 +175,38 @@ class FastCollector:
             row = rows[first]
             lay = next((c for c in cands if all(row[o:o + n] == v for (o, n), v in zip(c.sig, c.sigval))), None)
             if lay is None:
-                try:
-                    lay = self.walk(row, self.want)
-                    missing = self.want - set(lay.leaves)
-                    if missing:
-                        raise UnsupportedLayout(f"fields {sorted(missing)} not in the message")
-                except Exception:
+                lay = self._walk_row(row)
+                if lay is None:
                     todo[first] = False
-                    self.failed += 1
                     continue
-                lay.sigval = [row[o:o + n] for o, n in lay.sig]
+                if len(cands) >= MAX_LAYOUTS:
+                    self._one_by_one(rows, arr, t, todo)
+                    return
                 cands.append(lay)
             m = todo.copy()
             for (o, n), v in zip(lay.sig, lay.sigval):
                 m &= np.all(arr[:, o:o + n] == np.frombuffer(v, dtype=np.uint8), axis=1)
             self._emit(lay, arr[m], t[m])
             todo &= ~m
+
+    def _walk_row(self, row: bytes) -> Layout | None:
+        """The layout of one message, or None (counted as failed) when the walk refuses it."""
+        try:
+            lay = self.walk(row, self.want)
+            missing = self.want - set(lay.leaves)
+            if missing:
+                raise UnsupportedLayout(f"fields {sorted(missing)} not in the message")
+        except Exception:
+            self.failed += 1
+            return None
+        lay.sigval = [row[o:o + n] for o, n in lay.sig]
+        return lay
+
+    def _one_by_one(self, rows, arr: np.ndarray, t: np.ndarray, todo: np.ndarray) -> None:
+        for i in np.flatnonzero(todo):
+            lay = self._walk_row(rows[i])
+            if lay is not None:
+                self._emit(lay, arr[i:i + 1], t[i:i + 1])
 
     def _col(self, lay: Layout, arr: np.ndarray, path: str) -> np.ndarray:
         off, kind = lay.leaves[path]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import re
 import struct
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -102,6 +103,9 @@ class RosTypes:
         self.fielddefs = fielddefs
         self.limits = limits or DEFAULT_LIMITS
         self._checked: set[str] = set()
+        self._shapes: dict[str, tuple[int, int]] = {}
+        self._zero: dict[tuple[str, bool], bool] = {}
+        self._zero_values: dict[tuple[str, bool], RosMessage] = {}  #: decoded values of the zero-size types
 
     @classmethod
     def builtin(cls, store: str = "ROS2_HUMBLE", limits: Limits | None = None) -> "RosTypes":
@@ -126,45 +130,79 @@ class RosTypes:
 
     # ---- the definition's own bounds, checked once per type ----
     def check(self, t: str) -> None:
-        """Raises SchemaError (unknown or unsupported type) or LimitExceeded (a fixed array, multiplied
-        through the nesting, over ``array_length``) for type ``t``."""
+        """Raises SchemaError (unknown or unsupported type, a type that contains itself, nesting deeper than
+        MAX_DEPTH) or LimitExceeded (a fixed array, multiplied through the nesting, over ``array_length``)
+        for type ``t``. Each type is looked at once (memoised), so a type used many times by many others
+        (a fan-out) costs one step per field, not one per path."""
         if t in self._checked:
             return
-        self._elements(t, 1, ())
+        self._shape(t, ())
         self._checked.add(t)
 
-    def _elements(self, t: str, mult: int, parents: tuple) -> None:
+    def _shape(self, t: str, parents: tuple) -> tuple[int, int]:
+        """(the largest product of fixed array lengths on any path through ``t``, its nesting depth),
+        memoised per type; raises as :meth:`check`."""
+        got = self._shapes.get(t)
+        if got is not None:
+            return got
         if t in parents:
             raise SchemaError(f"type {t} contains itself")
         if len(parents) > MAX_DEPTH:
             raise SchemaError(f"types nested deeper than {MAX_DEPTH}")
         if t not in self.fielddefs:
             raise SchemaError(f"type {t} is not defined")
+        mult, depth = 1, 0
         for name, (nt, detail) in self.fielddefs[t][1]:
-            self._node(int(nt), detail, mult, parents + (t,), f"{t}.{name}")
+            m, d = self._node_shape(int(nt), detail, parents + (t,), f"{t}.{name}")
+            mult, depth = max(mult, m), max(depth, d)
+        if depth + len(parents) > MAX_DEPTH:
+            raise SchemaError(f"types nested deeper than {MAX_DEPTH}")
+        self._shapes[t] = (mult, depth + 1)
+        return mult, depth + 1
 
-    def _node(self, kind: int, detail, mult: int, parents: tuple, where: str) -> None:
+    def _node_shape(self, kind: int, detail, parents: tuple, where: str) -> tuple[int, int]:
         if kind == _BASE:
             if detail[0] not in PRIMITIVES and detail[0] != "string":
                 raise SchemaError(f"{where}: type {detail[0]} is not supported")
-        elif kind == _NAME:
-            self._elements(detail, mult, parents)
-        elif kind in (_ARRAY, _SEQUENCE):
+            return 1, 0
+        if kind == _NAME:
+            return self._shape(detail, parents)
+        if kind in (_ARRAY, _SEQUENCE):
             (snt, sdetail), length = detail
+            m, d = self._node_shape(int(snt), sdetail, parents, where)
             if kind == _ARRAY:
-                mult *= int(length)
-                if mult > self.limits.array_length:
-                    raise LimitExceeded("array_length", mult, self.limits.array_length, f"{where}: fixed array of")
-            self._node(int(snt), sdetail, mult, parents, where)
-        else:
-            raise SchemaError(f"{where}: node type {kind} is not supported")
+                m *= int(length)
+                if m > self.limits.array_length:
+                    raise LimitExceeded("array_length", m, self.limits.array_length, f"{where}: fixed array of")
+            return m, d
+        raise SchemaError(f"{where}: node type {kind} is not supported")
+
+    def zero_size(self, t: str, cdr: bool) -> bool:
+        """True when every message of type ``t`` takes no byte on the wire (ROS 1: an empty message, or one
+        of empty messages and zero-length fixed arrays; CDR: the same, but an empty message is one byte).
+        The elements of a sequence of such a type are all alike: decoded once (memoised per type)."""
+        key = (t, cdr)
+        got = self._zero.get(key)
+        if got is None:
+            fields = self.fielddefs[t][1]
+            got = bool(fields or not cdr) and all(self._zero_node(int(nt), d, cdr) for _n, (nt, d) in fields)
+            self._zero[key] = got
+        return got
+
+    def _zero_node(self, kind: int, detail, cdr: bool) -> bool:
+        if kind == _NAME:
+            return self.zero_size(detail, cdr)
+        if kind == _ARRAY:
+            (snt, sdetail), length = detail
+            return int(length) == 0 or self._zero_node(int(snt), sdetail, cdr)
+        return False  # a primitive, a string or a sequence (its length) takes bytes
 
     # ---- decoding ----
     def decode(self, data, t: str, cdr: bool) -> RosMessage:
         """One message of type ``t`` (CDR with its 4-byte encapsulation header, or ROS 1); ValueError when
         the bytes do not fit the definition, LimitExceeded when a length is over a limit."""
         self.check(t)
-        d = _Reader(data, cdr, self.limits)
+        d = _Reader(data, cdr, self.limits, self)
         msg = d.message(self.fielddefs, t, 0)
         if len(data) - d.pos > (3 if cdr else 0):
             raise ValueError(f"{t}: {len(data) - d.pos} bytes left after the message (another definition?)")
@@ -176,11 +214,39 @@ class RosTypes:
         return _walk(data, self, t, cdr, want)
 
 
-class _Reader:
-    __slots__ = ("buf", "pos", "base", "end", "cdr", "limits", "endian", "left")
+class Repeated(Sequence):
+    """``n`` times the same element (a sequence or fixed array of a type that takes no byte on the wire):
+    a sequence of ``n`` items held in O(1) memory."""
 
-    def __init__(self, data, cdr: bool, limits: Limits):
+    __slots__ = ("item", "n")
+
+    def __init__(self, item, n: int):
+        self.item, self.n = item, n
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return Repeated(self.item, len(range(*i.indices(self.n))))
+        if not -self.n <= i < self.n:
+            raise IndexError("index out of range")
+        return self.item
+
+    def __iter__(self):
+        return (self.item for _ in range(self.n))
+
+    def __repr__(self) -> str:
+        return f"Repeated({self.item!r}, {self.n})"
+
+
+class _Reader:
+    __slots__ = ("buf", "pos", "base", "end", "cdr", "limits", "endian", "left", "types", "steps")
+
+    def __init__(self, data, cdr: bool, limits: Limits, types=None):
         self.buf = memoryview(data)
+        self.types = types
+        self.steps = step_budget(data)  # fields visited (see step_budget)
         self.cdr, self.limits = cdr, limits
         self.left = limits.array_length  # elements (strings, nested messages) one message may decode into
         if cdr:
@@ -238,6 +304,9 @@ class _Reader:
             p = self.take(size * n)
             arr = np.frombuffer(self.buf, dtype=self.endian + k, count=n, offset=p).copy()
             return arr.astype(bool) if sdetail[0] == "bool" else arr
+        if snt == _NAME and self.types is not None and self.types.zero_size(sdetail, self.cdr):
+            # elements that take no byte are all alike: one decoded, held n times in O(1)
+            return Repeated(self.node(defs, snt, sdetail, depth), n)
         if n > len(self.buf) - self.pos and not (snt == _NAME and not defs[sdetail][1]):
             raise ValueError(f"sequence of {n} elements is longer than the message")
         self.left -= n
@@ -249,8 +318,22 @@ class _Reader:
     def message(self, defs, t: str, depth: int) -> RosMessage:
         if depth > MAX_DEPTH:
             raise ValueError(f"nested deeper than {MAX_DEPTH} messages")
+        types = self.types
+        if types is not None and types.zero_size(t, self.cdr):
+            # a type that takes no byte decodes to the same value every time: built once per type (shared)
+            got = types._zero_values.get((t, self.cdr))
+            if got is None:
+                got = types._zero_values[(t, self.cdr)] = self._message(defs, t, depth)
+            return got
+        return self._message(defs, t, depth)
+
+    def _message(self, defs, t: str, depth: int) -> RosMessage:
         values = {}
         fields = defs[t][1]
+        self.steps -= len(fields) + 1
+        if self.steps < 0:
+            raise ValueError(f"{t}: decoding takes more steps than the message's {len(self.buf)} bytes allow "
+                             "(a definition that fans out)")
         if not fields and self.cdr:  # an empty ROS 2 message is one padding byte on the wire
             self.take(1)
         for name, (nt, detail) in fields:
@@ -258,7 +341,22 @@ class _Reader:
         return RosMessage(t, values)
 
 
+#: Steps (fields and elements visited) one message's decode or layout walk may take, per byte of the
+#: message, plus :data:`STEP_SLACK`: every visited node holds a byte, but for the nesting above it (at most
+#: MAX_DEPTH) and for types that take no byte (visited once each, whatever their count).
+STEPS_PER_BYTE = MAX_DEPTH
+STEP_SLACK = 4096
+
+
+def step_budget(data) -> int:
+    """The steps a message of ``len(data)`` bytes may take to decode or walk."""
+    return STEPS_PER_BYTE * len(data) + STEP_SLACK
+
+
 def _walk(data, types, msgtype: str, cdr: bool, want: set[str]) -> Layout:
+    """The layout of one message. Paths are built only along branches that hold a wanted field, elements
+    of a type that takes no byte are skipped as a whole, and the walk is bounded by :func:`step_budget`
+    (UnsupportedLayout past it), so its cost is at most proportional to the message's bytes."""
     lay = Layout()
     base = 4 if cdr else 0
     if cdr:
@@ -268,24 +366,30 @@ def _walk(data, types, msgtype: str, cdr: bool, want: set[str]) -> Layout:
     pos = base
     defs = types.fielddefs
     max_n = types.limits.array_length if hasattr(types, "limits") else len(data)
+    zero = getattr(types, "zero_size", None)
+    left = step_budget(data)
+    n_data = len(data)
+
+    def under(path):
+        # the path itself, when a wanted field is at or below it; else None (nothing to record there)
+        if path is None:
+            return None
+        if path in want:
+            return path
+        for k in want:
+            if k.startswith(path) and k[len(path):len(path) + 1] in (".", "["):
+                return path
+        return None
 
     def align(n):
         nonlocal pos
         if cdr and n > 1:
             pos += (-(pos - base)) % n
 
-    def prim(name, path):
-        nonlocal pos
-        size, kind = PRIMITIVES[name]
-        align(size)
-        if path in want:
-            lay.leaves[path] = (pos, endian + kind)
-        pos += size
-
     def u32():
         nonlocal pos
         align(4)
-        if pos + 4 > len(data):
+        if pos + 4 > n_data:
             raise UnsupportedLayout("message shorter than its layout")
         (n,) = struct.unpack_from("<I", data, pos)
         lay.sig.append((pos, 4))
@@ -293,7 +397,10 @@ def _walk(data, types, msgtype: str, cdr: bool, want: set[str]) -> Layout:
         return n
 
     def node(nt, detail, path):
-        nonlocal pos
+        nonlocal pos, left
+        left -= 1
+        if left < 0:
+            raise UnsupportedLayout(f"the layout takes more steps than the message's {n_data} bytes allow")
         kind = int(nt)
         if kind == _BASE:
             name = detail[0]
@@ -301,24 +408,34 @@ def _walk(data, types, msgtype: str, cdr: bool, want: set[str]) -> Layout:
                 n = u32()
                 pos += n
             elif name in PRIMITIVES:
-                prim(name, path)
+                size, k = PRIMITIVES[name]
+                align(size)
+                if path is not None and path in want:
+                    lay.leaves[path] = (pos, endian + k)
+                pos += size
             else:
                 raise UnsupportedLayout(f"base type {name}")
         elif kind == _NAME:
-            msg(detail, path)
+            if zero is not None and zero(detail, cdr):
+                return  # takes no byte and holds no number
+            msg(detail, under(path))
         elif kind in (_ARRAY, _SEQUENCE):
             (snt, sdetail), length = detail
             n = length if kind == _ARRAY else u32()
-            if n > len(data) or n > max_n:
+            if n > max_n or (n > n_data and not (int(snt) == _NAME and zero is not None and zero(sdetail, cdr))):
                 raise UnsupportedLayout("sequence longer than the message")
-            if int(snt) == _BASE and sdetail[0] in PRIMITIVES and not any(k.startswith(path + "[") for k in want):
+            snt = int(snt)
+            if snt == _NAME and zero is not None and zero(sdetail, cdr):
+                return  # n elements that take no byte
+            inner = under(path)
+            if snt == _BASE and sdetail[0] in PRIMITIVES and (inner is None or inner in want):
                 size, _ = PRIMITIVES[sdetail[0]]
                 align(size)
                 pos += size * n
             else:
                 for i in range(n):
-                    node(snt, sdetail, f"{path}[{i}]")
-                    if pos > len(data):
+                    node(snt, sdetail, None if inner is None else f"{inner}[{i}]")
+                    if pos > n_data:
                         raise UnsupportedLayout("message shorter than its layout")
         else:
             raise UnsupportedLayout(f"node type {nt}")
@@ -328,10 +445,13 @@ def _walk(data, types, msgtype: str, cdr: bool, want: set[str]) -> Layout:
         if not defs[t][1] and cdr:  # an empty ROS 2 message is one padding byte on the wire
             pos += 1
         for name, (nt, detail) in defs[t][1]:
-            node(nt, detail, f"{prefix}.{name}" if prefix else name)
+            if prefix is None:
+                node(nt, detail, None)
+            else:
+                node(nt, detail, f"{prefix}.{name}" if prefix else name)
 
     msg(msgtype, "")
-    if pos > len(data):
+    if pos > n_data:
         raise UnsupportedLayout("message shorter than its layout")
-    lay.size = len(data)
+    lay.size = n_data
     return lay
