@@ -11,6 +11,7 @@ Messages come in file order; their data is copied only for the channels routed t
 """
 from __future__ import annotations
 
+import bisect
 import struct
 import zlib
 
@@ -21,17 +22,29 @@ from .limits import decompress
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_CHUNK_INDEX, OP_DATA_END = 0x08, 0x0F
+OP_CHUNK_INDEX, OP_STATISTICS, OP_DATA_END = 0x08, 0x0B, 0x0F
 _COMPRESSIONS = ("", "zstd", "lz4")
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
 _CHUNK_HEAD = struct.Struct("<QQQI")
-#: Bytes read ahead when looking for the next chunk after damage.
+#: Bytes read ahead when looking for the next chunk after damage (at most; the first look reads
+#: _SCAN_FIRST and each further one twice as much, so damage every few bytes costs no more than its size).
 _SCAN_WINDOW = 1 << 20
+_SCAN_FIRST = 4096
+#: Warnings listed per kind of damage (bad chunks, CRC mismatches, unknown channel ids, corrupt records);
+#: further ones are only counted, and one line per kind closes the read with the totals.
+MAX_DAMAGE_WARNINGS = 20
+#: Statistics record: the offset of message_start_time (after message_count u64, schema_count u16,
+#: channel_count u32, attachment_count u32, metadata_count u32, chunk_count u32).
+_STATS_START = 8 + 2 + 4 + 4 + 4 + 4
 
 
 class _Corrupt(Exception):
+    pass
+
+
+class _BadCrc(_Corrupt):
     pass
 
 
@@ -84,7 +97,15 @@ def _channel(buf, p: int, end: int):
 
 @register_reader
 class McapReader(LogReader):
-    """An MCAP file (any profile: ros2, ros1, json, protobuf, quadpath's LCM-in-MCAP)."""
+    """An MCAP file (any profile: ros2, ros1, json, protobuf, quadpath's LCM-in-MCAP).
+
+    Its zero (:attr:`start_ns`) is in log time, as mcap's own summary gives it: the Statistics record's
+    ``message_start_time`` when the summary holds one, else the earliest log time of the messages read
+    (what a Statistics record would say). The analyzer may time a message by its own stamp (a ROS
+    ``header.stamp``, an LCM ``utime``) instead: the writers of those (rosbag2, quadpath-record) put the
+    same Unix-epoch clock in both, so the zero is in that clock too; a log whose stamps are in another
+    clock (e.g. seconds since boot) has a zero far from them, and the analyzer must notice that.
+    """
 
     format = "mcap"
     extensions = (".mcap",)
@@ -98,6 +119,34 @@ class McapReader(LogReader):
         self._chunk_offsets: list[int] = []
         self._unknown_ids: set[int] = set()
         self._stop = False  #: a file-wide limit was reached
+        #: damage found, by kind: bad chunks, CRC mismatches, corrupt records, unknown-channel messages
+        self.damage: dict[str, int] = {}
+        self._stats_start: int | None = None
+        self._summary_read = False
+        with open_regular(self.path, "log") as f:
+            if f.read(8)[:5] == MAGIC[:5]:
+                self._read_summary(f)
+        if self._stats_start is not None:
+            self.start_ns = self._stats_start
+            self.start_label = "the MCAP Statistics record's message_start_time (log time)"
+
+    def _damaged(self, kind: str, text) -> None:
+        """Counts one piece of damage of ``kind``; the first MAX_DAMAGE_WARNINGS of a kind are listed
+        (``text``: the warning, or a callable that makes it, called only for those)."""
+        n = self.damage.get(kind, 0) + 1
+        self.damage[kind] = n
+        if n <= MAX_DAMAGE_WARNINGS:
+            self.warn(text() if callable(text) else text)
+
+    def _close_damage(self) -> None:
+        for kind, n in self.damage.items():
+            if n > MAX_DAMAGE_WARNINGS:
+                self.warn(f"{n} {kind} in all (the first {MAX_DAMAGE_WARNINGS} are listed)")
+        if self.start_ns is None:
+            firsts = [ch.first_ns for ch in self.channels.values() if ch.first_ns is not None]
+            if firsts:
+                self.start_ns = min(firsts)
+                self.start_label = "the earliest log time of the MCAP's messages (no Statistics record)"
 
     # ---- records that describe channels ----
     def _add_schema(self, rec) -> None:
@@ -127,13 +176,18 @@ class McapReader(LogReader):
         rec = self._summary_channels.get(cid)
         if rec is not None:  # its Channel record was in a chunk that was lost: the summary repeats it
             return self._add_channel_record(rec)
+        self.damage["messages on undefined channel ids"] = self.damage.get("messages on undefined channel ids", 0) + 1
         if cid not in self._unknown_ids:
             self._unknown_ids.add(cid)
-            self.warn(f"messages on channel id {cid}, which no Channel record defines, skipped")
+            self._damaged("undefined channel ids", f"messages on channel id {cid}, which no Channel record defines, "
+                          "skipped")
         return None
 
     # ---- the summary (footer -> summary section): chunk offsets, repeated schemas and channels ----
     def _read_summary(self, f) -> None:
+        if self._summary_read:
+            return
+        self._summary_read = True
         size = self.size
         if size < 8 + 9 + 20 + 8:
             return
@@ -165,6 +219,11 @@ class McapReader(LogReader):
                     (off,) = _U64.unpack_from(buf, p + 9 + 16)
                     if 8 <= off < size:
                         self._chunk_offsets.append(off)
+                elif op == OP_STATISTICS and ln >= _STATS_START + 16:
+                    (n_msgs,) = _U64.unpack_from(buf, p + 9)
+                    (t0,) = _U64.unpack_from(buf, p + 9 + _STATS_START)
+                    if n_msgs:  # an empty file's statistics say 0: no zero there
+                        self._stats_start = t0
                 p = q
         except _Corrupt:
             pass
@@ -174,28 +233,29 @@ class McapReader(LogReader):
             except LimitExceeded as e:
                 self.warn(f"summary: {e}")
                 break
-        self._chunk_offsets.sort()
+        self._chunk_offsets = sorted(set(self._chunk_offsets))
 
     def _next_chunk(self, f, pos: int) -> int | None:
-        """Offset of the next chunk record after ``pos``: from the chunk index, else by scanning."""
-        for off in self._chunk_offsets:
-            if off > pos:
-                return off
+        """Offset of the next chunk record after ``pos``: from the chunk index (a binary search), else by
+        scanning in windows that grow from _SCAN_FIRST to _SCAN_WINDOW bytes."""
         if self._chunk_offsets:
-            return None
+            k = bisect.bisect_right(self._chunk_offsets, pos)
+            return self._chunk_offsets[k] if k < len(self._chunk_offsets) else None
         size = self.size
         start = pos + 1
+        window = _SCAN_FIRST
         while start < size:
             f.seek(start)
-            win = f.read(_SCAN_WINDOW + 64)
+            win = f.read(window + 64)
             if not win:
                 return None
             k = win.find(b"\x06")
-            while 0 <= k < _SCAN_WINDOW:
+            while 0 <= k < window:
                 if self._plausible_chunk(win, k, start + k):
                     return start + k
                 k = win.find(b"\x06", k + 1)
-            start += _SCAN_WINDOW
+            start += window
+            window = min(2 * window, _SCAN_WINDOW)
         return None
 
     def _plausible_chunk(self, win: bytes, k: int, offset: int) -> bool:
@@ -216,6 +276,12 @@ class McapReader(LogReader):
 
     # ---- the data section ----
     def _messages(self):
+        try:
+            yield from self._records()
+        finally:
+            self._close_damage()
+
+    def _records(self):
         size = self.size
         with open_regular(self.path, "log") as f:
             magic = f.read(8)
@@ -245,7 +311,8 @@ class McapReader(LogReader):
                         self.warn(f"file truncated or corrupt at byte {pos} of {size}: {why}; "
                                   "no later chunk found, the rest is not read")
                         break
-                    self.warn(f"corrupt record at byte {pos} ({why}): skipped to the next chunk at byte {nxt}")
+                    self._damaged("corrupt records skipped to the next chunk",
+                                  f"corrupt record at byte {pos} ({why}): skipped to the next chunk at byte {nxt}")
                     pos = nxt
                     f.seek(pos)
                     continue
@@ -296,9 +363,9 @@ class McapReader(LogReader):
 
     def _chunk(self, f, pos: int, ln: int):
         lim = self.limits
-        where = f"chunk at byte {pos}"
         if ln > lim.chunk_bytes + 64:
-            self.warn(str(LimitExceeded("chunk_bytes", ln, lim.chunk_bytes, f"{where} skipped: it holds")))
+            self._damaged("chunks over a limit skipped", lambda: str(LimitExceeded(
+                "chunk_bytes", ln, lim.chunk_bytes, f"chunk at byte {pos} skipped: it holds")))
             f.seek(pos + 9 + ln)
             return
         body = f.read(ln)
@@ -318,16 +385,18 @@ class McapReader(LogReader):
             buf = decompress(comp or "none", memoryview(body)[p:], usize, self.budget, "the chunk")
             del body
             if crc and zlib.crc32(buf) != crc:
-                raise _Corrupt("CRC mismatch (the chunk's data is damaged)")
+                raise _BadCrc("CRC mismatch (the chunk's data is damaged)")
         except LimitExceeded as e:
-            self.warn(f"{where} skipped: {e}")
+            self._damaged("chunks over a limit skipped", lambda: f"chunk at byte {pos} skipped: {e}")
             if e.limit == "total_bytes":
                 self.warn("the limit total_bytes stops the read here")
                 self._stop = True
             return
         except (_Corrupt, UnreadableLogError) as e:
-            self.warn(f"{where} skipped: {e}")
+            self._damaged("chunks skipped for a CRC mismatch" if isinstance(e, _BadCrc) else "damaged chunks skipped",
+                          lambda: f"chunk at byte {pos} skipped: {e}")
             return
+        where = f"chunk at byte {pos}"
         # the records of the chunk; the data of a message is copied only for a routed channel
         mv = memoryview(buf)
         n = len(buf)
@@ -379,5 +448,5 @@ class McapReader(LogReader):
             if q != n:
                 raise _Corrupt(f"{n - q} stray bytes at its end")
         except (_Corrupt, LimitExceeded) as exc:
-            self.warn(f"{where}: the rest of it skipped: {exc}")
+            self._damaged("chunks cut short by a damaged record", f"{where}: the rest of it skipped: {exc}")
         budget.records += count
