@@ -30,12 +30,29 @@ MAX_DAMAGE_WARNINGS = 20
 
 @register_reader
 class LcmLogReader(LogReader):
-    """An LCM eventlog; channels keyed by (channel, fingerprint), types found by fingerprint."""
+    """An LCM eventlog; channels keyed by (channel, fingerprint), types found by fingerprint.
+
+    Its zero (:attr:`start_ns`) is the first event's timestamp, as ``lcm.EventLog`` reads it: the time
+    lcm-logger received it (Unix epoch, us). When the file's first bytes hold no whole event, the earliest
+    timestamp of the events read. The analyzer may time a message by its own ``utime`` instead: quadpath's
+    types and most LCM publishers stamp it from the same Unix-epoch clock, so the zero is in that clock too.
+    """
 
     format = "lcm"
     extensions = (".lcmlog", ".lcm")
 
     magic = SYNC_BYTES
+
+    def __init__(self, path, limits=None):
+        super().__init__(path, limits)
+        with open_regular(self.path, "log") as f:
+            head = f.read(HEAD_SIZE)
+        if len(head) == HEAD_SIZE:
+            sync, _num, utime, clen, dlen = _HEAD.unpack(head)
+            if (sync == SYNC and 0 < clen <= MAX_CHANNEL_NAME and 0 <= dlen
+                    and HEAD_SIZE + clen + dlen <= self.size):
+                self.start_ns = utime * 1000
+                self.start_label = "the first event's timestamp (lcm.EventLog, receive time)"
 
     def _channel(self, name: bytes, fp: bytes) -> Channel:
         key = (name.decode("utf-8", "replace"), bytes(fp))
@@ -141,6 +158,11 @@ class LcmLogReader(LogReader):
                       f"(byte {end} of {size}) could not be read")
         if self._regions > MAX_DAMAGE_WARNINGS:
             self.warn(f"{self._regions} damaged regions in all, {self._skipped} bytes skipped")
+        if self.start_ns is None:
+            firsts = [ch.first_ns for ch in self.channels.values() if ch.first_ns is not None]
+            if firsts:
+                self.start_ns = min(firsts)
+                self.start_label = "the earliest event timestamp (the file's first event is damaged)"
 
     def _sync_at(self, f, buf, off: int, q: int) -> bool:
         """True when a sync word (or the end of the file) is at buffer index ``q``."""

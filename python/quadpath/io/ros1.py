@@ -23,6 +23,8 @@ OP_MSG, OP_BAG_HEADER, OP_INDEX, OP_CHUNK, OP_CHUNK_INFO, OP_CONNECTION = 2, 3, 
 _U32 = struct.Struct("<I")
 #: Limits that end the read of the file (the others skip one part of it).
 FILE_WIDE = ("total_bytes", "records")
+#: Lost chunks listed one by one; further ones are only counted.
+MAX_DAMAGE_WARNINGS = 20
 
 
 class _Corrupt(Exception):
@@ -70,7 +72,15 @@ def _time(fields: dict) -> int:
 
 @register_reader
 class Ros1Reader(LogReader):
-    """A ROS 1 ``.bag``. One topic may span several connections (one per publisher): grouped by topic."""
+    """A ROS 1 ``.bag``. One topic may span several connections (one per publisher): grouped by topic.
+
+    Its zero (:attr:`start_ns`) is the bag's start as ``rosbag info`` and rosbags' ``Reader.start_time``
+    give it: the earliest ``start_time`` of the index's chunk-info records, in the bag's record time (the
+    time each message was recorded). Without a usable index (a bag never closed, which rosbags refuses),
+    the earliest record time of the messages read. The analyzer may time a message by its
+    ``header.stamp``: a live recording puts the same ROS (Unix-epoch) clock in both, a simulated one
+    (``/use_sim_time``) puts the sim clock in both, so the zero is in the stamps' clock too.
+    """
 
     format = "ros1"
     extensions = (".bag",)
@@ -82,6 +92,7 @@ class Ros1Reader(LogReader):
         self._conns: dict[int, Channel] = {}
         self._chunks: list[tuple[int, int, int, dict]] = []  # (start time, end time, offset, {conn: count})
         self._indexed = False
+        self.chunks_skipped = 0  #: chunks lost to damage or a limit (counted; the first few are listed)
         with open_regular(self.path, "log") as f:
             try:
                 self._read_index(f)
@@ -168,6 +179,9 @@ class Ros1Reader(LogReader):
                 raise _Corrupt(f"chunk offset {off} outside the data section")
         self._chunks = sorted({c[2]: c for c in self._chunks}.values(), key=lambda c: (c[0], c[2]))  # each once
         self._indexed = True
+        if self._chunks:  # rosbags: min(chunk_info.start_time); an empty bag has none (it says 2^63-1)
+            self.start_ns = self._chunks[0][0]
+            self.start_label = "the bag's start (rosbag info: the index's earliest chunk start, record time)"
 
     # ---- messages ----
     def _chunk_messages(self, fields: dict, payload, where: str, partial: bool = False):
@@ -205,11 +219,25 @@ class Ros1Reader(LogReader):
         return out
 
     def _messages(self):
-        with open_regular(self.path, "log") as f:
-            if self._indexed:
-                yield from self._indexed_messages(f)
-            else:
-                yield from self._scan(f)
+        try:
+            with open_regular(self.path, "log") as f:
+                if self._indexed:
+                    yield from self._indexed_messages(f)
+                else:
+                    yield from self._scan(f)
+        finally:
+            if self.chunks_skipped > MAX_DAMAGE_WARNINGS:
+                self.warn(f"{self.chunks_skipped} chunks skipped in all (the first {MAX_DAMAGE_WARNINGS} are listed)")
+            if self.start_ns is None:
+                firsts = [ch.first_ns for ch in self.channels.values() if ch.first_ns is not None]
+                if firsts:
+                    self.start_ns = min(firsts)
+                    self.start_label = "the earliest record time of the bag's messages (no usable index)"
+
+    def _chunk_lost(self, text: str) -> None:
+        self.chunks_skipped += 1
+        if self.chunks_skipped <= MAX_DAMAGE_WARNINGS:
+            self.warn(text)
 
     def _indexed_messages(self, f):
         lim = self.limits
@@ -230,12 +258,13 @@ class Ros1Reader(LogReader):
                     raise _Corrupt("the index points at no chunk record")
                 msgs = self._chunk_messages(fields, payload, where)
             except LimitExceeded as e:
-                self.warn(f"{where} skipped: {e}")
                 if e.limit in FILE_WIDE:
+                    self.warn(f"{where} skipped: {e}")
                     return
+                self._chunk_lost(f"{where} skipped: {e}")
                 continue
             except (_Corrupt, UnreadableLogError, struct.error, EOFError) as e:
-                self.warn(f"{where} skipped: {e}")
+                self._chunk_lost(f"{where} skipped: {e}")
                 continue
             msgs.sort(key=lambda m: m[0])
             for t, ch, data in msgs:
@@ -259,7 +288,7 @@ class Ros1Reader(LogReader):
                     except (_Corrupt, UnreadableLogError, LimitExceeded) as e:  # the record is whole: go on
                         if end is None or getattr(e, "limit", "") in FILE_WIDE:
                             raise
-                        self.warn(f"chunk at byte {pos} skipped: {e}")
+                        self._chunk_lost(f"chunk at byte {pos} skipped: {e}")
                         msgs = []
                 elif op == OP_CONNECTION:
                     self._connection(fields, payload)

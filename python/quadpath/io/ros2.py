@@ -5,10 +5,17 @@
 - ``.mcap`` storage files are MCAP (:mod:`quadpath.io.mcapfile`).
 - A folder's storage files are read one by one: opening the folder itself with rosbags can yield nothing
   when metadata.yaml's QoS disagrees with the storage file (log-formats.md). The files metadata.yaml names
-  must be regular files inside the folder; any other is ignored with a warning and never opened.
+  must be regular files inside the folder; any other is ignored with a warning and never opened (the
+  first few are named, all are counted). metadata.yaml is loaded without YAML aliases (rosbag2 writes
+  none; an alias bomb expands exponentially), and nothing from it is ever turned into text whole.
+
+The zero (:attr:`start_ns`) is rosbags' start time: metadata.yaml's ``starting_time`` for a folder, the
+earliest message timestamp of a ``.db3`` storage file, the MCAP's message start for an ``.mcap`` one; all
+in rosbag2's receive time (Unix epoch), the clock the publishers' ``header.stamp`` normally shares.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from ..errors import LimitExceeded, UnreadableLogError
@@ -16,6 +23,8 @@ from .base import Channel, LogReader, _detect, register_reader
 from .files import confined, read_limited
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
+#: Files of metadata.yaml that are no regular file in the folder, named one by one; the rest are counted.
+MAX_MISSING_WARNINGS = 20
 
 
 def _first_line(e: Exception) -> str:
@@ -33,6 +42,31 @@ class Ros2Db3Reader(LogReader):
     extensions = (".db3",)
 
     magic = SQLITE_MAGIC
+
+    def __init__(self, path, limits=None):
+        super().__init__(path, limits)
+        con = self._connect()
+        if con is None:
+            return
+        try:
+            (t0,) = con.execute("SELECT min(timestamp) FROM messages").fetchone()
+            if t0 is not None:
+                self.start_ns = int(t0)
+                self.start_label = "the storage file's earliest message timestamp (rosbags' start time)"
+        except Exception:  # not a rosbag2 file (or damaged): _messages says why
+            pass
+        finally:
+            con.close()
+
+    def _connect(self):
+        import sqlite3
+        import urllib.parse
+
+        uri = "file:" + urllib.parse.quote(str(self.path.resolve())) + "?mode=ro&immutable=1"
+        try:
+            return sqlite3.connect(uri, uri=True)
+        except sqlite3.Error:
+            return None
 
     def _messages(self):
         import sqlite3
@@ -90,15 +124,60 @@ class Ros2Db3Reader(LogReader):
             con.close()
 
 
+class AliasRefused(ValueError):
+    """metadata.yaml uses a YAML alias (rosbag2 writes none)."""
+
+
 def _load_yaml(text: str) -> dict:
+    """The YAML document, safe types only, refusing aliases to lists and mappings (AliasRefused): the
+    document then is a tree as big as its text, never a graph that expands exponentially when walked."""
     try:
         import yaml
-
-        return yaml.safe_load(text) or {}
     except ImportError:  # rosbags itself depends on ruamel.yaml
-        from ruamel.yaml import YAML
+        yaml = None
+    import gc
 
-        return YAML(typ="safe").load(text) or {}
+    enabled = gc.isenabled()
+    gc.disable()  # the document is a tree (no cycles): collecting while it grows only costs time
+    try:
+        if yaml is not None:
+            # libyaml's loader when there (a 1 MB file list in a second, not tens), else PyYAML's own
+            data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+        else:
+            from ruamel.yaml import YAML
+
+            data = YAML(typ="safe").load(text)
+    finally:
+        if enabled:
+            gc.enable()
+    _refuse_shared(data)
+    return data or {}
+
+
+def _refuse_shared(data) -> None:
+    """AliasRefused when a list or mapping occurs twice in ``data`` (an alias): each one is visited once."""
+    seen: set[int] = set()
+    todo = [data]
+    while todo:
+        x = todo.pop()
+        if isinstance(x, (list, dict)):
+            if id(x) in seen:
+                raise AliasRefused("a YAML alias to a list or mapping (rosbag2 writes none): refused")
+            seen.add(id(x))
+            todo.extend(x.values() if isinstance(x, dict) else x)
+
+
+def _describe(name) -> str:
+    """A metadata.yaml entry as short text, never expanding a structure (only a string is quoted)."""
+    if isinstance(name, str):
+        return repr(name[:200])
+    return f"an entry of type {type(name).__name__}"
+
+
+def _nanoseconds(info: dict) -> int | None:
+    st = info.get("starting_time")
+    ns = st.get("nanoseconds_since_epoch") if isinstance(st, dict) else None
+    return int(ns) if isinstance(ns, int) and not isinstance(ns, bool) and 0 <= ns < (1 << 63) else None
 
 
 @register_reader
@@ -123,13 +202,31 @@ class Ros2FolderReader(LogReader):
                 info = info.get("rosbag2_bagfile_information", {}) if isinstance(info, dict) else {}
                 names = info.get("relative_file_paths", []) if isinstance(info, dict) else []
                 names = names if isinstance(names, list) else []
+                missing = 0
+                seen: set = set()
+                present = {e.name for e in os.scandir(self.path)}  # the folder's entries, listed once
                 for name in names:
-                    f = confined(self.path, name)
+                    if isinstance(name, str):
+                        if name in seen:
+                            continue
+                        seen.add(name)
+                    # a name whose first part is not in the folder is missing: said without a file-system call
+                    first = name.split("/", 1)[0] if isinstance(name, str) else None
+                    f = confined(self.path, name) if first in present or first == "." else None
                     if f is None:
-                        self.warn(f"metadata.yaml names {str(name)[:200]!r}, which is no regular file inside "
-                                  "the bag folder: ignored (not opened)")
+                        missing += 1
+                        if missing <= MAX_MISSING_WARNINGS:
+                            self.warn(f"metadata.yaml names {_describe(name)}, which is no regular file inside "
+                                      "the bag folder: ignored (not opened)")
                     else:
                         files.append(f)
+                if missing > MAX_MISSING_WARNINGS:
+                    self.warn(f"metadata.yaml names {missing} files in all that are no regular file inside the "
+                              f"bag folder (the first {MAX_MISSING_WARNINGS} are listed)")
+                start = _nanoseconds(info) if isinstance(info, dict) else None
+                if start is not None and info.get("message_count"):
+                    self.start_ns = start
+                    self.start_label = "metadata.yaml's starting_time (rosbags' start time)"
             except Exception as e:  # a broken metadata.yaml: fall back to the files present
                 self.notes.append(f"metadata.yaml unreadable ({type(e).__name__}: {_first_line(e)[:200]}); "
                                   "using the storage files present")
@@ -139,6 +236,18 @@ class Ros2FolderReader(LogReader):
         if not files:
             raise UnreadableLogError(f"{self.path}: ROS 2 bag folder without storage files (.mcap/.db3)")
         self.files = list(dict.fromkeys(files))
+        if self.start_ns is None:  # no starting_time: the earliest of the storage files' own starts
+            starts = []
+            for f in self.files:
+                try:
+                    sub = _detect(f)(f, self.limits)
+                except Exception:
+                    continue
+                if sub.start_ns is not None:
+                    starts.append(sub.start_ns)
+            if starts:
+                self.start_ns = min(starts)
+                self.start_label = "the storage files' earliest start (no starting_time in metadata.yaml)"
 
     def _messages(self):
         for f in self.files:
