@@ -161,3 +161,72 @@ def test_publish_time_comes_from_utime_only_for_quadpath_types(tmp_path):
         got = {c.topic: m for _, c, m in make_reader(f).iter_messages()}
     assert got["QUADPATH_STATE"].publish_time == 1_700_000_000_000_000 * 1000  # the state's utime
     assert got["JOINT_TEST"].publish_time == 6_000  # an unknown type's bytes 8..16 are not a utime
+
+
+def _recorded_flight(path, seconds=20.0, rate_hz=50.0):
+    """What quadpath-record writes of a flight: its writer (McapLcmWriter, the recorder's defaults) fed the
+    node's three channels at ``rate_hz``, stamped with receive times."""
+    import sys as _sys
+
+    _sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from _analyze_helpers import kinematic_flight
+    from quadpath.io.writers import _lcm_classes, _lcm_events
+
+    _p, rec = kinematic_flight("ellipse", 1.5, 1.0 / rate_hz, int(seconds * rate_hz))
+    with McapLcmWriter(path) as w:
+        for ut, channel, _name, data in _lcm_events(rec, _lcm_classes()[0]):
+            w.write(channel, data, ut * 1000)
+    return path
+
+
+def test_recordings_are_chunked_by_64_kib_and_half_a_second_with_message_indexes(tmp_path):
+    from quadpath.io.writers import MCAP_CHUNK_SECONDS, MCAP_CHUNK_SIZE
+
+    f = _recorded_flight(tmp_path / "flight.mcap")
+    with open(f, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    chunks = summary.chunk_indexes
+    assert len(chunks) >= 20 / MCAP_CHUNK_SECONDS * 0.9
+    for c in chunks:
+        assert c.message_end_time - c.message_start_time < MCAP_CHUNK_SECONDS * 1e9
+        assert c.uncompressed_size <= MCAP_CHUNK_SIZE + 4096
+        assert c.message_index_offsets  # each chunk has its message index
+    assert summary.statistics.message_count == sum(1 for _ in iter_log(f))
+
+
+def _largest_gap_s(times_ns) -> float:
+    t = sorted(times_ns)
+    return max(b - a for a, b in zip(t, t[1:])) / 1e9
+
+
+def test_a_truncated_or_bit_flipped_recording_loses_less_than_a_second(tmp_path):
+    """A recording cut at 77 % keeps what came before the cut (less than a second short of it), and one
+    flipped bit in a chunk loses that chunk only: less than a second of the flight."""
+    f = _recorded_flight(tmp_path / "flight.mcap")
+    data = f.read_bytes()
+    clean = [m for m in iter_log(f)]
+    states = [m.log_time_ns for m in clean if m.channel == "QUADPATH_STATE"]
+    assert _largest_gap_s(states) < 0.05
+
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:int(0.77 * len(data))])
+    damage: list = []
+    got = [m for m in iter_log(cut, warnings=damage)]
+    t_cut = max(m.log_time_ns for m in got)
+    assert damage and len(got) > 0.7 * len(clean)
+    assert (max(states) - min(states)) * 0.77 - (t_cut - min(states)) < 1e9  # at most a second before the cut
+    assert got == clean[:len(got)]  # what survives is exactly what was recorded
+
+    with open(f, "rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    mid = chunks[len(chunks) // 2]
+    flipped = bytearray(data)
+    flipped[mid.chunk_start_offset + mid.chunk_length // 2] ^= 0x04
+    bad = tmp_path / "flip.mcap"
+    bad.write_bytes(bytes(flipped))
+    damage = []
+    got = [m for m in iter_log(bad, warnings=damage)]
+    assert any(f"chunk at byte {mid.chunk_start_offset}" in w for w in damage), damage
+    assert 0.95 * len(clean) < len(got) < len(clean)
+    assert _largest_gap_s([m.log_time_ns for m in got if m.channel == "QUADPATH_STATE"]) < 1.0
+    assert all(m in clean for m in got)

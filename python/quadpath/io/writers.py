@@ -39,6 +39,12 @@ from .files import create_exclusive
 
 MESSAGE_ENCODING = "lcm"
 SCHEMA_ENCODING = "lcm"
+#: MCAP chunk size of the writers [bytes, before compression]: a damaged chunk (a flipped bit fails its
+#: CRC, a truncation cuts it) loses only its own messages, and the readers resume at the next one.
+MCAP_CHUNK_SIZE = 64 * 1024
+#: Longest span of log time one chunk of :class:`McapLcmWriter` covers [s]: at a low data rate 64 KiB
+#: would hold many seconds, so a chunk is also closed (and written out) once it spans this long.
+MCAP_CHUNK_SECONDS = 0.5
 
 
 def _utime_ns(data: bytes) -> int | None:
@@ -72,17 +78,26 @@ class _Writer:
 
 class McapLcmWriter(_Writer):
     """Writes LCM messages into an MCAP file per the LCM-in-MCAP convention. Refuses an existing file
-    unless ``overwrite``. Use as a context manager, or call :meth:`close`."""
+    unless ``overwrite``. Use as a context manager, or call :meth:`close`.
+
+    Chunks hold at most ``chunk_size`` bytes (:data:`MCAP_CHUNK_SIZE`) and ``chunk_seconds`` of log time
+    (:data:`MCAP_CHUNK_SECONDS`), each with its message index, and the summary repeats the schemas and
+    channels: one damaged chunk, or a recording cut short, loses less than ``chunk_seconds`` of messages
+    (plus the chunk being written), and every chunk closed is already on disk."""
 
     def __init__(self, path: str | os.PathLike, overwrite: bool = False, library: str = "quadpath-record",
-                 chunk_size: int | None = None):
-        from mcap.writer import Writer
+                 chunk_size: int | None = None, chunk_seconds: float | None = None):
+        from mcap.writer import IndexType, Writer
 
         from ..onboard import msgs
 
         self.path = os.fspath(path)
         self._file = _create(self.path, overwrite)
-        self._writer = Writer(self._file, **({"chunk_size": chunk_size} if chunk_size else {}))
+        self._writer = Writer(self._file, chunk_size=chunk_size or MCAP_CHUNK_SIZE, index_types=IndexType.ALL,
+                              repeat_channels=True, repeat_schemas=True)
+        span = MCAP_CHUNK_SECONDS if chunk_seconds is None else chunk_seconds
+        self._chunk_ns = int(span * 1e9) if span > 0 else None
+        self._chunk_t0: int | None = None  # log time of the first message of the chunk being written
         self._writer.start(profile="", library=library)
         self._known = msgs.by_fingerprint()
         self._schemas: dict[bytes, int] = {}
@@ -119,6 +134,12 @@ class McapLcmWriter(_Writer):
         cid = self._channel_id(channel, fingerprint)
         seq = self._seq.get(cid, 0)
         self._seq[cid] = seq + 1
+        if self._chunk_ns is not None:
+            if self._chunk_t0 is None:
+                self._chunk_t0 = log_time_ns
+            elif not 0 <= log_time_ns - self._chunk_t0 < self._chunk_ns:
+                self._writer.flush()  # closes the chunk (with its index) and writes it out
+                self._chunk_t0 = log_time_ns
         self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=data,
                                  publish_time=self._publish_time(fingerprint, data, log_time_ns), sequence=seq)
         self.counts[channel] = self.counts.get(channel, 0) + 1
@@ -167,8 +188,6 @@ class LcmLogWriter(_Writer):
             self._log.close()
             self._log = None
 
-#: MCAP chunk size of the writers [bytes]: small chunks lose little when a file is truncated.
-MCAP_CHUNK_SIZE = 64 * 1024
 
 WRITE_FORMATS = ("mcap-ros2", "mcap-lcm", "mcap-json", "ros1", "ros2-sqlite3", "ros2-mcap", "lcm", "navdata-ros1")
 

@@ -9,6 +9,11 @@ encoding ``lcm``, schema name = the LCM type's full name (``quadpath_msgs.vehicl
 its start identifies the type. Messages of a type quadpath does not know are kept, on a channel without
 schema (schema id 0) whose metadata holds the fingerprint.
 
+Recordings survive damage: chunks of at most 64 KiB and half a second each (:data:`MCAP_CHUNK_SIZE`,
+:data:`MCAP_CHUNK_SECONDS`), each with its message index and written out as it closes, so a flipped bit or
+a recording cut short loses that chunk only (less than a second), and quadpath.io's reader resumes at the
+next chunk.
+
 ``quadpath-record`` (``main``)::
 
     quadpath-record flight.mcap [--lcm-log flight.lcmlog] [--channels REGEX] [--duration S] [--lcm-url URL]
@@ -30,7 +35,14 @@ from typing import Iterator, Optional
 from ..errors import LogError
 from ..io import detect_format as _detect_format
 from ..io import open_log
-from ..io.writers import MESSAGE_ENCODING, LcmLogWriter, McapLcmWriter, RecordError  # noqa: F401 (re-exported)
+from ..io.writers import (  # noqa: F401 (re-exported)
+    MCAP_CHUNK_SECONDS,
+    MCAP_CHUNK_SIZE,
+    MESSAGE_ENCODING,
+    LcmLogWriter,
+    McapLcmWriter,
+    RecordError,
+)
 
 
 @dataclasses.dataclass
