@@ -5,7 +5,8 @@ Detected by content (a header line of names, then a row of numbers with as many 
 x=csv:x_estimate``). Time: a column named ``time``, ``t``, ``time_s``, ``timestamp`` or ``seconds`` [s],
 ``time_ms``/``timestamp_ms`` [ms], ``time_us``/``timestamp_us``/``TimeUS`` [us] or ``time_ns``/
 ``timestamp_ns`` [ns]; else the row number at ``--rate HZ`` (the Crazyflie flights of the shared samples
-have no time column and were logged at 100 Hz). A cell that is not a number is NaN; a row with another
+have no time column and were logged at 100 Hz). The log's zero (``start_ns``) is the first row's time; a file
+without a time column has none (its rows count from 0). A cell that is not a number is NaN; a row with another
 number of fields is damage (counted, warned, skipped). Separators: comma, semicolon or tab (from the header).
 """
 from __future__ import annotations
@@ -141,6 +142,8 @@ class CsvLogReader(LogReader):
                         damaged += 1
                         continue
                     t = int(tv)
+                    if self.start_ns is None:  # the log's zero: its first row's time
+                        self.start_ns, self.start_label = t, f"first row's time column {cols[tcol]!r}"
                 row += 1
                 if row % 4096 == 0:
                     self.bytes_read = pos

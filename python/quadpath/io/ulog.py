@@ -18,10 +18,19 @@ instance ``k > 0`` is ``topic[k]`` (``battery_status[1]``). A data message's tim
 field [us since boot] (ULog has no separate log time). The data stay in PX4's frames (NED, FRD): the
 conversion to REP-103 is done where the analyzer maps them to signals (:mod:`quadpath.analysis.frames`).
 
+The log's zero (``start_ns``) is the header's start timestamp, as pyulog's ``start_timestamp``. ``P`` records
+of the definitions section (before the first ``A``, ``L`` or ``C`` record, where pyulog ends it) are the
+parameters' start values, later ones changes, timed by the latest data timestamp before them (pyulog's
+``changed_parameters``); ``Q`` records give defaults (the system's, else the current setup's); ``L`` and
+``C`` records are the log's text messages, with pyulog's level names.
+
 Damage (an impossible record size, an unknown type, a data message for an unknown subscription or of the
 wrong size) is warned about and skipped: the reader looks for the next sync record (ULog's 8-byte sync
 magic) or the next plausible record, and reads on. Every length is checked against what is left of the
-file and against ``self.limits``.
+file and against ``self.limits``. Costs are bounded by the file's size, whatever its structure: each format
+is laid out once (:class:`TypeCache`), with zero-size types counted as one byte so a type cannot fan out
+past the record size limit; a subscription costs a look-up and counts against ``records``; subscriptions
+over ``channels`` are skipped and counted; ``--info`` lists at most MAX_FIELD_LIST fields a topic.
 """
 from __future__ import annotations
 
@@ -56,6 +65,18 @@ _HDR = struct.Struct("<HB")
 _U16 = struct.Struct("<H")
 _U64 = struct.Struct("<Q")
 _KNOWN_TYPES = frozenset(b"BFIMPQARDLCSO")
+#: Dropouts and info keys kept (further ones are counted): each costs a record of a few bytes.
+MAX_DROPOUTS = 10_000
+MAX_INFO = 1000
+#: Characters of one info value kept.
+MAX_INFO_TEXT = 4096
+#: Fields listed per topic for ``--info``.
+MAX_FIELD_LIST = 1000
+#: ULog logged-string levels ('0'..'7', syslog's), named as pyulog names them.
+LOG_LEVELS = {ord("0"): "EMERGENCY", ord("1"): "ALERT", ord("2"): "CRITICAL", ord("3"): "ERROR",
+              ord("4"): "WARNING", ord("5"): "NOTICE", ord("6"): "INFO", ord("7"): "DEBUG"}
+#: Parameter value types of 'P' / 'Q' records.
+PARAM_TYPES = {"int32_t": struct.Struct("<i"), "float": struct.Struct("<f")}
 
 
 def parse_format(text: str) -> tuple[str, list[tuple[str, int, str]]]:
@@ -84,32 +105,97 @@ def parse_format(text: str) -> tuple[str, list[tuple[str, int, str]]]:
     return name, fields
 
 
+class TypeCache:
+    """The packed numpy dtypes of one log's formats, each laid out once (issue 21: a nested type named by many
+    fields, or a topic subscribed many times, must not be laid out again each time).
+
+    A format's *counted size* is the sum of its fields' sizes with a type of zero bytes counted as one byte,
+    so it grows with every field however the types nest: the one ``limit`` on it bounds both the record's
+    bytes and the number of fields a type fans out to (what ``--info`` lists). Padding stays as bytes so
+    the offsets are PX4's. A format that cannot be laid out is remembered as such."""
+
+    def __init__(self, formats: dict, limit: int = 1 << 16):
+        self.formats = formats
+        self.limit = limit
+        self._done: dict = {}  # name -> (dtype, counted size, depth), or an UlogFormatError
+        self._open: list[str] = []
+
+    def dtype(self, name: str) -> np.dtype:
+        """The dtype of format ``name``; UlogFormatError when it cannot be laid out."""
+        got = self._get(name)
+        if isinstance(got, UlogFormatError):
+            raise got
+        return got[0]
+
+    def counted_size(self, name: str) -> int:
+        """Bytes of ``name`` with every zero-size type counted as one (0 when it cannot be laid out)."""
+        got = self._get(name)
+        return 0 if isinstance(got, UlogFormatError) else got[1]
+
+    def _get(self, name: str):
+        got = self._done.get(name)
+        if got is not None:
+            return got
+        if name not in self.formats:  # not remembered: any text of the file could be asked for
+            return _error(f"format {name[:64]} is not defined")
+        top = not self._open
+        got = self._build(name)
+        if top or not isinstance(got, UlogFormatError) or getattr(got, "intrinsic", False):
+            self._done[name] = got  # a failure only seen from a deep start is not this type's own
+        return got
+
+    def _build(self, name: str):
+        if name in self._open:
+            return _error(f"format {name} contains itself: nested deeper than {MAX_NESTING}, without end", True)
+        fields = self.formats[name]
+        if len(self._open) > MAX_NESTING:
+            return _error(f"format {name}: nested deeper than {MAX_NESTING}")
+        self._open.append(name)
+        try:
+            return self._layout(name, fields)
+        finally:
+            self._open.pop()
+
+    def _layout(self, name: str, fields):
+        out, seen = [], set()
+        counted, depth = 0, 0
+        for typ, n, fname in fields:
+            if fname in seen:
+                return _error(f"format {name}: field {fname} twice", True)
+            seen.add(fname)
+            if typ in TYPES:
+                base = np.dtype(TYPES[typ])
+                if typ == "char" and n:
+                    base, n = np.dtype(f"S{n}"), 0
+                size = base.itemsize
+            else:
+                sub = self._get(typ)
+                if isinstance(sub, UlogFormatError):
+                    return _error(f"format {name}: {sub}", getattr(sub, "intrinsic", False))
+                base, size = sub[0], max(sub[1], 1)
+                depth = max(depth, sub[2] + 1)
+            out.append((fname, base, (n,)) if n else (fname, base))
+            counted += size * max(n, 1)
+            if counted > self.limit:
+                return _error(f"format {name}: larger than {self.limit} bytes "
+                              "(every field counted as at least one byte)", True)
+        if depth > MAX_NESTING:
+            return _error(f"format {name}: nested deeper than {MAX_NESTING}", True)
+        return np.dtype(out), counted, depth
+
+
+def _error(text: str, intrinsic: bool = False) -> UlogFormatError:
+    """An UlogFormatError; ``intrinsic``: the type's own fault, whatever refers to it (so it is remembered)."""
+    e = UlogFormatError(text)
+    e.intrinsic = intrinsic
+    return e
+
+
 def build_dtype(name: str, formats: dict, depth: int = 0, limit: int = 1 << 16) -> np.dtype:
     """The packed numpy dtype of format ``name`` (nested formats as nested records, padding kept as bytes so
-    the offsets are PX4's); UlogFormatError when it cannot be laid out or exceeds ``limit`` bytes."""
-    if depth > MAX_NESTING:
-        raise UlogFormatError(f"format {name}: nested deeper than {MAX_NESTING}")
-    fields = formats.get(name)
-    if fields is None:
-        raise UlogFormatError(f"format {name} is not defined")
-    out, seen = [], set()
-    size = 0
-    for typ, n, fname in fields:
-        if fname in seen:
-            raise UlogFormatError(f"format {name}: field {fname} twice")
-        seen.add(fname)
-        if typ in TYPES:
-            base = np.dtype(TYPES[typ])
-            if typ == "char" and n:
-                base, n = np.dtype(f"S{n}"), 0
-        else:
-            base = build_dtype(typ, formats, depth + 1, limit)
-        item = (fname, base, (n,)) if n else (fname, base)
-        out.append(item)
-        size += base.itemsize * max(n, 1)
-        if size > limit:
-            raise UlogFormatError(f"format {name}: larger than {limit} bytes")
-    return np.dtype(out)
+    the offsets are PX4's); UlogFormatError when it cannot be laid out or exceeds ``limit`` bytes (zero-size
+    types counted as one byte each). A reader keeps one :class:`TypeCache` instead."""
+    return TypeCache(formats, limit).dtype(name)
 
 
 def trimmed_dtype(dt: np.dtype) -> np.dtype:
@@ -124,31 +210,45 @@ def trimmed_dtype(dt: np.dtype) -> np.dtype:
                      "itemsize": max((dt.fields[n][1] + dt.fields[n][0].itemsize for n in names), default=0)})
 
 
-def field_list(dt: np.dtype, prefix: str = "") -> list[tuple[str, str]]:
-    """[(field path, type)] of a record dtype, for ``--info`` (padding left out)."""
-    out = []
-    for n in dt.names:
-        if n.startswith("_padding"):
-            continue
-        sub, _off = dt.fields[n][:2]
-        shape = sub.shape
-        base = sub.base if shape else sub
-        if base.names:
-            if shape:
-                for i in range(shape[0]):
-                    out += field_list(base, f"{prefix}{n}[{i}].")
-            else:
-                out += field_list(base, f"{prefix}{n}.")
-            continue
-        kind = _type_name(base)
-        out.append((f"{prefix}{n}" + (f"[{shape[0]}]" if shape else ""), kind))
+def field_list(dt: np.dtype, prefix: str = "", limit: int = 1 << 16) -> list[tuple[str, str]]:
+    """[(field path, type)] of a record dtype, for ``--info`` (padding left out), at most ``limit`` of them: an
+    array of a nested type is listed element by element, so its length is walked only until the list is
+    full, and an element type with no fields (nothing to list) is walked once, not once per element."""
+    out: list = []
+    _fields(dt, prefix, out, limit)
     return out
 
 
+def _fields(dt: np.dtype, prefix: str, out: list, limit: int) -> None:
+    for n in dt.names:
+        if len(out) >= limit:
+            return
+        if n.startswith("_padding"):
+            continue
+        sub = dt.fields[n][0]
+        shape = sub.shape
+        base = sub.base if shape else sub
+        if base.names is not None:
+            if not shape:
+                _fields(base, f"{prefix}{n}.", out, limit)
+                continue
+            for i in range(shape[0]):
+                before = len(out)
+                _fields(base, f"{prefix}{n}[{i}].", out, limit)
+                if len(out) == before or len(out) >= limit:  # nothing listed (no fields) or full: no more
+                    break
+            continue
+        kind = _type_name(base)
+        out.append((f"{prefix}{n}" + (f"[{shape[0]}]" if shape else ""), kind))
+
+
+_TYPE_NAMES = {np.dtype(v): k for k, v in reversed(list(TYPES.items())) if k != "bool"}
+
+
 def _type_name(dt: np.dtype) -> str:
-    for k, v in TYPES.items():
-        if np.dtype(v) == dt and k != "bool":
-            return k
+    name = _TYPE_NAMES.get(dt)
+    if name is not None:
+        return name
     if dt.kind == "S":
         return f"char[{dt.itemsize}]"
     return str(dt)
@@ -187,11 +287,12 @@ def _wrap(v):
 
 
 class _Sub:
-    __slots__ = ("channel", "dtype", "full", "size", "toff", "name")
+    __slots__ = ("channel", "dtype", "full", "size", "toff", "name", "format")
 
-    def __init__(self, channel, dtype, full_size, toff, name):
+    def __init__(self, channel, dtype, full_size, toff, name, fmt):
         self.channel, self.dtype, self.full, self.toff, self.name = channel, dtype, full_size, toff, name
         self.size = dtype.itemsize
+        self.format = fmt
 
 
 @register_reader
@@ -206,10 +307,17 @@ class UlogReader(LogReader):
     def __init__(self, path, limits=None):
         super().__init__(path, limits)
         self.info: dict[str, object] = {}  #: the I records (sys_name, ver_hw, ...)
-        self.dropouts: list[tuple[int, int]] = []  #: (time before it [us], duration [ms])
+        self.dropouts: list[tuple[int, int]] = []  #: (time before it [us], duration [ms]), the first MAX_DROPOUTS
+        self.dropout_count = 0
+        self.dropout_ms = 0
         self.start_us = 0
         self.formats: dict[str, list] = {}
         self.corrupt = 0  #: damaged records skipped
+        self.subscriptions = 0  #: 'A' records read (counted against the ``records`` limit)
+        self.types = TypeCache(self.formats, min(self.limits.message_bytes, MAX_RECORD))
+        self._subs_by_key: dict = {}
+        self._topic_types: dict = {}  # format name -> (full dtype, trimmed dtype) or the error
+        self._field_lists: dict = {}
 
     # ---- what the analyzer's decoders use ----
     def dtype_for(self, channel: Channel) -> np.dtype:
@@ -224,8 +332,14 @@ class UlogReader(LogReader):
         dt = self.dtype_for(channel)
         return lambda rows: np.frombuffer(b"".join(rows), dt)
 
-    def fields_of(self, channel: Channel) -> list[tuple[str, str]]:
-        return field_list(self.dtype_for(channel))
+    def fields_of(self, channel: Channel, limit: int = MAX_FIELD_LIST) -> list[tuple[str, str]]:
+        """The topic's fields (at most ``limit``), listed once per format however many topics share it."""
+        sub = self._subs_by_key[channel.key]
+        key = (sub.format, limit)
+        got = self._field_lists.get(key)
+        if got is None:
+            got = self._field_lists[key] = field_list(sub.dtype, limit=limit)
+        return list(got)
 
     # ---- the parse ----
     def _damage(self, what: str, at: int) -> None:
@@ -239,7 +353,8 @@ class UlogReader(LogReader):
         self._subs_by_key = {}
         subs: dict[int, _Sub] = {}
         appended: list[int] = []
-        last_t = 0
+        record_limit = self.limits.records
+        data_n = 0
         with open_regular(self.path, "log") as f:
             head = f.read(HEADER_SIZE)
             if len(head) < HEADER_SIZE or not head.startswith(MAGIC):
@@ -247,6 +362,11 @@ class UlogReader(LogReader):
 
                 raise UnreadableLogError(f"{self.path}: ULog header too short or wrong ({len(head)} bytes)")
             self.start_us = _U64.unpack_from(head, 8)[0]
+            # the log's zero where pyulog and Flight Review put it; parameter changes and dropouts are timed,
+            # as pyulog times them, by the latest data timestamp before them (the start before any data)
+            self.start_ns, self.start_label = self.start_us * 1000, "ULog header start_timestamp"
+            last_t = self.start_us
+            definitions = True  # the definitions section: until the first 'A', 'L' or 'C' record (pyulog's)
             self.profile = f"ULog v{head[7]}"
             off = HEADER_SIZE  # file offset of buf[0]
             buf = f.read(BLOCK)
@@ -292,6 +412,7 @@ class UlogReader(LogReader):
                                 ch = sub.channel
                                 if t >= last_t:
                                     last_t = t
+                                data_n += 1
                                 yield ch, t * 1000, (buf[q:q + sub.size] if ch.wanted else None)
                                 p = end
                                 continue
@@ -309,8 +430,17 @@ class UlogReader(LogReader):
                     continue
                 body = buf[p + 3:end]
                 p = end
+                if typ in (0x41, 0x4C, 0x43):
+                    definitions = False
                 try:
                     if typ == 0x41:  # 'A' add subscription
+                        self.subscriptions += 1
+                        self.budget.records += 1
+                        if self.budget.records + data_n > record_limit:
+                            self.warn(f"stopped after {record_limit} records ({self.budget.records} subscriptions "
+                                      f"and {data_n} messages): limit records={record_limit} "
+                                      "(raise it with --limit records=N)")
+                            break
                         multi, msg_id = body[0], _U16.unpack_from(body, 1)[0]
                         name = body[3:].decode("utf-8", "replace").rstrip("\x00")
                         self._subscribe(subs, multi, msg_id, name, at)
@@ -318,11 +448,32 @@ class UlogReader(LogReader):
                         fname, fields = parse_format(body.decode("utf-8", "replace"))
                         if fname not in self.formats:
                             self.budget.keep_schema(len(body), f"ULog format {fname}")
-                        self.formats[fname] = fields
+                            self.formats[fname] = fields
+                        elif self.formats[fname] != fields:  # PX4 defines each once: the first is kept, and laid out once
+                            self.warn(f"format {fname} defined again differently: the first definition kept")
+                    elif typ == 0x50:  # 'P' parameter: a start value in the definitions, else a change
+                        name, value = _param(body)
+                        if name is not None:
+                            self.set_param(name, value, None if definitions else last_t * 1000)
+                    elif typ == 0x51:  # 'Q' parameter default (bit 0: the system's, bit 1: the current setup's)
+                        name, value = _param(body[1:])
+                        if name is not None and (body[0] & 1 or name not in self.param_defaults) \
+                                and (name in self.param_defaults or len(self.param_defaults) < self.limits.channels):
+                            self.param_defaults[name] = value
+                    elif typ == 0x4C:  # 'L' logged string: level, timestamp [us], text
+                        self.add_log_message(_U64.unpack_from(body, 1)[0] * 1000, LOG_LEVELS.get(body[0], "UNKNOWN"),
+                                             body[9:])
+                    elif typ == 0x43:  # 'C' tagged logged string: level, tag, timestamp [us], text
+                        self.add_log_message(_U64.unpack_from(body, 3)[0] * 1000, LOG_LEVELS.get(body[0], "UNKNOWN"),
+                                             body[11:])
                     elif typ == 0x52:  # 'R' remove
                         subs.pop(_U16.unpack_from(body, 0)[0], None)
                     elif typ == 0x4F:  # 'O' dropout
-                        self.dropouts.append((last_t, _U16.unpack_from(body, 0)[0]))
+                        ms = _U16.unpack_from(body, 0)[0]
+                        self.dropout_count += 1
+                        self.dropout_ms += ms
+                        if len(self.dropouts) < MAX_DROPOUTS:
+                            self.dropouts.append((last_t, ms))
                     elif typ == 0x49:  # 'I' info
                         self._info(body)
                     elif typ == 0x42 and first:  # 'B' flag bits
@@ -334,15 +485,14 @@ class UlogReader(LogReader):
                         unknown = any(body[9:16]) or (body[8] & ~1)
                         if unknown:
                             self.warn("ULog incompatible flag bits this reader does not know: read anyway")
-                    # P/Q parameters, M info, L/C logged strings, S sync: not needed for the analysis
+                    # M info, S sync: not needed for the analysis
                 except (IndexError, struct.error, ValueError, UnicodeError) as e:
                     self._damage(f"record '{chr(typ)}' unreadable ({type(e).__name__}: {e})", at)
                 first = False
                 self.bytes_read = off + p
-        if self.dropouts:
-            total = sum(d for _, d in self.dropouts)
-            self.notes.append(f"{len(self.dropouts)} logging dropouts (ULog 'O' records), {total} ms in total: "
-                              "the logger lost data there")
+        if self.dropout_count:
+            self.notes.append(f"{self.dropout_count} logging dropouts (ULog 'O' records), {self.dropout_ms} ms in "
+                              "total: the logger lost data there")
         if self.corrupt:
             self.warn(f"{self.corrupt} damaged records skipped in all")
 
@@ -362,24 +512,41 @@ class UlogReader(LogReader):
             p += 1
         return max(p, stop)
 
+    def _topic_type(self, name: str):
+        """(full dtype, dtype without trailing padding, timestamp offset) of a topic's format, laid out once
+        per format name (a subscription record is 7 bytes: its cost must not be a layout); or the error."""
+        got = self._topic_types.get(name)
+        if got is None:
+            try:
+                # a data record's size is a uint16: no topic can be larger than that (self.types' limit)
+                full = self.types.dtype(name)
+                ts = full.fields.get("timestamp") if full.fields else None
+                if ts is None:
+                    got = _error(f"topic {name[:64]}: no timestamp field")
+                else:
+                    got = (full, trimmed_dtype(full), ts[1])
+            except UlogFormatError as e:
+                got = e
+            if name in self.formats:  # bounded by the formats kept (schema_total_bytes)
+                self._topic_types[name] = got
+        return got
+
     def _subscribe(self, subs, multi: int, msg_id: int, name: str, at: int) -> None:
-        try:
-            # a data record's size is a uint16: no topic can be larger than that
-            full = build_dtype(name, self.formats, limit=min(self.limits.message_bytes, MAX_RECORD))
-        except UlogFormatError as e:
-            self._damage(f"subscription {name}: {e}", at)
-            return
-        if "timestamp" not in (full.names or ()):
-            self.warn(f"topic {name}: no timestamp field: skipped")
-            return
-        dt = trimmed_dtype(full)
-        topic = name if multi == 0 else f"{name}[{multi}]"
         key = (name, multi)
-        sub = _Sub(None, dt, full.itemsize, dt.fields["timestamp"][1], topic)
-        self._subs_by_key[key] = sub  # before add_channel: its routing decision may build a decoder
-        sub.channel = self.channels.get(key) or self.add_channel(
-            key, Channel(topic=topic, type_name=f"ulog/{name}", encoding="ulog", schema_encoding="ulog",
-                         schema_data=name.encode()))
+        sub = self._subs_by_key.get(key)
+        if sub is None:  # a topic subscribed again (the same or another msg id) costs a look-up, no more
+            got = self._topic_type(name)
+            if isinstance(got, UlogFormatError):
+                self._damage(f"subscription {name[:64]}: {got}", at)
+                return
+            full, dt, toff = got
+            topic = name if multi == 0 else f"{name}[{multi}]"
+            sub = _Sub(None, dt, full.itemsize, toff, topic, name)
+            if len(self._subs_by_key) < 2 * self.limits.channels:
+                self._subs_by_key[key] = sub  # before add_channel: its routing decision may build a decoder
+            sub.channel = self.channels.get(key) or self.add_channel(
+                key, Channel(topic=topic, type_name=f"ulog/{name}", encoding="ulog", schema_encoding="ulog",
+                             schema_data=name.encode()))
         subs[msg_id] = sub
 
     def _info(self, body: bytes) -> None:
@@ -387,10 +554,23 @@ class UlogReader(LogReader):
         key = body[1:1 + klen].decode("utf-8", "replace")
         typ, _, kname = key.partition(" ")
         val = body[1 + klen:]
+        if kname not in self.info and len(self.info) >= MAX_INFO:
+            return
         if typ.startswith("char["):
-            self.info[kname] = val.decode("utf-8", "replace").rstrip("\x00")
+            self.info[kname] = val[:MAX_INFO_TEXT].decode("utf-8", "replace").rstrip("\x00")
         elif typ in TYPES and len(val) >= np.dtype(TYPES[typ]).itemsize:
             self.info[kname] = np.frombuffer(val, TYPES[typ], 1)[0].item()
         if kname in ("sys_name", "ver_hw"):
             sysn, hw = self.info.get("sys_name", ""), self.info.get("ver_hw", "")
             self.profile = " ".join(str(x) for x in (sysn, hw) if x)
+
+
+def _param(body: bytes):
+    """(name, value) of a 'P' record's body (``uint8 key length, "type name", value``): int32_t as int, float
+    as float; (None, None) for a type a parameter cannot have."""
+    klen = body[0]
+    typ, _, name = body[1:1 + klen].decode("utf-8", "replace").partition(" ")
+    st = PARAM_TYPES.get(typ)
+    if st is None or not name:
+        return None, None
+    return name, st.unpack_from(body, 1 + klen)[0]
