@@ -32,6 +32,7 @@ EXIT_USAGE = 2
 EXIT_WARNINGS = 3  # only with --strict
 EXIT_NO_SIGNAL = 4
 EXIT_UNREADABLE = 5
+EXIT_IMPLAUSIBLE = 6  # a figure no multirotor can have (plausibility.py), unless --allow-implausible
 
 
 @dataclass
@@ -51,6 +52,8 @@ class AnalyzeOptions:
     predict_voltage: bool = False  #: --predict-voltage: the battery model's voltage trace from the trajectory
     start_voltage: float | None = None  #: --start-voltage: resting voltage at take-off [V] (default: the log's)
     smoothing: float | None = None  #: --smoothing: sigma of the position smoothing [s] (default voltage.SMOOTHING_S)
+    allow_implausible: bool = False  #: --allow-implausible: figures no multirotor can have give exit 0 (warned)
+    tf_frame: tuple | None = None  #: --tf CHILD[:PARENT]: the /tf transform that gives the position (child, parent)
 
 
 def load_reference_path(spec: str):
@@ -95,14 +98,32 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         registry.add_quadpath_types()
         if opt.lcm_types:
             registry.add_paths(opt.lcm_types)
-        ex = extract(log, opt.mapping, registry, progress=opt.progress, fast=opt.fast)
+        ex = extract(log, opt.mapping, registry, progress=opt.progress, fast=opt.fast, tf_frame=opt.tf_frame)
         res["warnings"] = list(log.warnings)
         res["notes"] = list(log.notes) + ex.notes + registry.notes
         res["summary"] = _summary(log, ex, registry if opt.info else None)
+        if ex.tf_channels:
+            res["notes"].append(f"{', '.join(ex.tf_channels)} (tf2_msgs/TFMessage) not used: its transforms mix "
+                                "frames; choose one with --tf CHILD[:PARENT] (e.g. --tf base_link:odom)")
+        if opt.tf_frame:
+            tf_groups = [g for g in ex.groups if g.select is not None]
+            child, parent = opt.tf_frame
+            want = f"child frame {child!r}" + (f" of parent {parent!r}" if parent else "")
+            if not tf_groups:
+                res["notes"].append(f"--tf: no tf2_msgs/TFMessage channel in this log")
+            for g in tf_groups:
+                if not len(g):
+                    res["notes"].append(f"--tf: no transform with {want} on {g.topic}")
+                elif g.unselected:
+                    res["notes"].append(f"--tf: {g.topic}: {len(g)} transforms with {want} used, {g.unselected} "
+                                        "messages without it skipped")
         _check_mapping_topics(opt.mapping, log, res)
         if ex.message_count == 0:
             raise NoSignalError("the log holds no messages")
         flight = assemble(ex, opt.flight, keep_reconstructed=bool(opt.plot_dir))
+        res["summary"]["zero"] = flight.zero
+        res["summary"]["duration_s"] = _log_duration(
+            log, flight.t0_ns, float(flight.t[-1]) if len(flight.t) else None)
         ex.groups = []  # the flight holds what it needs: free the raw columns before the metrics
         res["notes"] += flight.notes
         res["warnings"] += flight.warnings
@@ -141,7 +162,9 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         energy.pop("_series", None)
         errors = metrics.pop("_errors", None)
         metrics.update(energy)
+        _windows(flight, metrics, res)
         res["metrics"] = metrics
+        _plausibility(metrics, opt, res)
         if opt.predict_voltage:
             _predict(flight, opt, res)
         if opt.plot_dir:
@@ -170,6 +193,59 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         if "summary" not in res and log.channels:
             res["summary"] = _summary(log, None)
     return res
+
+
+def _log_duration(log, t0_ns: int, flight_last_s: float | None = None) -> float | None:
+    """The whole log's duration from its zero (what pyulog and Flight Review print) [s]: to the last stamp of any
+    channel within one clock span of the zero (a channel whose stamps jumped to another epoch counts to the end of
+    the analysed flight only, which is what is analysed of it)."""
+    from .signals import MAX_CLOCK_SPAN_NS
+
+    lasts = [c.last_ns for c in log.channels.values() if c.last_ns]
+    lasts = [v for v in lasts if abs(v - t0_ns) <= MAX_CLOCK_SPAN_NS]
+    if flight_last_s is not None:
+        lasts.append(t0_ns + int(flight_last_s * 1e9))
+    if not lasts:
+        return None
+    return (max(lasts) - t0_ns) * 1e-9
+
+
+def _windows(flight, metrics: dict, res: dict) -> None:
+    """The two windows, labelled: the whole log (what the autopilot reports) and the airborne span (the paper's,
+    which the table's TD, time and energy cover)."""
+    import numpy as np
+
+    from .metrics import airborne_intervals, track_motion
+
+    metrics["log_duration_s"] = res.get("summary", {}).get("duration_s")
+    if np.any(flight.airborne):
+        ta = flight.t[flight.airborne]
+        metrics["airborne_from_s"], metrics["airborne_to_s"] = float(ta[0]), float(ta[-1])
+    if not flight.no_position and len(flight.t) > 1 and not np.all(flight.airborne):
+        whole = airborne_intervals(flight.t, np.ones(len(flight.t), dtype=bool))
+        metrics["log_distance_m"] = track_motion(flight.t, flight.position, whole).distance_m
+    elif not flight.no_position:
+        metrics["log_distance_m"] = metrics.get("distance_m")
+    metrics["windows"] = {
+        "log": "the whole log, from its zero (" + (flight.zero or "its start") + "): log_duration_s, "
+               "log_distance_m, log_energy_mah, log_logged_mah (the autopilot's own count at the log's end)",
+        "airborne": f"the airborne span ({flight.airborne_source}"
+                    + (f"; {res['window']}" if res.get("window") else "")
+                    + "): airborne_s, distance_m, energy_*, mean/max speed, RMSE"}
+
+
+def _plausibility(metrics: dict, opt: AnalyzeOptions, res: dict) -> None:
+    """Figures no multirotor can have are not printed as a success (plausibility.py)."""
+    from .plausibility import implausible
+
+    cells = metrics.get("pack_cells")
+    reasons = implausible(metrics, cells)
+    if reasons:
+        if opt.allow_implausible:
+            res["warnings"] += [f"implausible (shown with --allow-implausible): {r}" for r in reasons]
+        else:
+            res["implausible"] = reasons
+            res["exit_code"] = max(res["exit_code"], EXIT_IMPLAUSIBLE)
 
 
 def _predict(flight, opt: AnalyzeOptions, res: dict) -> None:
@@ -210,6 +286,8 @@ def _instance_notes(log, sources: dict) -> list[str]:
 def _check_mapping_topics(mapping: list[MappingSpec], log, res) -> None:
     topics = {c.topic for c in log.channels.values()}
     for spec in mapping:
+        if spec.constant is not None:  # SIGNAL=NUMBER names no topic
+            continue
         if spec.topic not in topics:
             res["notes"].append(f"--signal {spec.signal}: topic {spec.topic!r} is not in this log "
                                 f"(topics: {', '.join(sorted(topics)) or 'none'})")
@@ -233,5 +311,28 @@ def _summary(log, ex, fields_registry=None) -> dict:
             if c.last_ns:
                 lasts.append(c.last_ns)
     chans.sort(key=lambda c: c["topic"])
-    return {"format": log.format, "profile": log.profile, "messages": sum(c["count"] for c in chans),
-            "duration_s": (max(lasts) - min(firsts)) * 1e-9 if firsts and lasts else None, "channels": chans}
+    start = getattr(log, "start_ns", None)
+    zero = start if start is not None else (min(firsts) if firsts else None)
+    out = {"format": log.format, "profile": log.profile, "messages": sum(c["count"] for c in chans),
+           "duration_s": _log_duration(log, zero) if zero is not None else None, "channels": chans,
+           "zero": (getattr(log, "start_label", "") or "the log's start") if start is not None
+           else "the earliest stamp"}
+    if fields_registry is not None:  # --info: the log's own text messages and parameters, as pyulog lists them
+        t0 = getattr(log, "start_ns", None)
+        t0 = t0 if t0 is not None else (min(firsts) if firsts else 0)
+        out["log_messages"] = [{"t_s": (t - t0) * 1e-9, "level": lvl, "text": txt}
+                               for t, lvl, txt in getattr(log, "log_messages", [])]
+        if getattr(log, "log_messages_dropped", 0):
+            out["log_messages_dropped"] = log.log_messages_dropped
+        changes = getattr(log, "param_changes", {}) or {}
+        defaults = getattr(log, "param_defaults", {}) or {}
+        params = []
+        for name, value in sorted((getattr(log, "params", {}) or {}).items()):
+            row = {"name": name, "value": value}
+            if name in changes:
+                row["changed"] = [{"t_s": (t - t0) * 1e-9, "value": v} for t, v in changes[name]]
+            if name in defaults and defaults[name] != value:
+                row["default"] = defaults[name]
+            params.append(row)
+        out["params"] = params
+    return out

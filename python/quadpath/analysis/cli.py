@@ -16,6 +16,9 @@ Exit codes (the worst over all files):
   3  a file had warnings (truncated, corrupt parts) and --strict was given
   4  a file was read but holds no usable signal (or could not be decoded; or --predict-voltage could not be made)
   5  a file could not be read at all (missing, empty, special file, not a log)
+  6  a figure no multirotor can have (a flight longer than a day, a mean speed over 100 m/s or above the max
+     speed, more energy than any pack of the logged voltage holds, ...): the row is printed with the reasons;
+     --allow-implausible shows it as a warning with exit 0
 Inputs are only ever opened for reading (regular files only); plots never overwrite an existing file nor
 follow a symlink. Warnings (damaged parts, limits hit, rejected samples) turn into exit 3 with --strict.
 """
@@ -44,7 +47,7 @@ from .energy import EnergyOptions
 from ..errors import MappingError
 from .flight import FlightOptions
 from .output import FORMATS, render, summary_text
-from .signals import MAPPING_SYNTAX, SIGNAL_UNITS, UNITS, load_mapping_file, parse_mapping
+from .signals import MAPPING_SYNTAX, SIGNAL_UNITS, UNITS, load_mapping_file, parse_mapping, parse_tf_frame
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -76,9 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, metavar="HZ",
                    help="logging rate of a CSV without a time column [Hz] (row n is at n / HZ s)")
     p.add_argument("--from", dest="t_from", type=float, metavar="S",
-                   help="analyse from S seconds after the log's first sample (stated in the output)")
+                   help="analyse from S seconds after the log's zero (where the format's own tools count from: "
+                        "the ULog header's start, a bag's start; --info says what it is)")
     p.add_argument("--to", dest="t_to", type=float, metavar="S",
-                   help="analyse up to S seconds after the log's first sample")
+                   help="analyse up to S seconds after the log's zero")
     p.add_argument("--settle", type=float, metavar="S",
                    help="leave out the first S seconds after take-off (the first airborne sample)")
     p.add_argument("--lcm-types", action="append", default=[], metavar="DIR",
@@ -91,10 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="dead-reckoning start position [m] (default: the first logged position, else 0,0,0)")
     p.add_argument("--airborne-altitude", type=float, default=0.2, metavar="M",
                    help="altitude above which the vehicle is airborne when no flying state is logged [m]")
-    p.add_argument("--battery", default="ardrone2_3s1050", metavar="SPEC",
-                   help="battery model: a preset (default ardrone2_3s1050, the paper's 3S 1050 mAh pack), "
+    p.add_argument("--battery", default=None, metavar="SPEC",
+                   help="battery model: a preset (e.g. ardrone2_3s1050, the paper's 3S 1050 mAh pack), "
                         "NsCAPACITY (4s5000: 4 cells, 5000 mAh), FIELD=VALUE items (4s5000,r0=0.004) or @FILE "
-                        "(one item per line); the same specs as quadpath-sim-vehicle --battery")
+                        "(one item per line); the same specs as quadpath-sim-vehicle --battery. Default: the log's "
+                        "own pack (PX4 BAT1_N_CELLS / BAT1_CAPACITY, ArduPilot BATT_CAPACITY, the cell count from "
+                        "the voltage); no %% SOC where its capacity is unknown; ardrone2_3s1050 only where the "
+                        "log states no pack and its voltage does not contradict it")
     p.add_argument("--capacity-mah", type=float, help="battery capacity override [mAh]")
     p.add_argument("--vehicle", default="ardrone2", metavar="SPEC",
                    help="vehicle and power model (energy without an electrical signal): a preset (default "
@@ -114,6 +121,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed with the tracking error, SOC/voltage), "
                                                  "titled with the file name, into DIR; an existing file is never "
                                                  "overwritten (a new name is taken) and every file written is listed")
+    p.add_argument("--tf", dest="tf_frame", metavar="CHILD[:PARENT]",
+                   help="take the position and yaw from the /tf (tf2_msgs/TFMessage) transform of this child frame "
+                        "(and parent frame, when given), e.g. --tf base_link:odom; without it /tf is not used")
+    p.add_argument("--allow-implausible", action="store_true",
+                   help="print figures no multirotor can have as warnings with exit 0 instead of exit 6")
     p.add_argument("--jobs", "-j", type=int, default=1, help="files analysed in parallel (0 = all cores)")
     p.add_argument("--dask", metavar="ADDRESS", help="analyse on Dask: local[:N] (a LocalCluster of N worker "
                    "processes, default 2, on 127.0.0.1 over TLS with credentials made for this run, dashboard off), "
@@ -290,6 +302,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.smoothing is not None and not (a.smoothing >= 0 and a.smoothing < 60):
             raise ValueError(f"--smoothing must be in [0, 60) s, got {a.smoothing:g}")
         _check_presets(energy_opt)
+        tf_frame = parse_tf_frame(a.tf_frame) if a.tf_frame else None
         if a.jobs < 0:
             raise ValueError(f"--jobs must be >= 0, got {a.jobs}")
         limits = DEFAULT_LIMITS.with_overrides(a.limit)
@@ -299,7 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     opt = AnalyzeOptions(mapping=mapping, lcm_types=a.lcm_types, path_spec=a.path_spec, flight=flight_opt,
                          energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug, limits=limits,
                          rate_hz=a.rate, info=a.info, predict_voltage=a.predict_voltage,
-                         start_voltage=a.start_voltage, smoothing=a.smoothing)
+                         start_voltage=a.start_voltage, smoothing=a.smoothing,
+                         allow_implausible=a.allow_implausible, tf_frame=tf_frame)
     jobs = a.jobs or os.cpu_count() or 1
     jobs = min(jobs, len(a.logs))
     results = []
@@ -360,6 +374,8 @@ def _check_presets(energy_opt: EnergyOptions) -> None:
         return
     for fn, value, what in ((battery_params, energy_opt.battery, "--battery"),
                             (vehicle_params, energy_opt.vehicle, "--vehicle")):
+        if value is None:  # --battery not given: the log's own pack
+            continue
         try:
             fn(value)
         except ValueError as e:

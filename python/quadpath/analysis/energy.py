@@ -24,10 +24,17 @@ from .flight import Flight
 END_WINDOW_S = 2.0
 
 
+#: quadpath's default pack where a log says nothing of its own: the paper's 3S 1050 mAh AR.Drone pack
+#: (models.md section 4). It is never used where the log contradicts it (another cell count, or a pack the
+#: log's parameters describe).
+DEFAULT_BATTERY = "ardrone2_3s1050"
+
+
 @dataclass
 class EnergyOptions:
-    battery: str = "ardrone2_3s1050"  #: battery spec: preset, NsCAPACITY (4s5000), FIELD=VALUE items or @FILE
-    #: (models.md section 4: the default is the paper's 3S 1050 mAh pack)
+    #: battery spec: preset, NsCAPACITY (4s5000), FIELD=VALUE items or @FILE; None: the log's own pack
+    #: (:func:`log_pack`), or DEFAULT_BATTERY where the log says nothing of its pack
+    battery: str | None = None
     capacity_mah: float | None = None  #: overrides the preset's capacity
     vehicle: str = "ardrone2"          #: vehicle spec for source 4: preset, FIELD=VALUE items or @FILE
     source: str = "auto"               #: auto | current | soc | voltage | model
@@ -81,13 +88,116 @@ def vehicle_params(spec: str):
     return _sym("vehicle_from_spec")(s), _sym("power_from_spec")(s)
 
 
-def _battery_params(opt: EnergyOptions):
+def _battery_params(opt: EnergyOptions, spec: str | None = None):
+    """BatteryParams of ``spec`` (default: --battery, else DEFAULT_BATTERY), with --capacity-mah applied."""
     if _sym("battery_from_spec") is None or _sym("Battery") is None:
         return None
-    p = battery_params(opt.battery)
+    p = battery_params(spec or opt.battery or DEFAULT_BATTERY)
     if opt.capacity_mah is not None:
         p.capacity = opt.capacity_mah / 1000.0
     return p
+
+
+# ---- the pack: from --battery, else from the log ----
+#: A LiPo cell's voltage range over a flight, at rest full (4.35 V for HV cells) down to under load near empty
+#: (3.3 V) [V] (models.md section 4: 4.2 V full, 3.0 V cut-off; an estimate of the usual span).
+CELL_VOLTAGE_SPAN = (3.3, 4.35)
+#: A cell at the top of a flight (the 95th percentile of the logged voltage: near rest, before the flight): where a
+#: cell count is ambiguous from the voltage, the count nearest to it wins [V] (an estimate).
+CELL_NOMINAL_V = 4.0
+#: Parameters that state the pack: PX4 (BAT1_*, BAT_* before PX4 1.11), ArduPilot (BATT_CAPACITY [mAh]).
+CELL_PARAMS = ("BAT1_N_CELLS", "BAT_N_CELLS")
+CAPACITY_PARAMS = ("BAT1_CAPACITY", "BAT_CAPACITY", "BATT_CAPACITY")
+
+
+def cells_from_voltage(v: float) -> int | None:
+    """The cell count of a LiPo pack that reads ``v`` [V] at its fullest (an estimate; None below one cell)."""
+    if not (np.isfinite(v) and v >= CELL_VOLTAGE_SPAN[0] * 0.9):
+        return None
+    lo = max(1, int(np.ceil(v / CELL_VOLTAGE_SPAN[1])))
+    hi = max(lo, int(np.floor(v / CELL_VOLTAGE_SPAN[0])))
+    return min(range(lo, hi + 1), key=lambda n: abs(v / n - CELL_NOMINAL_V))
+
+
+@dataclass
+class Pack:
+    """The pack the energy figures are taken against."""
+
+    spec: str | None  #: a battery spec for the model (None: no model, the capacity is unknown)
+    cells: int | None
+    capacity_mah: float | None  #: None: unknown, so no % SOC
+    source: str  #: where it comes from, in words
+
+
+def log_pack(opt: EnergyOptions, params: dict, electrical: dict) -> Pack:
+    """The pack: --battery where given; else what the log's parameters say (PX4 BAT1_N_CELLS, BAT1_CAPACITY with
+    -1 for unknown; ArduPilot BATT_CAPACITY) with the cell count from the voltage where no parameter gives it;
+    else, where the log says nothing of its pack, DEFAULT_BATTERY unless the logged voltage contradicts it."""
+    v_top = float("nan")
+    if "voltage" in electrical:
+        v = electrical["voltage"][1]
+        v = v[np.isfinite(v)]
+        if len(v):
+            v_top = float(np.percentile(v, 95))
+    if opt.battery:
+        p = _battery_params(opt)
+        cells = int(p.series_cells) if p is not None else None
+        cap = opt.capacity_mah if opt.capacity_mah else (p.capacity * 1000.0 if p is not None else None)
+        return Pack(opt.battery, cells, cap, f"--battery {opt.battery}")
+    cells_par = next(((k, params[k]) for k in CELL_PARAMS if k in params), None)
+    cap_par = next(((k, params[k]) for k in CAPACITY_PARAMS if k in params), None)
+    v_cells = cells_from_voltage(v_top)
+    if cells_par is not None or cap_par is not None:
+        said = []
+        cells = None
+        if cells_par is not None and _positive(cells_par[1]):
+            cells = int(round(float(cells_par[1])))
+            said.append(f"{cells_par[0]} = {cells}")
+        elif v_cells is not None:
+            cells = v_cells
+            said.append(f"{cells}S from the {v_top:.1f} V it reads (an estimate)")
+        cap = None
+        if opt.capacity_mah:
+            cap = opt.capacity_mah
+            said.append(f"--capacity-mah {cap:g}")
+        elif cap_par is not None:
+            said.append(f"{cap_par[0]} = {_fmt(cap_par[1])}")
+            if _positive(cap_par[1]):
+                cap = float(cap_par[1])
+        spec = f"{cells}s{cap:g}" if (cells and cap) else None
+        what = (f"{cells}S " if cells else "") + (f"{cap:.0f} mAh" if cap else "capacity unknown")
+        return Pack(spec, cells, cap, f"{what}, from the log ({', '.join(said)})")
+    default = _battery_params(opt, DEFAULT_BATTERY)
+    d_cells = int(default.series_cells) if default is not None else 3
+    if v_cells is not None and v_cells != d_cells and not _within(v_top, d_cells):
+        cap = opt.capacity_mah
+        spec = f"{v_cells}s{cap:g}" if cap else None
+        return Pack(spec, v_cells, cap, f"{v_cells}S from the {v_top:.1f} V the log reads (an estimate), "
+                    + (f"--capacity-mah {cap:g}" if cap else "capacity unknown: the log states no pack "
+                       f"(quadpath's default {DEFAULT_BATTERY} is {d_cells}S, which the voltage contradicts)"))
+    cap = opt.capacity_mah or (default.capacity * 1000.0 if default is not None else 1050.0)
+    return Pack(DEFAULT_BATTERY, d_cells, cap, f"{DEFAULT_BATTERY}, quadpath's default (the paper's pack): the log "
+                "states no pack of its own" + ("" if np.isfinite(v_top) else " and no voltage"))
+
+
+def _positive(v) -> bool:
+    try:
+        return float(v) > 0 and np.isfinite(float(v))
+    except (TypeError, ValueError):
+        return False
+
+
+def _fmt(v) -> str:
+    try:
+        f = float(v)
+        return f"{f:g}"
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def _within(v: float, cells: int) -> bool:
+    lo, hi = (cells * c for c in PACK_CELL_VOLTAGE_RANGE)
+    return lo <= v <= hi
 
 
 def _capacity_mah(opt: EnergyOptions, params) -> float:
@@ -167,16 +277,23 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
     """{'energy_soc_pct', 'energy_wh', 'energy_mah', 'energy_source', '_series'} for the airborne span
     (``_series``: the time series for the plots; skip the copies with want_series=False)."""
     opt = opt or EnergyOptions()
-    params = _battery_params(opt)
-    cap = _capacity_mah(opt, params)
     el = flight.electrical
+    pack = log_pack(opt, getattr(flight, "params", {}) or {}, el)
+    params = _battery_params(opt, pack.spec) if pack.spec else None
+    cap = pack.capacity_mah if pack.capacity_mah else float("nan")  # NaN: no % against an unknown pack
     if np.any(flight.airborne):
         ta = flight.t[flight.airborne]
         t_start, t_end = float(ta[0]), float(ta[-1])
     else:
         t_start, t_end = float(flight.t[0]), float(flight.t[-1])
     out = {"energy_soc_pct": float("nan"), "energy_wh": float("nan"), "energy_mah": float("nan"),
-           "energy_source": "none"}
+           "energy_source": "none", "pack": pack.source, "pack_cells": pack.cells,
+           "pack_capacity_mah": pack.capacity_mah}
+    if not pack.capacity_mah:
+        out["soc_note"] = (f"no % SOC: the pack's capacity is unknown ({pack.source}); pass --battery NsCAPACITY "
+                           "(e.g. --battery 6s5000) or --capacity-mah for it")
+    _autopilot_soc(el, t_start, t_end, out)
+    _whole_log(el, out)
     bad = flight.battery_issue
     if bad and opt.source != "model":  # a battery signal that is not physical gives no energy figure
         out["energy_source"] = f"none: {bad}"
@@ -233,6 +350,11 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
             b = s[_window(t, max(t_start, t_end - END_WINDOW_S), t_end)]
             if len(a) == 0 or len(b) == 0:
                 continue
+            jumps = soc_jumps(t, s, t_start, t_end)
+            if jumps:
+                out["energy_source"] = (f"none: the logged state of charge ({flight.sources.get('soc')}) {jumps}: "
+                                        "an estimate, not a count of the charge drawn")
+                return out
             d = float(np.median(a) - np.median(b))
             out.update(energy_soc_pct=d, energy_mah=d / 100.0 * cap)
             if params is not None:
@@ -242,6 +364,9 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
             return out
         if src == "voltage":
             if params is None:
+                if opt.source == "voltage" or not any(k in el for k in ("current", "soc")):
+                    out["energy_source"] = (f"none: a voltage alone needs the battery model of the pack, and the "
+                                            f"pack's capacity is unknown ({pack.source}): pass --battery")
                 continue
             mismatch = _pack_mismatch(params, el, t_start, t_end)
             if mismatch:
@@ -262,7 +387,9 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
             if res is not None:
                 out.update(res)
                 return out
-    if out["energy_source"] == "none" and params is None:
+    if out["energy_source"] == "none" and params is None and not pack.capacity_mah:
+        out["energy_source"] = f"none: no electrical signal, and the pack is unknown ({pack.source})"
+    elif out["energy_source"] == "none" and params is None:
         out["energy_source"] = "none (no current/SOC signal and the battery/power model is not available)"
     elif out["energy_source"] == "none" and flight.no_position:
         out["energy_source"] = ("none: no electrical signal in the log, and no position for the power model "
@@ -292,6 +419,68 @@ def _pack_mismatch(params, el, t_start: float, t_end: float) -> str:
     return (f"the logged pack reads {med:.1f} V (about {max(1, round(cells))}S), the battery preset is "
             f"{params.series_cells}S {params.capacity * 1000:.0f} mAh: pass --battery NsCAPACITY (e.g. "
             f"--battery {max(1, round(cells))}s5000) for the % and the model")
+
+
+#: A logged state of charge that moves by more than this between two samples jumps [percentage points]: PX4's
+#: ``remaining`` re-estimates from the voltage (at arming, under a load step), it does not count charge.
+SOC_JUMP_PCT = 3.0
+#: ... and faster than this [%/s]: 2 %/s empties a pack in under a minute (72C), faster than any multirotor pack
+#: is discharged (an estimate; 10-30C is usual), so a slower change is a low logging rate, not a jump.
+SOC_MAX_RATE_PCT_S = 2.0
+
+
+def soc_jumps(t: np.ndarray, soc: np.ndarray, t_start: float, t_end: float) -> str:
+    """How a logged SOC [%] jumps in the window ("" when it moves smoothly)."""
+    m = _window(t, t_start, t_end) & np.isfinite(soc)
+    s = soc[m]
+    if len(s) < 2:
+        return ""
+    d = np.diff(s)
+    dt = np.diff(t[m])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fast = np.abs(d) > SOC_MAX_RATE_PCT_S * np.maximum(dt, 0.0)
+    big = np.flatnonzero((np.abs(d) > SOC_JUMP_PCT) & fast)
+    if not len(big):
+        return ""
+    k = int(big[np.argmax(np.abs(d[big]))])
+    return (f"jumps {len(big)} time(s) by more than {SOC_JUMP_PCT:g} % between two samples (the largest "
+            f"{d[k]:+.1f} % at t = {t[m][k + 1]:.1f} s)")
+
+
+def _autopilot_soc(el, t_start: float, t_end: float, out: dict) -> None:
+    """The autopilot's own remaining-based figure (PX4 ``remaining``, ArduPilot RemPct) over the window, checked
+    for jumps: printed beside the count, never turned into mAh when it jumps."""
+    if "soc" not in el:
+        return
+    t, s = el["soc"]
+    m = _window(t, t_start, t_end) & np.isfinite(s)
+    if np.count_nonzero(m) < 2:
+        return
+    v = s[m]
+    out["logged_soc_start_pct"] = float(v[0])
+    out["logged_soc_end_pct"] = float(v[-1])
+    out["logged_soc_drop_pct"] = float(v[0] - v[-1])
+    j = soc_jumps(t, s, t_start, t_end)
+    if j:
+        out["logged_soc_note"] = f"the autopilot's remaining {j}"
+
+
+def _whole_log(el, out: dict) -> None:
+    """The whole log's figures, which the autopilot reports (beside the airborne window's): the coulomb count of
+    the whole current series and the autopilot's own consumed charge over the log (its count at the end less its
+    count at the start)."""
+    if "current" in el:
+        t, i = el["current"]
+        if len(t) >= 2:
+            out["log_energy_mah"] = float(np.trapezoid(i, t) / 3.6)
+            if "voltage" in el:
+                tv, v = el["voltage"]
+                out["log_energy_wh"] = float(np.trapezoid(np.interp(t, tv, v) * i, t) / 3600.0)
+    if "charge_mah" in el:  # PX4 discharged_mah may count from before the log (49921 -> 50537): its change
+        t, c = el["charge_mah"]
+        c = c[np.isfinite(c)]
+        if len(c) >= 2:
+            out["log_logged_mah"] = float(c[-1] - c[0])
 
 
 def _logged_totals(el, t_start: float, t_end: float, out: dict) -> None:

@@ -23,6 +23,8 @@ from .signals import (
     csv_mapping,
     stamp_getter,
     stamp_label,
+    TF_TYPE,
+    tf_mapping,
 )
 
 _MAX_DECODE_FAILURES = 20  # consecutive failures before a channel is given up
@@ -38,6 +40,7 @@ class Extraction:
     channel_signals: dict = field(default_factory=dict)  # channel key -> [signals]
     fast_channels: list = field(default_factory=list)  # topics decoded by the vectorised decoders
     constants: dict = field(default_factory=dict)  # signal -> value (--signal vy=0)
+    tf_channels: list = field(default_factory=list)  # /tf channels left unmapped (no --tf frame chosen)
 
 
 class _ChannelState:
@@ -56,8 +59,10 @@ class _ChannelState:
 def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
             lcm_registry: LcmTypeRegistry | None = None,
             progress: Callable[[int, int], None] | None = None,
-            fast: bool = True) -> Extraction:
-    """Reads ``log`` once and returns the mapped signals. ``progress(bytes_read, size)`` is called now and then."""
+            fast: bool = True, tf_frame: tuple | None = None) -> Extraction:
+    """Reads ``log`` once and returns the mapped signals. ``progress(bytes_read, size)`` is called now and then.
+    ``tf_frame`` (child, parent or None): the transform of ``tf2_msgs/TFMessage`` channels that gives the
+    position and yaw (``--tf``); without it /tf is not mapped (its frames would be mixed)."""
     mapping = mapping or []
     if lcm_registry is None:
         lcm_registry = LcmTypeRegistry(log.limits)
@@ -73,7 +78,7 @@ def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
     states: dict[object, _ChannelState | None] = {}
 
     def route(ch: Channel) -> bool:  # once per channel: decode it only if it maps to a signal or a path
-        st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast)
+        st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast, tf_frame)
         return st is not None
 
     for ch, t, data in log.iter_messages(topics=route):
@@ -153,10 +158,18 @@ def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
 _LCM_INTERNAL_CHANNELS = frozenset({"LCM_SELF_TEST"})
 
 
-def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool) -> _ChannelState | None:
+def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool,
+           tf_frame: tuple | None = None) -> _ChannelState | None:
     user = by_topic.get(ch.topic, [])
     ch_type = normalize_type(ch.type_name)
     auto = known_mapping(ch.type_name, ch.topic) if ch.type_name else None
+    select = None
+    if ch_type == TF_TYPE and not user:
+        if tf_frame is None:
+            out.tf_channels.append(ch.topic)
+            return None
+        auto, select = tf_mapping(*tf_frame)
+        fast = False  # the transform is chosen per message
     if ch.encoding == "csv":
         auto = csv_mapping(bytes(ch.schema_data).decode("utf-8", "replace").split(",")) or None
     is_path = ch_type in PATH_TYPES
@@ -190,7 +203,10 @@ def _setup(log, ch: Channel, by_topic, registry, out: Extraction, fast: bool) ->
                 getters.append(g)
         st.group = SignalGroup(ch.topic, ch.type_name, names, getters, user=bool(user),
                                stamp=stamp_getter(ch.type_name), stamp_kind=stamp_label(ch.type_name),
-                               reader_time=getattr(log, "time_label", "log time"))
+                               reader_time=getattr(log, "time_label", "log time"), select=select)
+        if select is not None:  # the chosen transform's own header.stamp
+            st.group.stamp = lambda m: int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+            st.group.stamp_kind = "message stamps (the transform's header.stamp)"
         out.groups.append(st.group)
         out.channel_signals[ch.key] = names
         if fast and not user:

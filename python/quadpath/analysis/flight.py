@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import NoSignalError
 from .extract import Extraction
 from .reconstruction import dead_reckon, drift, unwrap, unwrap_interp
-from .signals import PHYSICAL_RANGES, SIGNAL_UNITS, ReferencePathMsg, SignalGroup, normalize_type
+from .signals import MAX_CLOCK_SPAN_NS, PHYSICAL_RANGES, SIGNAL_UNITS, ReferencePathMsg, SignalGroup, normalize_type
 
 _BLOCK = 65536
 
@@ -40,7 +40,7 @@ class FlightOptions:
     position: str = "auto"  #: auto (logged if present, else reconstructed) | logged | reconstructed
     airborne_altitude: float = 0.2  #: altitude above which the vehicle counts as airborne [m] (no flying flag)
     start: tuple | None = None  #: dead-reckoning start (x, y[, z]) [m]; default the first logged position or 0
-    t_from: float | None = None  #: analysed window start, seconds since the log's first sample [s] (--from)
+    t_from: float | None = None  #: analysed window start, seconds since the log's zero [s] (--from)
     t_to: float | None = None  #: analysed window end [s] (--to)
     settle: float | None = None  #: seconds after the first airborne sample left out (take-off, settling) [s]
 
@@ -77,8 +77,8 @@ class FlightOptions:
 
 @dataclass
 class Flight:
-    t0_ns: int
-    t: np.ndarray                      #: time of the position samples since the log start [s]
+    t0_ns: int                         #: the log's zero [ns, in the clock of its stamps] (see ``zero``)
+    t: np.ndarray                      #: time of the position samples since the log's zero [s]
     position: np.ndarray               #: (N, 3) positions used for the metrics [m]
     position_source: str
     airborne: np.ndarray               #: (N,) bool
@@ -99,6 +99,8 @@ class Flight:
     modes: tuple | None = None  #: (t [s], mode number, type name) of the autopilot's flight mode
     no_position: str = ""  #: why the log gives no position ("" when it gives one)
     time_sources: dict = field(default_factory=dict)  #: topic -> what timed its samples
+    zero: str = ""  #: what t = 0 is (the format's own start, or the earliest stamp)
+    params: dict = field(default_factory=dict)  #: the log's parameters at its start (PX4 'P', ArduPilot PARM)
 
 
 def _rank(g: SignalGroup) -> tuple:
@@ -156,8 +158,10 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     opt = options or FlightOptions()
     groups = [g for g in ex.groups if len(g)]
     _add_constants(groups, ex.constants)
+    clock_warnings: list[str] = []
+    groups = _one_clock(groups, clock_warnings)
     starts = [int(g.arrays()[0][0]) for g in groups if len(g.arrays()[0])]
-    t0 = min(starts) if starts else 0
+    t0, zero = _log_zero(getattr(ex.log, "start_ns", None), getattr(ex.log, "start_label", ""), starts)
     vel = _combined(groups, "vx", "vy")
     pos = _combined(groups, "x", "y")
     no_position = ""
@@ -311,7 +315,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     window = _window_mask(t_used, airborne, opt)
     if window is not None:
         airborne = airborne & window
-        notes.append(f"analysed window: {opt.window_label()} (times since the log's first sample); "
+        notes.append(f"analysed window: {opt.window_label()} (times since the log's zero); "
                      f"{float(np.count_nonzero(window)) / max(1, len(window)) * 100:.0f} % of the samples")
     battery_issue = _battery_issue(groups, electrical, sources, t_used, airborne)
     modes = None
@@ -322,7 +326,7 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
     path = ex.path
     if path is None:
         path = _setpoint_path(groups, secs, t_used, airborne, sources, notes)
-    warnings: list[str] = []
+    warnings: list[str] = clock_warnings
     time_sources = {}
     for g in groups:
         time_sources[g.topic] = g.time_source or g.reader_time
@@ -339,11 +343,46 @@ def assemble(ex: Extraction, options: FlightOptions | None = None, keep_reconstr
             lo, hi = PHYSICAL_RANGES[name]
             warnings.append(f"channel {g.topic!r}: {k} samples of {name} outside [{lo:g}, {hi:g}] "
                             f"{SIGNAL_UNITS[name]} (not physical) rejected")
-    return Flight(t0_ns=t0, t=t_used, position=p_used, position_source=psrc, airborne=airborne,
+    return Flight(t0_ns=t0, zero=zero, params=dict(getattr(ex.log, "params", {}) or {}), t=t_used, position=p_used, position_source=psrc, airborne=airborne,
                   airborne_source=asrc, speed=speed, yaw=yaw_out, reconstructed=reconstructed,
                   logged_t=logged_t, logged=logged, drift=d, electrical=electrical, desired_speed=desired,
                   sources=sources, path=path, notes=notes, warnings=warnings, battery_issue=battery_issue,
                   modes=modes, no_position=no_position, time_sources=time_sources)
+
+
+def _log_zero(start_ns, label: str, starts: list[int]) -> tuple[int, str]:
+    """(t0 [ns], what it is): the log's own zero where its format has one (the ULog header's start, a bag's start,
+    ...: where the format's own tools count from) and it lies within one clock span of the data; else the
+    earliest stamp of the data."""
+    first = min(starts) if starts else 0
+    if start_ns is not None and (not starts or abs(int(start_ns) - first) <= MAX_CLOCK_SPAN_NS):
+        return int(start_ns), label or "the log's start"
+    if start_ns is not None:
+        return first, (f"the earliest stamp of the analysed channels ({label or 'the log start'} lies "
+                       f"{abs(int(start_ns) - first) * 1e-9:.3g} s away, in another clock)")
+    return first, "the earliest stamp of the analysed channels"
+
+
+def _one_clock(groups, warnings: list[str]) -> list:
+    """The channels whose (plausible) times lie within one clock span of the main channel's (the one with most
+    samples); a channel wholly in another epoch (timed by GPS time while the rest is boot time, or after a clock
+    jump) is left out with a warning, so the analysed flight has one consistent clock."""
+    spans = []
+    for g in groups:
+        t = g.arrays()[0]
+        if len(t):
+            spans.append((len(t), int(t[0]), int(t[-1]), g))
+    if len(spans) < 2:
+        return groups
+    _n, lo, hi, _g = max(spans, key=lambda s: s[0])
+    keep = []
+    for n, a, b, g in spans:
+        if a > hi + MAX_CLOCK_SPAN_NS or b < lo - MAX_CLOCK_SPAN_NS:
+            warnings.append(f"channel {g.topic!r}: its {n} samples lie {min(abs(a - hi), abs(lo - b)) * 1e-9:.3g} s "
+                            "from the rest of the log, in another clock (a clock jump): left out")
+        else:
+            keep.append(g)
+    return keep
 
 
 #: A logged position that leaves and comes back within one sample faster than this is a glitch of the log,

@@ -333,7 +333,8 @@ def _airborne_span(flight: Flight) -> tuple[float, float]:
 def electrical_figures(flight: Flight) -> dict:
     """What a PX4 / ArduPilot user reads first: min voltage, mean and max current over the analysed span
     (NaN when not logged, or when the pack is not physical)."""
-    out = {"min_voltage_v": float("nan"), "mean_current_a": float("nan"), "max_current_a": float("nan")}
+    out = {"min_voltage_v": float("nan"), "max_voltage_v": float("nan"), "mean_current_a": float("nan"),
+           "max_current_a": float("nan")}
     if flight.battery_issue:
         return out
     a, b = _airborne_span(flight)
@@ -343,6 +344,7 @@ def electrical_figures(flight: Flight) -> dict:
         v = v[(t >= a) & (t <= b)]
         if len(v):
             out["min_voltage_v"] = float(np.min(v))
+            out["max_voltage_v"] = float(np.max(v))
     if "current" in el:
         t, i = el["current"]
         m = (t >= a) & (t <= b)

@@ -26,11 +26,20 @@ COLUMNS = [
     ("mean_current_a", "Mean I [A]", "{:.1f}"),
     ("max_current_a", "Max I [A]", "{:.1f}"),
     ("logged_mah", "Logged [mAh]", "{:.0f}"),
+    ("logged_soc_drop_pct", "Remaining drop [%]", "{:.0f}"),
+    ("log_duration_s", "Log [s]", "{:.1f}"),
+    ("log_logged_mah", "Log, autopilot [mAh]", "{:.0f}"),
     ("energy_source", "energy source", "{}"),
 ]
 
 #: Columns shown only when some row has a finite value (what a PX4 / ArduPilot log adds).
-OPTIONAL_COLUMNS = {"min_voltage_v", "mean_current_a", "max_current_a", "logged_mah"}
+OPTIONAL_COLUMNS = {"min_voltage_v", "mean_current_a", "max_current_a", "logged_mah", "logged_soc_drop_pct",
+                    "log_duration_s", "log_logged_mah"}
+
+#: What the table's window is, printed under it: TD, time and energy cover the airborne span (the paper's), the
+#: "Log" columns the whole log (what the autopilot and pyulog report).
+WINDOW_NOTE = ("TD, Time, Energy and speeds: the airborne span (the paper's); Log [s] and Log, autopilot [mAh]: "
+               "the whole log from its zero (what the autopilot and pyulog report)")
 
 
 def _has(row: dict, key: str) -> bool:
@@ -95,6 +104,11 @@ def render(results: list[dict], fmt: str = "table") -> str:
         out.append(line)
         out += ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(row, widths)))
                 for row in table[1:]]
+    if ok and any(_has(r, "log_duration_s") for r in ok):
+        out.append(WINDOW_NOTE)
+    for r in results:
+        for why in r.get("implausible", []):
+            out.append(f"{r['file']}: implausible, not a result (exit 6; --allow-implausible to accept): {why}")
     for r in rows:
         if "error" in r:
             e = r["error"]
@@ -114,6 +128,11 @@ def _jsonable(obj):
     return obj
 
 
+#: Log messages and parameters --info prints (the JSON output holds them all).
+MAX_PRINTED_MESSAGES = 200
+MAX_PRINTED_PARAMS = 2000
+
+
 def summary_text(result: dict) -> str:
     """What was in one file, like ``mcap info``: format, duration, channels with type, count, rate and the
     signals taken from each; then the sources used, warnings and notes."""
@@ -123,7 +142,7 @@ def summary_text(result: dict) -> str:
         lines.append(f"format:    {s.get('format', '?')}" + (f" (profile {s['profile']})" if s.get("profile") else ""))
         lines.append(f"messages:  {s.get('messages', 0)}")
         if s.get("duration_s") is not None:
-            lines.append(f"duration:  {s['duration_s']:.3f} s")
+            lines.append(f"duration:  {s['duration_s']:.3f} s (from t = 0: {s.get('zero', 'the log start')})")
         chans = s.get("channels", [])
         if chans:
             w_topic = max(len(c["topic"]) for c in chans)
@@ -153,6 +172,27 @@ def summary_text(result: dict) -> str:
     if result.get("path"):
         lines.append(f"path:      {result['path']}")
     m = result.get("metrics", {})
+    if m.get("pack"):
+        lines.append(f"pack:      {m['pack']}")
+    if m.get("soc_note"):
+        lines.append(f"soc:       {m['soc_note']}")
+    if "logged_soc_drop_pct" in m:
+        lines.append(f"remaining: the autopilot's own estimate {m['logged_soc_start_pct']:.0f} % -> "
+                     f"{m['logged_soc_end_pct']:.0f} % over the airborne span"
+                     + (f"; {m['logged_soc_note']}" if m.get("logged_soc_note") else ""))
+    if m.get("distance_method"):
+        from .metrics import describe_motion
+
+        d = describe_motion(m["distance_method"])
+        if d:
+            lines.append(f"TD:        {d}")
+    if m.get("airborne_from_s") is not None:
+        lines.append(f"windows:   airborne {m['airborne_from_s']:.2f} - {m['airborne_to_s']:.2f} s (TD, time, energy); "
+                     f"whole log {m.get('log_duration_s') or 0:.2f} s"
+                     + (f", {m['log_distance_m']:.1f} m" if m.get("log_distance_m") is not None else "")
+                     + (f", {m['log_energy_mah']:.0f} mAh counted" if m.get("log_energy_mah") is not None else "")
+                     + (f", {m['log_logged_mah']:.0f} mAh by the autopilot" if m.get("log_logged_mah") is not None
+                        else ""))
     if m.get("time_by_mode_s"):
         lines.append("modes:     " + ", ".join(f"{k} {v:.1f} s" for k, v in m["time_by_mode_s"].items())
                      + " (airborne, in the window)")
@@ -167,8 +207,32 @@ def summary_text(result: dict) -> str:
     e = result.get("metrics", {}).get("energy_source")
     if e:
         lines.append(f"energy:    {e}")
+    msgs = s.get("log_messages") if s else None
+    if msgs:
+        lines.append(f"log messages ({len(msgs)}" + (f", {s['log_messages_dropped']} more not kept"
+                                                   if s.get("log_messages_dropped") else "") + "):")
+        for mm in msgs[:MAX_PRINTED_MESSAGES]:
+            lines.append(f"  {mm['t_s']:9.2f} s  {mm['level']:<8} {mm['text']}")
+        if len(msgs) > MAX_PRINTED_MESSAGES:
+            lines.append(f"  ... {len(msgs) - MAX_PRINTED_MESSAGES} more (--format json lists them all)")
+    params = s.get("params") if s else None
+    if params:
+        changed = [p for p in params if p.get("changed")]
+        lines.append(f"parameters ({len(params)}, {len(changed)} changed during the log, marked *):")
+        for p in params[:MAX_PRINTED_PARAMS]:
+            mark = "*" if p.get("changed") else " "
+            extra = ""
+            if p.get("changed"):
+                extra = "  -> " + ", ".join(f"{c['value']} at {c['t_s']:.1f} s" for c in p["changed"][:5])
+            if "default" in p:
+                extra += f"  (default {p['default']})"
+            lines.append(f" {mark}{p['name']} = {p['value']}{extra}")
+        if len(params) > MAX_PRINTED_PARAMS:
+            lines.append(f"  ... {len(params) - MAX_PRINTED_PARAMS} more (--format json lists them all)")
     for w in result.get("warnings", []):
         lines.append(f"warning:   {w}")
+    for why in result.get("implausible", []):
+        lines.append(f"implausible: {why}")
     for n in result.get("notes", []):
         lines.append(f"note:      {n}")
     if result.get("error"):

@@ -159,6 +159,41 @@ STAMP_SPECS: dict[str, tuple[str, str]] = {
 }
 
 
+#: The ROS transform message (/tf, /tf_static): a list of transforms between frames.
+TF_TYPE = "tf2_msgs/TFMessage"
+_MALFORMED = object()  # a message select() failed on: the getters fail on it and count it
+
+
+def parse_tf_frame(text: str) -> tuple[str, str | None]:
+    """``CHILD[:PARENT]`` (``base_link:odom``) -> (child, parent or None)."""
+    child, _, parent = text.partition(":")
+    child, parent = child.strip().lstrip("/"), parent.strip().lstrip("/")
+    if not child:
+        raise ValueError(f"--tf {text!r}: give the child frame, e.g. --tf base_link:odom")
+    return child, (parent or None)
+
+
+def tf_mapping(child: str, parent: str | None = None):
+    """(mapping, select) for tf2_msgs/TFMessage: select picks the transform whose child_frame_id is ``child`` (and
+    header.frame_id ``parent`` where given; frame names compared without a leading '/'); the mapping reads the
+    position and yaw of that TransformStamped (a ROS frame: REP-103 already)."""
+
+    def select(msg):
+        for tr in msg.transforms:
+            if str(tr.child_frame_id).lstrip("/") != child:
+                continue
+            if parent is not None and str(tr.header.frame_id).lstrip("/") != parent:
+                continue
+            return tr
+        return None
+
+    mapping = [("x", lambda m: float(m.transform.translation.x)),
+               ("y", lambda m: float(m.transform.translation.y)),
+               ("z", lambda m: float(m.transform.translation.z)),
+               ("yaw", lambda m: yaw_from_quaternion(m.transform.rotation))]
+    return mapping, select
+
+
 def stamp_getter(type_name: str) -> Callable[[object], int] | None:
     """fn(message) -> its own stamp [ns], for a type with one (None otherwise)."""
     spec = STAMP_SPECS.get(normalize_type(type_name))
@@ -419,11 +454,21 @@ class SignalGroup:
     _stamp_offset: int = 0  #: the stamps' clock offset from the log's, once chosen [ns]
     reordered: int = 0  #: samples whose time went backwards in file order (sorted)
     duplicates: int = 0  #: samples with the time of the sample before them (dropped)
+    select: Callable | None = None  #: fn(message) -> the part the getters read, None to skip it (/tf frames)
+    unselected: int = 0  #: messages with no selected part (a /tf message without the chosen frame)
 
     def __post_init__(self):
         self.cols = [array("d") for _ in self.names]
 
     def add(self, t_ns: int, msg) -> None:
+        if self.select is not None:  # a part of the message (the chosen /tf transform), or none of this one
+            try:
+                msg = self.select(msg)
+            except Exception:  # noqa: BLE001 - a malformed message: counted below like any other
+                msg = _MALFORMED
+            if msg is None:
+                self.unselected += 1
+                return
         if not -(1 << 63) <= t_ns < (1 << 63):
             self.errors += 1
             self.first_error = self.first_error or f"timestamp {t_ns} out of range"
@@ -569,13 +614,20 @@ PHYSICAL_RANGES = {
 }
 
 
+#: The longest span one log's consistent clock may cover [ns] (a day: no multirotor flight is longer; a clock
+#: that jumps further, e.g. GPS time set mid-log, leaves the rest of the log in another epoch).
+MAX_CLOCK_SPAN_NS = 86400 * 10**9
+
+
 def plausible_times(t: np.ndarray) -> np.ndarray | None:
     """Mask of the plausible timestamps of a channel (``t`` sorted); None when all are plausible.
 
-    The sorted times are split into segments at gaps longer than :data:`TIME_OUTLIER_MARGIN_NS`; the largest
-    segment is kept, and so is any other holding at least :data:`MIN_SEGMENT_FRACTION` of the samples (a
-    recording paused and resumed). Corrupt stamps (flipped bytes put them years away) make small segments,
-    however many of them there are, as long as together they are fewer than the largest segment."""
+    The sorted times are split into segments at gaps longer than :data:`TIME_OUTLIER_MARGIN_NS`. The largest
+    segment (the earliest of equal ones) is kept, and so is any other holding at least
+    :data:`MIN_SEGMENT_FRACTION` of the samples (a recording paused and resumed), as long as everything kept
+    spans at most :data:`MAX_CLOCK_SPAN_NS`: a clock jump of years (GPS time set mid-log, a reset) splits the log,
+    and only its largest consistent part is analysed. Corrupt stamps (flipped bytes put them years away) make
+    small segments, however many of them there are, as long as together they are fewer than the largest."""
     if len(t) < 3:
         return None
     cut = np.flatnonzero(np.diff(t) > TIME_OUTLIER_MARGIN_NS) + 1
@@ -583,7 +635,18 @@ def plausible_times(t: np.ndarray) -> np.ndarray | None:
         return None
     bounds = np.concatenate([[0], cut, [len(t)]])
     sizes = np.diff(bounds)
-    keep_seg = (sizes >= MIN_SEGMENT_FRACTION * len(t)) | (sizes == sizes.max())
+    big = int(np.argmax(sizes))  # the first of the largest
+    keep_seg = np.zeros(len(sizes), dtype=bool)
+    keep_seg[big] = True
+    lo, hi = int(t[bounds[big]]), int(t[bounds[big + 1] - 1])
+    # grow outwards from the largest segment, nearest first, while the span stays one clock's
+    for k in sorted((k for k in range(len(sizes)) if k != big), key=lambda k: abs(k - big)):
+        if sizes[k] < MIN_SEGMENT_FRACTION * len(t):
+            continue
+        a, b = int(t[bounds[k]]), int(t[bounds[k + 1] - 1])
+        if max(hi, b) - min(lo, a) <= MAX_CLOCK_SPAN_NS:
+            keep_seg[k] = True
+            lo, hi = min(lo, a), max(hi, b)
     keep = np.repeat(keep_seg, sizes)
     return None if keep.all() else keep
 

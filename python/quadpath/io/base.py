@@ -33,12 +33,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Union
 
-from ..errors import LimitExceeded, UnknownFormatError, UnreadableLogError
+from ..errors import UnknownFormatError, UnreadableLogError
 from .files import check_input, open_regular
 from .limits import DEFAULT_LIMITS, Budget, Limits
 
 #: Bytes of the file's start handed to the readers' ``detect``.
 HEAD_BYTES = 64
+#: Distinct warnings a reader lists; further ones are only counted (one closing line says how many).
+MAX_WARNINGS = 100
+#: Text messages of the log (PX4 'L', ArduPilot MSG, STATUSTEXT) kept for ``--info``; further ones are counted.
+MAX_LOG_MESSAGES = 2000
+#: Bytes of one log text message, parameter name or value text kept (the rest is cut, and said with "...").
+MAX_TEXT_BYTES = 200
 
 
 @dataclass(eq=False)
@@ -106,6 +112,25 @@ class LogReader:
         self._route: Callable[[Channel], bool] = _router(None)
         #: What a format needs beyond the file (``rate_hz`` for a CSV without a time column); set by open_log.
         self.options: dict = {}
+        #: The log's own zero, in the clock of its stamps [ns]: where the format's own tools count from (the ULog
+        #: header's start as pyulog's ``start_timestamp``, DataFlash's first ``TimeUS``, a bag's start, an MCAP's
+        #: message start). None: the reader knows none, and the analyzer takes the earliest stamp.
+        self.start_ns: int | None = None
+        #: What :attr:`start_ns` is, in words (``--info`` says it).
+        self.start_label: str = ""
+        #: The log's parameters at its start (PX4 'P', ArduPilot PARM): name -> value.
+        self.params: dict = {}
+        #: Parameters the log changes after its start: name -> [(t_ns, value)] (bounded like the messages).
+        self.param_changes: dict = {}
+        #: Parameters' defaults where the log states them (PX4 'Q'): name -> value.
+        self.param_defaults: dict = {}
+        #: The log's text messages, [(t_ns, level, text)] in file order, at most MAX_LOG_MESSAGES.
+        self.log_messages: list = []
+        self.log_messages_dropped = 0
+        self._warned: set = set()
+        self._skipped_channels: dict = {}
+        self.channels_skipped = 0  #: channels over the ``channels`` limit (skipped, counted)
+        self._warnings_dropped = 0
 
     #: The bytes files of this format start with (the default :meth:`detect` looks for them).
     magic: bytes = b""
@@ -131,7 +156,19 @@ class LogReader:
         if have is not None:
             return have
         if len(self.channels) >= self.limits.channels:
-            raise LimitExceeded("channels", len(self.channels) + 1, self.limits.channels, "channels in the file")
+            # over the limit: the channel is skipped (never yielded, not listed) and counted, the rest reads on
+            skipped = self._skipped_channels.get(key)
+            if skipped is None:
+                if len(self._skipped_channels) < self.limits.channels:
+                    self._skipped_channels[key] = channel
+                self.channels_skipped += 1
+                self.warn(f"channels over the limit channels={self.limits.channels} skipped "
+                          "(raise it with --limit channels=N)")
+                channel.key, channel.wanted = key, False
+                if channel.source is None:
+                    channel.source = self
+                skipped = channel
+            return skipped
         channel.key = key
         if channel.source is None:
             channel.source = self
@@ -141,13 +178,47 @@ class LogReader:
 
     def wants(self, channel: Channel) -> bool:
         """The routing decision for a channel (made once per iter_messages)."""
+        if channel.key in self._skipped_channels:
+            return False
         if channel.wanted is None:
             channel.wanted = bool(self._route(channel))
         return channel.wanted
 
     def warn(self, text: str) -> None:
-        if text not in self.warnings:
-            self.warnings.append(text)
+        """Records a warning once (O(1) per call); past MAX_WARNINGS distinct ones, only counts them."""
+        if text in self._warned:
+            return
+        if len(self._warned) >= MAX_WARNINGS:
+            self._warnings_dropped += 1
+            return
+        self._warned.add(text)
+        self.warnings.append(text)
+
+    def _close_warnings(self) -> None:
+        if self._warnings_dropped:
+            line = f"{self._warnings_dropped} further distinct warnings not listed (the first {MAX_WARNINGS} are)"
+            if self.warnings and self.warnings[-1].endswith(f"(the first {MAX_WARNINGS} are)"):
+                self.warnings[-1] = line
+            else:
+                self.warnings.append(line)
+
+    def add_log_message(self, t_ns: int, level: str, text: str) -> None:
+        """One text message of the log (bounded in count and length)."""
+        if len(self.log_messages) >= MAX_LOG_MESSAGES:
+            self.log_messages_dropped += 1
+            return
+        self.log_messages.append((int(t_ns), str(level), clip_text(text)))
+
+    def set_param(self, name: str, value, t_ns: int | None = None) -> None:
+        """A parameter of the log: its first value, or (``t_ns`` given, after the start) a change."""
+        name = clip_text(name, 64)
+        if t_ns is None or name not in self.params:
+            if len(self.params) < self.limits.channels or name in self.params:
+                self.params[name] = value
+            return
+        ch = self.param_changes.setdefault(name, [])
+        if len(ch) < MAX_LOG_MESSAGES:
+            ch.append((int(t_ns), value))
 
     # ---- what users call ----
     def iter_messages(self, topics: Topics = None) -> Iterator[tuple[Channel, int, object]]:
@@ -156,6 +227,8 @@ class LogReader:
         self._route = _router(topics)
         for ch in list(self.channels.values()):  # channels known before the first message (an index)
             ch.wanted = bool(self._route(ch))
+        for ch in self._skipped_channels.values():
+            ch.wanted = False
         limit = self.limits.records
         msg_limit = self.limits.message_bytes
         n = 0
@@ -189,6 +262,7 @@ class LogReader:
         finally:
             self.message_total = n
             self.bytes_read = self.size
+            self._close_warnings()
 
     def messages(self) -> Iterator[tuple[Channel, int, object]]:
         """Every message: ``iter_messages()`` without routing."""
@@ -196,6 +270,14 @@ class LogReader:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({str(self.path)!r}, format={self.format!r})"
+
+
+def clip_text(text, limit: int = MAX_TEXT_BYTES) -> str:
+    """``text`` (str or bytes) as printable text of at most ``limit`` characters ("..." marks a cut)."""
+    if isinstance(text, (bytes, bytearray, memoryview)):
+        text = bytes(text[:limit * 4]).split(b"\0", 1)[0].decode("utf-8", "replace")
+    text = "".join(c if c.isprintable() else " " for c in str(text)[:limit + 1])
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 # ---- the registry of formats ----
