@@ -425,3 +425,49 @@ def test_an_empty_or_one_record_log(tmp_path, flight):
     os.truncate(one, frames[0][1] - 3)
     with pytest.raises(UnknownFormatError):
         detect_format(one)
+
+
+def _write_records(path, records):
+    with open(path, "wb") as f:
+        for t_s, link, msg in records:
+            f.write(struct.pack(">Q", EPOCH_AT_BOOT_US + int(round(t_s * 1e6))) + bytes(msg.pack(link)))
+
+
+def test_other_clocks_a_reboot_and_no_heartbeat(tmp_path):
+    """A stamp on another clock (a GPS time_usec in Unix time, a sensor's time_usec far off) is not taken for the
+    autopilot's: that message gets its tlog time on the autopilot's clock; a reboot (time_boot_ms restarting) is
+    warned about; without an autopilot HEARTBEAT the first source of the vehicle's state is the vehicle."""
+    ap = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    recs = []
+    for i in range(200):
+        t = 100.0 + i * 0.1  # the autopilot booted 100 s before the recording began
+        boot_ms = int(round((t if i < 150 else t - 114.0) * 1000))  # rebooted at the 150th frame
+        recs.append((t, ap, mav2.MAVLink_attitude_message(boot_ms, 0, 0, 0.5, 0, 0, 0)))
+        recs.append((t, ap, mav2.MAVLink_gps_raw_int_message(1_700_000_000_000_000 + i, 3, 0, 0, 0, 0, 0, 0, 0, 10)))
+        recs.append((t, ap, mav2.MAVLink_scaled_pressure_message(123_456_789, 1000.0, 0.0, 2000)))
+    path = tmp_path / "clocks.tlog"
+    _write_records(path, recs)
+    log = open_log(path)
+    times = {}
+    for ch, t, _ in log.messages():
+        times.setdefault(ch.topic, []).append(t * 1e-9)
+    assert log.vehicle == (1, 1) and any("taken as the vehicle" in n for n in log.notes)
+    att, gps, baro = (np.array(times[k]) for k in ("ATTITUDE", "GPS_RAW_INT", "SCALED_PRESSURE"))
+    assert np.allclose(gps[:150], att[:150], atol=1e-3)  # on the autopilot's clock, not 1.7e9 s
+    assert np.allclose(baro[:150], att[:150], atol=1e-3)  # 123456 s is no time of this flight
+    assert any("not on the autopilot's boot clock" in n and "SCALED_PRESSURE" in n for n in log.notes)
+    assert any("went back 1 time" in w for w in log.warnings)
+    assert att[150] == pytest.approx(1.0, abs=1e-3) and np.allclose(gps[150:], att[150:], atol=1e-3)
+
+
+def test_a_log_without_stamps_is_timed_by_the_tlog(tmp_path):
+    ap = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    recs = [(i * 0.2, ap, mav2.MAVLink_sys_status_message(0, 0, 0, 0, 16000, 500, 90, 0, 0, 0, 0, 0, 0))
+            for i in range(50)]
+    recs[0:0] = [(0.0, ap, mav2.MAVLink_heartbeat_message(2, 3, 0, 5, 4, 3))]
+    path = tmp_path / "nostamp.tlog"
+    _write_records(path, recs)
+    log = open_log(path)
+    t = [t for ch, t, _ in log.messages() if ch.topic == "SYS_STATUS"]
+    assert t[0] == EPOCH_AT_BOOT_US * 1000 and log.start_ns == EPOCH_AT_BOOT_US * 1000
+    assert "receive" in log.time_label and log.autopilot == 3

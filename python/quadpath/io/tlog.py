@@ -25,12 +25,16 @@ listed first; another source's are ``NAME[sysS]`` (component 1) or ``NAME[sysS:C
 ``mavlink-other/NAME``: they are counted and listed, but only the vehicle's (type ``mavlink/NAME``) map to
 signals, so that a ground station's heartbeat or a second vehicle never stands in for the vehicle's own.
 
-Time: the vehicle's own stamps, ``time_boot_ms`` (or ``time_usec`` where it is a time since boot, below
-:data:`MAX_BOOT_US`) [since the autopilot's boot]; every other message (HEARTBEAT, SYS_STATUS, BATTERY_STATUS, ...,
-and other sources' messages) gets its tlog time mapped onto that clock by the offset between the two (the
-smallest prefix - stamp over the last :data:`OFFSET_WINDOW_US`: the least-delayed frames). A log in which the
-vehicle sends no stamped message is timed by the tlog prefix alone (said in ``time_label``). ``start_ns`` is the
-first record's time on that clock: where the recording began.
+Time: the vehicle's own stamps on the autopilot's boot clock. Its clock messages (:data:`CLOCK_MESSAGES`: ATTITUDE,
+LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ...) are at their ``time_boot_ms``, and they keep the offset between the
+tlog's times and that clock (the smallest prefix - stamp over the last :data:`OFFSET_WINDOW_US`: the least-delayed
+frames). Its other stamped messages are at their own ``time_boot_ms`` / ``time_usec`` when that is within
+:data:`STAMP_TOLERANCE_US` of the clock (else the stamp is on another clock, a GPS or sensor time, and a note names
+the messages), and every other message (HEARTBEAT, SYS_STATUS, BATTERY_STATUS, ..., other sources') is at its tlog
+time mapped onto the clock. A clock message going back more than :data:`REBOOT_BACK_US` is a reboot (warned): the
+clock restarts there. A log in which the vehicle sends no clock message in its first :data:`PREPASS_BYTES` is timed
+by the tlog's times alone (said in ``time_label``). ``start_ns`` is the first record's time on that clock: where
+the recording began.
 
 What the analyzer needs beyond the frame (as the DataFlash reader gives POS its origin): LOCAL_POSITION_NED
 gets ``_yaw``, the vehicle's last ATTITUDE yaw [rad, NED] (NaN before the first), and GLOBAL_POSITION_INT the log's
@@ -71,8 +75,13 @@ MAX_DAMAGE_WARNINGS = 20
 
 MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4 = 8, 3, 12
 MAV_TYPE_GCS, MAV_TYPE_ONBOARD_CONTROLLER = 6, 18
-#: Messages that only the vehicle sends, for finding it without an autopilot heartbeat.
-VEHICLE_MESSAGES = frozenset({"ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYS_STATUS"})
+#: The vehicle's messages that keep its clock: their ``time_boot_ms`` [ms since boot] is the autopilot's own, always
+#: (the first source to send one stands for the vehicle when no autopilot HEARTBEAT is found).
+CLOCK_MESSAGES = frozenset({"ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+                            "SYSTEM_TIME"})
+#: Another stamp of the vehicle's is its message's time when it is within this of the clock's time for the frame
+#: (else it is on another clock, e.g. a sensor's or GPS time: the frame's tlog time is used) [us].
+STAMP_TOLERANCE_US = 5_000_000
 #: MAV_SEVERITY -> the level name (as pyulog names PX4's log levels).
 SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO", 7: "DEBUG"}
 #: MAV_PARAM_TYPE -> struct format of the integer sent bytewise in PARAM_VALUE's float (PX4).
@@ -269,21 +278,19 @@ class TlogReader(LogReader):
                     sysid, compid = (frame[5], frame[6]) if v2 else (frame[3], frame[4])
                     cls = known.get(msgid)
                     end = s + 10 + frame[1] if v2 else s + 6 + frame[1]
-                    nxt = pos + PREFIX_BYTES + fs
-                    follows = nxt >= len(buf) and eof or _plausible_prefix(buf, nxt) is not None or \
-                        len(buf) - nxt < PREFIX_BYTES + 1 and not eof
-                    if cls is None:
-                        if follows and resync_from is None:  # a whole record of a message this dialect lacks
-                            self.unknown_ids += 1
-                            pos = nxt
-                            continue
-                    else:
-                        body = buf[s + 1:end]
-                        c = crc(body + bytes((cls.crc_extra,))).crc
-                        if c == (buf[end] | buf[end + 1] << 8):
-                            good = True
-                        elif follows and resync_from is None:
-                            self.crc_failures += 1  # one bad frame in a good stretch: skip that record
+                    if cls is not None and crc(buf[s + 1:end] + bytes((cls.crc_extra,))).crc == \
+                            (buf[end] | buf[end + 1] << 8):
+                        good = True
+                    elif resync_from is None:
+                        # a bad frame in a good stretch: when a record follows where this one ends, only this one
+                        # is skipped (a CRC failure, or a message this dialect lacks: no CRC_EXTRA to check it by)
+                        nxt = pos + PREFIX_BYTES + fs
+                        if nxt >= len(buf) and eof or _plausible_prefix(buf, nxt) is not None or \
+                                len(buf) - nxt < PREFIX_BYTES + 1 and not eof:
+                            if cls is None:
+                                self.unknown_ids += 1
+                            else:
+                                self.crc_failures += 1
                             pos = nxt
                             continue
             if good:
@@ -329,33 +336,32 @@ class TlogReader(LogReader):
         self.bytes_read = self.size
 
     def _first_pass(self, f) -> tuple:
-        """Which source is the vehicle, and the first offset of its clock (prefix - stamp), from the file's first
-        :data:`PREPASS_BYTES` (stops as soon as both are known)."""
+        """Which source is the vehicle, and the first offset of its clock (prefix - its first clock message's
+        time_boot_ms), from the file's first :data:`PREPASS_BYTES` (stops as soon as both are known)."""
         mav = _dialect()
         parser = mav.MAVLink(None)
         fallback = None
-        clock = None
+        clocks: dict = {}  # source -> the offset of its first clock message
         first_prefix = None
-        hb_id, hb_cls = 0, mav.MAVLink_heartbeat_message
+        hb_cls = mav.MAVLink_heartbeat_message
         saved = (self.crc_failures, self.unknown_ids, self.damaged_bytes, list(self.warnings), set(self._warned))
         for _, prefix, frame, msgid, sysid, compid, cls in self._records(f, stop_at=PREPASS_BYTES):
             if first_prefix is None:
                 first_prefix = prefix
-            if self.vehicle is None:
-                if msgid == hb_id and cls is hb_cls:
-                    m = self._decode(parser, frame)
-                    if m is not None and m.autopilot != MAV_AUTOPILOT_INVALID and \
-                            m.type not in (MAV_TYPE_GCS, MAV_TYPE_ONBOARD_CONTROLLER):
-                        self.vehicle, self.autopilot, self.vehicle_type = (sysid, compid), m.autopilot, m.type
-                elif fallback is None and cls.msgname in VEHICLE_MESSAGES:
-                    fallback = (sysid, compid)
-                continue
-            if (sysid, compid) == self.vehicle and clock is None:
+            src = (sysid, compid)
+            if self.vehicle is None and cls is hb_cls:
+                m = self._decode(parser, frame)
+                if m is not None and m.autopilot != MAV_AUTOPILOT_INVALID and \
+                        m.type not in (MAV_TYPE_GCS, MAV_TYPE_ONBOARD_CONTROLLER):
+                    self.vehicle, self.autopilot, self.vehicle_type = src, m.autopilot, m.type
+            elif cls.msgname in CLOCK_MESSAGES and src not in clocks and len(clocks) < 256:
+                if fallback is None:
+                    fallback = src
                 m = self._decode(parser, frame)
                 st = _stamp_us(m) if m is not None else None
                 if st is not None:
-                    clock = prefix - st
-            if clock is not None:
+                    clocks[src] = prefix - st
+            if self.vehicle is not None and self.vehicle in clocks:
                 break
         self.crc_failures, self.unknown_ids, self.damaged_bytes, self.warnings, self._warned = saved
         if self.vehicle is None and fallback is not None:
@@ -363,7 +369,7 @@ class TlogReader(LogReader):
             self.notes.append(f"no autopilot HEARTBEAT in the first {PREPASS_BYTES >> 20} MiB: system "
                               f"{fallback[0]} component {fallback[1]} (the first to send the vehicle's state) "
                               "taken as the vehicle")
-        return first_prefix, clock
+        return first_prefix, clocks.get(self.vehicle)
 
     @staticmethod
     def _decode(parser, frame):
@@ -395,6 +401,7 @@ class TlogReader(LogReader):
                                       f"{PREPASS_BYTES >> 20} MiB: every message is timed by the tlog's receive time")
             self.profile = "MAVLink telemetry log"
             yaw = math.nan
+            foreign: set = set()  # the vehicle's message types whose stamps are on another clock
             last_offset = offset0
             v1 = v2 = 0
             try:
@@ -418,19 +425,25 @@ class TlogReader(LogReader):
                     if ch is None:
                         ch = self._channel(key, name, sysid, compid, own, inst)
                     m = None
-                    if ch.wanted or name == "STATUSTEXT" or own and name in ("ATTITUDE", "PARAM_VALUE"):
+                    keeps_clock = own and boot and name in CLOCK_MESSAGES
+                    if ch.wanted or keeps_clock or name == "STATUSTEXT" or own and name == "PARAM_VALUE":
                         m = self._decode(parser, frame)
                         if m is None:
                             self.undecodable += 1
                             continue
                     # the time: the vehicle's own stamp, else the tlog time on the vehicle's clock
                     st = _stamp_us(m) if (m is not None and own and boot) else None
-                    if st is not None:
+                    if st is not None and keeps_clock:
                         clock.stamped(prefix, st)
                         last_offset = clock.offset
                         t_us = st
                     elif boot:
                         t_us = prefix - last_offset
+                        if st is not None:
+                            if abs(st - t_us) <= STAMP_TOLERANCE_US:
+                                t_us = st
+                            else:
+                                foreign.add(name)
                     else:
                         t_us = prefix
                     t_ns = t_us * 1000
@@ -453,6 +466,10 @@ class TlogReader(LogReader):
                 self._flush_text()
                 self._order_channels()
                 self._report(v1, v2, clock)
+                if foreign:
+                    names = sorted(foreign)
+                    self.notes.append(f"stamps not on the autopilot's boot clock ({', '.join(names[:8])}"
+                                      f"{', ...' if len(names) > 8 else ''}): those messages timed by the tlog")
 
     def _channel(self, key, name, sysid, compid, own, inst=0):
         if own:
@@ -540,7 +557,7 @@ class TlogReader(LogReader):
 
 
 def _stamp_us(m) -> int | None:
-    """A message's own time since boot [us]: ``time_boot_ms``, or ``time_usec`` when it is one."""
+    """A message's own time since boot [us]: ``time_boot_ms``, or ``time_usec`` when it is one (0 there: not set)."""
     v = getattr(m, "time_boot_ms", None)
     if isinstance(v, int) and v >= 0:
         return v * 1000
