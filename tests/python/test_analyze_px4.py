@@ -180,3 +180,103 @@ def test_a_written_ulog_reads_back_through_pyulog_and_analyses_as_flown(tmp_path
     assert r["metrics"]["distance_m"] == pytest.approx(want["distance_m"], rel=1e-4)
     assert r["metrics"]["rmse_m"] == pytest.approx(want["rmse_m"], rel=1e-3)
     assert r["drift"]["max_m"] < 0.05  # NED velocities + heading back to REP-103 agree (a sign error: metres)
+
+
+# ---- the log's own clock, parameters and text messages (issue 19 items 3 and 8) ----
+def _log_read(path):
+    log = open_log(path)
+    for _ in log.iter_messages():
+        pass
+    return log
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_the_zero_and_duration_are_pyulogs(name):
+    """MANIFEST's table: start = the header's start_timestamp, duration = last_timestamp - start_timestamp."""
+    u = pyulog.ULog(str(PX4 / f"{name}.ulg"))
+    log = _log_read(PX4 / f"{name}.ulg")
+    assert log.start_ns == u.start_timestamp * 1000
+    assert "start_timestamp" in log.start_label
+    last = max(c.last_ns for c in log.channels.values() if c.last_ns is not None)
+    assert (last - log.start_ns) * 1e-9 == pytest.approx((u.last_timestamp - u.start_timestamp) * 1e-6, abs=0.1)
+
+
+MANIFEST_DURATIONS = {"battery_brownout": 76.08, "motor_failure": 43.97, "sample_appended_multiple": 9.78,
+                      "sample_log_small": 1174.06, "sample_px4_events": 31.14}
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_the_duration_is_manifests(name):
+    log = _log_read(PX4 / f"{name}.ulg")
+    last = max(c.last_ns for c in log.channels.values() if c.last_ns is not None)
+    assert (last - log.start_ns) * 1e-9 == pytest.approx(MANIFEST_DURATIONS[name], abs=0.01)
+
+
+def _pyulog_messages(u):
+    """pyulog's logged strings, untagged and tagged, as (t [ns], level, text) in file order per kind (the text
+    as the reader keeps it: printable, bounded; a tab is a space)."""
+    from quadpath.io.base import clip_text
+
+    plain = [(m.timestamp * 1000, m.log_level_str(), clip_text(m.message)) for m in u.logged_messages]
+    tagged = [(m.timestamp * 1000, m.log_level_str(), clip_text(m.message))
+              for ms in u.logged_messages_tagged.values() for m in ms]
+    return plain, tagged
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_parameters_and_text_messages_are_pyulogs(name):
+    u = pyulog.ULog(str(PX4 / f"{name}.ulg"))
+    log = _log_read(PX4 / f"{name}.ulg")
+    assert log.params == u.initial_parameters
+    assert all(type(log.params[k]) is type(v) for k, v in u.initial_parameters.items())  # int stays int
+    changes = sorted((t, k, v) for k, ch in log.param_changes.items() for t, v in ch)
+    assert changes == sorted((t * 1000, k, v) for t, k, v in u.changed_parameters)
+    want = dict(u.get_default_parameters(1))
+    want.update(u.get_default_parameters(0))
+    assert log.param_defaults == want
+    plain, tagged = _pyulog_messages(u)
+    assert sorted(log.log_messages) == sorted(plain + tagged)
+    assert len(log.log_messages) == {"battery_brownout": 10, "motor_failure": 0, "sample_appended_multiple": 1,
+                                     "sample_log_small": 3, "sample_px4_events": 18}[name]  # MANIFEST
+
+
+def test_parameter_changes_defaults_and_tagged_messages_of_a_written_ulog_are_pyulogs(tmp_path):
+    """A ULog made record by record (PX4's "ULog File Format"): parameters before and after the first
+    subscription, a change after data (timed by the data before it), defaults of both kinds, a logged and a
+    tagged string; pyulog reads the same file as the reference."""
+    import struct
+
+    from hostile_corpus import ULOG_HEADER, ulog_add, ulog_data, ulog_format, ulog_rec
+
+    def param(name, value, default_bits=None):
+        typ = "int32_t" if isinstance(value, int) else "float"
+        key = f"{typ} {name}".encode()
+        body = bytes([len(key)]) + key + struct.pack("<i" if typ == "int32_t" else "<f", value)
+        return ulog_rec(b"Q", bytes([default_bits]) + body) if default_bits is not None else ulog_rec(b"P", body)
+
+    head = ULOG_HEADER[:8] + struct.pack("<Q", 5_000_000)  # the header's start: 5 s after boot
+    data = (head + ulog_format("t:uint64_t timestamp;float x;")
+            + param("BAT1_N_CELLS", 6) + param("BAT1_CAPACITY", -1.0) + param("MPC_XY_VEL_MAX", 12.0)
+            + param("BAT1_CAPACITY", 5000.0, 1) + param("MPC_XY_VEL_MAX", 10.0, 3)
+            + ulog_add(0, "t")
+            + ulog_rec(b"L", b"3" + struct.pack("<Q", 6_000_000) + b"EMERGENCY: Accelerometer sensor #0 failure")
+            + b"".join(ulog_data(0, struct.pack("<Qf", 6_000_000 + 10_000 * i, float(i))) for i in range(50))
+            + param("MPC_XY_VEL_MAX", 8.0) + param("BAT1_N_CELLS", 4)
+            + ulog_rec(b"C", b"6" + struct.pack("<HQ", 7, 6_600_000) + b"mission started")
+            + b"".join(ulog_data(0, struct.pack("<Qf", 6_500_000 + 10_000 * i, float(i))) for i in range(50)))
+    f = tmp_path / "params.ulg"
+    f.write_bytes(data)
+    u = pyulog.ULog(str(f))
+    log = _log_read(f)
+    assert log.start_ns == 5_000_000_000
+    assert log.params == u.initial_parameters == {"BAT1_N_CELLS": 6, "BAT1_CAPACITY": -1.0, "MPC_XY_VEL_MAX": 12.0}
+    assert type(log.params["BAT1_N_CELLS"]) is int and type(log.params["BAT1_CAPACITY"]) is float
+    # the changes come after the first 50 samples: timed by the latest data timestamp before them (6.49 s)
+    assert [(t * 1000, k, v) for t, k, v in u.changed_parameters] == [
+        (6_490_000_000, "MPC_XY_VEL_MAX", 8.0), (6_490_000_000, "BAT1_N_CELLS", 4)]
+    assert log.param_changes == {"MPC_XY_VEL_MAX": [(6_490_000_000, 8.0)], "BAT1_N_CELLS": [(6_490_000_000, 4)]}
+    assert log.param_defaults == {"BAT1_CAPACITY": 5000.0, "MPC_XY_VEL_MAX": 10.0}
+    assert u.get_default_parameters(0) == {"BAT1_CAPACITY": 5000.0, "MPC_XY_VEL_MAX": 10.0}
+    plain, tagged = _pyulog_messages(u)
+    assert log.log_messages == plain + tagged == [
+        (6_000_000_000, "ERROR", "EMERGENCY: Accelerometer sensor #0 failure"), (6_600_000_000, "INFO", "mission started")]
