@@ -44,10 +44,6 @@ class _Corrupt(Exception):
     pass
 
 
-class _BadCrc(_Corrupt):
-    pass
-
-
 def _bytes32(buf, p: int, end: int) -> tuple[bytes, int]:
     """A u32-length-prefixed field inside [p, end)."""
     if p + 4 > end:
@@ -317,7 +313,10 @@ class McapReader(LogReader):
                     f.seek(pos)
                     continue
                 if op == OP_CHUNK:
-                    yield from self._chunk(f, pos, ln)
+                    buf = self._open_chunk(f, pos, ln)
+                    if buf is not None:
+                        yield from self._chunk_records(buf, pos)
+                        del buf
                     if self._stop:
                         break
                 elif op == OP_MESSAGE:
@@ -347,9 +346,7 @@ class McapReader(LogReader):
                     break
                 else:  # indexes, attachments, metadata, statistics, unknown: not needed here
                     f.seek(end)
-                pos = end
-                if f.tell() != pos:
-                    f.seek(pos)
+                pos = end  # every branch above has read or sought to the end of its record
 
     def _meta_record(self, op: int, buf, p: int, end: int) -> None:
         if op == OP_SCHEMA:
@@ -361,41 +358,59 @@ class McapReader(LogReader):
         elif op == OP_HEADER:
             self.profile, _ = _string(buf, p, end)
 
-    def _chunk(self, f, pos: int, ln: int):
+    def _open_chunk(self, f, pos: int, ln: int):
+        """The records of the chunk record at ``pos`` (inflated, CRC checked), or None when it is skipped
+        (counted by kind). No exception on the common damage: a file of bad chunks costs little per chunk."""
         lim = self.limits
         if ln > lim.chunk_bytes + 64:
-            self._damaged("chunks over a limit skipped", lambda: str(LimitExceeded(
-                "chunk_bytes", ln, lim.chunk_bytes, f"chunk at byte {pos} skipped: it holds")))
             f.seek(pos + 9 + ln)
-            return
+            return self._bad_chunk("chunks over a limit skipped", lambda: str(LimitExceeded(
+                "chunk_bytes", ln, lim.chunk_bytes, f"chunk at byte {pos} skipped: it holds")))
         body = f.read(ln)
+        if ln < 28 + 4 + 8:
+            return self._bad_chunk("damaged chunks skipped", lambda: f"chunk at byte {pos} skipped: chunk header too short")
+        _t0, _t1, usize, crc = _CHUNK_HEAD.unpack_from(body)
+        (clen,) = _U32.unpack_from(body, 28)
+        p = 32 + clen
+        if p + 8 > ln:
+            return self._bad_chunk("damaged chunks skipped", lambda: f"chunk at byte {pos} skipped: chunk header too short")
+        comp = bytes(body[32:p]).decode("utf-8", "replace")
+        (rlen,) = _U64.unpack_from(body, p)
+        p += 8
+        if rlen != ln - p:
+            return self._bad_chunk("damaged chunks skipped", lambda: f"chunk at byte {pos} skipped: records length "
+                                   f"{rlen} disagrees with the chunk's {ln - p} bytes")
+        if comp not in _COMPRESSIONS:
+            return self._bad_chunk("damaged chunks skipped",
+                                   lambda: f"chunk at byte {pos} skipped: unknown compression {comp!r}")
         try:
-            if ln < 28 + 4 + 8:
-                raise _Corrupt("chunk header too short")
-            _t0, _t1, usize, crc = _CHUNK_HEAD.unpack_from(body)
-            comp, p = _string(body, 28, ln)
-            if p + 8 > ln:
-                raise _Corrupt("chunk header too short")
-            (rlen,) = _U64.unpack_from(body, p)
-            p += 8
-            if rlen != ln - p:
-                raise _Corrupt(f"records length {rlen} disagrees with the chunk's {ln - p} bytes")
-            if comp not in _COMPRESSIONS:
-                raise _Corrupt(f"unknown compression {comp!r}")
-            buf = decompress(comp or "none", memoryview(body)[p:], usize, self.budget, "the chunk")
-            del body
-            if crc and zlib.crc32(buf) != crc:
-                raise _BadCrc("CRC mismatch (the chunk's data is damaged)")
+            if comp:
+                buf = decompress(comp, memoryview(body)[p:], usize, self.budget, "the chunk")
+                del body
+            elif usize != rlen:
+                raise UnreadableLogError(f"the chunk: {rlen} bytes where {usize} are declared")
+            else:
+                buf = memoryview(body)[p:]
         except LimitExceeded as e:
             self._damaged("chunks over a limit skipped", lambda: f"chunk at byte {pos} skipped: {e}")
             if e.limit == "total_bytes":
                 self.warn("the limit total_bytes stops the read here")
                 self._stop = True
-            return
-        except (_Corrupt, UnreadableLogError) as e:
-            self._damaged("chunks skipped for a CRC mismatch" if isinstance(e, _BadCrc) else "damaged chunks skipped",
-                          lambda: f"chunk at byte {pos} skipped: {e}")
-            return
+            return None
+        except UnreadableLogError as e:
+            return self._bad_chunk("damaged chunks skipped", lambda: f"chunk at byte {pos} skipped: {e}")
+        if crc and zlib.crc32(buf) != crc:
+            return self._bad_chunk("chunks skipped for a CRC mismatch",
+                                   lambda: f"chunk at byte {pos} skipped: CRC mismatch (the chunk's data is damaged)")
+        return buf
+
+    def _bad_chunk(self, kind: str, text) -> None:
+        self._damaged(kind, text)
+        return None
+
+    def _chunk_records(self, buf, pos: int):
+        """Yields the messages of an inflated chunk (from the chunk record at ``pos``)."""
+        lim = self.limits
         where = f"chunk at byte {pos}"
         # the records of the chunk; the data of a message is copied only for a routed channel
         mv = memoryview(buf)
