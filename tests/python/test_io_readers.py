@@ -194,3 +194,102 @@ def test_lcm_events_are_keyed_by_channel_and_fingerprint_like_liblcm_reads_them(
     got = [(ch.topic, bytes(ch.schema_data), bytes(d)) for ch, _, d in open_log(f).iter_messages()]
     assert [(t, d) for t, _, d in got] == events
     assert all(fp == d[:8] for _, fp, d in got)
+
+
+# ---- the log's own zero (issue 19 item 3), against what each format's own library reads ----
+SAMPLES = __import__("pathlib").Path(__file__).resolve().parents[3] / "shared" / "samples"
+#: rosbags' start of a bag without messages.
+NO_START = 2**63 - 1
+
+
+def _mcap_start(path) -> int:
+    """mcap's own summary: the Statistics record's message_start_time."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary().statistics.message_start_time
+
+
+def _rosbags_start(path) -> int:
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
+        return r.start_time
+
+
+def _started(path):
+    log = open_log(path)
+    for _ in log.iter_messages():
+        pass
+    return log
+
+
+@pytest.mark.parametrize("name", ["ros2/talker_mcap/talker.mcap", "ros2/cdr_test_mcap/cdr_test_0.mcap",
+                                  "ros2/topics_and_services.mcap"])
+def test_mcap_zero_is_mcaps_message_start_time(name):
+    path = SAMPLES / name
+    log = open_log(path)
+    assert log.start_ns == _mcap_start(path) and "message_start_time" in log.start_label  # known before reading
+
+
+@pytest.mark.parametrize("fmt", ["mcap-ros2", "mcap-lcm"])
+def test_mcap_zero_of_the_real_writers_files(logs, fmt):
+    files, _n = logs
+    assert open_log(files[fmt]).start_ns == _mcap_start(files[fmt])
+
+
+def test_mcap_without_statistics_takes_the_earliest_log_time(tmp_path):
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    f = tmp_path / "nostats.mcap"
+    with open(f, "wb") as out:
+        w = Writer(out, use_statistics=False)
+        w.start(profile="", library="test")
+        cid = w.register_channel("/j", "json", w.register_schema("s", "jsonschema", b"{}"))
+        for t in (5_000, 3_000, 9_000):  # out of order: the zero is the earliest, as a Statistics record says
+            w.add_message(cid, log_time=t, data=b"{}", publish_time=t)
+        w.finish()
+    with open(f, "rb") as fh:
+        assert make_reader(fh).get_summary().statistics is None
+        truth = min(m.log_time for _s, _c, m in make_reader(fh).iter_messages())
+    assert open_log(f).start_ns is None
+    log = _started(f)
+    assert log.start_ns == truth == 3_000 and "earliest log time" in log.start_label
+
+
+def test_ros1_zero_is_rosbags_start_time(tmp_path):
+    _path, rec = kinematic_flight("ellipse", 1.5, 0.05, 50)
+    written = write_log(rec, tmp_path / "f.bag", "ros1")  # rosbags opens only a name ending in .bag
+    for path in (SAMPLES / "ros1" / "example-unsorted-chunks.bag", written):
+        log = open_log(path)
+        assert log.start_ns == _rosbags_start(path) and "bag's start" in log.start_label
+    empty = SAMPLES / "ros1" / "no-messages.bag"
+    assert _rosbags_start(empty) == NO_START and _started(empty).start_ns is None  # no messages: no zero
+
+
+def test_ros2_zero_is_rosbags_start_time(logs, tmp_path):
+    files, _n = logs
+    for folder in ("talker_mcap", "talker_sqlite3", "cdr_test_mcap"):
+        path = SAMPLES / "ros2" / folder
+        log = open_log(path)
+        assert log.start_ns == _rosbags_start(path) and "starting_time" in log.start_label, folder
+    db3 = next(files["ros2-sqlite3"].glob("*.db3"))
+    assert open_log(files["ros2-sqlite3"]).start_ns == _rosbags_start(files["ros2-sqlite3"])
+    assert open_log(db3).start_ns == _rosbags_start(db3)  # the storage file alone: its earliest timestamp
+    _path, rec = kinematic_flight("ellipse", 1.5, 0.05, 50)
+    bag = write_log(rec, tmp_path / "bag", "ros2-mcap")
+    assert open_log(bag).start_ns == _rosbags_start(bag) == rec.start_ns
+
+
+def test_lcm_zero_is_the_first_event_of_lcms_eventlog(logs):
+    import lcm
+
+    files, _n = logs
+    for path in (SAMPLES / "lcm" / "example.lcmlog", files["lcm"]):
+        first = next(iter(lcm.EventLog(str(path), "r")))
+        log = open_log(path)
+        assert log.start_ns == first.timestamp * 1000 and "first event" in log.start_label
