@@ -137,6 +137,22 @@ def _json_safe(x):
     return x
 
 
+def vehicle_spec(spec: str):
+    """(VehicleParams, PowerParams) of a vehicle spec: a preset and FIELD=VALUE items (the core's one parser,
+    ``quadpath.vehicle_from_spec`` / ``power_from_spec``), or ``@FILE``, a spec file (one item per line, ``#``
+    comments: what ``quadpath-fit --out`` writes), read bounded. ValueError naming the problem."""
+    if spec.startswith("@"):
+        from ..errors import LimitExceeded, UnreadableLogError
+        from ..io.files import read_limited
+
+        try:
+            text = read_limited(spec[1:], 64 * 1024, "vehicle spec file").decode("utf-8", "replace")
+        except (UnreadableLogError, LimitExceeded) as e:
+            raise ValueError(f"{spec!r}: {e}") from None
+        spec = _core.spec_from_text(text)
+    return _core.vehicle_from_spec(spec), _core.power_from_spec(spec)
+
+
 def _mission_path(mission, spacing: Optional[float], closed: Optional[bool]) -> tuple[Path, str]:
     if isinstance(mission, Path):
         return mission, "<Path>"
@@ -231,6 +247,15 @@ def plan(mission: Union[str, Path], *, profile: Union[str, SpeedProfileParams, E
     wind: constant wind [vx, vy(, vz)] world ENU [m/s] (where the air goes), an estimate-labelled disturbance.
     Other keywords go to ``quadpath.simulate``. Raises PlanError (a ValueError) for bad input."""
     path, name = _mission_path(mission, spacing, closed)
+    if isinstance(vehicle, str) and (vehicle.startswith("@") or "=" in vehicle):
+        # A vehicle spec (FIELD=VALUE items over a preset) or a spec file (quadpath-fit --out): its VehicleParams,
+        # and its PowerParams unless power is given.
+        try:
+            vehicle, spec_power = vehicle_spec(vehicle)
+        except ValueError as e:
+            raise PlanError(f"vehicle: {e}") from None
+        if power is None:
+            power = spec_power
     if isinstance(vehicle, str) and power is None:
         try:  # the power model follows the airframe: a vehicle preset's own power preset when there is one
             _core.power_preset(vehicle)
@@ -439,7 +464,9 @@ def main(argv: Optional[list[str]] = None) -> int:
                              "speed table")
     parser.add_argument("--setup", choices=["paper", "default"], default="paper",
                         help="simulation set-up (default: %(default)s)")
-    parser.add_argument("--vehicle", default=None, help="vehicle preset replacing the set-up's")
+    parser.add_argument("--vehicle", default=None,
+                        help="vehicle replacing the set-up's: a preset, a spec (preset,FIELD=VALUE,...) or @FILE "
+                             "(a spec file, e.g. what quadpath-fit --out writes; its power-model fields too)")
     parser.add_argument("--battery", default=None, help="battery preset replacing the set-up's")
     parser.add_argument("--power", default=None, help="power preset replacing the set-up's")
     start = parser.add_mutually_exclusive_group()
