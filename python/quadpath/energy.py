@@ -226,16 +226,17 @@ def optimal_profile(path: Path, setup="default", *, vehicle=None, battery=None, 
 
     The dynamic programme (energy_profile.hpp) is optimal under steady models; the tracking corrections and the
     inner loop cost energy it does not see. So candidates of the programme, its knobs searched where not given
-    (``max_lateral_acceleration`` over SEARCH_A_LAT, then at the best one (``max_acceleration``,
-    ``tilt_fraction``) over SEARCH_ACCEL_TILT and ``time_weight`` over SEARCH_TIME_WEIGHT; a_lat refined by
-    SEARCH_BISECTIONS bisections towards eq. (22)'s RMSE; knobs that give the same profile fly once), are each flown by the
-    closed-loop simulator on the set-up, and so is eq. (22) at the same V_max and the paper's (k_sc, k_c) =
-    (2, 0.8) unless ``ksc`` / ``kc`` are given. The least-energy candidate whose flight uses no more energy than
-    eq. (22)'s and tracks no worse (RMSE <= eq. (22)'s + ``rmse_tolerance`` [m], default 0) and did not fail is
-    returned; when none does, eq. (22) is (when eq. (22)'s own flight fails, the least-energy candidate that does
-    not). The check flight: ``distance`` [m] (default one lap of a closed path,
-    an open one to its end), ``simulate_kw`` passed to ``quadpath.simulate``. Returns a ClosedLoopProfile (a table
-    that says which profile it is and by how much it wins: ``kind``, ``saving_percent``, ``summary()``).
+    (``max_lateral_acceleration`` over SEARCH_A_LAT, refined by SEARCH_BISECTIONS bisections towards eq. (22)'s
+    RMSE; then at the best one (``max_acceleration``, ``tilt_fraction``) over SEARCH_ACCEL_TILT and ``time_weight``
+    over SEARCH_TIME_WEIGHT; knobs that give the same profile fly once), are each flown by the closed-loop
+    simulator on the set-up, and so is eq. (22) at the same V_max and the paper's (k_sc, k_c) = (2, 0.8) unless
+    ``ksc`` / ``kc`` are given. The least-energy candidate whose flight uses no more energy than eq. (22)'s, tracks
+    no worse (RMSE <= eq. (22)'s + ``rmse_tolerance`` [m], default 0) and did not fail is returned; when none does,
+    eq. (22) is (when eq. (22)'s own flight fails, the least-energy candidate that does not). The check flight:
+    ``distance`` [m] (default one lap of a closed path, an open one to its end), ``simulate_kw`` passed to
+    ``quadpath.simulate``. Returns a ClosedLoopProfile (a table that says which profile it is and by how much it
+    wins: ``kind``, ``saving_percent``, ``summary()``). Cost: 10-17 closed-loop flights (one lap of the paper's
+    ellipse: 2-7 s on a loaded 2-core machine: 13 flights).
 
     ``closed_loop=False``: the programme's own optimum at the given knobs, unchecked (``steady_optimal_profile``,
     an EnergyProfile), as Table V sweeps it."""

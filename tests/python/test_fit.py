@@ -142,3 +142,19 @@ def test_logs_without_a_usable_current_are_refused_naming_the_problem(tmp_path, 
         fit.fit_power_model([], fit=["mass", "colour"])
     assert fit.main(["--help"]) == 0
     assert "Exit codes" in capsys.readouterr().out
+
+
+def test_the_px4_hold_out_script_prints_the_model_beside_the_naive_baseline():
+    # calibration/fit_px4_power.py on the shared PX4 logs: the one with a current sensor (motor_failure.ulg) is
+    # fitted and its second half predicted, the others are listed with the reason they are skipped.
+    import subprocess
+    import sys
+
+    if not os.path.isfile(os.path.join(SAMPLES, "px4", "motor_failure.ulg")):
+        pytest.skip("shared samples not found")
+    script = os.path.join(os.path.dirname(__file__), "..", "..", "calibration", "fit_px4_power.py")
+    run = subprocess.run([sys.executable, script, SAMPLES], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    out = run.stdout
+    assert "| motor_failure.ulg |" in out and "naive" in out and "beats the naive baseline on" in out
+    assert "skipped battery_brownout.ulg" in out and "not physical" in out

@@ -108,7 +108,8 @@ class FitResult:
         return out
 
     def to_dict(self) -> dict:
-        return {"base": self.base, "smoothing_s": self.smoothing_s, "fitted": {n: {"value": v, "rel_stderr": e} for n, (v, e) in self.fitted.items()},
+        return {"base": self.base, "smoothing_s": self.smoothing_s,
+                "fitted": {n: {"value": v, "rel_stderr": e} for n, (v, e) in self.fitted.items()},
                 "fixed": {n: {"value": v, "reason": r} for n, (v, r) in self.fixed.items()}, "r2": self.r2,
                 "rms_w": self.rms_w, "samples": self.samples, "mean_power_w": self.mean_power_w,
                 "hover_power_w": hover_power(self.vehicle, self.power), "flights": list(self.flights),
@@ -157,7 +158,7 @@ def samples_from_flight(flight, name: str = "flight") -> PowerSamples:
     order = np.concatenate([[True], np.diff(tp) > 0])
     tp, pp = tp[order], pp[order]
     step = max(1, int(TRAJECTORY_STEP_S / max(float(np.median(np.diff(tp))), 1e-9))) if len(tp) > 1 else 1
-    if step > 1:  # a denser log is thinned: the smoothing (sigma 0.2 s) keeps nothing finer, and each fit step costs less
+    if step > 1:  # a denser log is thinned: the smoothing keeps nothing finer, and each fit step costs less
         tp, pp = np.append(tp[:-1:step], tp[-1]), np.vstack([pp[:-1:step], pp[-1:]])
     k = ok_i & np.isfinite(volts) & (volts > 0.0) & (ti >= tp[0] + EDGE_S) & (ti <= tp[-1] - EDGE_S)
     notes = []
@@ -444,7 +445,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                     "trajectory, prints the fit's quality and writes a vehicle spec for --vehicle @FILE "
                     "(quadpath-plan, quadpath-analyze, quadpath-sim-vehicle). Exit codes: 0 fitted, 1 no usable "
                     "data or not physical, 2 bad command line or input.")
-    parser.add_argument("logs", nargs="+", help="flight logs (ULog, DataFlash, tlog, MCAP, ... : any the analyzer reads)")
+    parser.add_argument("logs", nargs="+",
+                        help="flight logs (ULog, DataFlash, tlog, MCAP, ...: any the analyzer reads)")
     parser.add_argument("--out", default=None, help="write the fitted vehicle spec here")
     parser.add_argument("--force", action="store_true", help="replace an existing --out file")
     parser.add_argument("--base", default="ardrone2",

@@ -236,7 +236,8 @@ def plan(mission: Union[str, Path], *, profile: Union[str, SpeedProfileParams, E
     its knobs ``max_acceleration``, ``max_lateral_acceleration``, ``time_weight`` searched in closed loop where not
     given, against eq. (22) at the same V_max and ``ksc`` / ``kc`` (default the paper's 2, 0.8) on this set-up and
     vehicle over the mission's first CHECK_DISTANCE_MAX m: eq. (22) itself when nothing uses less energy at no
-    higher RMSE; a note says which was returned and by how much it wins), ``"eq22"`` (``vmax``, ``ksc``, ``kc``; the C++ defaults otherwise),
+    higher RMSE; a note says which was returned and by how much it wins), ``"eq22"`` (``vmax``, ``ksc``, ``kc``;
+    the C++ defaults otherwise),
     ``"constant"`` (``speed``, else ``vmax``), a speed-table file, a SpeedProfileParams or an EnergyProfile.
     setup: ``"paper"`` (default: the paper's AR.Drone set-up, take-off/landing overhead and aged pack included),
     ``"default"`` or a SimulationSetup; ``vehicle`` / ``battery`` / ``power`` replace its parts (preset names,
@@ -459,9 +460,9 @@ def main(argv: Optional[list[str]] = None) -> int:
                     "1 does not fit (or cannot be flown), 2 bad input.")
     parser.add_argument("mission", help="path spec, CSV or .plan waypoint file (see quadpath-node --help)")
     parser.add_argument("--profile", default="optimal",
-                        help="optimal (default: the energy-optimal profile checked in closed loop against eq. (22) at the same "
-                             "V_max, k_sc, k_c; eq. (22) itself when nothing beats it), eq22, constant, or a CSV s,v "
-                             "speed table")
+                        help="optimal (default: the energy-optimal profile checked in closed loop against eq. "
+                             "(22) at the same V_max, k_sc, k_c; eq. (22) itself when nothing beats it), eq22, "
+                             "constant, or a CSV s,v speed table")
     parser.add_argument("--setup", choices=["paper", "default"], default="paper",
                         help="simulation set-up (default: %(default)s)")
     parser.add_argument("--vehicle", default=None,
