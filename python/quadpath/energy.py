@@ -169,7 +169,7 @@ class ClosedLoopProfile(SpeedProfileParams):
       k_sc, k_c) on the same flight; ``saving_percent`` = 100 (1 - energy / eq. (22)'s) (0 for eq. (22));
     - ``steady``: the EnergyProfile of the winner under the steady models (for eq. (22): its evaluation,
       ``evaluate_speed_profile``); its fields (``speed``, ``time``, ``length``, ``electrical_energy``, ...) are read
-      through this object too;
+      through this object too (not carried by a pickled or copied object: None there);
     - ``candidates``: every ClosedLoopCandidate tried; ``flights``: how many closed-loop flights that took (eq. (22)
       included); ``wall_time_s``: the search's cost; ``flight``: the
       keywords of the check flights (distance [m], duration [s]).
@@ -191,6 +191,16 @@ class ClosedLoopProfile(SpeedProfileParams):
         self.flight: dict = {}
         self.eq22: Optional[SpeedProfileParams] = None
         self.eq22_failed = ""  # eq. (22)'s stop reason when its flight failed ("" when it flew the mission)
+
+    def __reduce__(self):
+        # Pickled (process pools, quadpath.sweep) and copied as its table's fields and what it found; the steady
+        # EnergyProfile (a C++ result) stays behind.
+        fields = {n: getattr(self, n) for n in dir(SpeedProfileParams) if not n.startswith("_")
+                  and isinstance(getattr(SpeedProfileParams, n), property)
+                  and getattr(SpeedProfileParams, n).fset is not None}
+        state = {k: v for k, v in self.__dict__.items() if k not in ("steady", "eq22")}
+        eq22 = None if self.eq22 is None else (self.eq22.vmax, self.eq22.ksc, self.eq22.kc)
+        return (_rebuild_closed_loop_profile, (fields, state, eq22))
 
     def __getattr__(self, name):  # only for what the table itself does not have: the steady EnergyProfile's fields
         steady = self.__dict__.get("steady")
@@ -214,6 +224,16 @@ class ClosedLoopProfile(SpeedProfileParams):
         return (f"{e22}: no profile of the programme used less energy at no higher RMSE in closed loop "
                 f"({self.eq22_energy_wh:.4f} Wh, RMSE {self.eq22_rmse:.3f} m); {self.flights} closed-loop flights, "
                 f"{self.wall_time_s:.1f} s")
+
+
+def _rebuild_closed_loop_profile(fields: dict, state: dict, eq22) -> ClosedLoopProfile:
+    out = ClosedLoopProfile()
+    for name, value in fields.items():
+        setattr(out, name, value)
+    out.__dict__.update(state)
+    if eq22 is not None:
+        out.eq22 = SpeedProfileParams(mode=SpeedMode.Curvature, vmax=eq22[0], ksc=eq22[1], kc=eq22[2])
+    return out
 
 
 def optimal_profile(path: Path, setup="default", *, vehicle=None, battery=None, power=None,
