@@ -293,3 +293,34 @@ def test_lcm_zero_is_the_first_event_of_lcms_eventlog(logs):
         first = next(iter(lcm.EventLog(str(path), "r")))
         log = open_log(path)
         assert log.start_ns == first.timestamp * 1000 and "first event" in log.start_label
+
+
+def test_channels_over_the_limit_are_skipped_and_counted_never_the_whole_file(tmp_path):
+    """Issue 21 item 8: past ``channels``, the extra channels (ROS 1 connections, MCAP channels) are skipped and
+    counted; the others are read, and a message on a skipped channel is not called undefined."""
+    import struct as st
+
+    from hostile_corpus import mcap_channel, mcap_file, mcap_message, mcap_schema, ros1_bag, ros1_conn, ros1_record
+
+    bag = tmp_path / "conns.bag"
+    bag.write_bytes(ros1_bag(*[ros1_conn(cid=i, topic=f"/t{i}") for i in range(30)],
+                             *[ros1_record({"op": b"\x02", "conn": st.pack("<I", i), "time": st.pack("<II", 1, i)},
+                                           st.pack("<d", 1.0)) for i in range(30)]))
+    mcap = tmp_path / "chans.mcap"
+    mcap.write_bytes(mcap_file(mcap_schema(1, "s", "jsonschema", b"{}"),
+                               *[mcap_channel(i, 1, f"/t{i}", "json") for i in range(30)],
+                               *[mcap_message(i, 10**18 + i, b"{}") for i in range(30)]))
+    for f in (bag, mcap):
+        log = open_log(f, Limits(channels=10))
+        got = [ch.topic for ch, _t, _d in log.iter_messages()]
+        assert got == [f"/t{i}" for i in range(10)], f
+        assert any("over the limit channels=10" in w for w in log.warnings), log.warnings
+        assert not any("no Channel record defines" in w for w in log.warnings), log.warnings
+    assert Ros1Count(bag) == 20
+
+
+def Ros1Count(path) -> int:
+    log = open_log(path, Limits(channels=10))
+    for _ in log.iter_messages():
+        pass
+    return log.connections_skipped

@@ -114,6 +114,7 @@ class McapReader(LogReader):
         self._summary_channels: dict[int, tuple] = {}
         self._chunk_offsets: list[int] = []
         self._unknown_ids: set[int] = set()
+        self._over_limit: set[int] = set()  #: channel ids over the limit ``channels`` (at most 65,536)
         self._stop = False  #: a file-wide limit was reached
         #: damage found, by kind: bad chunks, CRC mismatches, corrupt records, unknown-channel messages
         self.damage: dict[str, int] = {}
@@ -163,12 +164,17 @@ class McapReader(LogReader):
                 ch.schema_encoding, ch.schema_data = "lcm-fingerprint", bytes.fromhex(fp)
             except ValueError:
                 pass
-        return self.add_channel(cid, ch)
+        ch = self.add_channel(cid, ch)
+        if cid not in self.channels:
+            self._over_limit.add(cid)
+        return ch
 
     def _channel_for(self, cid: int) -> Channel | None:
         ch = self.channels.get(cid)
         if ch is not None:
             return ch
+        if cid in self._over_limit:  # its Channel record was over the limit `channels`: skipped (the base counts)
+            return None
         rec = self._summary_channels.get(cid)
         if rec is not None:  # its Channel record was in a chunk that was lost: the summary repeats it
             return self._add_channel_record(rec)

@@ -93,6 +93,8 @@ class Ros1Reader(LogReader):
         self._chunks: list[tuple[int, int, int, dict]] = []  # (start time, end time, offset, {conn: count})
         self._indexed = False
         self.chunks_skipped = 0  #: chunks lost to damage or a limit (counted; the first few are listed)
+        self.connections_skipped = 0  #: connections over the limit ``channels`` (skipped, counted)
+        self._skipped_conns: set[int] = set()
         with open_regular(self.path, "log") as f:
             try:
                 self._read_index(f)
@@ -131,6 +133,14 @@ class Ros1Reader(LogReader):
         cid = _u32(fields, "conn")
         if cid in self._conns:
             return
+        if len(self._conns) >= self.limits.channels:  # over the limit: skipped and counted, the rest reads on
+            if cid in self._skipped_conns:
+                return
+            self._skipped_conns.add(cid)
+            self.connections_skipped += 1
+            self.warn(f"connections over the limit channels={self.limits.channels} skipped, their messages not "
+                      "read (raise it with --limit channels=N)")
+            return
         info = header_fields(data)
         topic = fields.get("topic", info.get("topic", b"")).decode("utf-8", "replace")
         type_name = normalize_ros_type(info.get("type", b"").decode("utf-8", "replace"), msg=True)
@@ -140,8 +150,6 @@ class Ros1Reader(LogReader):
             self.budget.keep_schema(len(msgdef), f"connection {topic[:100]!r}")
             ch = self.add_channel(topic, Channel(topic=topic, type_name=type_name, encoding="ros1",
                                                  schema_encoding="ros1msg", schema_data=msgdef))
-        if len(self._conns) >= self.limits.channels:
-            raise LimitExceeded("channels", len(self._conns) + 1, self.limits.channels, "connections in the bag")
         self._conns[cid] = ch
 
     def _read_index(self, f) -> None:
@@ -226,6 +234,9 @@ class Ros1Reader(LogReader):
                 else:
                     yield from self._scan(f)
         finally:
+            if self.connections_skipped:
+                self.warn(f"{self.connections_skipped} connections over the limit channels={self.limits.channels} "
+                          "skipped in all")
             if self.chunks_skipped > MAX_DAMAGE_WARNINGS:
                 self.warn(f"{self.chunks_skipped} chunks skipped in all (the first {MAX_DAMAGE_WARNINGS} are listed)")
             if self.start_ns is None:
