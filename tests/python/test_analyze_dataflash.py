@@ -121,3 +121,83 @@ def test_field_names_for_mapping_and_a_wrong_one(flight):
 
     bad = analyze_file(str(f), AnalyzeOptions(mapping=[parse_mapping("x=XKF1:PX")]))
     assert bad["exit_code"] == 2 and "no field 'PX'" in bad["error"] and "PN" in bad["error"]
+
+
+# ---- the log's own clock, parameters and text messages (issue 19 items 3 and 8), bad text rows (issue 21) ----
+EXTRA_FORMATS = {"PARM": (64, "QNff", "TimeUS,Name,Value,Default"), "MSG": (91, "QZ", "TimeUS,Message")}
+
+
+def _params_flight(f, text, instance_units=None):
+    t, _up, msgs = circle_messages()
+    head = [("PARM", dict(TimeUS=400_000, Name="BATT_CAPACITY", Value=5000.0, Default=3300.0)),
+            ("PARM", dict(TimeUS=400_010, Name="BATT_MONITOR", Value=4.0, Default=0.0)),
+            ("MSG", dict(TimeUS=500_000, Message="ArduCopter V4.5.0 (a1b2c3d4)")),
+            ("MSG", dict(TimeUS=600_000, Message="Error: Compass variance"))]
+    later = [("PARM", dict(TimeUS=30_000_000, Name="BATT_CAPACITY", Value=5200.0, Default=3300.0)),
+             ("MSG", dict(TimeUS=30_000_001, Message="Mission: 1 WP"))]
+    at = next(i for i, (_, d) in enumerate(msgs) if d["TimeUS"] >= 30_000_000)
+    write_dataflash(f, head + msgs[:at] + later + msgs[at:], text=text, formats=EXTRA_FORMATS,
+                    instance_units=instance_units)
+
+
+def _read(f):
+    log = open_log(f)
+    n = sum(1 for _ in log.iter_messages())
+    return log, n
+
+
+@pytest.mark.parametrize("fmtu", [False, True], ids=["no-fmtu", "fmtu"])
+@pytest.mark.parametrize("text", [False, True], ids=["bin", "log"])
+def test_zero_parameters_and_messages_as_pymavlink_reads_them(tmp_path, text, fmtu):
+    f = tmp_path / ("p.log" if text else "p.bin")
+    _params_flight(f, text, {"XKF1": "C"} if fmtu else None)
+    log, _ = _read(f)
+    r = DFReader.DFReader_text(str(f)) if text else DFReader.DFReader_binary(str(f))
+    first_us, parms, texts = None, [], []
+    while (m := r.recv_msg()) is not None:
+        if first_us is None and "TimeUS" in m.fmt.colhash:
+            first_us = m.TimeUS  # where pymavlink's clock counts from (init_clock's first_us_stamp)
+        if m.get_type() == "PARM":
+            parms.append((m.TimeUS, m.Name, m.Value, m.Default))
+        elif m.get_type() == "MSG":
+            texts.append((m.TimeUS, m.Message))
+    # the writer's FMTU comes first with TimeUS 0: pymavlink counts from it, and so does the reader
+    assert log.start_ns == first_us * 1000 == (0 if fmtu else 400_000_000)
+    assert log.start_label == "first TimeUS of the log"
+    assert log.params == {"BATT_CAPACITY": 5000.0, "BATT_MONITOR": 4.0}  # the first value of each name
+    assert log.param_changes == {"BATT_CAPACITY": [(30_000_000_000, 5200.0)]}
+    assert r.params == {"BATT_CAPACITY": 5200.0, "BATT_MONITOR": 4.0}  # pymavlink keeps the last value
+    assert log.param_defaults == {n: d for _, n, _, d in parms} == r.param_defaults
+    assert [(t, x) for t, _, x in log.log_messages] == [(us * 1000, x) for us, x in texts]
+    assert [lv for _, lv, _ in log.log_messages] == ["INFO", "ERROR", "INFO"]
+
+
+def test_a_text_row_with_nan_or_inf_in_an_integer_column_loses_that_row_not_the_file(tmp_path):
+    good = tmp_path / "good.log"
+    _params_flight(good, True, {"XKF1": "C"})
+    lines = good.read_text().splitlines(True)
+    xkf = [i for i, ln in enumerate(lines) if ln.startswith("XKF1, ")]
+    bat = [i for i, ln in enumerate(lines) if ln.startswith("BAT, ")]
+    bad_lines = list(lines)
+    parts = bad_lines[xkf[100]].split(", ")
+    parts[1] = "nan"  # TimeUS: uint64
+    bad_lines[xkf[100]] = ", ".join(parts)
+    parts = bad_lines[xkf[200]].split(", ")
+    parts[2] = "inf"  # C, the EKF core: an integer column (and the instance)
+    bad_lines[xkf[200]] = ", ".join(parts)
+    parts = bad_lines[bat[5]].split(", ")
+    parts[-3] = "nan"  # RemPct: uint8
+    bad_lines[bat[5]] = ", ".join(parts)
+    bad = tmp_path / "bad.log"
+    bad.write_text("".join(bad_lines))
+    want = {k: c.count for k, c in _read(good)[0].channels.items()}
+    log, _ = _read(bad)
+    got = {k: c.count for k, c in log.channels.items()}
+    assert got[("XKF1", 0)] + got[("XKF1", 1)] == want[("XKF1", 0)] + want[("XKF1", 1)] - 2
+    assert got[("BAT", 0)] == want[("BAT", 0)] - 1
+    assert {k: v for k, v in got.items() if k[0] not in ("XKF1", "BAT")} == \
+        {k: v for k, v in want.items() if k[0] not in ("XKF1", "BAT")}
+    assert any("nan" in w for w in log.warnings) and any("inf" in w for w in log.warnings)
+    r = analyze_file(str(bad))
+    assert r["exit_code"] == 0, r.get("error")
+    assert r["metrics"]["distance_m"] == pytest.approx(analyze_file(str(good))["metrics"]["distance_m"], rel=1e-3)

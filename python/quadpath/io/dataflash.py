@@ -333,14 +333,14 @@ class DataFlashReader(LogReader):
                 self.bytes_read = getattr(r, "offset", 0)
                 fmt = m.fmt
                 name = fmt.name
-                if name in META:
-                    continue
-                cols = m._fieldnames
                 t = getattr(m, "TimeUS", None) if "TimeUS" in fmt.colhash else None
                 if isinstance(t, (int, float)) and t == t and 0 <= t < 1 << 62:
                     last_t = int(t)
-                    if self.start_ns is None:  # the log's zero: its first TimeUS, as pymavlink's clock takes it
-                        self.start_ns, self.start_label = last_t * 1000, "first TimeUS of the log"
+                    if self.start_ns is None:  # the log's zero: its first TimeUS (FMTU's too), as pymavlink's
+                        self.start_ns, self.start_label = last_t * 1000, "first TimeUS of the log"  # clock has it
+                if name in META:
+                    continue
+                cols = m._fieldnames
                 if name == "PARM":  # the first value of a name is its start value, later ones changes
                     pname, value = getattr(m, "Name", None), getattr(m, "Value", None)
                     if isinstance(pname, str) and pname and isinstance(value, (int, float)):
