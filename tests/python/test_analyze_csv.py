@@ -115,3 +115,27 @@ def test_battery_and_vehicle_specs_from_a_file(tmp_path):
     assert v.mass == pytest.approx(0.027) and pw.rotor_radius == pytest.approx(0.023)
     with pytest.raises(ValueError, match="mass"):
         vehicle_params("mass=-1")
+
+
+# ---- the log's own zero (issue 19 item 3) ----
+@pytest.mark.parametrize("column, factor", [("time", 1e9), ("time_ms", 1e6), ("timestamp_us", 1e3), ("time_ns", 1.0)])
+def test_the_zero_is_the_first_rows_time(tmp_path, column, factor):
+    from quadpath.io import open_log
+
+    f = tmp_path / "t.csv"
+    t0 = 12.5  # a log that starts 12.5 s after its clock's zero
+    f.write_text(f"{column},x,y\n" + "".join(f"{(t0 + 0.01 * i) * 1e9 / factor:.3f},{0.1 * i},0\n" for i in range(100)))
+    log = open_log(f)
+    stamps = [t for _, t, _ in log.iter_messages()]
+    assert log.start_ns == stamps[0] == pytest.approx(t0 * 1e9, abs=1e3)
+    assert log.start_label == f"first row's time column {column!r}"
+
+
+def test_a_csv_without_a_time_column_has_no_zero_of_its_own(tmp_path):
+    from quadpath.io import open_log
+
+    f = tmp_path / "n.csv"
+    f.write_text("x,y\n" + "".join(f"{0.1 * i},0\n" for i in range(10)))
+    log = open_log(f, options={"rate_hz": 100.0})
+    assert [t for _, t, _ in log.iter_messages()][:2] == [0, 10_000_000]
+    assert log.start_ns is None and log.start_label == ""
