@@ -364,8 +364,9 @@ def fit_power_model(flights: Sequence, base: str = "ardrone2", fit: Sequence[str
             errs = np.zeros(0)
             break
         u0 = [_to_u(n, getattr(start_v if _OWNER[n] == "vehicle" else start_p, n)) for n in free]
-        u, jac, r = _levenberg_marquardt(lambda x: _residuals(samples, start_v, start_p, free, x, smoothing), u0)
-        errs = _rel_stderr(free, u, jac, r)
+        with np.errstate(over="ignore", invalid="ignore"):  # a trial step far out is only rejected
+            u, jac, r = _levenberg_marquardt(lambda x: _residuals(samples, start_v, start_p, free, x, smoothing), u0)
+            errs = _rel_stderr(free, u, jac, r)
         if np.max(errs) <= max_rel_stderr:
             break
         # The least identified goes first; the mass (the hover power, which any airborne log pins down given the
@@ -376,8 +377,9 @@ def fit_power_model(flights: Sequence, base: str = "ardrone2", fit: Sequence[str
         start_v, start_p = _apply(start_v, start_p, free, u)
         n = free.pop(worst)
         value = float(getattr(base_v if _OWNER[n] == "vehicle" else base_p, n))
-        why = (f"+-{100 * errs[worst]:.0f} % when fitted" if math.isfinite(errs[worst]) else
-               "the fit is singular in it (no effect, or one the others give as well)")
+        why = ("the fit is singular in it (no effect, or one the others give as well)"
+               if not math.isfinite(errs[worst]) else
+               "+-more than 1000 % when fitted" if errs[worst] > 10.0 else f"+-{100 * errs[worst]:.0f} % when fitted")
         fixed[n] = (value, f"not identified by these logs: {why}")
         setattr(start_v if _OWNER[n] == "vehicle" else start_p, n, value)
     v_fit, p_fit = _apply(start_v, start_p, free, u)
