@@ -146,11 +146,11 @@ def lcm_fanout_mcap(source: str, n: int = 200) -> bytes:
 
 #: A ROS 1 definition whose layout walk was quadratic: a sequence of items, each a sequence of empty
 #: messages (its length one u32 per item), under a type name the fast decoders recognise.
-ROS1_WALK_DEF = ("Item[] items\nstd_msgs/Header header\n"
+ROS1_WALK_DEF = ("hostile/Item[] items\nstd_msgs/Header header\n"
                  "================================================================================\n"
-                 "MSG: hostile/Item\nEmpty[] empties\n"
+                 "MSG: hostile/Item\nhostile/Empty[] empties\n"
                  "================================================================================\n"
-                 "MSG: hostile/Empty\n")
+                 "MSG: hostile/Empty\n# no fields\n")
 
 
 def ros1_walk_mcap(items: int = 5500, empties: int | None = None, messages: int = 1) -> bytes:
@@ -166,7 +166,7 @@ def ros1_walk_mcap(items: int = 5500, empties: int | None = None, messages: int 
 
 def ros1_empty_sequences_mcap(messages: int = 2000, n: int = 1_000_000) -> bytes:
     """``messages`` messages each holding a sequence of ``n`` empty messages (4 bytes on the wire)."""
-    text = "Empty[] empties\nfloat64 x\n================================================================================\nMSG: hostile/Empty\n"
+    text = "Empty[] empties\nfloat64 x\n================================================================================\nMSG: hostile/Empty\n# no fields\n"
     recs = [mcap_schema(1, "hostile/Seq", "ros1msg", text.encode()), mcap_channel(1, 1, "/seq", "ros1")]
     recs += [mcap_message(1, 10**18 + i * 10**7, struct.pack("<Id", n, float(i))) for i in range(messages)]
     return mcap_file(*recs)
@@ -207,7 +207,7 @@ CASES = {
     "fanout.mcap": ({"signals": ["vx=FAN:m0.m0.m0.m0.m0.m0.m0.m0.x"]}, "", 200),
     "fanout.lcm": ({"lcm_types": ["_types"], "signals": ["vx=FAN:m0.m0.m0.m0.m0.m0.m0.m0.x"]}, "", 200),
     "ros1_walk.mcap": ({}, "", 1),
-    "ros1_walk.mcap+signal": ({"signals": ["vx=/walk:items[0].empties"]}, "", 1),
+    "ros1_walk.mcap+signal": ({"signals": ["vx=/walk:header.seq"]}, "", 1),
     "ros1_empties.mcap": ({"signals": ["vx=/seq:x"]}, "", 2000),
     "missing_files": ({}, "70000 files in all that are no regular file", 1),
     "alias_bomb": ({}, "alias", 0),
@@ -228,6 +228,8 @@ def test_each_hostile_container_is_analysed_in_seconds_and_bounded_memory(corpus
     text = "\n".join(r["warnings"] + r["notes"] + [r["error"]])
     assert expect in text, text[-3000:]
     assert r["messages"] >= min_messages, r
+    if name.startswith("ros1_") and "signals" in extra:  # decoded, not refused: the shapes are valid messages
+        assert "failed to decode" not in text, text[-3000:]
     assert len(r["warnings"]) <= 110  # listed up to a cap, the rest counted
 
 
