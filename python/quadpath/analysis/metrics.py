@@ -72,10 +72,10 @@ def position_noise(t: np.ndarray, p: np.ndarray) -> tuple[float, float]:
     n = len(p)
     if n < 5:
         return 0.0, 0.0
-    step = min(n - 2, 200_000)  # a bounded, evenly spread subset of long logs
-    idx = np.unique(np.linspace(1, n - 2, step).astype(int))
-    dt = np.diff(t)
-    med = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
+    stride = max(1, (n - 2) // 200_000)  # a bounded, evenly spread subset of long logs
+    idx = np.arange(1, n - 1, stride)
+    dt = np.diff(t[::max(1, stride // 4)])
+    med = float(np.median(dt[dt > 0])) / max(1, stride // 4) if np.any(dt > 0) else 0.0
     ok = (np.abs(t[idx + 1] - t[idx] - med) <= 0.5 * med) & (np.abs(t[idx] - t[idx - 1] - med) <= 0.5 * med)
     idx = idx[ok]
     sig2, quantum = 0.0, 0.0
@@ -142,20 +142,48 @@ class Motion:
         self.method = method
 
 
+def _binned_runs(t, position, runs, finite, h):
+    """Per airborne run, split at gaps: (sample indices, bin times, bin-mean positions)."""
+    out = []
+    for a, b in runs:
+        seg_idx = np.arange(a, b + 1)
+        seg_idx = seg_idx[finite[seg_idx]]
+        if not len(seg_idx):
+            continue
+        cuts = np.flatnonzero(np.diff(t[seg_idx]) > MOTION_GAP_S) + 1
+        for part in np.split(seg_idx, cuts):
+            tt, pp = t[part], position[part]
+            b_idx = np.floor((tt - tt[0]) / h).astype(np.int64)
+            nb = int(b_idx[-1]) + 1
+            cnt = np.bincount(b_idx, minlength=nb).astype(float)
+            keep = cnt > 0
+            tb = np.bincount(b_idx, weights=tt, minlength=nb)[keep] / cnt[keep]
+            pb = np.column_stack([np.bincount(b_idx, weights=pp[:, j], minlength=nb)[keep] / cnt[keep]
+                                  for j in range(3)])
+            out.append((part, tb, pb))
+    return out
+
+
+def _smoothed(tb, pb, sigma_s):
+    hb = float(np.median(np.diff(tb))) if len(tb) > 1 else 1.0
+    return _gauss_smooth(pb, sigma_s / hb)
+
+
 def track_motion(t: np.ndarray, position: np.ndarray, mask: np.ndarray | None = None,
                  smoothing_s: float | None = None) -> Motion:
     """TD and speed that count motion, not the estimate's noise or quantisation.
 
     The position noise (sigma) and grid are measured from the log (:func:`position_noise`). Clean positions
-    (sigma < NOISE_NEGLIGIBLE_M, or under NOISE_STEP_FRACTION of the typical step) are summed as logged. Noisy ones are, per airborne run (``mask``: the airborne
-    intervals; split at gaps over MOTION_GAP_S): averaged into bins of smoothing_s / 4, smoothed by a Gaussian
-    of ``smoothing_s``, and counted by steps of at least STEP_THRESHOLD_SIGMA times the smoothed noise.
-    ``smoothing_s`` None: MOTION_SMOOTHING_S (the vehicle's bandwidth), shortened so that it spans at most
-    MOTION_SMOOTHING_SCALE_M of path at the flight's median speed.
+    (sigma < NOISE_NEGLIGIBLE_M, or under NOISE_STEP_FRACTION of the typical step) are summed as logged. Noisy
+    ones are, per airborne run (``mask``: the airborne intervals; split at gaps over MOTION_GAP_S): averaged into
+    bins of a quarter of the smoothing, smoothed by a Gaussian of ``smoothing_s``, and counted by steps of at
+    least STEP_THRESHOLD_SIGMA times the smoothed noise. ``smoothing_s`` None: MOTION_SMOOTHING_S (the vehicle's
+    bandwidth), shortened so that it spans at most MOTION_SMOOTHING_SCALE_M of path at the flight's median speed.
 
     Error bound (``method["bound_m"]``): the smoothing cuts corners by about 1 - exp(-(w s)^2 / 2) at turn rate
-    w; that bias is estimated from the data as TD(s) - TD(s sqrt 2) (the bias grows as s^2), and the bound is
-    twice that (the s^2 law holds for small w s only), plus one threshold per run for the remainder."""
+    w; that bias is estimated from the data as the length of the track smoothed over s less its length smoothed
+    over s sqrt 2 (the bias grows as s^2; the estimate also holds the noise those lengths differ by, so it errs
+    high), and the bound is twice that, plus one threshold per run for the remainder."""
     n = len(position)
     mask = np.ones(max(0, n - 1), dtype=bool) if mask is None else mask
     runs = _runs(mask)
@@ -172,66 +200,45 @@ def track_motion(t: np.ndarray, position: np.ndarray, mask: np.ndarray | None = 
     if sigma < NOISE_NEGLIGIBLE_M or sigma < NOISE_STEP_FRACTION * typical_step:
         return Motion(travelled_distance(position, mask), None,
                       {"method": "as logged", "noise_m": sigma, "quantum_m": quantum, "typical_step_m": typical_step})
-    dts = np.diff(t)
-    med_dt = float(np.median(dts[dts > 0])) if np.any(dts > 0) else smoothing_s
+    ts = t[sel]
+    dts = np.diff(ts[: 200_001])
+    med_dt = float(np.median(dts[dts > 0])) if np.any(dts > 0) else MOTION_SMOOTHING_S
+    v_typ = float("nan")
     if smoothing_s is None:  # adapted to the flight: MOTION_SMOOTHING_SCALE_M of path at its median speed
-        first = track_motion(t, position, mask, MOTION_SMOOTHING_S)
-        v_typ = float(np.nanmedian(first.speed[air])) if first.speed is not None and np.any(air) else 0.0
+        coarse = _binned_runs(t, position, runs, finite, max(MOTION_SMOOTHING_S / 4.0, med_dt))
+        sp = [np.linalg.norm(np.gradient(_smoothed(tb, pb, MOTION_SMOOTHING_S), tb, axis=0), axis=1)
+              for _part, tb, pb in coarse if len(tb) >= 2]
+        v_typ = float(np.median(np.concatenate(sp))) if sp else 0.0
         smoothing_s = MOTION_SMOOTHING_S
         if v_typ > 0 and np.isfinite(v_typ):
             smoothing_s = float(np.clip(MOTION_SMOOTHING_SCALE_M / v_typ, max(MIN_MOTION_SMOOTHING_S, med_dt),
                                         MOTION_SMOOTHING_S))
-        if smoothing_s == MOTION_SMOOTHING_S:
-            first.method["typical_speed_mps"] = v_typ
-            return first
-        out = track_motion(t, position, mask, smoothing_s)
-        out.method["typical_speed_mps"] = v_typ
-        return out
     h = max(smoothing_s / 4.0, med_dt)  # bin width [s]
     n_eff = max(1.0, 2.0 * np.sqrt(np.pi) * smoothing_s / med_dt)  # samples a Gaussian of s averages
     threshold = STEP_THRESHOLD_SIGMA * sigma / np.sqrt(n_eff)
     speed = np.full(n, np.nan)
-    total = total_wide = 0.0
-    pieces = 0
+    total = plain = plain_wide = 0.0
     prev_end = None
-    for a, b in runs:
-        # split the run at gaps, and at non-finite samples
-        seg_idx = np.arange(a, b + 1)
-        seg_idx = seg_idx[finite[seg_idx]]
-        if len(seg_idx) < 1:
-            continue
-        cuts = np.flatnonzero(np.diff(t[seg_idx]) > MOTION_GAP_S) + 1
-        for part in np.split(seg_idx, cuts):
-            tt, pp = t[part], position[part]
-            b_idx = np.floor((tt - tt[0]) / h).astype(np.int64)
-            b_idx -= b_idx[0]
-            nb = int(b_idx[-1]) + 1
-            cnt = np.bincount(b_idx, minlength=nb).astype(float)
-            keep = cnt > 0
-            tb = (np.bincount(b_idx, weights=tt, minlength=nb)[keep] / cnt[keep])
-            pb = np.column_stack([np.bincount(b_idx, weights=pp[:, j], minlength=nb)[keep] / cnt[keep]
-                                  for j in range(3)])
-            hb = float(np.median(np.diff(tb))) if len(tb) > 1 else h
-            sm = _gauss_smooth(pb, smoothing_s / hb)
-            wide = _gauss_smooth(pb, np.sqrt(2.0) * smoothing_s / hb)
-            if prev_end is not None:  # across a gap: the straight line
-                total += float(np.linalg.norm(sm[0] - prev_end))
-                total_wide += float(np.linalg.norm(wide[0] - prev_end))
-            total += _counted_length(sm, threshold)
-            total_wide += _counted_length(wide, threshold)
-            prev_end = sm[-1]
-            pieces += 1
-            if len(tb) >= 2:
-                v = np.gradient(sm, tb, axis=0)
-                sp = np.linalg.norm(v, axis=1)
-                speed[part] = np.interp(tt, tb, sp)
-            else:
-                speed[part] = 0.0
-    bias = max(0.0, total - total_wide)
+    pieces = _binned_runs(t, position, runs, finite, h)
+    for part, tb, pb in pieces:
+        sm = _smoothed(tb, pb, smoothing_s)
+        wide = _smoothed(tb, pb, np.sqrt(2.0) * smoothing_s)
+        if prev_end is not None:  # across a gap: the straight line
+            total += float(np.linalg.norm(sm[0] - prev_end))
+        total += _counted_length(sm, threshold)
+        if len(sm) > 1:
+            plain += float(np.linalg.norm(np.diff(sm, axis=0), axis=1).sum())
+            plain_wide += float(np.linalg.norm(np.diff(wide, axis=0), axis=1).sum())
+        prev_end = sm[-1]
+        if len(tb) >= 2:
+            speed[part] = np.interp(t[part], tb, np.linalg.norm(np.gradient(sm, tb, axis=0), axis=1))
+        else:
+            speed[part] = 0.0
+    bias = max(0.0, plain - plain_wide)
     return Motion(total, speed, {
         "method": "smoothed", "noise_m": sigma, "quantum_m": quantum, "smoothing_s": smoothing_s,
-        "bin_s": h, "threshold_m": threshold, "runs": pieces,
-        "smoothing_bias_m": bias, "bound_m": 2.0 * bias + pieces * threshold})
+        "typical_speed_mps": v_typ, "bin_s": h, "threshold_m": threshold, "runs": len(pieces),
+        "smoothing_bias_m": bias, "bound_m": 2.0 * bias + len(pieces) * threshold})
 
 
 def describe_motion(method: dict) -> str:
