@@ -67,7 +67,9 @@ def write_tlog(path, *, v1_every=0, modes="px4", unknown_battery=False, second_v
         k += 1
         v1 = link is None and v1_every and k % v1_every == 0
         prefix = EPOCH_AT_BOOT_US + int(round((t + DELAY_S + rng.uniform(0.0, jitter_s)) * 1e6))
-        records.append((prefix, bytes(msg.pack(link or ap, force_mavlink1=bool(v1)))))
+        link = link or ap
+        records.append((prefix, bytes(msg.pack(link, force_mavlink1=bool(v1)))))
+        link.seq = (link.seq + 1) % 256  # as MAVLink.send() counts
 
     mod = mav2
     for i in range(int(T_END * 50) + 1):
@@ -152,6 +154,7 @@ def test_a_circle_of_known_length_and_pack_reads_back(flight):
     assert abs(m["logged_mah"] - TRUTH_MAH) / TRUTH_MAH < ENERGY_TOL
     assert res["sources"]["current"] == "SYS_STATUS" and res["sources"]["charge_mah"] == "BATTERY_STATUS"
     assert res["sources"]["mode"] == "HEARTBEAT"
+    assert not any("sequence numbers" in n for n in res["notes"])  # reordered by the link's jitter, none lost
 
 
 def test_px4_modes_are_named_from_the_heartbeats_custom_mode(flight):
@@ -328,6 +331,7 @@ def test_a_flipped_crc_is_skipped_with_one_counted_warning(flight, tmp_path):
     n = sum(1 for _ in log.messages())
     assert n == len(frames) - 3
     assert [w for w in log.warnings if "CRC" in w] == ["3 frames failed their CRC check: skipped"]
+    assert any("sequence numbers skip 2 frames" in n for n in log.notes), log.notes  # the third: the GCS's
     assert abs(_metrics(p)["metrics"]["distance_m"] - TRUTH_TD_M) / TRUTH_TD_M < TD_TOL
 
 
@@ -397,7 +401,8 @@ def test_statustext_and_parameters(tmp_path):
         ("EMERGENCY", "EMERGENCY: Accelerometer sensor #0 failure"), ("INFO", "Takeoff detected")]
     assert abs(log.log_messages[0][0] - 2_000_000_000) < 25_000_000  # at t = 2 s, the autopilot's clock
     assert log.params == {"BAT1_CAPACITY": 5000.0, "BAT1_N_CELLS": 6}
-    assert list(log.param_changes) == ["BAT1_CAPACITY"] and [v for _, v in log.param_changes["BAT1_CAPACITY"]] == [4500.0]
+    assert list(log.param_changes) == ["BAT1_CAPACITY"]
+    assert [v for _, v in log.param_changes["BAT1_CAPACITY"]] == [4500.0]
 
 
 def test_the_limits_bound_it(flight):
@@ -431,6 +436,7 @@ def _write_records(path, records):
     with open(path, "wb") as f:
         for t_s, link, msg in records:
             f.write(struct.pack(">Q", EPOCH_AT_BOOT_US + int(round(t_s * 1e6))) + bytes(msg.pack(link)))
+            link.seq = (link.seq + 1) % 256
 
 
 def test_other_clocks_a_reboot_and_no_heartbeat(tmp_path):
@@ -471,3 +477,63 @@ def test_a_log_without_stamps_is_timed_by_the_tlog(tmp_path):
     t = [t for ch, t, _ in log.messages() if ch.topic == "SYS_STATUS"]
     assert t[0] == EPOCH_AT_BOOT_US * 1000 and log.start_ns == EPOCH_AT_BOOT_US * 1000
     assert "receive" in log.time_label and log.autopilot == 3
+
+
+def test_a_simulated_flight_through_the_tlog_writer_reads_as_its_ulog(tmp_path):
+    """quadpath.io.tlog_writer.record_to_tlog and record_to_ulog of one simulated flight: the same distance, airborne
+    time and charge (the writers' own frames, both read back by quadpath's readers); pymavlink reads the tlog."""
+    from _analyze_helpers import kinematic_flight
+    from pymavlink import mavutil
+    from quadpath.io.autopilot_writers import record_to_ulog
+    from quadpath.io.tlog_writer import record_to_tlog
+
+    _, rec = kinematic_flight("ellipse", 1.5, 0.02, 1500)
+    tlog = record_to_tlog(rec, tmp_path / "sim.tlog")
+    ulog = record_to_ulog(rec, tmp_path / "sim.ulg")
+    with pytest.raises(FileExistsError):
+        record_to_tlog(rec, tmp_path / "sim.tlog")
+    a, b = _metrics(tlog)["metrics"], _metrics(ulog)["metrics"]
+    assert a["distance_m"] == pytest.approx(b["distance_m"], rel=0.005)
+    assert a["airborne_s"] == pytest.approx(b["airborne_s"], abs=0.05)
+    assert a["energy_mah"] == pytest.approx(b["energy_mah"], rel=0.01)
+    ref = mavutil.mavlink_connection(tlog, dialect="ardupilotmega")
+    n = 0
+    while ref.recv_match() is not None:
+        n += 1
+    log = open_log(tlog)
+    assert sum(1 for _ in log.messages()) == n and not log.warnings
+
+
+#: Corrupt-input cases (as test_analyze_faults.py; raise with QUADPATH_FAULT_CASES=N).
+FAULT_CASES = int(os.environ.get("QUADPATH_FAULT_CASES", "40"))
+
+
+def test_corrupt_tlogs_are_read_as_far_as_possible_without_crashing(tmp_path):
+    """Truncated, flipped, zeroed and deleted bytes at random: every case is read to its end (bounded), never
+    crashes the analyzer, and damage is never silent (but for a cut between two records: a shorter log)."""
+    from _analyze_helpers import kinematic_flight
+    from quadpath.io.tlog_writer import record_to_tlog
+    from test_analyze_faults import ALLOWED, _mutate
+
+    _, rec = kinematic_flight("ellipse", 1.5, 0.05, 400)
+    path = tmp_path / "base.tlog"
+    record_to_tlog(rec, path)
+    data = path.read_bytes()
+    frames = _frames_of(path)[1]
+    boundaries = {pos for pos, _ in frames} | {len(data)}
+    codes = {}
+    for seed in range(FAULT_CASES):
+        bad, what = _mutate(data, np.random.default_rng(seed))
+        f = tmp_path / f"case{seed}.tlog"
+        f.write_bytes(bad)
+        r = analyze_file(str(f), AnalyzeOptions())
+        assert r["exit_code"] in ALLOWED, f"seed {seed} ({what}): {r.get('error')}"
+        if r["exit_code"] == 0:
+            assert r["summary"]["messages"] <= len(frames), what
+            clean_cut = what.startswith("truncated") and len(bad) in boundaries
+            if r["summary"]["messages"] < len(frames) and not clean_cut:  # said: damage, or the sequence gaps
+                assert r["warnings"] or any("sequence numbers skip" in n for n in r["notes"]), \
+                    f"seed {seed} ({what}): frames lost without a word"
+        codes[r["exit_code"]] = codes.get(r["exit_code"], 0) + 1
+        f.unlink()
+    assert codes.get(0, 0) >= FAULT_CASES // 2, codes  # most damage leaves a readable flight

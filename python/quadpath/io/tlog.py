@@ -199,7 +199,6 @@ class TlogReader(LogReader):
         self.unknown_ids = 0
         self.undecodable = 0  #: frames with a good CRC that pymavlink could not unpack
         self.damaged_bytes = 0
-        self._types: dict = {}  # msgid -> message class
         self._chunks: dict = {}
         self._param_last: dict = {}
 
@@ -402,6 +401,8 @@ class TlogReader(LogReader):
             self.profile = "MAVLink telemetry log"
             yaw = math.nan
             foreign: set = set()  # the vehicle's message types whose stamps are on another clock
+            last_seq = None
+            seq_gaps = 0
             last_offset = offset0
             v1 = v2 = 0
             try:
@@ -413,6 +414,14 @@ class TlogReader(LogReader):
                         v1 += 1
                         hdr = 6
                     own = (sysid, compid) == vehicle
+                    if own:  # the vehicle's sequence numbers: a gap is frames it sent that the log lacks
+                        seq = frame[4] if hdr == 10 else frame[2]
+                        d = 1 if last_seq is None else (seq - last_seq) & 0xFF
+                        if 0 < d < 128:
+                            seq_gaps += d - 1
+                            last_seq = seq
+                        elif d >= 128 and seq_gaps:  # a frame that arrived late: it was counted missing
+                            seq_gaps -= 1
                     name = cls.msgname
                     inst = 0
                     if own and cls.instance_field is not None and cls.instance_offset is not None:
@@ -466,6 +475,10 @@ class TlogReader(LogReader):
                 self._flush_text()
                 self._order_channels()
                 self._report(v1, v2, clock)
+                if seq_gaps:
+                    plural = "s" if seq_gaps > 1 else ""
+                    self.notes.append(f"the vehicle's sequence numbers skip {seq_gaps} frame{plural}: sent but not "
+                                      "in the log (a lossy link, or damage to the file)")
                 if foreign:
                     names = sorted(foreign)
                     self.notes.append(f"stamps not on the autopilot's boot clock ({', '.join(names[:8])}"
