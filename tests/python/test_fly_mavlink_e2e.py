@@ -79,7 +79,8 @@ def test_the_tlogs_analysis_agrees_with_the_mcaps(flight):
     span_s = (tl["window_wall_ns"][1] - tl["window_wall_ns"][0]) * 1e-9
     assert span_s > 0.5 * FLIGHT_S
     w_t, w_m = tl["tlog"]["window"], tl["mcap"]["window"]
-    assert w_t["position_source"] == "logged (LOCAL_POSITION_NED)" and w_m["position_source"] == "logged (QUADPATH_STATE)"
+    assert w_t["position_source"] == "logged (LOCAL_POSITION_NED)"
+    assert w_m["position_source"] == "logged (QUADPATH_STATE)"
     assert w_m["distance_m"] > 0.5 * span_s  # it flew (about 1.3 m/s on the ellipse)
     assert abs(w_t["distance_m"] - w_m["distance_m"]) <= 0.02 * w_m["distance_m"]
     e_t, e_m = tl["tlog"]["window_battery_status"]["energy_wh"], w_m["energy_wh"]

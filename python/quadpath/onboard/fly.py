@@ -892,7 +892,8 @@ def _tlog_vs_mcap_lines(tl: dict) -> list:
     """The tlog's and the MCAP's figures side by side (tlog / MCAP)."""
     lines = []
     span = (tl["window_wall_ns"][1] - tl["window_wall_ns"][0]) * 1e-9
-    for label, key in ((f"the same {span:.1f} s in OFFBOARD", "window"), ("whole logs, each its airborne span", "whole")):
+    for label, key in ((f"the same {span:.1f} s in OFFBOARD", "window"),
+                       ("whole logs, each its airborne span", "whole")):
         t, m = tl["tlog"].get(key, {}), tl["mcap"].get(key, {})
         if t.get("error") or m.get("error"):
             lines.append(f"  tlog vs MCAP ({label}): {t.get('error') or m.get('error')}")
