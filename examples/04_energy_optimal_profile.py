@@ -19,7 +19,7 @@ path = qp.paths.hyperellipse()
 setup = qp.simulation_setup("paper")
 v = setup.vehicle
 params = qp.energy.energy_params(vmax=2.0, max_acceleration=1.0)
-opt = qp.energy.optimal_profile(path, "paper", params=params)
+opt = qp.energy.optimal_profile(path, "paper", params=params, closed_loop=False)  # the programme alone (steady)
 eq22_speed = qp.SpeedProfile(path, qp.SpeedProfileParams()).table  # eq. (22): V_max 2 m/s, k_sc 2, k_c 0.8
 eq22 = qp.evaluate_speed_profile(path, eq22_speed, v.vehicle, v.power, v.battery, params)
 bounds = (opt.speed.max() <= params.vmax + 1e-9 and np.all(opt.tilt <= opt.tilt_limit + 1e-9)
