@@ -324,3 +324,40 @@ def Ros1Count(path) -> int:
     for _ in log.iter_messages():
         pass
     return log.connections_skipped
+
+
+def _fanout_msgdef(levels: int, width: int, leaf: str) -> str:
+    sep = "=" * 80 + "\n"
+    text = " ".join(f"hostile/T1 m{i}\n" for i in range(width))
+    for k in range(1, levels + 1):
+        body = leaf if k == levels else "".join(f"hostile/T{k + 1} m{i}\n" for i in range(width))
+        text += f"{sep}MSG: hostile/T{k}\n{body}"
+    return text
+
+
+def test_ros_definitions_that_fan_out_cost_one_step_per_type_and_per_byte():
+    """A definition of 10^12 paths is checked at once; a message of it that takes no byte decodes at once; a
+    sequence of a million empty messages is one element held a million times; a message too short for its
+    fan-out is refused after at most step_budget steps."""
+    import struct as st
+    import time
+
+    from quadpath.io.rosmsg import Repeated, RosTypes, step_budget
+
+    empty = RosTypes.from_msgdef(_fanout_msgdef(12, 10, "# no fields\n"), "hostile/T0", ros1=True)
+    full = RosTypes.from_msgdef(_fanout_msgdef(12, 10, "float64 x\n"), "hostile/T0", ros1=True)
+    t0 = time.perf_counter()  # unmemoised, any of these takes 10^12 steps
+    empty.check("hostile/msg/T0")
+    msg = empty.decode(b"", "hostile/msg/T0", cdr=False)  # 10^12 empty leaves: one value per type
+    assert msg.m9.m9.m9.m9.m9.m9.m9.m9.m9.m9.m9.m9._type == "hostile/msg/T12"
+    full.check("hostile/msg/T0")
+    with pytest.raises(ValueError):
+        full.decode(b"\0" * 800, "hostile/msg/T0", cdr=False)
+    assert time.perf_counter() - t0 < 1.0
+
+    seq = RosTypes.from_msgdef("hostile/Empty[] e\nfloat64 x\n" + "=" * 80 + "\nMSG: hostile/Empty\n# none\n",
+                               "hostile/Seq", ros1=True)
+    m = seq.decode(st.pack("<Id", 1_000_000, 2.5), "hostile/msg/Seq", cdr=False)
+    assert isinstance(m.e, Repeated) and len(m.e) == 1_000_000 and m.e[999_999]._type == "hostile/msg/Empty"
+    assert m.x == 2.5 and len(list(m.e[:3])) == 3
+    assert step_budget(b"\0" * 10) < 10_000
