@@ -14,8 +14,8 @@ def rng():
 
 @pytest.fixture(scope="session")
 def dask_client():
-    """A real Dask LocalCluster of 2 worker processes (quadpath.parallel.dask_client("local:2")), shared by the
-    tests that compare cluster runs with serial ones."""
+    """A real Dask LocalCluster of 2 worker processes (quadpath.parallel.dask_client("local:2"): mutual TLS on
+    127.0.0.1 with credentials made for the run), shared by the tests that compare cluster runs with serial ones."""
     pytest.importorskip("distributed")
     from quadpath import parallel
 
