@@ -49,6 +49,9 @@ class Ros2Db3Reader(LogReader):
         if con is None:
             return
         try:
+            kinds = dict(con.execute("SELECT name, type FROM sqlite_master WHERE name IN ('messages', 'topics')"))
+            if kinds.get("messages") != "table":  # a view could compute without end: only a table is read
+                return
             (t0,) = con.execute("SELECT min(timestamp) FROM messages").fetchone()
             if t0 is not None:
                 self.start_ns = int(t0)
