@@ -192,16 +192,20 @@ def track_motion(t: np.ndarray, position: np.ndarray, mask: np.ndarray | None = 
     air = np.zeros(n, dtype=bool)
     for a, b in runs:
         air[a:b + 1] = True
-    finite = np.all(np.isfinite(position), axis=1)
+    finite = np.isfinite(position).all(axis=1)
     sel = air & finite
-    sigma, quantum = position_noise(t[sel], position[sel])
-    steps = np.linalg.norm(np.diff(position[sel][:200_001], axis=0), axis=1)
+    if sel.all():  # the usual case: no copies of a long log
+        sigma, quantum = position_noise(t, position)
+        head = position[:200_001]
+    else:
+        sigma, quantum = position_noise(t[sel], position[sel])
+        head = position[np.flatnonzero(sel)[:200_001]]
+    steps = np.linalg.norm(np.diff(head, axis=0), axis=1)
     typical_step = float(np.median(steps)) if len(steps) else 0.0
     if sigma < NOISE_NEGLIGIBLE_M or sigma < NOISE_STEP_FRACTION * typical_step:
         return Motion(travelled_distance(position, mask), None,
                       {"method": "as logged", "noise_m": sigma, "quantum_m": quantum, "typical_step_m": typical_step})
-    ts = t[sel]
-    dts = np.diff(ts[: 200_001])
+    dts = np.diff(t[np.flatnonzero(sel)[:200_001]])
     med_dt = float(np.median(dts[dts > 0])) if np.any(dts > 0) else MOTION_SMOOTHING_S
     v_typ = float("nan")
     if smoothing_s is None:  # adapted to the flight: MOTION_SMOOTHING_SCALE_M of path at its median speed
