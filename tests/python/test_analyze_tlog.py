@@ -537,3 +537,14 @@ def test_corrupt_tlogs_are_read_as_far_as_possible_without_crashing(tmp_path):
         codes[r["exit_code"]] = codes.get(r["exit_code"], 0) + 1
         f.unlink()
     assert codes.get(0, 0) >= FAULT_CASES // 2, codes  # most damage leaves a readable flight
+
+
+def test_global_position_int_before_a_fix_is_no_position():
+    """lat = lon = 0 (ArduPilot before its EKF has an origin) is no position, not a point 5000 km away."""
+    get = dict(known_mapping("mavlink/GLOBAL_POSITION_INT", "GLOBAL_POSITION_INT"))
+    before = {"lat": 0, "lon": 0, "relative_alt": 0, "_lat0": 47.3977, "_lon0": 8.5456}
+    assert math.isnan(get["x"](before)) and math.isnan(get["y"](before))
+    north = dict(before, lat=int(round((47.3977 + math.degrees(10.0 / 6_378_137.0)) * 1e7)), lon=85_456_000,
+                 relative_alt=2500)
+    assert get["x"](north) == pytest.approx(0.0, abs=0.02) and get["y"](north) == pytest.approx(10.0, abs=0.05)
+    assert get["z"](north) == 2.5

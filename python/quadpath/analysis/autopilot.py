@@ -23,7 +23,7 @@ ArduPilot (DataFlash, pymavlink's DFReader applies the format's multipliers: deg
 MAVLink (tlog, the vehicle's own messages; the reader adds ``_yaw`` and the first fix ``_lat0``, ``_lon0``):
   ``LOCAL_POSITION_NED``: x, y, z from the NED (x, y, z); vx, vy in the yaw frame from the NED (vx, vy) and the last
   ATTITUDE yaw (``_yaw``), which is also its yaw; vz = -vz. ``GLOBAL_POSITION_INT``: x, y from lat/lon [degE7]
-  projected about the log's first fix, z = relative_alt [mm]. ``ATTITUDE``: yaw.
+  projected about the log's first fix (NaN while both are 0: no fix), z = relative_alt [mm]. ``ATTITUDE``: yaw.
   ``SYS_STATUS``: voltage voltage_battery [mV] (UINT16_MAX or 0: not sent, NaN), current current_battery [cA]
   (-1: NaN), soc battery_remaining [%] (-1: NaN). ``BATTERY_STATUS``: voltage the sum of the measured
   voltages[0..9] (UINT16_MAX: no cell) and voltages_ext[0..3] (0: none) [mV] (a pack without cells sends its total
@@ -127,7 +127,11 @@ def _mav_body_v(r, k):
 
 
 def _mav_gps(r, k):
-    return geodetic_to_local(_f(r, "lat") * 1e-7, _f(r, "lon") * 1e-7, _f(r, "_lat0"), _f(r, "_lon0"))[k]
+    """GLOBAL_POSITION_INT -> (east, north) [m] about the log's first fix; NaN while lat and lon are both 0 (no fix
+    yet: ArduPilot sends them so before its EKF has an origin)."""
+    lat, lon = _f(r, "lat"), _f(r, "lon")
+    v = geodetic_to_local(lat * 1e-7, lon * 1e-7, _f(r, "_lat0"), _f(r, "_lon0"))[k]
+    return np.where((lat == 0) & (lon == 0), np.nan, v)
 
 
 #: MAVLink's "not sent" values.

@@ -174,7 +174,7 @@ class TlogReader(LogReader):
 
     format = "tlog"
     extensions = (".tlog",)
-    time_label = "the autopilot's stamps (time_boot_ms, time_usec), else the tlog time on its clock"
+    time_label = "the autopilot's time_boot_ms (else the tlog time on that clock)"
 
     @classmethod
     def detect(cls, path, head):
