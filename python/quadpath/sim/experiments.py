@@ -562,7 +562,8 @@ def table5(setup: ExperimentSetup = ExperimentSetup(), distance: float = 500.0,
         for a_max, tilt in accel_sweep:
             for a_lat in a_lat_sweep:
                 prof = qe.optimal_profile(path, setup=setup.setup, vehicle=setup.vehicle, vmax=vmax,
-                                          max_lateral_acceleration=a_lat, max_acceleration=a_max, tilt_fraction=tilt)
+                                          max_lateral_acceleration=a_lat, max_acceleration=a_max, tilt_fraction=tilt,
+                                          closed_loop=False)  # Table V sweeps the knobs and flies them itself
                 r = fly_d(prof)
                 scan["optimal"].append((a_lat, a_max, tilt, r.metrics["rmse"], _energy_per(r), r.failed))
                 if not r.failed and r.metrics["rmse"] <= target and (best_opt[2] is None or
@@ -576,7 +577,8 @@ def table5(setup: ExperimentSetup = ExperimentSetup(), distance: float = 500.0,
             for _ in range(5 if a_hi is not None else 0):
                 a_mid = 0.5 * (a_lo + a_hi)
                 prof = qe.optimal_profile(path, setup=setup.setup, vehicle=setup.vehicle, vmax=vmax,
-                                          max_lateral_acceleration=a_mid, max_acceleration=a_max, tilt_fraction=tilt)
+                                          max_lateral_acceleration=a_mid, max_acceleration=a_max, tilt_fraction=tilt,
+                                          closed_loop=False)
                 r = fly_d(prof)
                 scan["optimal"].append((a_mid, a_max, tilt, r.metrics["rmse"], _energy_per(r), r.failed))
                 if not r.failed and r.metrics["rmse"] <= target:
