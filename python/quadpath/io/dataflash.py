@@ -341,20 +341,28 @@ class DataFlashReader(LogReader):
                 if name in META:
                     continue
                 cols = m._fieldnames
+                values = None
+                if self.text:  # every value converted here, wanted or not: a bad one loses the row in any read
+                    try:
+                        values = {c: getattr(m, c) for c in cols}
+                    except (ValueError, OverflowError, TypeError) as e:
+                        self._bad_row(f"{name}: {type(e).__name__}: {str(e)[:80]}")
+                        continue
+                get = values.get if values is not None else (lambda c, d=None: getattr(m, c, d))
                 if name == "PARM":  # the first value of a name is its start value, later ones changes
-                    pname, value = getattr(m, "Name", None), getattr(m, "Value", None)
+                    pname, value = get("Name"), get("Value")
                     if isinstance(pname, str) and pname and isinstance(value, (int, float)):
                         self.set_param(pname, float(value), last_t * 1000)
-                        default = getattr(m, "Default", None) if "Default" in fmt.colhash else None
+                        default = get("Default") if "Default" in fmt.colhash else None
                         if isinstance(default, (int, float)) and default == default and (
                                 pname in self.param_defaults or len(self.param_defaults) < lim.channels):
                             self.param_defaults[pname] = float(default)
                 elif name == "MSG":
-                    text = getattr(m, "Message", None)
+                    text = get("Message")
                     if isinstance(text, str):
                         self.add_log_message(last_t * 1000, _msg_level(text), text)
                 ifield = fmt.instance_field or next((c for c in INSTANCE_COLUMNS if c in fmt.colhash), None)
-                inst = getattr(m, ifield, 0) if ifield else 0
+                inst = get(ifield, 0) if ifield else 0
                 inst = inst if isinstance(inst, int) and 0 <= inst < 256 else 0
                 key = (name, inst)
                 ch = self.channels.get(key)
@@ -366,11 +374,7 @@ class DataFlashReader(LogReader):
                         self.fields[name] = [(c, FORMAT_TYPES.get(k, k)) for c, k in zip(cols, fmt.format)]
                 data = None
                 if ch.wanted:
-                    try:
-                        data = {c: getattr(m, c) for c in cols}
-                    except (ValueError, OverflowError, TypeError) as e:  # the guard converts text rows first
-                        self._bad_row(f"{name}: {type(e).__name__}: {str(e)[:80]}")
-                        continue
+                    data = values if values is not None else {c: getattr(m, c) for c in cols}
                     if name == "POS":
                         self._local(data)
                 yield ch, last_t * 1000, data

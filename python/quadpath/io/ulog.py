@@ -122,10 +122,14 @@ class TypeCache:
 
     def dtype(self, name: str) -> np.dtype:
         """The dtype of format ``name``; UlogFormatError when it cannot be laid out."""
-        got = self._get(name)
+        got = self.get(name)
         if isinstance(got, UlogFormatError):
-            raise got
+            raise UlogFormatError(str(got))  # a new one: a remembered error raised again would grow its traceback
         return got[0]
+
+    def get(self, name: str):
+        """(dtype, counted size, depth) of format ``name``, or the UlogFormatError (returned, never raised)."""
+        return self._get(name)
 
     def counted_size(self, name: str) -> int:
         """Bytes of ``name`` with every zero-size type counted as one (0 when it cannot be laid out)."""
@@ -517,16 +521,15 @@ class UlogReader(LogReader):
         per format name (a subscription record is 7 bytes: its cost must not be a layout); or the error."""
         got = self._topic_types.get(name)
         if got is None:
-            try:
-                # a data record's size is a uint16: no topic can be larger than that (self.types' limit)
-                full = self.types.dtype(name)
+            # a data record's size is a uint16: no topic can be larger than that (self.types' limit)
+            got = self.types.get(name)
+            if not isinstance(got, UlogFormatError):
+                full = got[0]
                 ts = full.fields.get("timestamp") if full.fields else None
                 if ts is None:
                     got = _error(f"topic {name[:64]}: no timestamp field")
                 else:
                     got = (full, trimmed_dtype(full), ts[1])
-            except UlogFormatError as e:
-                got = e
             if name in self.formats:  # bounded by the formats kept (schema_total_bytes)
                 self._topic_types[name] = got
         return got
