@@ -1,9 +1,10 @@
 """Hostile containers, round two (issue 21): small MCAP, ROS and LCM files whose cost once grew faster than
 their size. Each shape is generated here, analysed by ``quadpath.analysis.analyze_file`` in a child process
-(plain, with ``info=True`` and with ``fast=False``), and must finish within TIME_LIMIT seconds and
+(plain, with ``info=True`` and with ``fast=False``), and must finish within TIME_LIMIT seconds of CPU time and
 MEMORY_LIMIT_MB of peak memory; doubling the hostile count may at most double the time (SCALING_SLACK).
 
-Shapes: MCAP with many bad chunks, with many chunks failing their CRC, with messages on many channel ids
+Shapes: MCAP with many bad chunks, with many chunks failing their CRC, with many corrupt records between
+chunks (each a scan for the next chunk), with messages on many channel ids
 that no Channel record defines; a rosbag2 folder whose metadata.yaml names 70k missing files, and one
 whose metadata.yaml is a YAML alias bomb; an LCM type whose fingerprint fans out (each struct using the
 next ten times), in an LCM eventlog read with ``--lcm-types`` and as the schema of an MCAP; a ROS 1
@@ -24,7 +25,8 @@ from pathlib import Path
 import pytest
 from hostile_corpus import mcap_channel, mcap_chunk, mcap_file, mcap_message, mcap_schema
 
-#: Wall time [s] and peak resident memory [MB] one analysis of a hostile file may take.
+#: CPU time [s] and peak resident memory [MB] one analysis of a hostile file may take. CPU time (the child's
+#: own, user + system), not wall time: the tests share a machine, and other work there only slows the wall clock.
 TIME_LIMIT = 10.0
 MEMORY_LIMIT_MB = 500
 #: Doubling the hostile count may multiply the time by at most this (2x, and slack for a shared machine).
@@ -37,12 +39,13 @@ from quadpath.analysis.signals import parse_mapping
 a = json.loads(sys.argv[1])
 opt = AnalyzeOptions(info=a["info"], fast=a["fast"], mapping=[parse_mapping(s) for s in a["signals"]],
                      lcm_types=a["lcm_types"])
-times = []
+times, walls = [], []
 for _ in range(a["repeat"]):
-    t0 = time.perf_counter()
+    t0, w0 = time.process_time(), time.perf_counter()
     res = analyze_file(a["path"], opt)
-    times.append(time.perf_counter() - t0)
-print(json.dumps({"times": times, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    times.append(time.process_time() - t0)
+    walls.append(time.perf_counter() - w0)
+print(json.dumps({"times": times, "walls": walls, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "exit_code": res["exit_code"], "error": res.get("error", ""),
                   "warnings": res.get("warnings", []), "notes": res.get("notes", []),
                   "messages": res.get("summary", {}).get("messages", 0)}))
@@ -50,7 +53,8 @@ print(json.dumps({"times": times, "rss_mb": resource.getrusage(resource.RUSAGE_S
 
 
 def analyze_child(path, info=False, fast=True, signals=(), lcm_types=(), repeat=1) -> dict:
-    """analyze_file in a fresh interpreter: its result, the analysis times [s] and peak memory [MB]."""
+    """analyze_file in a fresh interpreter: its result, the analyses' CPU times and wall times [s], and the
+    peak memory [MB]."""
     arg = json.dumps({"path": str(path), "info": info, "fast": fast, "signals": list(signals),
                       "lcm_types": [str(p) for p in lcm_types], "repeat": repeat})
     env = dict(os.environ)
@@ -77,6 +81,14 @@ def mcap_bad_crcs(n: int) -> bytes:
     bad = mcap_chunk(rec, crc=zlib.crc32(rec) ^ 1)
     return mcap_file(mcap_schema(1, "s", "jsonschema", b"{}"), mcap_channel(1, 1, "/j", "json"), bad * n,
                      mcap_chunk(rec, records_crc_of=rec))
+
+
+def mcap_corrupt_records(n: int) -> bytes:
+    """n times a corrupt record (opcode 0x00) followed by a good one-message chunk, no summary: each damage
+    is a scan for the next plausible chunk."""
+    rec = mcap_message(1, 10**18, b"{}")
+    unit = b"\0" * 9 + mcap_chunk(rec, records_crc_of=rec)
+    return mcap_file(mcap_schema(1, "s", "jsonschema", b"{}"), mcap_channel(1, 1, "/j", "json"), unit * n)
 
 
 def mcap_unknown_channel_ids(n: int) -> bytes:
@@ -184,6 +196,7 @@ def corpus(tmp_path_factory):
 
     put("bad_chunks.mcap", mcap_bad_chunks(100_000))
     put("bad_crcs.mcap", mcap_bad_crcs(100_000))
+    put("corrupt_records.mcap", mcap_corrupt_records(50_000))
     put("unknown_ids.mcap", mcap_unknown_channel_ids(65_535))
     put("fanout.mcap", lcm_fanout_mcap(lcm_fanout_source()))
     put("ros1_walk.mcap", ros1_walk_mcap())
@@ -203,6 +216,7 @@ def corpus(tmp_path_factory):
 CASES = {
     "bad_chunks.mcap": ({}, "100000 damaged chunks skipped in all", 1),
     "bad_crcs.mcap": ({}, "100000 chunks skipped for a CRC mismatch in all", 1),
+    "corrupt_records.mcap": ({}, "50000 corrupt records skipped to the next chunk in all", 50_000),
     "unknown_ids.mcap": ({}, "65535 undefined channel ids in all", 1),
     "fanout.mcap": ({"signals": ["vx=FAN:m0.m0.m0.m0.m0.m0.m0.m0.x"]}, "", 200),
     "fanout.lcm": ({"lcm_types": ["_types"], "signals": ["vx=FAN:m0.m0.m0.m0.m0.m0.m0.m0.x"]}, "", 200),
@@ -222,7 +236,7 @@ def test_each_hostile_container_is_analysed_in_seconds_and_bounded_memory(corpus
     if "lcm_types" in kw:
         kw["lcm_types"] = [corpus[t] for t in kw["lcm_types"]]
     r = analyze_child(corpus[name.split("+")[0]], info=mode == "info", fast=mode != "no-fast", **kw)
-    assert r["times"][0] < TIME_LIMIT, (name, mode, r["times"])
+    assert r["times"][0] < TIME_LIMIT, (name, mode, r["times"], r["walls"])
     assert r["rss_mb"] < MEMORY_LIMIT_MB, (name, mode, r["rss_mb"])
     assert r["exit_code"] != 1, r["error"]  # never an internal error
     text = "\n".join(r["warnings"] + r["notes"] + [r["error"]])
@@ -236,6 +250,7 @@ def test_each_hostile_container_is_analysed_in_seconds_and_bounded_memory(corpus
 SCALING = {
     "bad_chunks": (mcap_bad_chunks, 40_000),
     "bad_crcs": (mcap_bad_crcs, 40_000),
+    "corrupt_records": (mcap_corrupt_records, 20_000),
     "unknown_ids": (mcap_unknown_channel_ids, 30_000),
 }
 

@@ -31,7 +31,7 @@ _CHUNK_HEAD = struct.Struct("<QQQI")
 #: Bytes read ahead when looking for the next chunk after damage (at most; the first look reads
 #: _SCAN_FIRST and each further one twice as much, so damage every few bytes costs no more than its size).
 _SCAN_WINDOW = 1 << 20
-_SCAN_FIRST = 4096
+_SCAN_FIRST = 1024
 #: Warnings listed per kind of damage (bad chunks, CRC mismatches, unknown channel ids, corrupt records);
 #: further ones are only counted, and one line per kind closes the read with the totals.
 MAX_DAMAGE_WARNINGS = 20
@@ -306,15 +306,16 @@ class McapReader(LogReader):
                               "(raise it with --limit records=N)")
                     break
                 if end > size or op == 0:
-                    why = (f"a record (opcode 0x{op:02x}) of {ln} bytes runs past the end of the file"
-                           if end > size else "opcode 0x00 is not a record")
+                    def why(op=op, ln=ln, past=end > size):
+                        return (f"a record (opcode 0x{op:02x}) of {ln} bytes runs past the end of the file"
+                                if past else "opcode 0x00 is not a record")
                     nxt = self._next_chunk(f, pos)
                     if nxt is None:
-                        self.warn(f"file truncated or corrupt at byte {pos} of {size}: {why}; "
+                        self.warn(f"file truncated or corrupt at byte {pos} of {size}: {why()}; "
                                   "no later chunk found, the rest is not read")
                         break
-                    self._damaged("corrupt records skipped to the next chunk",
-                                  f"corrupt record at byte {pos} ({why}): skipped to the next chunk at byte {nxt}")
+                    self._damaged("corrupt records skipped to the next chunk", lambda pos=pos, nxt=nxt, why=why:
+                                  f"corrupt record at byte {pos} ({why()}): skipped to the next chunk at byte {nxt}")
                     pos = nxt
                     f.seek(pos)
                     continue
