@@ -548,3 +548,17 @@ def test_global_position_int_before_a_fix_is_no_position():
                  relative_alt=2500)
     assert get["x"](north) == pytest.approx(0.0, abs=0.02) and get["y"](north) == pytest.approx(10.0, abs=0.05)
     assert get["z"](north) == 2.5
+
+
+@pytest.mark.parametrize("main,sub,px4,nav", [(4, 3, "AUTO.LOITER", "Hold"), (4, 2, "AUTO.TAKEOFF", "Takeoff"),
+                                              (4, 5, "AUTO.RTL", "Return"), (6, 0, "OFFBOARD", "Offboard"),
+                                              (3, 0, "POSCTL", "Position"), (3, 1, "POSCTL.ORBIT", "Orbit"),
+                                              (2, 0, "ALTCTL", "Altitude"), (7, 0, "STABILIZED", "Stabilized")])
+def test_px4_custom_modes_have_one_table_with_both_names(main, sub, px4, nav):
+    from quadpath.analysis.autopilot import mode_name, px4_custom_mode_name
+    from quadpath.onboard.fly import px4_mode_name
+
+    cm = main << 16 | sub << 24
+    assert px4_mode_name(cm) == px4_custom_mode_name(cm, px4_names=True) == px4
+    assert mode_name("mavlink/HEARTBEAT", cm) == nav
+    assert mode_name("mavlink/HEARTBEAT", 5) == "LOITER"  # below 65536: an ArduCopter mode number

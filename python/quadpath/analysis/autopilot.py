@@ -273,23 +273,31 @@ COPTER_MODES = {
     25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL", 28: "TURTLE",
 }
 
-#: PX4's custom modes (px4_custom_mode.h: main mode, sub mode), named as PX4_NAV_STATES names the navigation state
-#: each one selects (Flight Review's names), so that a tlog and a ULog of one flight name its modes alike.
-PX4_MAIN_MODES = {1: "Manual", 2: "Altitude", 3: "Position", 5: "Acro", 6: "Offboard", 7: "Stabilized",
-                  8: "Rattitude", 9: "Simple", 10: "Termination"}
-PX4_POSCTL_SUB_MODES = {0: "Position", 1: "Orbit", 2: "Position slow"}
-PX4_AUTO_SUB_MODES = {1: "Ready", 2: "Takeoff", 3: "Hold", 4: "Mission", 5: "Return", 6: "Land", 7: "Return to GS",
-                      8: "Follow target", 9: "Precision land", 10: "VTOL takeoff"}
+#: PX4's custom modes (px4_custom_mode.h): (main mode, sub mode) -> (PX4's own name, as QGroundControl and
+#: quadpath-mavlink print it; the navigation state's name as PX4_NAV_STATES gives it, Flight Review's, so that a tlog
+#: and a ULog of one flight name its modes alike).
+PX4_CUSTOM_MODES = {
+    (1, 0): ("MANUAL", "Manual"), (2, 0): ("ALTCTL", "Altitude"), (3, 0): ("POSCTL", "Position"),
+    (3, 1): ("POSCTL.ORBIT", "Orbit"), (3, 2): ("POSCTL.SLOW", "Position slow"),
+    (4, 1): ("AUTO.READY", "Ready"), (4, 2): ("AUTO.TAKEOFF", "Takeoff"), (4, 3): ("AUTO.LOITER", "Hold"),
+    (4, 4): ("AUTO.MISSION", "Mission"), (4, 5): ("AUTO.RTL", "Return"), (4, 6): ("AUTO.LAND", "Land"),
+    (4, 7): ("AUTO.RTGS", "Return to GS"), (4, 8): ("AUTO.FOLLOW_TARGET", "Follow target"),
+    (4, 9): ("AUTO.PRECLAND", "Precision land"), (4, 10): ("AUTO.VTOL_TAKEOFF", "VTOL takeoff"),
+    (5, 0): ("ACRO", "Acro"), (6, 0): ("OFFBOARD", "Offboard"), (7, 0): ("STABILIZED", "Stabilized"),
+    (8, 0): ("RATTITUDE", "Rattitude"), (9, 0): ("SIMPLE", "Simple"), (10, 0): ("TERMINATION", "Termination"),
+}
 
 
-def px4_custom_mode_name(custom_mode: int) -> str:
-    """PX4's mode of a HEARTBEAT custom_mode (main mode in bits 16-23, sub mode in bits 24-31)."""
+def px4_custom_mode_name(custom_mode: int, px4_names: bool = False) -> str:
+    """PX4's mode of a HEARTBEAT custom_mode (main mode in bits 16-23, sub mode in bits 24-31): the navigation
+    state's name ("Hold"), or with ``px4_names`` PX4's own ("AUTO.LOITER")."""
     main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    if main == 4:
-        return PX4_AUTO_SUB_MODES.get(sub, f"Auto (sub mode {sub})")
-    if main == 3 and sub:
-        return PX4_POSCTL_SUB_MODES.get(sub, f"Position (sub mode {sub})")
-    return PX4_MAIN_MODES.get(main, f"mode {custom_mode:#x}")
+    names = PX4_CUSTOM_MODES.get((main, sub if main in (3, 4) else 0))
+    if names is None and main == 3:
+        names = PX4_CUSTOM_MODES[(3, 0)]
+    if names is None:
+        return ("AUTO" if px4_names else f"Auto (sub mode {sub})") if main == 4 else f"mode {custom_mode:#x}"
+    return names[0] if px4_names else names[1]
 
 
 def _heartbeat_mode_name(k: int) -> str:

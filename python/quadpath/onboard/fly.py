@@ -383,16 +383,12 @@ SETPOINT_FRAME, SETPOINT_TYPE_MASK = 8, 0x05C7
 #: (one may be in flight through the relay when the heartbeat passes it) [s].
 OVERRIDE_GRACE_S = 0.02
 
-_PX4_MAIN = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
-_PX4_AUTO = {1: "AUTO.READY", 2: "AUTO.TAKEOFF", 3: "AUTO.LOITER", 4: "AUTO.MISSION", 5: "AUTO.RTL", 6: "AUTO.LAND"}
-
-
 def px4_mode_name(custom_mode: int) -> str:
-    """PX4's name of a HEARTBEAT custom_mode (main mode << 16 | sub mode << 24), as quadpath-mavlink prints it."""
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    if main == 4:
-        return _PX4_AUTO.get(sub, "AUTO")
-    return _PX4_MAIN.get(main, f"mode {custom_mode:#x}")
+    """PX4's name of a HEARTBEAT custom_mode (main mode << 16 | sub mode << 24), as quadpath-mavlink prints it
+    (the table is the analyzer's: quadpath.analysis.autopilot.PX4_CUSTOM_MODES)."""
+    from ..analysis.autopilot import px4_custom_mode_name
+
+    return px4_custom_mode_name(custom_mode, px4_names=True)
 
 
 def _mavlink_frames(datagram: bytes) -> list:
