@@ -3,11 +3,11 @@ grew with something no limit counted.
 
 A corpus generator builds one file of every shape: a ULog format-definition fan-out onto a zero-byte type,
 subscription spam (a 4,600-field topic subscribed 300,000 times), zero-size arrays for ``--info``, more
-subscriptions than the ``channels`` limit, a 9 MB DataFlash damage train and text DataFlash rows with
-``nan``/``inf`` in integer columns. Each file is analysed by ``analyze_file`` in a child process, plain, with
+subscriptions than the ``channels`` limit, a 9 MB ULog and a 9 MB DataFlash damage train and text DataFlash
+rows with ``nan``/``inf`` in integer columns. Each file is analysed by ``analyze_file`` in a child process, plain, with
 ``info=True`` and with ``fast=False``: every run must end within 10 s and the child's peak RSS stay under
 500 MB, and what the file holds besides the damage must still be read. A scaling test doubles the hostile
-count of three shapes: the time may at most double (the best of three runs, 2.5x allowed for noise).
+count of four shapes: the time may at most double (the best of three runs, 2.5x allowed for noise).
 
 The ULog records are assembled from PX4's "ULog File Format" page (hostile_corpus.py's helpers); the clean
 DataFlash parts are written by quadpath's DataFlash writer, which pymavlink reads back (test_analyze_dataflash).
@@ -92,6 +92,14 @@ def ulog_over_channels(topics: int = 41) -> bytes:
     out += b"".join(ulog_data(1, struct.pack("<Qf", 2_000_000 + i, 1.0)) + ulog_data(last, struct.pack("<Qf", 2_000_000 + i, 2.0))
                     for i in range(20))
     return out + b"".join(ulog_data(0, struct.pack("<Qf", 3_000_000 + 10_000 * i, float(i))) for i in range(10))
+
+
+def ulog_damage_train(train_bytes: int = 9_000_000) -> bytes:
+    """Good data, ``train_bytes`` of data-record headers of no subscription (every third byte a 'D', no sync
+    record), the same data again, then a header claiming bytes past the end."""
+    good = ulog_format("good:uint64_t timestamp;float x;") + ulog_add(0, "good")
+    block = b"".join(ulog_data(0, struct.pack("<Qf", 1_000_000 + 10_000 * i, float(i))) for i in range(50))
+    return ULOG_HEADER + good + block + b"\xff\xff\x44" * (train_bytes // 3) + block + b"\xff\xff\x44\x00\x00" * 4
 
 
 def _clean_dataflash(path: Path, text: bool = False, n: int = 300) -> bytes:
@@ -245,6 +253,14 @@ def test_ulog_subscriptions_count_against_the_records_limit(tmp_path):
     assert any("limit records=1000" in w and "subscriptions" in w for w in log.warnings)
 
 
+def test_ulog_damage_train_is_stepped_over_in_seconds_and_the_rest_read(tmp_path):
+    f = tmp_path / "train.ulg"
+    f.write_bytes(ulog_damage_train())
+    got = analyse_measured(f)
+    _good_read(got)  # before and after the train
+    assert _warned(got, "damaged record at byte") and _warned(got, "truncated")
+
+
 def test_dataflash_damage_train_is_stepped_over_in_seconds_and_the_rest_read(tmp_path):
     f = tmp_path / "train.bin"
     f.write_bytes(dataflash_damage_train(tmp_path))
@@ -280,20 +296,21 @@ def _best_read_s(paths: list, runs: int = 3) -> list:
     return best
 
 
-@pytest.mark.parametrize("shape", ["subscription spam", "definition fan-out", "damage train"])
-def test_doubling_the_hostile_count_at_most_doubles_the_time(tmp_path, shape):
-    def make(n: int) -> Path:
-        f = tmp_path / f"{shape.replace(' ', '_')}_{n}.{'bin' if shape == 'damage train' else 'ulg'}"
-        if shape == "subscription spam":
-            f.write_bytes(ulog_subscription_spam(n))
-        elif shape == "definition fan-out":
-            f.write_bytes(ulog_fanout(topics=n, k=60, depth=3))
-        else:
-            f.write_bytes(dataflash_damage_train(tmp_path, n))
-        return f
+#: shape -> (the file of hostile count n, its name's extension, n)
+SCALED = {
+    "subscription spam": (lambda tmp, n: ulog_subscription_spam(n), "ulg", 60_000),
+    "definition fan-out": (lambda tmp, n: ulog_fanout(topics=n, k=60, depth=3), "ulg", 3000),
+    "ULog damage train": (lambda tmp, n: ulog_damage_train(n), "ulg", 3_000_000),
+    "DataFlash damage train": (lambda tmp, n: dataflash_damage_train(tmp, n), "bin", 3_000_000),
+}
 
-    n = {"subscription spam": 60_000, "definition fan-out": 3000, "damage train": 3_000_000}[shape]
-    small, large = make(n), make(2 * n)
+
+@pytest.mark.parametrize("shape", list(SCALED))
+def test_doubling_the_hostile_count_at_most_doubles_the_time(tmp_path, shape):
+    make, ext, n = SCALED[shape]
+    small, large = tmp_path / f"small.{ext}", tmp_path / f"large.{ext}"
+    small.write_bytes(make(tmp_path, n))
+    large.write_bytes(make(tmp_path, 2 * n))
     _best_read_s([small], 1)  # warm: imports, caches
     t1, t2 = _best_read_s([small, large])
     assert t2 <= SCALING_SLACK * t1 + 0.05, f"{shape}: {t1:.3f} s for {n}, {t2:.3f} s for {2 * n}"

@@ -25,8 +25,9 @@ parameters' start values, later ones changes, timed by the latest data timestamp
 ``C`` records are the log's text messages, with pyulog's level names.
 
 Damage (an impossible record size, an unknown type, a data message for an unknown subscription or of the
-wrong size) is warned about and skipped: the reader looks for the next sync record (ULog's 8-byte sync
-magic) or the next plausible record, and reads on. Every length is checked against what is left of the
+wrong size, a header claiming bytes past the end) is warned about and skipped: the reader looks for the
+next sync record (ULog's 8-byte sync magic) or the next plausible data record, in windows that grow from 64
+bytes to vectorised searches (O(the bytes stepped over)), and reads on. Every length is checked against what is left of the
 file and against ``self.limits``. Costs are bounded by the file's size, whatever its structure: each format
 is laid out once (:class:`TypeCache`), with zero-size types counted as one byte so a type cannot fan out
 past the record size limit; a subscription costs a look-up and counts against ``records``; subscriptions
@@ -322,6 +323,8 @@ class UlogReader(LogReader):
         self._subs_by_key: dict = {}
         self._topic_types: dict = {}  # format name -> (full dtype, trimmed dtype) or the error
         self._field_lists: dict = {}
+        self._subs_gen = 0  # changes with the subscriptions (the resync's size tables follow it)
+        self._tables = None
 
     # ---- what the analyzer's decoders use ----
     def dtype_for(self, channel: Channel) -> np.dtype:
@@ -387,6 +390,12 @@ class UlogReader(LogReader):
                     self.bytes_read = off + p
                     more = f.read(BLOCK)
                     if not more:
+                        if n - p > 8 and not self._plausible(buf, p, size, typ, subs):
+                            # a damaged header claiming bytes past the end: records may still follow it
+                            self._damage(f"record type 0x{typ:02x} of {size} bytes past the end of the file",
+                                         off + p)
+                            p = self._resync(buf, p + 1, subs)
+                            continue
                         if n - p:
                             self.warn(f"file ends inside a record ({n - p} bytes at the end): truncated")
                         break
@@ -472,6 +481,7 @@ class UlogReader(LogReader):
                                              body[11:])
                     elif typ == 0x52:  # 'R' remove
                         subs.pop(_U16.unpack_from(body, 0)[0], None)
+                        self._subs_gen += 1
                     elif typ == 0x4F:  # 'O' dropout
                         ms = _U16.unpack_from(body, 0)[0]
                         self.dropout_count += 1
@@ -503,18 +513,71 @@ class UlogReader(LogReader):
     def _resync(self, buf, p: int, subs) -> int:
         """Where to go on after damage at ``p``: the next sync record or the next plausible data record
         (a known subscription with a payload of its size), whichever comes first in the block; else the
-        block's end (the next block goes on from there)."""
-        k = buf.find(SYNC_MAGIC, p)
-        stop = k - 3 if k >= 3 else len(buf) - 5
+        block's end (the next block goes on from there). Searched in windows that double from 64 bytes (a
+        short stretch in Python, a long one vectorised), so the cost is that of the bytes stepped over."""
+        end = len(buf) - 5  # a data record's header and msg id must fit
         unpack = _HDR.unpack_from
-        while p < stop:
-            size, typ = unpack(buf, p)
-            if typ == 0x44 and size >= 2:
-                sub = subs.get(_U16.unpack_from(buf, p + 3)[0])
-                if sub is not None and sub.size <= size - 2 <= sub.full:
-                    return p
-            p += 1
-        return max(p, stop)
+        w = 64
+        while p < end:
+            stop = min(p + w, end)
+            k = buf.find(SYNC_MAGIC, p, stop + 3 + len(SYNC_MAGIC))
+            if k >= 0:
+                stop = min(stop, max(k - 3, p))
+            if w == 64:
+                for q in range(p, stop):
+                    size, typ = unpack(buf, q)
+                    if typ == 0x44 and size >= 2:
+                        sub = subs.get(_U16.unpack_from(buf, q + 3)[0])
+                        if sub is not None and sub.size <= size - 2 <= sub.full:
+                            return q
+            elif stop > p:
+                q = self._plausible_data(buf, p, stop, subs)
+                if q is not None:
+                    return q
+            if k >= 0 and k - 3 <= stop:
+                return max(k - 3, p)
+            p = stop
+            w = min(w * 4, 1 << 20)
+        return max(p, end)
+
+    @staticmethod
+    def _plausible(buf, p: int, size: int, typ: int, subs) -> bool:
+        """Whether the header at ``p`` could be a real record cut by the file's end (a log stopped mid-write):
+        a known type, and for data a known subscription with a payload of its size."""
+        if typ not in _KNOWN_TYPES or size == 0:
+            return False
+        if typ != 0x44:
+            return True
+        sub = subs.get(_U16.unpack_from(buf, p + 3)[0]) if size >= 2 else None
+        return sub is not None and sub.size <= size - 2 <= sub.full
+
+    def _plausible_data(self, buf, p: int, stop: int, subs):
+        """The first q in [p, stop) where a data record of a known subscription with a payload of its size
+        starts, vectorised; None when there is none."""
+        lo, hi = self._size_tables(subs)
+        a = np.frombuffer(buf, np.uint8, count=stop - p + 5, offset=p)
+        m = stop - p
+        cand = np.flatnonzero(a[2:m + 2] == 0x44)
+        if not cand.size:
+            return None
+        size = a[cand].astype(np.int32) | (a[cand + 1].astype(np.int32) << 8)
+        mid = a[cand + 3].astype(np.int32) | (a[cand + 4].astype(np.int32) << 8)
+        ok = np.flatnonzero((size - 2 >= lo[mid]) & (size - 2 <= hi[mid]))
+        return p + int(cand[ok[0]]) if ok.size else None
+
+    def _size_tables(self, subs):
+        """Per msg id, the smallest and largest payload of its subscription (none: an empty range), rebuilt
+        only when the subscriptions changed."""
+        key = self._subs_gen
+        cached = self._tables
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
+        lo = np.full(65536, 1 << 30, dtype=np.int32)
+        hi = np.full(65536, -1, dtype=np.int32)
+        for k, v in subs.items():
+            lo[k], hi[k] = v.size, v.full
+        self._tables = (key, lo, hi)
+        return lo, hi
 
     def _topic_type(self, name: str):
         """(full dtype, dtype without trailing padding, timestamp offset) of a topic's format, laid out once
@@ -550,7 +613,9 @@ class UlogReader(LogReader):
             sub.channel = self.channels.get(key) or self.add_channel(
                 key, Channel(topic=topic, type_name=f"ulog/{name}", encoding="ulog", schema_encoding="ulog",
                              schema_data=name.encode()))
-        subs[msg_id] = sub
+        if subs.get(msg_id) is not sub:
+            subs[msg_id] = sub
+            self._subs_gen += 1  # the resync's size tables are rebuilt
 
     def _info(self, body: bytes) -> None:
         klen = body[0]
