@@ -371,11 +371,12 @@ def test_pymavlink_reads_the_same_messages(flight):
 
     path, _ = flight
     ref = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
-    counts, lpn_ref = {}, []
+    counts, lpn_ref, stamps = {}, [], []
     while True:
         m = ref.recv_match()
         if m is None:
             break
+        stamps.append(m._timestamp)
         key = (m.get_type(), m.get_srcSystem(), m.get_srcComponent())
         counts[key] = counts.get(key, 0) + 1
         if m.get_type() == "LOCAL_POSITION_NED":
@@ -386,6 +387,9 @@ def test_pymavlink_reads_the_same_messages(flight):
     ours = {(c.type_name.partition("/")[2], c.key[1], c.key[2]): c.count for c in log.channels.values()}
     assert ours == counts
     assert lpn == lpn_ref
+    # the log's span: from its zero (the first record) to its last message, as pymavlink's tlog times span it
+    span = (max(c.last_ns for c in log.channels.values()) - log.start_ns) * 1e-9
+    assert span == pytest.approx(max(stamps) - min(stamps), abs=0.05)
 
 
 def test_statustext_and_parameters(tmp_path):
@@ -562,3 +566,19 @@ def test_px4_custom_modes_have_one_table_with_both_names(main, sub, px4, nav):
     assert px4_mode_name(cm) == px4_custom_mode_name(cm, px4_names=True) == px4
     assert mode_name("mavlink/HEARTBEAT", cm) == nav
     assert mode_name("mavlink/HEARTBEAT", 5) == "LOITER"  # below 65536: an ArduCopter mode number
+
+
+def test_arducopter_parameters_are_cast_not_bytewise(tmp_path):
+    ap = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    recs = [(0.0, ap, mav2.MAVLink_heartbeat_message(2, 3, 0, 5, 4, 3)),
+            (0.1, ap, mav2.MAVLink_attitude_message(100, 0, 0, 0, 0, 0, 0)),
+            (0.2, ap, mav2.MAVLink_param_value_message(b"BATT_CAPACITY", 5200.0, 9, 2, 0)),
+            (0.3, ap, mav2.MAVLink_param_value_message(b"BATT_MONITOR", 4.0, 2, 2, 1)),
+            (0.4, ap, mav2.MAVLink_statustext_message(4, b"PreArm: Battery below minimum arming voltage"))]
+    path = tmp_path / "ap.tlog"
+    _write_records(path, recs)
+    log = open_log(path)
+    for _ in log.messages():
+        pass
+    assert log.params == {"BATT_CAPACITY": 5200.0, "BATT_MONITOR": 4}
+    assert log.log_messages == [(400_000_000, "WARNING", "PreArm: Battery below minimum arming voltage")]
