@@ -249,8 +249,8 @@ def test_ulog_subscriptions_count_against_the_records_limit(tmp_path):
     f.write_bytes(ulog_subscription_spam(5000, 10))
     log = open_log(f, Limits(records=1000))
     assert sum(1 for _ in log.iter_messages()) == 0
-    assert log.subscriptions == 1001
-    assert any("limit records=1000" in w and "subscriptions" in w for w in log.warnings)
+    assert log.subscriptions == 999  # after the one format record: 1000 records, the next one stops the read
+    assert any("limit records=1000" in w and "999 subscriptions" in w for w in log.warnings)
 
 
 def test_ulog_damage_train_is_stepped_over_in_seconds_and_the_rest_read(tmp_path):

@@ -30,7 +30,7 @@ next sync record (ULog's 8-byte sync magic) or the next plausible data record, i
 bytes to vectorised searches (O(the bytes stepped over)), and reads on. Every length is checked against what is left of the
 file and against ``self.limits``. Costs are bounded by the file's size, whatever its structure: each format
 is laid out once (:class:`TypeCache`), with zero-size types counted as one byte so a type cannot fan out
-past the record size limit; a subscription costs a look-up and counts against ``records``; subscriptions
+past the record size limit; a subscription costs a look-up; every record counts against ``records``; subscriptions
 over ``channels`` are skipped and counted; ``--info`` lists at most MAX_FIELD_LIST fields a topic.
 """
 from __future__ import annotations
@@ -445,15 +445,17 @@ class UlogReader(LogReader):
                 p = end
                 if typ in (0x41, 0x4C, 0x43):
                     definitions = False
+                # every record counts against ``records``, not only the data (a subscription, a parameter
+                # change or a logged string costs a few bytes each)
+                self.budget.records += 1
+                if self.budget.records + data_n > record_limit:
+                    self.warn(f"stopped after {record_limit} records ({self.budget.records - 1} of them not data, "
+                              f"{self.subscriptions} subscriptions): limit records={record_limit} "
+                              "(raise it with --limit records=N)")
+                    break
                 try:
                     if typ == 0x41:  # 'A' add subscription
                         self.subscriptions += 1
-                        self.budget.records += 1
-                        if self.budget.records + data_n > record_limit:
-                            self.warn(f"stopped after {record_limit} records ({self.budget.records} subscriptions "
-                                      f"and {data_n} messages): limit records={record_limit} "
-                                      "(raise it with --limit records=N)")
-                            break
                         multi, msg_id = body[0], _U16.unpack_from(body, 1)[0]
                         name = body[3:].decode("utf-8", "replace").rstrip("\x00")
                         self._subscribe(subs, multi, msg_id, name, at)
