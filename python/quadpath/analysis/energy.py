@@ -235,6 +235,18 @@ def _window(t: np.ndarray, t_start: float, t_end: float):
     return (t >= t_start) & (t <= t_end)
 
 
+def _span(t: np.ndarray, v: np.ndarray, t_start: float, t_end: float):
+    """The (finite) series over [t_start, t_end] with its values at the window's ends interpolated where the series
+    covers them, so that an integral counts the whole window, not only the part between its inner samples (a
+    0.5 Hz battery message would otherwise lose up to 2 s at each end)."""
+    a, b = max(t_start, float(t[0])), min(t_end, float(t[-1]))
+    m = (t > a) & (t < b)
+    if b <= a:
+        return t[_window(t, t_start, t_end)], v[_window(t, t_start, t_end)]
+    return (np.concatenate([[a], t[m], [b]]),
+            np.concatenate([[np.interp(a, t, v)], v[m], [np.interp(b, t, v)]]))
+
+
 #: Step of the battery-model input [s]: a denser series is averaged over bins this long first (the
 #: charge of a zero-order-hold series is kept exactly; the RC branches' tau of 10-30 s makes 50 ms bins
 #: invisible), so a long 200 Hz log needs no 200 Hz model output.
@@ -304,11 +316,9 @@ def consumed_energy(flight: Flight, opt: EnergyOptions | None = None, want_serie
             continue
         if src == "current":
             t, i = el["current"]
-            m = _window(t, t_start, t_end)
-            if np.count_nonzero(m) < 2:
+            if np.count_nonzero(_window(t, t_start, t_end)) < 2:
                 continue
-            if not m.all():
-                t, i = t[m], i[m]
+            t, i = _span(t, i, t_start, t_end)
             mah = float(np.trapezoid(i, t) / 3.6)  # the coulomb count of the log itself
             out.update(energy_mah=mah, energy_soc_pct=100.0 * mah / cap)
             series = {"t": t}
@@ -490,9 +500,10 @@ def _logged_totals(el, t_start: float, t_end: float, out: dict) -> None:
         if sig not in el:
             continue
         t, v = el[sig]
-        m = _window(t, t_start, t_end) & np.isfinite(v)
-        if np.count_nonzero(m) >= 2:
-            vv = v[m]
+        ok = np.isfinite(v)
+        t, v = t[ok], v[ok]
+        if np.count_nonzero(_window(t, t_start, t_end)) >= 2:
+            _tt, vv = _span(t, v, t_start, t_end)  # the counter at the window's ends, as the coulomb count
             out[key] = float(vv[-1] - vv[0])
     if "logged_mah" in out and np.isfinite(out.get("energy_mah", np.nan)) and out["logged_mah"] > 0:
         out["mah_difference_pct"] = 100.0 * (out["energy_mah"] - out["logged_mah"]) / out["logged_mah"]

@@ -110,7 +110,8 @@ def _rank(g: SignalGroup) -> tuple:
     order = TYPE_PRIORITY + COLUMN_PRIORITY
     pri = order.index(t) if t in order else len(order)
     # a multi-instance topic (ULog "battery_status[1]", DataFlash "XKF1[1]"): instance 0 first
-    inst = int(g.topic.rsplit("[", 1)[1].rstrip("]")) if g.topic.endswith("]") and "[" in g.topic else 0
+    tail = g.topic.rsplit("[", 1)[1].rstrip("]") if g.topic.endswith("]") and "[" in g.topic else "0"
+    inst = int(tail) if tail.isdigit() else 1 << 16  # a tlog's other source ("[sys2]", "[sys1:191]"): after every instance
     return (0 if g.user else 1, pri, inst, -len(g))
 
 

@@ -40,6 +40,7 @@ def preload() -> None:
     import lz4.frame  # noqa: F401
     import zstandard  # noqa: F401
     from pymavlink import DFReader  # noqa: F401  (DataFlash)
+    from pymavlink.dialects.v20 import ardupilotmega  # noqa: F401  (tlog: about 0.5 s to import)
 
     from . import rosmsg
 
