@@ -49,8 +49,35 @@ const char* to_string(CommandStatus s) noexcept {
   return "unknown";
 }
 
+const char* to_string(StateImplausible r) noexcept {
+  switch (r) {
+    case StateImplausible::None: return "none";
+    case StateImplausible::Position: return "position";
+    case StateImplausible::Speed: return "speed";
+    case StateImplausible::YawRate: return "yaw rate";
+  }
+  return "unknown";
+}
+
+void StateBounds::validate(const char* owner) const {
+  const std::string o = owner;
+  detail::require(max_position > 0.0 && max_position <= 1e12, o, "max_position", "in (0, 1e12] [m]", max_position);
+  detail::require(max_speed > 0.0 && max_speed <= 1e6, o, "max_speed", "in (0, 1e6] [m/s]", max_speed);
+  detail::require(max_yaw_rate > 0.0 && max_yaw_rate <= 1e6, o, "max_yaw_rate", "in (0, 1e6] [rad/s]", max_yaw_rate);
+}
+
+StateImplausible check_state_bounds(const StateBounds& b, const Vector3d& position, const Vector3d& velocity,
+                                    double yaw_rate) noexcept {
+  // Written as "beyond" so that NaN is never beyond (NaN has its own reason, checked first by the callers).
+  if (position.cwiseAbs().maxCoeff() > b.max_position) return StateImplausible::Position;
+  if (velocity.norm() > b.max_speed) return StateImplausible::Speed;
+  if (std::abs(yaw_rate) > b.max_yaw_rate) return StateImplausible::YawRate;
+  return StateImplausible::None;
+}
+
 void CommandPolicyConfig::validate() const {
   constexpr const char* kOwner = "CommandPolicyConfig";
+  bounds.validate("CommandPolicyConfig.bounds");
   detail::require(state_timeout > 0.0 && state_timeout <= 60.0, kOwner, "state_timeout", "in (0, 60] [s]", state_timeout);
   detail::require_in(kOwner, "future_tolerance", future_tolerance, 0.0, 60.0, " [s]");
   detail::require_in(kOwner, "path_request_interval", path_request_interval, 0.0, 3600.0, " [s]");
@@ -70,6 +97,14 @@ StateVerdict CommandPolicy::on_state(const StateSample& s, const PolicyTime& now
     input_bad_ = true;  // the newest thing on the state channel is not a usable state
     return StateVerdict::NonFinite;
   }
+  const StateImplausible why = check_state_bounds(config_.bounds, s.pose.head<3>(), s.velocity_body.head<3>(),
+                                                  s.velocity_body(3));
+  if (why != StateImplausible::None) {
+    ++counters_.states_implausible;
+    last_implausible_ = why;
+    input_bad_ = true;  // as a NaN: no vehicle is there, so the newest input is not a usable state
+    return StateVerdict::Implausible;
+  }
   if (!config_.trust_arrival_time) {
     const int64_t age_us = saturating_sub(now.wall_us, s.stamp_us);
     if (age_us > timeout_us_) {
@@ -88,9 +123,16 @@ StateVerdict CommandPolicy::on_state(const StateSample& s, const PolicyTime& now
     ++counters_.states_replayed;
     return ignore(StateVerdict::Replayed, now);
   }
+  // A jump forward by more than 2^31 (a forged or corrupted seq, e.g. 2^63 - 1) is no sender's: refused, so
+  // states_lost stays a count of lost messages and the real stream, still behind it, is not taken as replays.
+  if (has_state_ && saturating_sub(s.seq, last_seq_) > kMaxSeqJump) {
+    ++counters_.states_seq_jump;
+    input_bad_ = true;
+    return StateVerdict::SeqJump;
+  }
   if (in_stream_) {
     const int64_t gap = saturating_sub(s.seq, last_seq_) - 1;
-    if (gap > 0) counters_.states_lost = saturating_sub(counters_.states_lost, -gap);
+    if (gap > 0) counters_.states_lost = saturating_sub(counters_.states_lost, -gap);  // gap <= kMaxSeqJump
   } else {
     ++counters_.streams;
     in_stream_ = true;

@@ -352,9 +352,106 @@ TEST(CommandPolicy, ExtremeStampsAndSeqsNeitherOverflowNorCrash) {
   s.stamp_us = kMax;
   EXPECT_EQ(p.on_state(s, clock.now()), StateVerdict::FromFuture);
   EXPECT_EQ(p.on_state(sample(clock, kMin), clock.now()), StateVerdict::Accepted);
-  EXPECT_EQ(p.on_state(sample(clock, kMax), clock.now()), StateVerdict::Accepted);
-  EXPECT_EQ(p.counters().states_lost, kMax - 1);  // the gap (2^64 - 2), saturated
-  EXPECT_EQ(p.on_state(sample(clock, kMax), clock.now()), StateVerdict::Replayed);
+  // A jump of 2^64 - 1 is no sender's (issue 21): refused, and states_lost stays a count of lost messages.
+  EXPECT_EQ(p.on_state(sample(clock, kMax), clock.now()), StateVerdict::SeqJump);
+  EXPECT_EQ(p.counters().states_lost, 0);
+  EXPECT_EQ(p.counters().states_seq_jump, 1);
+  EXPECT_EQ(p.on_state(sample(clock, kMin + 1), clock.now()), StateVerdict::Accepted);
+  EXPECT_EQ(p.on_state(sample(clock, kMin), clock.now()), StateVerdict::Replayed);
+}
+
+TEST(CommandPolicy, ASeqJumpBeyondTwoToThe31GivesHoverAndKeepsStatesLostMeaningful) {
+  CommandPolicy p(config());
+  FakeClock clock;
+  for (int64_t k = 0; k < 5; ++k) {
+    ASSERT_EQ(p.on_state(sample(clock, k), clock.now()), StateVerdict::Accepted);
+    clock.advance_ms(10);
+  }
+  EXPECT_EQ(cycle(p, clock).status, CommandStatus::Tracking);
+  // One forged state with seq 2^63 - 1 (issue 21 set states_lost to 9.2e18 with it).
+  EXPECT_EQ(p.on_state(sample(clock, std::numeric_limits<int64_t>::max()), clock.now()), StateVerdict::SeqJump);
+  const Command hover = cycle(p, clock);
+  EXPECT_EQ(hover.status, CommandStatus::InvalidState);
+  EXPECT_TRUE(is_zero(hover.velocity_body));
+  // The real stream goes on, behind it: accepted, not replays; the gap of one counted.
+  clock.advance_ms(10);
+  EXPECT_EQ(p.on_state(sample(clock, 6), clock.now()), StateVerdict::Accepted);
+  EXPECT_EQ(cycle(p, clock).status, CommandStatus::Tracking);
+  EXPECT_EQ(p.counters().states_lost, 1);
+  EXPECT_EQ(p.counters().states_seq_jump, 1);
+  // The largest jump allowed is 2^31 (a gap of 2^31 - 1); one more is refused.
+  EXPECT_EQ(p.on_state(sample(clock, 6 + quadpath::kMaxSeqJump + 1), clock.now()), StateVerdict::SeqJump);
+  EXPECT_EQ(p.on_state(sample(clock, 6 + quadpath::kMaxSeqJump), clock.now()), StateVerdict::Accepted);
+  EXPECT_EQ(p.counters().states_lost, 1 + quadpath::kMaxSeqJump - 1);
+  EXPECT_EQ(p.counters().states_refused(), 2);
+}
+
+TEST(CommandPolicy, AStateBeyondTheBoundsGivesHoverUntilAStateWithinArrives) {
+  CommandPolicy p(config());
+  FakeClock clock;
+  ASSERT_EQ(p.on_state(sample(clock, 0), clock.now()), StateVerdict::Accepted);
+  EXPECT_EQ(cycle(p, clock).status, CommandStatus::Tracking);
+  StateSample far = sample(clock, 1);
+  far.pose(0) = 1e30;  // finite, and no vehicle is there
+  EXPECT_EQ(p.on_state(far, clock.now()), StateVerdict::Implausible);
+  EXPECT_EQ(p.last_implausible(), quadpath::StateImplausible::Position);
+  Command c = cycle(p, clock);
+  EXPECT_EQ(c.status, CommandStatus::InvalidState);
+  EXPECT_TRUE(is_zero(c.velocity_body));
+  // Every axis, both signs, the bound itself allowed.
+  for (int axis = 0; axis < 3; ++axis) {
+    for (double sign : {-1.0, 1.0}) {
+      StateSample s = sample(clock, 1);
+      s.pose(axis) = sign * quadpath::kDefaultMaxPosition * (1.0 + 1e-9);
+      EXPECT_EQ(p.on_state(s, clock.now()), StateVerdict::Implausible) << axis;
+    }
+  }
+  StateSample fast = sample(clock, 1);
+  fast.velocity_body = Vector4d(quadpath::kDefaultMaxSpeed, 1.0, 0.0, 0.0);
+  EXPECT_EQ(p.on_state(fast, clock.now()), StateVerdict::Implausible);
+  EXPECT_EQ(p.last_implausible(), quadpath::StateImplausible::Speed);
+  StateSample spin = sample(clock, 1);
+  spin.velocity_body(3) = -quadpath::kDefaultMaxYawRate * 1.01;
+  EXPECT_EQ(p.on_state(spin, clock.now()), StateVerdict::Implausible);
+  EXPECT_EQ(p.last_implausible(), quadpath::StateImplausible::YawRate);
+  EXPECT_EQ(cycle(p, clock).status, CommandStatus::InvalidState);
+  EXPECT_EQ(p.counters().states_implausible, 9);
+  EXPECT_EQ(p.counters().states_refused(), 9);
+  // At the bounds: accepted, and tracking again.
+  StateSample edge = sample(clock, 1);
+  edge.pose(2) = -quadpath::kDefaultMaxPosition;
+  edge.velocity_body = Vector4d(0.0, 0.0, quadpath::kDefaultMaxSpeed, quadpath::kDefaultMaxYawRate);
+  EXPECT_EQ(p.on_state(edge, clock.now()), StateVerdict::Accepted);
+  EXPECT_EQ(cycle(p, clock).status, CommandStatus::Tracking);
+}
+
+TEST(CommandPolicy, TheBoundsAreConfigurable) {
+  CommandPolicyConfig c = config();
+  c.bounds.max_position = 100.0;
+  c.bounds.max_speed = 5.0;
+  c.bounds.max_yaw_rate = 2.0;
+  CommandPolicy p(c);
+  FakeClock clock;
+  StateSample s = sample(clock, 0);
+  s.pose(1) = 100.5;
+  EXPECT_EQ(p.on_state(s, clock.now()), StateVerdict::Implausible);
+  s.pose(1) = 99.0;
+  s.velocity_body = Vector4d(3.0, 4.0, 0.1, 0.0);  // |v| = 5.001
+  EXPECT_EQ(p.on_state(s, clock.now()), StateVerdict::Implausible);
+  s.velocity_body = Vector4d(3.0, 3.9, 0.0, 1.9);
+  EXPECT_EQ(p.on_state(s, clock.now()), StateVerdict::Accepted);
+}
+
+TEST(CommandPolicy, CheckStateBoundsNamesTheReasonAndLeavesNanToItsOwnCheck) {
+  const quadpath::StateBounds b;
+  using quadpath::StateImplausible;
+  using quadpath::Vector3d;
+  EXPECT_EQ(quadpath::check_state_bounds(b, Vector3d(1, 2, 3), Vector3d(1, 0, 0), 0.5), StateImplausible::None);
+  EXPECT_EQ(quadpath::check_state_bounds(b, Vector3d(0, -2e6, 0), Vector3d::Zero(), 0.0), StateImplausible::Position);
+  EXPECT_EQ(quadpath::check_state_bounds(b, Vector3d::Zero(), Vector3d(0, 0, -1e3), 0.0), StateImplausible::Speed);
+  EXPECT_EQ(quadpath::check_state_bounds(b, Vector3d::Zero(), Vector3d::Zero(), 1e3), StateImplausible::YawRate);
+  EXPECT_EQ(quadpath::check_state_bounds(b, Vector3d(std::nan(""), 0, 0), Vector3d::Zero(), 0.0), StateImplausible::None);
+  EXPECT_STREQ(quadpath::to_string(StateImplausible::YawRate), "yaw rate");
 }
 
 TEST(CommandPolicy, GapsInSeqAreCountedAsLost) {
@@ -481,6 +578,15 @@ TEST(CommandPolicy, RejectsBadConfigurationNamingTheField) {
   c = {};
   c.path_request_interval = 1e20;
   EXPECT_NE(message(c).find("path_request_interval"), std::string::npos);
+  c = {};
+  c.bounds.max_position = 0.0;
+  EXPECT_NE(message(c).find("CommandPolicyConfig.bounds.max_position"), std::string::npos);
+  c = {};
+  c.bounds.max_speed = std::nan("");
+  EXPECT_NE(message(c).find("max_speed"), std::string::npos);
+  c = {};
+  c.bounds.max_yaw_rate = 1e300;
+  EXPECT_NE(message(c).find("max_yaw_rate"), std::string::npos);
   EXPECT_EQ(message(CommandPolicyConfig{}), "");
 }
 
@@ -492,6 +598,12 @@ TEST(CommandPolicy, EveryCallAfterConstructionAllocatesNothing) {
     (void)p.on_state(sample(clock, k), clock.now());
     if (k % 7 == 0) p.on_undecodable();
     if (k % 11 == 0) (void)p.on_state(sample(clock, k), clock.now());
+    if (k % 17 == 0) {
+      StateSample far = sample(clock, k + 1);
+      far.pose(0) = 1e30;
+      (void)p.on_state(far, clock.now());
+      (void)p.on_state(sample(clock, std::numeric_limits<int64_t>::max()), clock.now());
+    }
     (void)cycle(p, clock, k % 13 == 0 ? Status::EndReached : Status::Tracking);
     p.on_path_request();
     (void)p.path_answer_due(clock.now());

@@ -40,6 +40,48 @@ inline constexpr int kCommandStatusCount = 7;
 /// A short name of the status ("tracking", "stale state", ...), for logs.
 [[nodiscard]] const char* to_string(CommandStatus s) noexcept;
 
+/// The largest |x|, |y| or |z| of a state a vehicle can be in [m] (--max-position): one default, used by the
+/// node's CommandPolicy and the bridge's BridgePolicy. Far beyond any flight (the world frame's origin is the
+/// take-off point, or a local origin near it), far below where a double's 1 cm resolution is lost (~4e13 m).
+inline constexpr double kDefaultMaxPosition = 1e6;
+/// The largest speed of a state [m/s] (--max-speed). An estimate [E]: above the fastest multirotors flown
+/// (racing and record quadrotors, about 100 m/s); the AR.Drone of the paper tops at about 5 m/s
+/// (/work/shared/reference/models.md, section 2, [E]). A user may lower it to the vehicle's own limit.
+inline constexpr double kDefaultMaxSpeed = 150.0;
+/// The largest |yaw rate| of a state [rad/s] (--max-yaw-rate). An estimate [E]: racing quadrotors' rate modes
+/// end near 2000 deg/s (35 rad/s); the AR.Drone's yaw command is far slower (models.md section 2).
+inline constexpr double kDefaultMaxYawRate = 60.0;
+/// A forward seq jump larger than this within a stream is no vehicle's: refused (2^31).
+inline constexpr int64_t kMaxSeqJump = int64_t{1} << 31;
+
+/// What a state no vehicle can be in is: beyond these it is refused and the node (or bridge) hovers.
+struct StateBounds {
+  /// Largest |x|, |y|, |z| of the position, world frame [m]. In (0, 1e12].
+  double max_position{kDefaultMaxPosition};
+  /// Largest norm of the velocity [m/s]. In (0, 1e6].
+  double max_speed{kDefaultMaxSpeed};
+  /// Largest |yaw rate| [rad/s]. In (0, 1e6].
+  double max_yaw_rate{kDefaultMaxYawRate};
+
+  /// Throws std::invalid_argument naming the field (as `owner.field`) and its value.
+  void validate(const char* owner = "StateBounds") const;
+};
+
+/// Why a finite state is not one a vehicle can be in.
+enum class StateImplausible : uint8_t {
+  None,      ///< Within the bounds.
+  Position,  ///< A position coordinate beyond max_position.
+  Speed,     ///< The velocity's norm beyond max_speed.
+  YawRate,   ///< |yaw rate| beyond max_yaw_rate.
+};
+/// "none", "position", "speed", "yaw rate".
+[[nodiscard]] const char* to_string(StateImplausible r) noexcept;
+
+/// Checks a finite state against the bounds: position world [m], velocity [m/s] (any frame: its norm),
+/// yaw rate [rad/s]. NaN counts as within (the caller refuses NaN first, as its own reason).
+[[nodiscard]] StateImplausible check_state_bounds(const StateBounds& b, const Vector3d& position,
+                                                  const Vector3d& velocity, double yaw_rate) noexcept;
+
 /// Settings of the policy, validated once.
 struct CommandPolicyConfig {
   /// A state older than this gives a stale hover [s]: by its arrival, and by its own stamp unless
@@ -51,6 +93,8 @@ struct CommandPolicyConfig {
   bool trust_arrival_time{false};
   /// At most one path answer per this interval; requests in between wait for the next one [s]. In [0, 3600].
   double path_request_interval{1.0};
+  /// A state beyond these (position, speed, yaw rate) is refused: hover (InvalidState) until one within.
+  StateBounds bounds{};
 
   /// Throws std::invalid_argument naming the field and its value.
   void validate() const;
@@ -67,6 +111,8 @@ struct StateSample {
   int64_t stamp_us{0};                  ///< The sender's time of the measurement (utime) [us since the Unix epoch].
   int64_t seq{0};                       ///< The sender's sequence number, +1 per message.
   Vector4d pose{Vector4d::Zero()};      ///< x = [x, y, z, psi], world frame [m, m, m, rad].
+  /// [v_ax, v_ay, v_az, w_az]: velocity in the body (yaw) frame [m/s] and yaw rate [rad/s], for the bounds.
+  Vector4d velocity_body{Vector4d::Zero()};
   bool other_fields_finite{true};       ///< Every other number of the message is finite (the decoder checks them).
 };
 
@@ -77,6 +123,8 @@ enum class StateVerdict : uint8_t {
   TooOld,      ///< Stamped more than state_timeout before the receiver's wall clock: ignored.
   FromFuture,  ///< Stamped more than future_tolerance after the receiver's wall clock: ignored.
   Replayed,    ///< Its seq does not advance on the stream's last accepted one: ignored.
+  Implausible, ///< Finite but no vehicle's (StateBounds): hover (InvalidState) until a state is accepted.
+  SeqJump,     ///< Its seq jumps ahead of the last accepted one by more than kMaxSeqJump: hover, as Implausible.
 };
 
 /// Why a decision is a stale hover.
@@ -109,7 +157,9 @@ struct CommandPolicyCounters {
   int64_t states_too_old{0};      ///< Stamp older than state_timeout at arrival.
   int64_t states_from_future{0};  ///< Stamp ahead of the wall clock by more than future_tolerance.
   int64_t states_replayed{0};     ///< seq not advancing within a stream.
-  int64_t states_lost{0};         ///< Gaps in seq within a stream.
+  int64_t states_lost{0};         ///< Gaps in seq within a stream (each gap at most kMaxSeqJump).
+  int64_t states_implausible{0};  ///< Beyond StateBounds: position, speed or yaw rate no vehicle has.
+  int64_t states_seq_jump{0};     ///< seq ahead of the last accepted one by more than kMaxSeqJump.
   int64_t streams{0};             ///< State streams begun: the first accepted state, and the first after each timeout.
   int64_t stale_by_arrival{0};    ///< Stale hovers for want of an arrival within state_timeout.
   int64_t stale_by_stamp{0};      ///< Stale hovers for stamps too old (held or arriving) or in the future.
@@ -121,9 +171,11 @@ struct CommandPolicyCounters {
   int64_t path_requests{0};       ///< Requests for the path.
   int64_t path_answers{0};        ///< Path publications, the one at start included.
 
-  /// States refused for any reason (undecodable, NaN/inf, too old, from the future, replayed).
+  /// States refused for any reason (undecodable, NaN/inf, beyond the bounds, a seq jump, too old, from the
+  /// future, replayed).
   [[nodiscard]] int64_t states_refused() const noexcept {
-    return states_undecodable + states_invalid + states_too_old + states_from_future + states_replayed;
+    return states_undecodable + states_invalid + states_implausible + states_seq_jump + states_too_old +
+           states_from_future + states_replayed;
   }
 };
 
@@ -135,6 +187,8 @@ struct CommandPolicyCounters {
 /// lower seq is a replay and is ignored); after state_timeout without an accepted state the stream is over,
 /// and the next valid state begins a new one (a restarted sender counts from 0 again), except that the last
 /// accepted seq is never accepted twice: a message replayed with a frozen seq never refreshes the state.
+/// A state no vehicle can be in (beyond CommandPolicyConfig::bounds, or a seq more than kMaxSeqJump ahead of
+/// the last accepted one) is refused and gives hover, as a NaN state does.
 class CommandPolicy {
  public:
   explicit CommandPolicy(const CommandPolicyConfig& config = {});
@@ -164,6 +218,8 @@ class CommandPolicy {
   /// The path was published at `now` without a request (at start): the interval counts from here.
   void on_path_published(const PolicyTime& now) noexcept;
 
+  /// Why the last implausible state was refused (None before any).
+  [[nodiscard]] StateImplausible last_implausible() const noexcept { return last_implausible_; }
   /// The held state (the last accepted one); meaningful when has_state().
   [[nodiscard]] const StateSample& state() const noexcept { return state_; }
   [[nodiscard]] bool has_state() const noexcept { return has_state_; }
@@ -189,6 +245,7 @@ class CommandPolicy {
   bool input_bad_{false};
   bool in_stream_{false};
   int64_t last_seq_{0};
+  StateImplausible last_implausible_{StateImplausible::None};
   bool ignored_once_{false};   // a state was ignored (too old, from the future, replayed)...
   int64_t ignored_ns_{0};      // ...last at this arrival time...
   StaleReason ignored_reason_{StaleReason::None};  // ...for this reason
