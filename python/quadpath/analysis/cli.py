@@ -121,6 +121,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed with the tracking error, SOC/voltage), "
                                                  "titled with the file name, into DIR; an existing file is never "
                                                  "overwritten (a new name is taken) and every file written is listed")
+    p.add_argument("--report", metavar="FILE.html",
+                   help="write an interactive HTML report (one self-contained page: summary, path, altitude, speed, "
+                        "tracking error, modes, battery, energy, messages, notes; several logs: the fleet report "
+                        "with a sortable row per flight); never over an existing file. Analyses serially: not with "
+                        "--jobs > 1 or --dask (the workers do not send the flight's arrays back)")
     p.add_argument("--tf", dest="tf_frame", metavar="CHILD[:PARENT]",
                    help="take the position and yaw from the /tf (tf2_msgs/TFMessage) transform of this child frame "
                         "(and parent frame, when given), e.g. --tf base_link:odom; without it /tf is not used")
@@ -320,6 +325,18 @@ def main(argv: list[str] | None = None) -> int:
     if a.dask_security and not a.dask:
         err.write("quadpath-analyze: error: --dask-security goes with --dask tls://HOST:PORT\n")
         return EXIT_USAGE
+    if a.report and (a.dask or jobs > 1):
+        err.write("quadpath-analyze: error: --report analyses the logs serially (it needs each flight's arrays, "
+                  "which --jobs/--dask workers do not send back): drop --jobs/--dask\n")
+        return EXIT_USAGE
+    if a.report and os.path.lexists(a.report):
+        err.write(f"quadpath-analyze: error: --report {a.report}: exists already (never overwritten)\n")
+        return EXIT_USAGE
+    report = None
+    if a.report:
+        from ..report import FlightReport, FleetReport
+
+        report = FleetReport() if len(a.logs) > 1 else None
     if a.dask:
         from .batch import analyze_dask
 
@@ -330,7 +347,14 @@ def main(argv: list[str] | None = None) -> int:
         for f in a.logs:
             show = a.progress == "on" or (a.progress == "auto" and err.isatty() and _size(f) > 20e6)
             opt.progress = _Progress(os.path.basename(f.rstrip("/")), err) if show else None
-            results.append(analyze_file(f, opt))
+            keep: dict | None = {} if a.report else None
+            results.append(analyze_file(f, opt, keep=keep))
+            if keep is not None:  # the figures are made now, so that the flight's arrays are not kept
+                args = (results[-1], keep.get("flight"), keep.get("path"))
+                if len(a.logs) > 1:
+                    report.add(*args, options=opt)
+                else:
+                    report = FlightReport(*args, options=opt)
     else:
         results = run_isolated(a.logs, opt, jobs)
     out = sys.stdout
@@ -345,6 +369,12 @@ def main(argv: list[str] | None = None) -> int:
             if "voltage_prediction" in r:
                 out.write(prediction_text(r["file"], r["voltage_prediction"]))
     code = EXIT_OK
+    if report is not None:
+        try:
+            err.write(f"wrote: {report.write(a.report)}\n")
+        except OSError as e:
+            err.write(f"quadpath-analyze: error: --report: {e}\n")
+            code = EXIT_USAGE
     for r in results:
         if a.format != "json":
             for w in r.get("warnings", []):
