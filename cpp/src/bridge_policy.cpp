@@ -1,5 +1,6 @@
 #include "quadpath/bridge_policy.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -134,6 +135,7 @@ const char* to_string(BridgeReason r) noexcept {
     case BridgeReason::HoldConfirmed: return "the autopilot holds position";
     case BridgeReason::HoldUnconfirmed: return "the autopilot did not confirm its hold mode in time: its failsafe acts";
     case BridgeReason::NothingToStop: return "not commanding the vehicle: nothing to stop";
+    case BridgeReason::SeveralAutopilots: return "several autopilots answer: refusing to choose (give --target-system)";
   }
   return "unknown";
 }
@@ -148,8 +150,54 @@ const char* to_string(RequestKind k) noexcept {
   return "unknown";
 }
 
+const char* to_string(SourceVerdict v) noexcept {
+  switch (v) {
+    case SourceVerdict::Autopilot: return "autopilot";
+    case SourceVerdict::Candidate: return "candidate";
+    case SourceVerdict::Foreign: return "foreign";
+  }
+  return "unknown";
+}
+
+LineRateLimit::LineRateLimit(double per_second, int burst)
+    : per_ns_(per_second * 1e-9), burst_(static_cast<double>(burst)), tokens_(static_cast<double>(burst)) {
+  if (!(per_second > 0.0 && per_second <= 1e6)) {
+    throw std::invalid_argument("LineRateLimit.per_second must be in (0, 1e6], got " + std::to_string(per_second));
+  }
+  if (burst < 1 || burst > 1000000) {
+    throw std::invalid_argument("LineRateLimit.burst must be in [1, 1000000], got " + std::to_string(burst));
+  }
+}
+
+bool LineRateLimit::allow(int64_t now_ns) noexcept {
+  if (!started_) {
+    started_ = true;
+    last_ns_ = now_ns;
+  }
+  if (now_ns > last_ns_) {
+    tokens_ = std::min(burst_, tokens_ + static_cast<double>(now_ns - last_ns_) * per_ns_);
+    last_ns_ = now_ns;
+  }
+  if (tokens_ >= 1.0) {
+    tokens_ -= 1.0;
+    return true;
+  }
+  ++pending_;
+  ++total_;
+  return false;
+}
+
+int64_t LineRateLimit::take_suppressed() noexcept {
+  const int64_t n = pending_;
+  pending_ = 0;
+  return n;
+}
+
 void BridgePolicyConfig::validate() const {
   require(autopilot != Autopilot::Other, "autopilot", "must be px4, ardupilot or unknown (detect)", 0.0);
+  require(target_system >= 0 && target_system <= 255, "target_system", "must be in [0, 255] (0: the one heard)", target_system);
+  require(lock_window >= 0.0 && lock_window <= 10.0, "lock_window", "must be in [0, 10] s", lock_window);
+  bounds.validate("BridgePolicyConfig.bounds");
   require(takeoff_altitude >= 0.0 && takeoff_altitude <= 100.0, "takeoff_altitude", "must be in [0, 100] m", takeoff_altitude);
   require(command_timeout > 0.0 && command_timeout <= 10.0, "command_timeout", "must be in (0, 10] s", command_timeout);
   require(future_tolerance >= 0.0 && future_tolerance <= 60.0, "future_tolerance", "must be in [0, 60] s", future_tolerance);
@@ -173,6 +221,7 @@ BridgePolicy::BridgePolicy(const BridgePolicyConfig& config)
       takeoff_timeout_ns_(ns(config.takeoff_timeout)),
       stop_hover_ns_(ns(config.stop_hover)),
       stop_timeout_ns_(ns(config.stop_timeout)),
+      lock_window_ns_(ns(config.lock_window)),
       autopilot_(config.autopilot) {}
 
 void BridgePolicy::set(BridgeState s, BridgeReason r) noexcept {
@@ -230,8 +279,72 @@ bool BridgePolicy::mode_expected(uint32_t mode) const noexcept {
   return false;
 }
 
+SourceVerdict BridgePolicy::on_heartbeat(const AutopilotHeartbeat& hb, const FrameSource& from,
+                                         const PolicyTime& now) noexcept {
+  if (lock_ == Lock::Locked) {
+    if (from != source_) {
+      ++counters_.heartbeats_foreign;
+      return SourceVerdict::Foreign;
+    }
+    on_heartbeat(hb, now);
+    return SourceVerdict::Autopilot;
+  }
+  const bool wanted = from.component_id == kAutopilotComponent &&
+                      (config_.target_system == 0 || from.system_id == config_.target_system);
+  if (!wanted || lock_ == Lock::Refused || state_ == BridgeState::Aborted || state_ == BridgeState::Stopped) {
+    ++counters_.heartbeats_foreign;
+    return SourceVerdict::Foreign;
+  }
+  if (lock_ == Lock::None) {
+    lock_ = Lock::Candidate;
+    source_ = from;
+    candidate_ns_ = now.monotonic_ns;
+  } else if (from != source_) {
+    // A second autopilot (or the first one's ids from another address) within the window: which one flies the
+    // vehicle cannot be known from here, so nothing is chosen.
+    ++counters_.heartbeats_foreign;
+    rival_ = from;
+    lock_ = Lock::Refused;
+    abort(BridgeReason::SeveralAutopilots);
+    return SourceVerdict::Foreign;
+  }
+  ++counters_.heartbeats;
+  candidate_hb_ = hb;
+  candidate_at_ = now;
+  if (config_.target_system != 0 || now.monotonic_ns - candidate_ns_ >= lock_window_ns_) {
+    lock_on();
+    return SourceVerdict::Autopilot;
+  }
+  return SourceVerdict::Candidate;
+}
+
+void BridgePolicy::lock_on() noexcept {
+  lock_ = Lock::Locked;
+  process_heartbeat(candidate_hb_, candidate_at_);  // the candidate's last heartbeat (counted), at its arrival
+}
+
+bool BridgePolicy::from_autopilot(const FrameSource& from) noexcept {
+  if (lock_ != Lock::Locked) return false;  // nothing is used before the lock (and nothing counted foreign)
+  if (from == source_) return true;
+  ++counters_.frames_foreign;
+  return false;
+}
+
+bool BridgePolicy::on_vehicle_state(const Vector3d& position, const Vector3d& velocity, double yaw_rate,
+                                    const PolicyTime& /*now*/) noexcept {
+  const bool finite = position.allFinite() && velocity.allFinite() && std::isfinite(yaw_rate);
+  const bool within = finite && check_state_bounds(config_.bounds, position, velocity, yaw_rate) == StateImplausible::None;
+  if (!within) ++counters_.states_implausible;
+  implausible_ = !within;
+  return within;
+}
+
 void BridgePolicy::on_heartbeat(const AutopilotHeartbeat& hb, const PolicyTime& now) noexcept {
   ++counters_.heartbeats;
+  process_heartbeat(hb, now);
+}
+
+void BridgePolicy::process_heartbeat(const AutopilotHeartbeat& hb, const PolicyTime& now) noexcept {
   if (state_ == BridgeState::Stopped || state_ == BridgeState::Aborted) return;
   if (autopilot_ == Autopilot::Unknown) {
     autopilot_ = hb.autopilot;
@@ -241,7 +354,8 @@ void BridgePolicy::on_heartbeat(const AutopilotHeartbeat& hb, const PolicyTime& 
     return;
   }
   if (!steps_planned_) plan_steps();
-  const bool had_mode = counters_.heartbeats > 1;
+  const bool had_mode = had_mode_;
+  had_mode_ = true;
   const uint32_t previous_mode = mode_;
   const bool previously_armed = armed_;
   mode_ = hb.custom_mode;
@@ -317,6 +431,11 @@ BridgeOutput BridgePolicy::on_command(const NodeCommand& c, const PolicyTime& no
     ++counters_.commands_nonfinite;
     v.setZero();
   }
+  // A vehicle where none can be (or a command no vehicle can fly): hover, not the command.
+  if (implausible_ || v.head<3>().norm() > config_.bounds.max_speed || std::abs(v(3)) > config_.bounds.max_yaw_rate) {
+    ++counters_.commands_implausible;
+    v.setZero();
+  }
   if (terminal() || !heard_) {
     ++counters_.commands_dropped;
     return out;
@@ -342,16 +461,18 @@ void BridgePolicy::on_undecodable_command() noexcept {
   ++counters_.commands_undecodable;
 }
 
-void BridgePolicy::on_ack(RequestKind kind, bool accepted, const PolicyTime& now) noexcept {
-  if (kind != pending_ || kind == RequestKind::None) return;
+bool BridgePolicy::on_ack(RequestKind kind, bool accepted, const PolicyTime& now) noexcept {
+  if (kind != pending_ || kind == RequestKind::None) return false;
   if (!accepted) {
     ++counters_.requests_refused;
+    const bool first = !refused_;  // worth a message once per attempt, however many acks say it
     refused_ = true;
-    return;
+    return first;
   }
   // Accepted: the heartbeat (1 Hz) confirms it; a full request_timeout from here before it is sent again.
   request_ns_ = now.monotonic_ns;
   if (kind == RequestKind::Takeoff && step_ == Step::Takeoff) step_ = Step::Climb;
+  return true;
 }
 
 void BridgePolicy::on_altitude(double z_up, const PolicyTime& /*now*/) noexcept {
@@ -459,6 +580,9 @@ BridgeOutput BridgePolicy::next_request(const PolicyTime& now) noexcept {
 }
 
 BridgeOutput BridgePolicy::tick(const PolicyTime& now) noexcept {
+  if (lock_ == Lock::Candidate && state_ == BridgeState::Waiting && now.monotonic_ns - candidate_ns_ >= lock_window_ns_) {
+    lock_on();  // alone through the window: the autopilot
+  }
   if (state_ == BridgeState::Stopping) return stop_tick(now);
   if (terminal()) return {};
   if (heard_ && now.monotonic_ns - heartbeat_ns_ > heartbeat_timeout_ns_) {

@@ -500,6 +500,207 @@ TEST(BridgePolicy, ConfigErrorsNameTheField) {
   c = {};
   c.autopilot = Autopilot::Other;
   EXPECT_TRUE(fails_with(c, "autopilot"));
+  c = {};
+  c.target_system = 256;
+  EXPECT_TRUE(fails_with(c, "target_system"));
+  c = {};
+  c.lock_window = -1.0;
+  EXPECT_TRUE(fails_with(c, "lock_window"));
+  c = {};
+  c.bounds.max_position = std::nan("");
+  EXPECT_TRUE(fails_with(c, "BridgePolicyConfig.bounds.max_position"));
+}
+
+// ---- the lock (issue 21: a heartbeat from any system before the autopilot's used to win) ----
+
+namespace {
+constexpr uint64_t kAutopilotAddress = (uint64_t{0x7f000001} << 16) | 14580;  // 127.0.0.1:14580
+constexpr uint64_t kRogueAddress = (uint64_t{0x7f000001} << 16) | 40000;
+const FrameSource kAutopilot{1, kAutopilotComponent, kAutopilotAddress};
+
+/// The node's commands flowing and ticks running for `seconds`, with the given heartbeats at 1 Hz, each at its
+/// phase [s] within the second.
+void traffic(Rig& r, double seconds, const std::vector<std::pair<FrameSource, double>>& heartbeats) {
+  const int steps = static_cast<int>(std::lround(seconds * 100));
+  for (int i = 0; i < steps; ++i) {
+    r.clock.advance(0.01);
+    ++r.t_;
+    for (const auto& [from, phase] : heartbeats) {
+      if (r.t_ % 100 == std::lround(phase * 100)) (void)r.policy.on_heartbeat(r.hb, from, r.clock.now());
+    }
+    if (r.t_ % 2 == 0) r.command(++r.seq, r.velocity);
+    if (r.t_ % 5 == 0) r.note(r.policy.tick(r.clock.now()));
+  }
+}
+}  // namespace
+
+TEST(BridgePolicy, LocksOnTheFirstAutopilotOnlyAfterTheLockWindowAndSendsNothingBefore) {
+  Rig r;
+  EXPECT_EQ(r.policy.on_heartbeat(r.hb, kAutopilot, r.clock.now()), SourceVerdict::Candidate);
+  EXPECT_FALSE(r.policy.locked());
+  EXPECT_FALSE(r.command(1, r.velocity).send_setpoint);  // a candidate is not commanded
+  r.clock.advance(1.0);
+  EXPECT_EQ(r.policy.on_heartbeat(r.hb, kAutopilot, r.clock.now()), SourceVerdict::Candidate);
+  r.clock.advance(0.49);
+  r.note(r.policy.tick(r.clock.now()));
+  EXPECT_FALSE(r.policy.locked());
+  EXPECT_EQ(r.setpoints, 0);
+  r.clock.advance(0.02);  // 1.51 s after the first heartbeat
+  r.note(r.policy.tick(r.clock.now()));
+  ASSERT_TRUE(r.policy.locked());
+  EXPECT_EQ(r.policy.autopilot_source(), kAutopilot);
+  EXPECT_EQ(r.policy.reason(), BridgeReason::HeartbeatHeard);
+  EXPECT_EQ(r.policy.autopilot(), Autopilot::Px4);
+  EXPECT_TRUE(r.command(2, r.velocity).send_setpoint);
+  EXPECT_EQ(r.policy.counters().heartbeats, 2);  // both of the candidate's, the last one taken at the lock
+}
+
+TEST(BridgePolicy, ARogueHeartbeatBeforeTheAutopilotsRefusesToChoose) {
+  Rig r;
+  const FrameSource rogue{42, kAutopilotComponent, kRogueAddress};
+  traffic(r, 3.0, {{rogue, 0.1}, {kAutopilot, 0.4}});
+  EXPECT_EQ(r.policy.state(), BridgeState::Aborted);
+  EXPECT_EQ(r.policy.reason(), BridgeReason::SeveralAutopilots);
+  EXPECT_FALSE(r.policy.locked());
+  EXPECT_EQ(r.policy.first_candidate(), rogue);
+  EXPECT_EQ(r.policy.rival_candidate(), kAutopilot);
+  EXPECT_EQ(r.setpoints, 0);
+  EXPECT_EQ(r.requests, 0);
+  EXPECT_TRUE(std::string(to_string(BridgeReason::SeveralAutopilots)).find("--target-system") != std::string::npos);
+}
+
+TEST(BridgePolicy, TheAutopilotsIdsFromAnotherAddressWithinTheWindowRefuseToChooseToo) {
+  Rig r;
+  const FrameSource spoof{1, kAutopilotComponent, kRogueAddress};
+  traffic(r, 3.0, {{kAutopilot, 0.1}, {spoof, 0.6}});
+  EXPECT_EQ(r.policy.state(), BridgeState::Aborted);
+  EXPECT_EQ(r.policy.reason(), BridgeReason::SeveralAutopilots);
+  EXPECT_EQ(r.setpoints, 0);
+}
+
+TEST(BridgePolicy, TargetSystemChoosesAtOnceAndEveryOtherSenderIsForeign) {
+  BridgePolicyConfig c;
+  c.target_system = 1;
+  Rig r(c);
+  const FrameSource rogue{42, kAutopilotComponent, kRogueAddress};
+  EXPECT_EQ(r.policy.on_heartbeat(r.hb, rogue, r.clock.now()), SourceVerdict::Foreign);
+  EXPECT_EQ(r.policy.on_heartbeat(r.hb, kAutopilot, r.clock.now()), SourceVerdict::Autopilot);  // no window
+  EXPECT_TRUE(r.policy.locked());
+  traffic(r, 3.0, {{rogue, 0.0}, {kAutopilot, 0.3}, {FrameSource{1, kAutopilotComponent, kRogueAddress}, 0.6}});
+  EXPECT_EQ(r.policy.state(), BridgeState::Streaming);
+  EXPECT_EQ(r.policy.autopilot_source(), kAutopilot);
+  EXPECT_EQ(r.policy.counters().heartbeats_foreign, 1 + 3 + 3);
+  EXPECT_EQ(r.policy.counters().heartbeats, 1 + 3);
+  EXPECT_GT(r.setpoints, 100);
+}
+
+TEST(BridgePolicy, OnlyTheAutopilotComponentIsACandidate) {
+  Rig r;
+  const FrameSource camera{1, 100, kAutopilotAddress};  // MAV_COMP_ID_CAMERA with an autopilot type
+  traffic(r, 3.0, {{camera, 0.0}});
+  EXPECT_FALSE(r.policy.locked());
+  EXPECT_EQ(r.policy.state(), BridgeState::Waiting);
+  EXPECT_EQ(r.policy.counters().heartbeats_foreign, 3);
+  traffic(r, 3.0, {{camera, 0.0}, {kAutopilot, 0.5}});
+  EXPECT_TRUE(r.policy.locked());
+  EXPECT_EQ(r.policy.autopilot_source(), kAutopilot);
+}
+
+TEST(BridgePolicy, AfterTheLockFramesFromAnotherSourceAreForeignAndAnotherAutopilotIsIgnored) {
+  Rig r;
+  traffic(r, 3.0, {{kAutopilot, 0.0}});
+  ASSERT_TRUE(r.policy.locked());
+  EXPECT_TRUE(r.policy.from_autopilot(kAutopilot));
+  EXPECT_FALSE(r.policy.from_autopilot({1, kAutopilotComponent, kRogueAddress}));  // another port
+  EXPECT_FALSE(r.policy.from_autopilot({42, kAutopilotComponent, kAutopilotAddress}));  // another system
+  EXPECT_FALSE(r.policy.from_autopilot({1, 191, kAutopilotAddress}));  // another component
+  EXPECT_EQ(r.policy.counters().frames_foreign, 3);
+  // A second autopilot after the lock: ignored, the flight goes on.
+  AutopilotHeartbeat forged{Autopilot::Px4, kOffboard, true};
+  EXPECT_EQ(r.policy.on_heartbeat(forged, {42, kAutopilotComponent, kRogueAddress}, r.clock.now()), SourceVerdict::Foreign);
+  EXPECT_EQ(r.policy.state(), BridgeState::Streaming);
+  EXPECT_EQ(r.policy.custom_mode(), kPosctl);
+}
+
+TEST(BridgePolicy, ZeroLockWindowLocksOnTheFirstAutopilotAtOnce) {
+  BridgePolicyConfig c;
+  c.lock_window = 0.0;
+  Rig r(c);
+  EXPECT_EQ(r.policy.on_heartbeat(r.hb, kAutopilot, r.clock.now()), SourceVerdict::Autopilot);
+  EXPECT_TRUE(r.policy.locked());
+}
+
+TEST(BridgePolicy, AckOfNothingPendingIsIgnoredAndARefusalIsWorthOneMessagePerAttempt) {
+  BridgePolicyConfig c = px4_config();
+  c.arm = true;
+  Rig r(c);
+  EXPECT_FALSE(r.policy.on_ack(RequestKind::Arm, false, r.clock.now()));  // nothing asked yet
+  r.heartbeat();
+  r.run(0.2);
+  ASSERT_EQ(r.last_request.request, RequestKind::Arm);
+  int messages = 0;
+  for (int i = 0; i < 1000; ++i) messages += r.policy.on_ack(RequestKind::Arm, false, r.clock.now()) ? 1 : 0;
+  EXPECT_EQ(messages, 1);
+  EXPECT_FALSE(r.policy.on_ack(RequestKind::SetMode, false, r.clock.now()));  // not the pending one
+}
+
+// ---- a state no vehicle can be in (issue 21) ----
+
+TEST(BridgePolicy, AStateBeyondTheBoundsSendsTheCommandsAsZeroUntilAStateWithin) {
+  Rig r;
+  r.heartbeat();
+  EXPECT_TRUE(r.policy.on_vehicle_state(Vector3d(1, 2, 3), Vector3d(1, 0, 0), 0.1, r.clock.now()));
+  EXPECT_FALSE(r.command(1, r.velocity).velocity_body.isZero(0.0));
+  EXPECT_FALSE(r.policy.on_vehicle_state(Vector3d(1e30, 2, 3), Vector3d::Zero(), 0.0, r.clock.now()));
+  EXPECT_TRUE(r.policy.state_implausible());
+  BridgeOutput o = r.command(2, r.velocity);
+  ASSERT_TRUE(o.send_setpoint);
+  EXPECT_TRUE(o.velocity_body.isZero(0.0));
+  EXPECT_FALSE(r.policy.on_vehicle_state(Vector3d::Zero(), Vector3d(0, 0, -1e4), 0.0, r.clock.now()));
+  EXPECT_FALSE(r.policy.on_vehicle_state(Vector3d::Zero(), Vector3d::Zero(), 1e3, r.clock.now()));
+  EXPECT_FALSE(r.policy.on_vehicle_state(Vector3d(std::nan(""), 0, 0), Vector3d::Zero(), 0.0, r.clock.now()));
+  EXPECT_TRUE(r.command(3, r.velocity).velocity_body.isZero(0.0));
+  EXPECT_TRUE(r.policy.on_vehicle_state(Vector3d(1, 2, 3), Vector3d(1, 0, 0), 0.1, r.clock.now()));
+  EXPECT_FALSE(r.command(4, r.velocity).velocity_body.isZero(0.0));
+  EXPECT_EQ(r.policy.counters().states_implausible, 4);
+  EXPECT_EQ(r.policy.counters().commands_implausible, 2);
+}
+
+TEST(BridgePolicy, ACommandFasterThanAnyVehicleIsSentAsZero) {
+  Rig r;
+  r.heartbeat();
+  EXPECT_TRUE(r.command(1, Vector4d(1e30, 0, 0, 0)).velocity_body.isZero(0.0));
+  EXPECT_TRUE(r.command(2, Vector4d(0, 0, 0, -1e3)).velocity_body.isZero(0.0));
+  EXPECT_FALSE(r.command(3, Vector4d(3, 0, 0, 1)).velocity_body.isZero(0.0));
+  EXPECT_EQ(r.policy.counters().commands_implausible, 2);
+}
+
+// ---- the stderr budget ----
+
+TEST(LineRateLimit, AFloodWritesAtMostTheBurstThenTheRateAndCountsTheRest) {
+  LineRateLimit limit(10.0, 20);
+  int64_t now = 1'000'000'000;
+  int written = 0;
+  // 22,000 lines in 5 s (the ack flood of issue 21).
+  for (int i = 0; i < 22000; ++i) {
+    written += limit.allow(now) ? 1 : 0;
+    now += 5'000'000'000 / 22000;
+  }
+  EXPECT_LE(written, 20 + 10 * 5 + 1);
+  EXPECT_GE(written, 20 + 10 * 5 - 1);
+  EXPECT_EQ(limit.suppressed_total(), 22000 - written);
+  EXPECT_EQ(limit.take_suppressed(), 22000 - written);
+  EXPECT_EQ(limit.take_suppressed(), 0);
+  // Quiet for a while: the burst is back.
+  now += 10'000'000'000;
+  for (int i = 0; i < 20; ++i) EXPECT_TRUE(limit.allow(now));
+  EXPECT_FALSE(limit.allow(now));
+}
+
+TEST(LineRateLimit, RefusesABadBudget) {
+  EXPECT_THROW(LineRateLimit(0.0, 1), std::invalid_argument);
+  EXPECT_THROW(LineRateLimit(std::nan(""), 1), std::invalid_argument);
+  EXPECT_THROW(LineRateLimit(1.0, 0), std::invalid_argument);
 }
 
 TEST(BridgePolicy, AllocatesNothingAfterConstruction) {
@@ -516,4 +717,17 @@ TEST(BridgePolicy, AllocatesNothingAfterConstruction) {
   r.policy.request_stop(r.clock.now());
   r.run(1.0);
   EXPECT_EQ(quadpath::test::allocation_count(), before);
+  Rig l;  // the lock, foreign frames, states, the stderr budget
+  const std::size_t before_lock = quadpath::test::allocation_count();
+  LineRateLimit limit;
+  for (int i = 0; i < 300; ++i) {
+    l.clock.advance(0.01);
+    (void)l.policy.on_heartbeat(l.hb, kAutopilot, l.clock.now());
+    (void)l.policy.on_heartbeat(l.hb, {42, 1, kRogueAddress}, l.clock.now());
+    (void)l.policy.from_autopilot({1, 1, kRogueAddress});
+    (void)l.policy.on_vehicle_state(Vector3d(i % 2 ? 1e30 : 1.0, 0, 0), Vector3d::Zero(), 0.0, l.clock.now());
+    (void)l.policy.tick(l.clock.now());
+    (void)limit.allow(l.clock.now().monotonic_ns);
+  }
+  EXPECT_EQ(quadpath::test::allocation_count(), before_lock);
 }

@@ -23,6 +23,15 @@
 ///             mode is requested and awaited; ArduPilot's GUIDED holds position by itself on zero velocity.
 ///   Stopped   the stop is complete: the process may exit. (A stop in Override or Aborted keeps that state,
 ///             and done() is true.)
+///
+/// The lock: which sender is the autopilot. Only a heartbeat of an autopilot component (component id
+/// kAutopilotComponent, MAV_COMP_ID_AUTOPILOT1; the app passes only heartbeats whose autopilot type is not
+/// MAV_AUTOPILOT_INVALID) is a candidate. With target_system (--target-system) the first candidate of that
+/// system is locked on at once. Without it the first candidate is watched for lock_window: a heartbeat of any
+/// other autopilot within it (another system id, or the same ids from another address) aborts
+/// (SeveralAutopilots: the bridge will not guess which one flies the vehicle); alone, it is locked on at the
+/// window's end. Nothing is sent before the lock. After it, frames from any other source (system id,
+/// component id, link address) are foreign: ignored and counted, a heartbeat of another autopilot included.
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -73,10 +82,42 @@ inline constexpr uint32_t kStabilize = 0, kAltHold = 2, kAuto = 3, kGuided = 4, 
 /// "OFFBOARD", "AUTO.LOITER", "POSCTL", "GUIDED", "LOITER", ... ("mode 0x..." is never produced: "unknown" then).
 [[nodiscard]] const char* mode_name(Autopilot a, uint32_t custom_mode) noexcept;
 
+/// MAV_COMP_ID_AUTOPILOT1: the component id of a flight controller, the only one the bridge locks on.
+inline constexpr uint8_t kAutopilotComponent = 1;
+
+/// Who sent a frame: its MAVLink ids and the link's address of the sender (UDP: the app packs the IPv4 address
+/// and port into `address`; serial: 0, the wire being the address).
+struct FrameSource {
+  uint8_t system_id{0};     ///< MAVLink system id.
+  uint8_t component_id{0};  ///< MAVLink component id.
+  uint64_t address{0};      ///< The sender on the link (opaque to the policy; equal means the same sender).
+  [[nodiscard]] bool operator==(const FrameSource& o) const noexcept {
+    return system_id == o.system_id && component_id == o.component_id && address == o.address;
+  }
+  [[nodiscard]] bool operator!=(const FrameSource& o) const noexcept { return !(*this == o); }
+};
+
+/// What the policy made of a heartbeat's (or any frame's) sender.
+enum class SourceVerdict : uint8_t {
+  Autopilot,  ///< The locked autopilot: its frames are used.
+  Candidate,  ///< The first autopilot heard, watched for lock_window: not used yet.
+  Foreign,    ///< Any other sender (or every sender once Aborted): ignored.
+};
+[[nodiscard]] const char* to_string(SourceVerdict v) noexcept;
+
 /// Settings of the bridge's state machine, validated once.
 struct BridgePolicyConfig {
   /// The autopilot expected; Unknown detects it from the first heartbeat. A heartbeat of another one aborts.
   Autopilot autopilot{Autopilot::Unknown};
+  /// The autopilot's MAVLink system id (--target-system): locked on at its first heartbeat; 0: the one
+  /// autopilot heard within lock_window. In [0, 255].
+  int target_system{0};
+  /// Without target_system: how long the first autopilot heard is watched for others before the lock [s]; more
+  /// than the 1 s heartbeat period, so every autopilot on the link is heard once. In [0, 10].
+  double lock_window{1.5};
+  /// A state beyond these (position, speed, yaw rate), as the autopilot reports it: the node's commands are
+  /// sent as zero velocity (hover) until a state within arrives (the node hovers on it too).
+  StateBounds bounds{};
   /// Arm the vehicle (--arm). Without it the bridge never arms.
   bool arm{false};
   /// Take off to this height above the take-off point (--takeoff ALT) [m]; 0: never take off. In [0, 100].
@@ -130,6 +171,7 @@ enum class BridgeReason : uint8_t {
   HoldConfirmed,        ///< The autopilot is in its hold mode (or hovers in GUIDED): the stop is done.
   HoldUnconfirmed,      ///< stop_timeout passed without the hold mode: the autopilot's failsafe will act.
   NothingToStop,        ///< A stop while the bridge was not commanding: nothing to do.
+  SeveralAutopilots,    ///< Heartbeats of two autopilots within lock_window and no target_system to choose.
 };
 [[nodiscard]] const char* to_string(BridgeReason r) noexcept;
 
@@ -164,7 +206,7 @@ struct BridgeOutput {
 
 /// Counts since construction.
 struct BridgeCounters {
-  int64_t heartbeats{0};           ///< Autopilot heartbeats.
+  int64_t heartbeats{0};           ///< Heartbeats of the autopilot (locked on, or the candidate in the window).
   int64_t commands_received{0};    ///< Messages on the command channel, decodable or not.
   int64_t commands_undecodable{0}; ///< Not a velocity_command_t.
   int64_t commands_refused{0};     ///< Too old, from the future or replayed (not used).
@@ -178,6 +220,36 @@ struct BridgeCounters {
   int64_t stale_episodes{0};       ///< Times the stream stopped for want of commands.
   int64_t link_losses{0};          ///< Times the heartbeat was lost.
   int64_t overrides{0};            ///< Pilot overrides seen (0 or 1: the override is final).
+  int64_t heartbeats_foreign{0};   ///< Autopilot heartbeats from a sender that is not the one locked on.
+  int64_t frames_foreign{0};       ///< Other frames from a sender that is not the one locked on (from_autopilot()).
+  int64_t states_implausible{0};   ///< The autopilot's states beyond the bounds.
+  int64_t commands_implausible{0}; ///< Commands sent as zero because the autopilot's state was beyond the bounds.
+};
+
+/// A budget of lines per second for an app's messages (stderr), so that a flood of input cannot flood the log:
+/// at most `burst` lines at once, refilled at `per_second`. A refused line is counted; the app says how many
+/// with the next line it may write. Allocates nothing.
+class LineRateLimit {
+ public:
+  /// Throws std::invalid_argument unless per_second in (0, 1e6] and burst in [1, 1e6].
+  explicit LineRateLimit(double per_second = 10.0, int burst = 20);
+  /// True when a line may be written at `now_ns` (monotonic [ns]); false counts it as suppressed.
+  [[nodiscard]] bool allow(int64_t now_ns) noexcept;
+  /// Lines suppressed since the last call, reset to 0 (the app writes "K lines suppressed" when it is > 0).
+  [[nodiscard]] int64_t take_suppressed() noexcept;
+  /// Lines suppressed since the last take_suppressed().
+  [[nodiscard]] int64_t pending() const noexcept { return pending_; }
+  /// Lines suppressed since construction.
+  [[nodiscard]] int64_t suppressed_total() const noexcept { return total_; }
+
+ private:
+  double per_ns_;
+  double burst_;
+  double tokens_;
+  int64_t last_ns_{0};
+  bool started_{false};
+  int64_t pending_{0};
+  int64_t total_{0};
 };
 
 /// The bridge's state machine. Feed it what arrives (on_heartbeat, on_command, on_ack, on_altitude) and call
@@ -186,14 +258,24 @@ class BridgePolicy {
  public:
   explicit BridgePolicy(const BridgePolicyConfig& config = {});
 
-  /// The autopilot's heartbeat at `now`.
+  /// An autopilot heartbeat (autopilot type not MAV_AUTOPILOT_INVALID) from `from` at `now`: the lock (see the
+  /// header), then, from the autopilot locked on, the state machine's heartbeat.
+  SourceVerdict on_heartbeat(const AutopilotHeartbeat& hb, const FrameSource& from, const PolicyTime& now) noexcept;
+  /// The locked autopilot's heartbeat at `now`, the lock skipped (a link only the autopilot can reach; tests).
   void on_heartbeat(const AutopilotHeartbeat& hb, const PolicyTime& now) noexcept;
+  /// True when a frame from `from` is the locked autopilot's; false counts it as foreign (ignore it).
+  [[nodiscard]] bool from_autopilot(const FrameSource& from) noexcept;
+  /// The autopilot's state at `now` (its position in the world [m], velocity [m/s], yaw rate [rad/s]): beyond
+  /// the bounds, the node's commands are sent as zero velocity until a state within arrives. False when beyond.
+  bool on_vehicle_state(const Vector3d& position, const Vector3d& velocity, double yaw_rate,
+                        const PolicyTime& now) noexcept;
   /// A node command at `now`: the setpoint to send, if any.
   BridgeOutput on_command(const NodeCommand& c, const PolicyTime& now) noexcept;
   /// A message on the command channel did not decode: counted, never sent.
   void on_undecodable_command() noexcept;
-  /// COMMAND_ACK for a request of `kind`: accepted, or refused (any other result but "in progress").
-  void on_ack(RequestKind kind, bool accepted, const PolicyTime& now) noexcept;
+  /// COMMAND_ACK for a request of `kind`: accepted, or refused (any other result but "in progress"). True when
+  /// it answered the pending request (worth a message); an ack of nothing pending is ignored.
+  bool on_ack(RequestKind kind, bool accepted, const PolicyTime& now) noexcept;
   /// The vehicle's height above the local origin (ENU z) [m] at `now`, for the take-off.
   void on_altitude(double z_up, const PolicyTime& now) noexcept;
   /// Timeouts, the handshake's next request, and the stop's setpoints.
@@ -204,6 +286,14 @@ class BridgePolicy {
   [[nodiscard]] BridgeState state() const noexcept { return state_; }
   /// Why the state last changed.
   [[nodiscard]] BridgeReason reason() const noexcept { return reason_; }
+  /// True once an autopilot is locked on; its sender is autopilot_source().
+  [[nodiscard]] bool locked() const noexcept { return lock_ == Lock::Locked; }
+  [[nodiscard]] const FrameSource& autopilot_source() const noexcept { return source_; }
+  /// SeveralAutopilots: the first autopilot heard and the other one heard within the lock window.
+  [[nodiscard]] const FrameSource& first_candidate() const noexcept { return source_; }
+  [[nodiscard]] const FrameSource& rival_candidate() const noexcept { return rival_; }
+  /// True while the autopilot's last state is beyond the bounds (commands go out as zero velocity).
+  [[nodiscard]] bool state_implausible() const noexcept { return implausible_; }
   /// The autopilot in use (given or detected).
   [[nodiscard]] Autopilot autopilot() const noexcept { return autopilot_; }
   /// The last heartbeat's mode and armed state (meaningful once one arrived).
@@ -220,6 +310,10 @@ class BridgePolicy {
 
  private:
   enum class Step : uint8_t { Guided, Arm, Takeoff, Climb, Offboard, Done };
+  enum class Lock : uint8_t { None, Candidate, Locked, Refused };
+
+  void lock_on() noexcept;
+  void process_heartbeat(const AutopilotHeartbeat& hb, const PolicyTime& now) noexcept;
 
   void set(BridgeState s, BridgeReason r) noexcept;
   void plan_steps() noexcept;
@@ -242,6 +336,16 @@ class BridgePolicy {
   int64_t takeoff_timeout_ns_;
   int64_t stop_hover_ns_;
   int64_t stop_timeout_ns_;
+  int64_t lock_window_ns_;
+
+  Lock lock_{Lock::None};
+  FrameSource source_{};          // the candidate, then the autopilot locked on
+  FrameSource rival_{};           // the other autopilot heard within the lock window
+  int64_t candidate_ns_{0};       // the candidate's first heartbeat [ns]
+  AutopilotHeartbeat candidate_hb_{};  // its last heartbeat...
+  PolicyTime candidate_at_{};     // ...and when it arrived
+  bool implausible_{false};
+  bool had_mode_{false};          // a heartbeat's mode was taken before
 
   BridgeState state_{BridgeState::Waiting};
   BridgeReason reason_{BridgeReason::None};
