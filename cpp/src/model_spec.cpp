@@ -9,6 +9,8 @@
 #include <utility>
 #include <vector>
 
+#include "quadpath/text_excerpt.hpp"
+
 namespace quadpath {
 namespace {
 
@@ -46,7 +48,7 @@ double number(const std::string& what, const std::string& text) {
   char* end = nullptr;
   const double v = std::strtod(text.c_str(), &end);
   if (text.empty() || end != text.c_str() + text.size() || errno == ERANGE || !std::isfinite(v)) {
-    throw std::invalid_argument(what + ": '" + text + "' is not a finite number");
+    throw std::invalid_argument(what + ": '" + excerpt(text) + "' is not a finite number");
   }
   return v;
 }
@@ -70,12 +72,12 @@ void apply(const std::string& kind, const std::string& spec, const std::vector<F
     const std::size_t eq = item.find('=');
     if (eq == std::string::npos) {
       if (i == 0 && preset(item)) continue;
-      throw std::invalid_argument(kind + " spec '" + spec + "': '" + item + "' is " +
+      throw std::invalid_argument(kind + " spec '" + excerpt(spec) + "': '" + excerpt(item) + "' is " +
                                   (i == 0 ? "no preset" : "not FIELD=VALUE (a preset comes first)") +
                                   "; fields: " + names(own, other));
     }
     const std::string key = trim(item.substr(0, eq));
-    const std::string where = kind + " spec '" + spec + "': " + key;
+    const std::string where = kind + " spec '" + excerpt(spec) + "': " + excerpt(key);
     bool done = false;
     for (const Field& f : own) {
       if (key == f.name) {
@@ -154,7 +156,7 @@ bool cells_and_capacity(const std::string& item, int& cells, double& capacity) {
   }
   cells = whole("series_cells", number("battery spec", item.substr(0, s)));
   const double mah = number("battery spec", item.substr(s + 1));
-  if (!(mah > 0.0)) throw std::invalid_argument("battery spec '" + item + "': capacity must be > 0 mAh");
+  if (!(mah > 0.0)) throw std::invalid_argument("battery spec '" + excerpt(item) + "': capacity must be > 0 mAh");
   capacity = mah / 1000.0;
   return true;
 }

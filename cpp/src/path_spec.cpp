@@ -7,6 +7,8 @@
 #include <iomanip>
 #include <sstream>
 
+#include "quadpath/text_excerpt.hpp"
+
 namespace quadpath {
 namespace {
 
@@ -67,7 +69,7 @@ class Params {
       if (p == nullptr) {
         std::string known;
         for (const ShapeParam& q : shape.params) known += (known.empty() ? "" : ", ") + q.key;
-        throw error("unknown parameter '" + key + "' (known: " + known + ")");
+        throw error("unknown parameter '" + excerpt(key) + "' (known: " + known + ")");
       }
       const auto n = static_cast<int>(values.size());
       if (p->count > 0 && n != p->count) {
@@ -188,7 +190,7 @@ PathSpec parse_path_spec(const std::string& spec) {
   if (head == "csv" || head == "plan") {
     out.source = head == "csv" ? PathSource::CsvFile : PathSource::PlanFile;
     out.file = rest;
-    if (out.file.empty()) throw PathSpecError("path '" + s + "' needs a file name");
+    if (out.file.empty()) throw PathSpecError("path '" + excerpt(s) + "' needs a file name");
     return out;
   }
   if (find_shape(head) == nullptr) {
@@ -197,7 +199,7 @@ PathSpec parse_path_spec(const std::string& spec) {
       out.file = s;
       return out;
     }
-    throw PathSpecError("unknown path '" + s + "' (expected " + shape_names() + ")");
+    throw PathSpecError("unknown path '" + excerpt(s) + "' (expected " + shape_names() + ")");
   }
   out.name = head;
   std::vector<double>* current = nullptr;
@@ -213,19 +215,19 @@ PathSpec parse_path_spec(const std::string& spec) {
     if (eq != std::string::npos) {
       current_key = trim(tok.substr(0, eq));
       value = trim(tok.substr(eq + 1));
-      if (current_key.empty()) throw PathSpecError("path '" + s + "': '" + tok + "' has no key");
+      if (current_key.empty()) throw PathSpecError("path '" + excerpt(s) + "': '" + excerpt(tok) + "' has no key");
       for (const auto& kv : out.params) {
-        if (kv.first == current_key) throw PathSpecError("path '" + s + "': '" + current_key + "' is given twice");
+        if (kv.first == current_key) throw PathSpecError("path '" + excerpt(s) + "': '" + excerpt(current_key) + "' is given twice");
       }
       out.params.emplace_back(current_key, std::vector<double>{});
       current = &out.params.back().second;
     } else if (current == nullptr) {
-      throw PathSpecError("path '" + s + "': expected key=value, got '" + tok + "'");
+      throw PathSpecError("path '" + excerpt(s) + "': expected key=value, got '" + excerpt(tok) + "'");
     }
     char* end = nullptr;
     const double v = std::strtod(value.c_str(), &end);
     if (value.empty() || end == value.c_str() || *end != '\0' || !std::isfinite(v)) {
-      throw PathSpecError("path '" + s + "': " + current_key + "=" + value + " is not a number");
+      throw PathSpecError("path '" + excerpt(s) + "': " + excerpt(current_key) + "=" + excerpt(value) + " is not a number");
     }
     current->push_back(v);
   }
@@ -235,7 +237,7 @@ PathSpec parse_path_spec(const std::string& spec) {
 Path make_shape(const std::string& name, const ShapeParams& given, const PathOptions& options) {
   options.validate();
   const ShapeInfo* shape = find_shape(name);
-  if (shape == nullptr) throw PathSpecError("unknown path '" + name + "' (expected " + shape_names() + ")");
+  if (shape == nullptr) throw PathSpecError("unknown path '" + excerpt(name) + "' (expected " + shape_names() + ")");
   const Params p(*shape, given);
   const bool centred = name != "line" && name != "polyline";
   const std::vector<double> c = centred ? p.values("center") : std::vector<double>{0.0, 0.0};

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "quadpath/text_excerpt.hpp"
 #include "validation.hpp"
 
 namespace quadpath {
@@ -102,16 +103,26 @@ double slowest_speed(const SpeedProfileParams& p) noexcept {
 
 SpeedTable parse_speed_table_csv(const std::string& text, const std::string& source, std::size_t max_rows) {
   SpeedTable t;
-  std::istringstream in(text);
   std::string raw;
+  std::size_t pos = 0;
   int line_no = 0;
   int col_s = 0, col_v = 1;
   bool first_content = true;
   auto fail = [&](const std::string& why) {
     throw std::invalid_argument(source + ":" + std::to_string(line_no) + ": " + why);
   };
-  while (std::getline(in, raw)) {
+  // Line by line over the text, each line's length checked before it is copied (a 60 MB line is refused with
+  // its first bytes quoted, issue 21).
+  while (pos < text.size()) {
+    const std::size_t nl = text.find('\n', pos);
+    const std::size_t length = (nl == std::string::npos ? text.size() : nl) - pos;
     ++line_no;
+    if (length > kMaxLineBytes) {
+      fail("longer than " + std::to_string(kMaxLineBytes) + " bytes: '" +
+           excerpt(std::string_view(text).substr(pos, length)) + "'");
+    }
+    raw.assign(text, pos, length);
+    pos = nl == std::string::npos ? text.size() : nl + 1;
     if (!raw.empty() && raw.back() == '\r') raw.pop_back();
     const std::string line = trim(raw);
     if (line.empty() || line[0] == '#') continue;
@@ -126,7 +137,7 @@ SpeedTable parse_speed_table_csv(const std::string& text, const std::string& sou
           if (name == "s") col_s = static_cast<int>(c);
           if (name == "v" || name == "speed") col_v = static_cast<int>(c);
         }
-        if (col_s < 0 || col_v < 0) fail("the header must name the columns s and v (or speed), got '" + line + "'");
+        if (col_s < 0 || col_v < 0) fail("the header must name the columns s and v (or speed), got '" + excerpt(line) + "'");
         continue;
       }
     }
@@ -136,10 +147,10 @@ SpeedTable parse_speed_table_csv(const std::string& text, const std::string& sou
     }
     double s = 0.0, v = 0.0;
     if (!parse_number(cells[static_cast<std::size_t>(col_s)], s) || !std::isfinite(s)) {
-      fail("s must be a finite number [m], got '" + cells[static_cast<std::size_t>(col_s)] + "'");
+      fail("s must be a finite number [m], got '" + excerpt(cells[static_cast<std::size_t>(col_s)]) + "'");
     }
     if (!parse_number(cells[static_cast<std::size_t>(col_v)], v) || !std::isfinite(v) || !(v > 0.0)) {
-      fail("v must be a finite number > 0 [m/s], got '" + cells[static_cast<std::size_t>(col_v)] + "'");
+      fail("v must be a finite number > 0 [m/s], got '" + excerpt(cells[static_cast<std::size_t>(col_v)]) + "'");
     }
     if (!t.s.empty() && !(s > t.s.back())) {
       std::ostringstream os;

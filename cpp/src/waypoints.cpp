@@ -11,6 +11,8 @@
 // nlohmann/json is used here only, privately (header-only, not part of the installed interface).
 #include <nlohmann/json.hpp>
 
+#include "quadpath/text_excerpt.hpp"
+
 namespace quadpath {
 namespace {
 
@@ -70,9 +72,14 @@ Waypoints parse_waypoint_csv(const std::string& text, const std::string& source,
   std::string::size_type pos = 0;
   while (pos <= text.size()) {
     const auto nl = text.find('\n', pos);
-    const std::string line = text.substr(pos, nl == std::string::npos ? std::string::npos : nl - pos);
-    pos = nl == std::string::npos ? text.size() + 1 : nl + 1;
+    const std::size_t length = (nl == std::string::npos ? text.size() : nl) - pos;
     ++line_no;
+    if (length > kMaxLineBytes) {  // refused before it is copied; its start quoted
+      throw PathSpecError(file + " line " + std::to_string(line_no) + ": longer than " + std::to_string(kMaxLineBytes) +
+                          " bytes: '" + excerpt(std::string_view(text).substr(pos, length)) + "'");
+    }
+    const std::string line = text.substr(pos, length);
+    pos = nl == std::string::npos ? text.size() + 1 : nl + 1;
     const std::string t = trim(line);
     if (t.empty()) continue;
     if (t[0] == '#') {
@@ -93,7 +100,7 @@ Waypoints parse_waypoint_csv(const std::string& text, const std::string& source,
     const std::string where = file + " line " + std::to_string(line_no) + ": ";
     if (!numeric) {
       if (!first_row) {
-        throw PathSpecError(where + "row " + std::to_string(rows.size() + 1) + " is not numeric: '" + t + "'");
+        throw PathSpecError(where + "row " + std::to_string(rows.size() + 1) + " is not numeric: '" + excerpt(t) + "'");
       }
       for (const auto& tok : tokens) names.push_back(lower(tok));
       first_row = false;
@@ -190,7 +197,7 @@ Waypoints parse_qgc_plan(const std::string& text, const std::string& source, int
   } catch (const PathSpecError& e) {
     throw PathSpecError(file + ": " + e.what());
   } catch (const json::exception& e) {
-    throw PathSpecError(file + ": not valid JSON (" + std::string(e.what()) + ")");
+    throw PathSpecError(file + ": not valid JSON (" + excerpt(e.what()) + ")");
   }
   if (!doc.is_object() || !doc.contains("mission") || !doc["mission"].is_object() ||
       !doc["mission"].contains("items") || !doc["mission"]["items"].is_array()) {
@@ -223,7 +230,7 @@ Waypoints parse_qgc_plan(const std::string& text, const std::string& source, int
       throw PathSpecError(where + "a ComplexItem (survey, corridor or structure scan) is not supported; "
                                   "export it as waypoints in QGroundControl");
     }
-    if (type != "SimpleItem") throw PathSpecError(where + "unknown item type '" + type + "'");
+    if (type != "SimpleItem") throw PathSpecError(where + "unknown item type '" + excerpt(type) + "'");
     if (!it.contains("command") || !it["command"].is_number_integer())
       throw PathSpecError(where + "no integer 'command'");
     const int command = it["command"].get<int>();

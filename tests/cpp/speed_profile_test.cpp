@@ -1,4 +1,5 @@
 #include "quadpath/speed_profile.hpp"
+#include "quadpath/text_excerpt.hpp"
 
 #include <gtest/gtest.h>
 
@@ -272,4 +273,37 @@ TEST(SpeedProfile, ASpeedTableCsvRoundTripsAndBadRowsAreNamed) {
   EXPECT_NE(error("s,v\n0,1\n1,1\n2,1\n3,1\n").find("more than 3 rows"), std::string::npos);
   EXPECT_NE(error("# nothing\n").find("prof.csv: no rows"), std::string::npos);
   EXPECT_THROW((void)format_speed_table_csv({0.0}, {}), std::invalid_argument);
+}
+
+TEST(SpeedProfile, ASpeedTableErrorQuotesAtMost200BytesOfTheBadLine) {
+  auto error = [](const std::string& csv) {
+    try {
+      (void)parse_speed_table_csv(csv, "prof.csv", 1000);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  // One 8 MB line (issue 21 echoed a 60 MB one whole): refused by its length, its first 200 bytes quoted.
+  const std::string huge = error("s,v\n0,1\n" + std::string(8u << 20, 'x') + "\n");
+  EXPECT_NE(huge.find("prof.csv:3: longer than 4096 bytes: 'xxxx"), std::string::npos) << huge.substr(0, 300);
+  EXPECT_NE(huge.find("... (8388608 bytes)"), std::string::npos);
+  EXPECT_LT(huge.size(), 300u);
+  // A bad cell or header within the line bound: quoted up to 200 bytes.
+  const std::string cell = error("s,v\n0," + std::string(3000, '7') + "q\n");
+  EXPECT_NE(cell.find("v must be a finite number"), std::string::npos);
+  EXPECT_LT(cell.size(), 330u);
+  const std::string header = error(std::string(4000, 'h') + "\n0,1\n");
+  EXPECT_NE(header.find("the header must name"), std::string::npos);
+  EXPECT_LT(header.size(), 330u);
+  EXPECT_EQ(error("s,v\n0,1\n" + std::string(4096 - 4, ' ') + "1,2\n"), "");  // 4096 bytes: taken
+}
+
+TEST(TextExcerpt, ShortTextWholeLongTextCutWithItsSizeNeverInAUtf8Sequence) {
+  EXPECT_EQ(quadpath::excerpt("abc"), "abc");
+  EXPECT_EQ(quadpath::excerpt(std::string(200, 'a')), std::string(200, 'a'));
+  EXPECT_EQ(quadpath::excerpt(std::string(201, 'a')), std::string(200, 'a') + "... (201 bytes)");
+  std::string utf8(199, 'a');
+  utf8 += "\xc3\xa9\xc3\xa9";  // byte 200 is inside the first "é"
+  EXPECT_EQ(quadpath::excerpt(utf8), std::string(199, 'a') + "... (203 bytes)");
 }

@@ -196,3 +196,12 @@ TEST(Waypoints, PathErrorsNameTheFile) {
   EXPECT_THROW((void)path_from_waypoints(w, PathOptions{}, -1, ""), std::invalid_argument);  // closed needs 3
   EXPECT_FALSE(path_from_waypoints(w, PathOptions{}, 0, "").closed());
 }
+
+TEST(Waypoints, AnErrorQuotesAtMost200BytesOfTheBadLineAndALongLineIsRefusedUncopied) {
+  const std::string huge = csv_error("0,0,1\n" + std::string(8u << 20, '9') + "\n1,0,1\n");
+  EXPECT_NE(huge.find("line 2: longer than 4096 bytes: '9999"), std::string::npos) << huge.substr(0, 300);
+  EXPECT_LT(huge.size(), 300u);
+  const std::string row = csv_error("0,0,1\n1,0," + std::string(3000, 'z') + "\n");
+  EXPECT_NE(row.find("is not numeric"), std::string::npos);
+  EXPECT_LT(row.size(), 330u);
+}
