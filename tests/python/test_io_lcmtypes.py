@@ -187,3 +187,23 @@ def test_a_nested_type_from_another_source_is_resolved_when_it_arrives():
     assert reg.add_source("package b; struct outer { a.inner i; }") == []  # a.inner not known yet
     added = reg.add_source("package a; struct inner { int8_t v; }")
     assert {t.name for t in added} == {"a.inner", "b.outer"}
+
+
+def test_fan_out_and_wide_structs_cost_one_step_per_member():
+    """Issue 21: a struct of 10,000 members sized by earlier ones parses with a lookup per size (not a scan of
+    the members before it); types that fan out (t0 holds ten t1, ..., t8 an empty array: 10^8 paths) get
+    their fingerprint at once, and a message of them (8 bytes) is refused after a bounded number of structs."""
+    wide = "struct s { " + " ".join(f"int32_t n{i};" for i in range(5000)) + " " + \
+        " ".join(f"double a{i}[n{i}];" for i in range(5000)) + " }"
+    (st,) = parse(wide)
+    assert len(st.members) == 10_000 and st.members[-1].dims == ["n4999"]
+    fan = "package fan;\n" + "\n".join(f"struct t{k} {{ " + " ".join(f"t{k + 1} m{i};" for i in range(10)) + " }"
+                                       for k in range(8)) + "\nstruct t8 { int8_t x[0]; }\n"
+    reg = LcmTypeRegistry()
+    reg.add_source(fan)
+    t0 = next(t for t in reg.types() if t.name == "fan.t0")
+    assert len(reg) == 9
+    with pytest.raises(ValueError, match="fans out"):
+        t0.decode(t0.fingerprint)
+    t8 = next(t for t in reg.types() if t.name == "fan.t8")
+    assert t8.decode(t8.fingerprint).x == []

@@ -134,6 +134,7 @@ def parse(text: str, limits: Limits = DEFAULT_LIMITS) -> list[Struct]:
             members: list[Member] = []
             consts: dict = {}
             names: set[str] = set()
+            scalars: dict[str, Member] = {}  # earlier members without dimensions, by name (array sizes)
             while True:
                 t = need("a member or '}'")
                 if t == "}":
@@ -176,7 +177,7 @@ def parse(text: str, limits: Limits = DEFAULT_LIMITS) -> list[Struct]:
                                 raise LimitExceeded("array_length", d, limits.array_length,
                                                     f"struct {name}: member {mname}[{d}]")
                         elif _IDENT.match(d):
-                            size_member = next((m for m in members if m.name == d and not m.dims), None)
+                            size_member = scalars.get(d)
                             if size_member is None or size_member.type not in _INTEGER:
                                 raise SchemaError(f"struct {name}: array size {d!r} of {mname} is no earlier "
                                                   "integer member")
@@ -193,6 +194,8 @@ def parse(text: str, limits: Limits = DEFAULT_LIMITS) -> list[Struct]:
                                             f"struct {name}: member {mname}")
                     members.append(Member(mtype, mname, dims))
                     names.add(mname)
+                    if not dims:
+                        scalars[mname] = members[-1]
                     if len(members) > _MAX_MEMBERS:
                         raise SchemaError(f"struct {name}: more than {_MAX_MEMBERS} members")
                     sep = need("',' or ';'")
