@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["FlightReport", "FleetReport", "decimate", "decimate_path", "DEFAULT_COLUMNS"]
+__all__ = ["FlightReport", "FleetReport", "plan_report", "decimate", "decimate_path", "DEFAULT_COLUMNS"]
 
 #: Pixel columns a plot is decimated to (min and max of each kept): about a screen's width, twice over.
 DEFAULT_COLUMNS = 2000
@@ -269,6 +269,8 @@ class FlightReport:
     columns: int = DEFAULT_COLUMNS
     prefix: str = ""
     title: str = ""
+    kind: str = "logged"  #: what the flight's signals are: "logged" (a log) or "simulated" (quadpath-plan)
+    cutoff: tuple | None = None  #: (voltage [V], what it is) of the cut-off line; default: the pack's model
     figures: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)  #: what the report itself could not draw, and why
 
@@ -420,13 +422,13 @@ class FlightReport:
         if "voltage" in el or pred is not None or "model_voltage" in es:
             v = self._time_fig("voltage", "Battery voltage", "voltage [V]")
             if "voltage" in el:
-                _line(v, *el["voltage"], columns=cols, legend=f"logged ({srcs.get('voltage', '')})", color=_FLOWN)
+                _line(v, *el["voltage"], columns=cols, legend=f"{self.kind} ({srcs.get('voltage', '')})", color=_FLOWN)
             if "model_voltage" in es and "model_t" in es:
                 _line(v, es["model_t"], es["model_voltage"], columns=cols, legend="battery model (from the current)",
                       color="#1f77b4", dash="dashed")
             if pred is not None:
                 _line(v, pred.t, pred.predicted, columns=cols, legend="predicted from the trajectory", color=_REF)
-            cut = self._cutoff()
+            cut = self.cutoff or self._cutoff()
             if cut is not None:
                 from bokeh.models import Span
 
@@ -438,14 +440,14 @@ class FlightReport:
             _finish(v)
         if "current" in el:
             c = self._time_fig("current", "Battery current", "current [A]")
-            _line(c, *el["current"], columns=cols, legend=f"logged ({srcs.get('current', '')})", color=_FLOWN)
+            _line(c, *el["current"], columns=cols, legend=f"{self.kind} ({srcs.get('current', '')})", color=_FLOWN)
             _hover(c, "t", "A")
             _finish(c)
         model = model_soc(es, el)
         if "soc" in el or model is not None:
             s = self._time_fig("soc", "State of charge", "SOC [%]")
             if "soc" in el:
-                _line(s, *el["soc"], columns=cols, legend=f"logged remaining ({srcs.get('soc', '')})", color=_FLOWN)
+                _line(s, *el["soc"], columns=cols, legend=f"{self.kind} remaining ({srcs.get('soc', '')})", color=_FLOWN)
             if model is not None:
                 _line(s, model[0], model[1], columns=cols, legend=model[2], color="#1f77b4", dash="dashed")
             _hover(s, "t", "%")
@@ -525,6 +527,41 @@ class FlightReport:
         """Writes the page into ``filename``, created exclusively (never over an existing file or through a
         symlink: FileExistsError naming it); returns the file name."""
         return write_page(filename, self.html())
+
+
+def plan_report(plan) -> FlightReport:
+    """The report of a ``quadpath-plan`` mission (a ``MissionPlan``): the simulated flight's trajectory against the
+    mission path, its speed against V_d, its battery (voltage down to the plan's floor, current, SOC) and the
+    plan's figures."""
+    from .analysis.flight import Flight
+
+    rec = plan.flight.record
+    t = rec["time"].to_numpy(dtype=float)
+    pos = rec[["x", "y", "z"]].to_numpy(dtype=float)
+    speed = np.linalg.norm(rec[["vx_world", "vy_world", "vz_world"]].to_numpy(dtype=float), axis=1)
+    model = "the simulated battery model"
+    el = {"voltage": (t, rec["voltage_v"].to_numpy(dtype=float)), "current": (t, rec["current_a"].to_numpy(dtype=float)),
+          "soc": (t, 100.0 * rec["soc"].to_numpy(dtype=float))}
+    fl = Flight(t0_ns=0, t=t, position=pos, position_source="simulated (quadpath.simulate)",
+                airborne=np.ones(len(t), dtype=bool), airborne_source="the simulated flight", speed=speed,
+                electrical=el, desired_speed=(t, rec["desired_speed"].to_numpy(dtype=float)),
+                sources={"voltage": model, "current": model, "soc": model, "desired_speed": "the plan's profile"})
+    m = plan.flight.metrics
+    cur = el["current"][1]
+    metrics = {"vd": plan.profile_kind, "rmse_m": m.get("rmse"), "distance_m": plan.distance,
+               "energy_soc_pct": 100.0 * plan.consumed_soc, "energy_wh": plan.energy_wh, "energy_mah": plan.charge_mah,
+               "airborne_s": plan.time, "mean_speed_mps": m.get("mean_speed"),
+               "max_error_m": m.get("max_error"), "max_speed_mps": float(speed.max()) if len(speed) else None,
+               "min_voltage_v": plan.lowest_voltage, "mean_current_a": float(cur.mean()) if len(cur) else None,
+               "max_current_a": float(cur.max()) if len(cur) else None, "energy_source": model,
+               "airborne_from_s": float(t[0]) if len(t) else 0.0, "airborne_to_s": float(t[-1]) if len(t) else 0.0}
+    result = {"file": plan.mission, "metrics": metrics, "warnings": [], "notes": [plan.verdict] + list(plan.notes),
+              "position_source": fl.position_source, "airborne_source": fl.airborne_source, "sources": fl.sources,
+              "path": plan.mission, "summary": {"format": "quadpath-plan", "profile": f"set-up {plan.setup}",
+                                                "zero": "the simulated take-off"}}
+    floor = (plan.min_voltage, "the plan's voltage floor") if plan.min_voltage else None
+    return FlightReport(result, fl, plan.path, energy_series={}, kind="simulated", cutoff=floor,
+                        title=f"quadpath-plan {plan.mission}")
 
 
 def model_soc(es: dict, el: dict):

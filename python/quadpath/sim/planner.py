@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from dataclasses import dataclass, field
 from typing import Any, Optional, Sequence, Union
@@ -494,10 +495,16 @@ def main(argv: Optional[list[str]] = None) -> int:
                         help="write the profile flown as CSV s,v (quadpath-node --speed-table FILE)")
     parser.add_argument("--force", action="store_true", help="replace an existing --write-profile file")
     parser.add_argument("--format", choices=["table", "markdown", "json"], default="table")
+    parser.add_argument("--report", default=None, metavar="FILE.html",
+                        help="write the planned flight's interactive HTML report (trajectory, speed, battery); "
+                             "never over an existing file")
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:
         return 0 if e.code == 0 else 2
+    if args.report and os.path.lexists(args.report):
+        print(f"quadpath-plan: --report {args.report}: exists already (never overwritten)", file=sys.stderr)
+        return 2
     try:
         p = plan(args.mission, profile=args.profile, setup=args.setup, vehicle=args.vehicle, battery=args.battery,
                  power=args.power,
@@ -520,6 +527,14 @@ def main(argv: Optional[list[str]] = None) -> int:
     except (QuadpathError, ValueError) as e:
         print(f"quadpath-plan: {e}", file=sys.stderr)
         return 2
+    if args.report:
+        from ..report import plan_report
+
+        try:
+            print(f"wrote {plan_report(p).write(args.report)}", file=sys.stderr)
+        except OSError as e:
+            print(f"quadpath-plan: --report: {e}", file=sys.stderr)
+            return 2
     if args.format == "json":
         d = p.to_dict()
         d["profile_file"] = written
