@@ -7,9 +7,12 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <sstream>
+
+#include "quadpath/text_excerpt.hpp"
 
 namespace quadpath::apps {
 
@@ -31,7 +34,7 @@ double parse_double(const std::string& text, const std::string& what) {
   errno = 0;
   const double v = std::strtod(begin, &end);
   if (text.empty() || end == begin || *end != '\0' || errno == ERANGE || !std::isfinite(v)) {
-    throw UsageError(what + ": expected a finite number, got '" + text + "'");
+    throw UsageError(what + ": expected a finite number, got '" + excerpt(text) + "'");
   }
   return v;
 }
@@ -42,7 +45,7 @@ long parse_int(const std::string& text, const std::string& what) {
   errno = 0;
   const long v = std::strtol(begin, &end, 10);
   if (text.empty() || end == begin || *end != '\0' || errno == ERANGE) {
-    throw UsageError(what + ": expected an integer, got '" + text + "'");
+    throw UsageError(what + ": expected an integer, got '" + excerpt(text) + "'");
   }
   return v;
 }
@@ -53,7 +56,7 @@ std::vector<double> parse_list(const std::string& text, std::size_t n, const std
   std::string item;
   while (std::getline(ss, item, ',')) values.push_back(parse_double(item, what));
   if (values.size() != n) {
-    throw UsageError(what + ": expected " + std::to_string(n) + " comma-separated numbers, got '" + text + "'");
+    throw UsageError(what + ": expected " + std::to_string(n) + " comma-separated numbers, got '" + excerpt(text) + "'");
   }
   return values;
 }
@@ -87,6 +90,16 @@ std::vector<std::string> try_realtime(int priority) {
                        "): memory may be paged; raise RLIMIT_MEMLOCK or grant CAP_IPC_LOCK");
   }
   return warnings;
+}
+
+bool apply_scheduling(const char* program, const SchedulingOptions& o) {
+  if (o.cpu >= 0) {
+    const std::string w = pin_to_cpu(o.cpu);
+    if (!w.empty()) std::fprintf(stderr, "%s: warning: %s\n", program, w.c_str());
+  }
+  if (!o.realtime) return false;
+  for (const auto& w : try_realtime(o.rt_priority)) std::fprintf(stderr, "%s: warning: %s\n", program, w.c_str());
+  return sched_getscheduler(0) == SCHED_FIFO;
 }
 
 void set_fine_timer_slack() noexcept { prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL); }

@@ -30,6 +30,21 @@ class UsageError : public std::runtime_error {
 /// LCM URL: the flag if given, else $LCM_DEFAULT_URL, else "" (liblcm's own default).
 [[nodiscard]] std::string resolve_lcm_url(const std::string& flag_value);
 
+/// The SCHED_FIFO priority of --realtime unless --rt-priority says otherwise (every app's one default).
+inline constexpr int kDefaultRtPriority = 80;
+
+/// --realtime, --rt-priority and --cpu as every app takes them.
+struct SchedulingOptions {
+  bool realtime{false};               ///< --realtime: SCHED_FIFO + mlockall when permitted.
+  int rt_priority{kDefaultRtPriority};  ///< --rt-priority: in [1, 99].
+  int cpu{-1};                        ///< --cpu: pin to this CPU (-1 = no pinning).
+};
+
+/// Applies them to the calling thread (call it before liblcm starts its receive thread, which then inherits
+/// them): pins to the CPU, then asks for SCHED_FIFO and mlockall. Each refusal is one "<program>: warning: ..."
+/// line on stderr; never fails the program. Returns true when the thread runs under SCHED_FIFO.
+bool apply_scheduling(const char* program, const SchedulingOptions& o);
+
 /// Asks for SCHED_FIFO at `priority` and mlockall; returns one warning line per thing that was refused
 /// (empty when everything was granted). Never fails the program.
 [[nodiscard]] std::vector<std::string> try_realtime(int priority);

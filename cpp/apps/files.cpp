@@ -57,10 +57,21 @@ std::string read_user_file(const std::string& path, std::size_t max_bytes, const
   std::size_t got = 0;
   for (;;) {
     if (got == text.size()) {
-      if (text.size() > max_bytes) {  // it grew while being read
+      // At the size stat() gave: a small read tells the end, so the text is never copied to grow it (a 60 MB
+      // file costs 60 MB, not twice that); a file that grew while being read is appended to, within the limit.
+      char more[4096];
+      const ssize_t m = read(f.fd, more, sizeof(more));
+      if (m < 0) {
+        if (errno == EINTR) continue;
+        throw UsageError(where + std::strerror(errno));
+      }
+      if (m == 0) break;
+      if (text.size() + static_cast<std::size_t>(m) > max_bytes) {
         throw UsageError(where + "it is more than the " + size_text(max_bytes) + " allowed");
       }
-      text.resize(text.size() + 4096);
+      text.append(more, static_cast<std::size_t>(m));
+      got = text.size();
+      continue;
     }
     const ssize_t n = read(f.fd, &text[got], text.size() - got);
     if (n < 0) {

@@ -8,6 +8,8 @@ namespace quadpath::apps {
 
 /// Default limit of a config file [bytes].
 inline constexpr std::size_t kMaxConfigFileBytes = std::size_t{1} << 20;
+/// The longest line of a config file [bytes]: room for a 4096-character value and its key.
+inline constexpr std::size_t kMaxConfigLineBytes = 8192;
 
 /// The whole content of the regular file at `path`, at most `max_bytes`. `what` names it in errors ("config
 /// file"). A FIFO, device, socket or directory is refused before it is opened for reading (`stat` first,

@@ -255,6 +255,8 @@ class Node final : public LoopHandler {
     s.stamp_us = incoming_.utime;
     s.seq = incoming_.seq;
     s.pose = Vector4d(incoming_.position[0], incoming_.position[1], incoming_.position[2], incoming_.yaw);
+    s.velocity_body = Vector4d(incoming_.velocity_body[0], incoming_.velocity_body[1], incoming_.velocity_body[2],
+                               incoming_.yaw_rate);
     s.other_fields_finite = other_fields_finite(incoming_);
     if (policy_.on_state(s, now) != StateVerdict::Accepted) return;
     fresh_ = true;
@@ -427,13 +429,7 @@ int main(int argc, char** argv) {
   }
 
   // Scheduling before liblcm starts its receive thread, which then inherits it.
-  if (options.cpu >= 0) {
-    const std::string w = pin_to_cpu(options.cpu);
-    if (!w.empty()) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
-  }
-  if (options.realtime) {
-    for (const auto& w : try_realtime(options.rt_priority)) std::fprintf(stderr, "quadpath-node: warning: %s\n", w.c_str());
-  }
+  (void)apply_scheduling("quadpath-node", options.scheduling);
 
   const std::string url = resolve_lcm_url(options.lcm_url);
   lcm_t* lcm = open_lcm(url, "quadpath-node");
@@ -462,7 +458,7 @@ int main(int argc, char** argv) {
     auto flight = std::make_unique<FlightPath>(std::move(*path), options, options.path_spec, path_utime);
     std::unique_ptr<PathBuilder> builder;
     if (!options.path_channel.empty()) {
-      builder = std::make_unique<PathBuilder>(options, "lcm:" + options.path_channel, options.cpu, url);
+      builder = std::make_unique<PathBuilder>(options, "lcm:" + options.path_channel, options.scheduling.cpu, url);
     }
     Node node(options, std::move(flight), lcm, *signals, paths, std::move(builder));
     if (!options.quiet) {

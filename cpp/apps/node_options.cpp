@@ -1,7 +1,5 @@
 #include "node_options.hpp"
 
-#include <sched.h>
-
 #include <lcm/lcm.h>
 
 #include <sstream>
@@ -66,6 +64,9 @@ void register_options(OptionParser& p, NodeOptions& o) {
   p.add_number("future-tolerance", o.policy.future_tolerance, {0.0, 60.0, false, false, "s"});
   p.add_flag("trust-arrival-time", o.policy.trust_arrival_time);
   p.add_number("path-request-interval", o.policy.path_request_interval, {0.0, 3600.0, false, false, "s"});
+  p.add_number("max-position", o.policy.bounds.max_position, {0.0, 1e12, true, false, "m"});
+  p.add_number("max-speed", o.policy.bounds.max_speed, {0.0, 1e6, true, false, "m/s"});
+  p.add_number("max-yaw-rate", o.policy.bounds.max_yaw_rate, {0.0, 1e6, true, false, "rad/s"});
   p.add_number("duration", o.duration_s, {0.0, 1e7, false, false, "s"});
   p.add_number("status-rate", o.status_rate_hz, kRate);
   channel("state-channel", o.state_channel);
@@ -73,10 +74,8 @@ void register_options(OptionParser& p, NodeOptions& o) {
   channel("status-channel", o.status_channel);
   channel("path-out-channel", o.path_out_channel);
   channel("path-request-channel", o.path_request_channel);
-  p.add_flag("realtime", o.realtime);
+  p.add_scheduling(o.scheduling);
   p.add_number("spin-us", o.spin_us, {0.0, 1e6, false, true, "us"});
-  p.add_int("rt-priority", o.rt_priority, 1, 99);
-  p.add_int("cpu", o.cpu, -1, CPU_SETSIZE - 1);
   p.add_string("stats-json", o.stats_json, kMaxText);
   p.add_flag("quiet", o.quiet);
 }
@@ -206,12 +205,22 @@ std::string node_help() {
     << n(d.policy.future_tolerance)
     << ")\n"
        "  --trust-arrival-time   judge a state's age by its arrival only (the sender's clock is not synchronised)\n"
+       "  --max-position M       a state with |x|, |y| or |z| beyond M m is no vehicle's: refused, hover (default "
+    << n(d.policy.bounds.max_position)
+    << ")\n"
+       "  --max-speed V          a state faster than V m/s is refused, hover (default "
+    << n(d.policy.bounds.max_speed)
+    << ", an estimate above any multirotor)\n"
+       "  --max-yaw-rate W       a state turning faster than W rad/s is refused, hover (default "
+    << n(d.policy.bounds.max_yaw_rate)
+    << ")\n"
+       "                         (a state whose seq jumps ahead by more than 2^31 is refused the same way)\n"
        "  --duration S           stop after S seconds (default 0: until a stop signal)\n"
        "  --status-rate HZ       controller_status_t rate (default "
     << n(d.status_rate_hz)
     << ")\n"
        "  --realtime             SCHED_FIFO (--rt-priority, default "
-    << d.rt_priority
+    << d.scheduling.rt_priority
     << ") and mlockall when permitted\n"
        "  --cpu N                pin to CPU N\n"
        "  --spin-us US           wake US microseconds early and spin to each deadline (hides the kernel's\n"

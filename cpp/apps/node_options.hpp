@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "app_util.hpp"
 #include "options.hpp"
 #include "quadpath/command_policy.hpp"
 #include "quadpath/controller.hpp"
@@ -52,9 +53,7 @@ struct NodeOptions {
   std::string path_out_channel{quadpath_msgs::channels::kPath};    ///< --path-out-channel: the path in use, once at start and on request ("" disables).
   std::string path_request_channel{quadpath_msgs::channels::kPathRequest};  ///< --path-request-channel: any message here -> path_t again ("" disables).
   double spin_us{0.0};                           ///< --spin-us: wake this early and spin to the deadline [us].
-  bool realtime{false};                          ///< --realtime: SCHED_FIFO + mlockall when permitted.
-  int rt_priority{80};                           ///< --rt-priority.
-  int cpu{-1};                                   ///< --cpu: pin to this CPU (-1 = no pinning).
+  SchedulingOptions scheduling{};                ///< --realtime, --rt-priority, --cpu (app_util.hpp).
   std::string stats_json;                        ///< --stats-json FILE: timing statistics at exit.
   bool quiet{false};                             ///< --quiet: no start-up line.
 };

@@ -82,13 +82,15 @@ std::string report_text(const NodeReport& r) {
       t.compute.percentile(0.99), t.compute.max(), t.update.percentile(0.5), t.update.percentile(0.99),
       t.state_to_command.percentile(0.5), t.state_to_command.percentile(0.99), t.state_to_command.max());
   s += printf_string(
-      "  states: %lld received, %lld invalid (NaN/inf), %lld undecodable, %lld dropped (gaps in seq)\n"
+      "  states: %lld received, %lld invalid (NaN/inf), %lld beyond the bounds (no vehicle's), %lld seq jumps beyond"
+      " 2^31, %lld undecodable, %lld dropped (gaps in seq)\n"
       "  states ignored: %lld replayed (seq not advancing), %lld too old and %lld from the future by their utime%s\n"
       "  stale hovers: %lld for want of an arrival, %lld by the states' utime, %lld while only replays came; %lld state streams\n"
       "  commands: %lld sent, %lld hover (besides the final stopping one), %lld non-finite replaced by hover\n"
       "  path: %lld requests, %lld answers (at most one per %.3g s), %lld path_t refused\n"
       "  heap allocations inside the loop (malloc/new of the loop thread, liblcm included): %lld\n",
-      ll(k.states_received), ll(k.states_invalid), ll(k.states_undecodable), ll(k.states_lost), ll(k.states_replayed),
+      ll(k.states_received), ll(k.states_invalid), ll(k.states_implausible), ll(k.states_seq_jump),
+      ll(k.states_undecodable), ll(k.states_lost), ll(k.states_replayed),
       ll(k.states_too_old), ll(k.states_from_future), o.policy.trust_arrival_time ? " (not judged: --trust-arrival-time)" : "",
       ll(k.stale_by_arrival), ll(k.stale_by_stamp), ll(k.stale_by_replay), ll(k.streams), ll(k.commands), ll(k.hover_commands),
       ll(k.commands_nonfinite), ll(k.path_requests), ll(k.path_answers), o.policy.path_request_interval,
@@ -124,6 +126,8 @@ std::string report_json(const NodeReport& r) {
   js.field("states_received", k.states_received)
       .field("states_accepted", k.states_accepted)
       .field("states_invalid", k.states_invalid)
+      .field("states_implausible", k.states_implausible)
+      .field("states_seq_jump", k.states_seq_jump)
       .field("states_undecodable", k.states_undecodable)
       .field("states_replayed", k.states_replayed)
       .field("states_too_old", k.states_too_old)
@@ -134,6 +138,7 @@ std::string report_json(const NodeReport& r) {
       .field("stale_by_stamp", k.stale_by_stamp)
       .field("stale_by_replay", k.stale_by_replay)
       .field("trust_arrival_time", r.options.policy.trust_arrival_time)
+      .field("max_position", r.options.policy.bounds.max_position)
       .field("commands_sent", k.commands)
       .field("hover_commands", k.hover_commands)
       .field("commands_nonfinite", k.commands_nonfinite);

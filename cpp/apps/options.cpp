@@ -1,5 +1,7 @@
 #include "options.hpp"
 
+#include <sched.h>
+
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -7,6 +9,7 @@
 
 #include "app_util.hpp"
 #include "files.hpp"
+#include "quadpath/text_excerpt.hpp"
 
 namespace quadpath::apps {
 namespace {
@@ -14,7 +17,7 @@ namespace {
 bool parse_bool(const std::string& v, const std::string& what) {
   if (v == "1" || v == "true" || v == "yes" || v == "on") return true;
   if (v == "0" || v == "false" || v == "no" || v == "off") return false;
-  throw UsageError(what + ": expected true or false, got '" + v + "'");
+  throw UsageError(what + ": expected true or false, got '" + excerpt(v) + "'");
 }
 
 std::string trim(const std::string& s) {
@@ -63,10 +66,16 @@ void OptionParser::add_flag(const std::string& name, bool& field) {
   add_switch(name, [&field](bool b) { field = b; });
 }
 
+void OptionParser::add_scheduling(SchedulingOptions& o) {
+  add_flag("realtime", o.realtime);
+  add_int("rt-priority", o.rt_priority, 1, 99);
+  add_int("cpu", o.cpu, -1, CPU_SETSIZE - 1);
+}
+
 void OptionParser::add_number(const std::string& name, double& field, const Range& range) {
   add_value(name, [&field, name, range](const std::string& v) {
     const double x = parse_double(v, "--" + name);
-    if (!range.contains(x)) throw UsageError("--" + name + " must be in " + range.text() + ", got " + v);
+    if (!range.contains(x)) throw UsageError("--" + name + " must be in " + range.text() + ", got " + excerpt(v));
     field = x;
   });
 }
@@ -75,7 +84,7 @@ void OptionParser::add_int(const std::string& name, int& field, long lo, long hi
   add_value(name, [&field, name, lo, hi](const std::string& v) {
     const long x = parse_int(v, "--" + name);
     if (x < lo || x > hi) {
-      throw UsageError("--" + name + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + v);
+      throw UsageError("--" + name + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + excerpt(v));
     }
     field = static_cast<int>(x);
   });
@@ -95,7 +104,7 @@ void OptionParser::add_list(const std::string& name, std::size_t n, const Range&
   add_value(name, [name, n, range, set = std::move(set)](const std::string& v) {
     const auto values = parse_list(v, n, "--" + name);
     for (double x : values) {
-      if (!range.contains(x)) throw UsageError("--" + name + ": each value must be in " + range.text() + ", got '" + v + "'");
+      if (!range.contains(x)) throw UsageError("--" + name + ": each value must be in " + range.text() + ", got '" + excerpt(v) + "'");
     }
     set(values);
   });
@@ -107,7 +116,7 @@ void OptionParser::add_choice(const std::string& name, std::map<std::string, std
     if (it == choices.end()) {
       std::string known;
       for (const auto& kv : choices) known += (known.empty() ? "" : ", ") + kv.first;
-      throw UsageError("--" + name + ": expected one of " + known + ", got '" + v + "'");
+      throw UsageError("--" + name + ": expected one of " + known + ", got '" + excerpt(v) + "'");
     }
     it->second();
   });
@@ -121,7 +130,7 @@ std::vector<std::string> OptionParser::names() const {
 
 void OptionParser::apply(const std::string& key, const std::string& value, bool has_value, const std::string& where) {
   auto it = options_.find(key);
-  if (it == options_.end()) throw UsageError(where + "unknown option '" + key + "' (see --help)");
+  if (it == options_.end()) throw UsageError(where + "unknown option '" + excerpt(key) + "' (see --help)");
   if (it->second.takes_value && !has_value) throw UsageError(where + "option --" + key + " needs a value");
   if (where.empty()) return it->second.set(value);
   try {
@@ -138,6 +147,9 @@ void OptionParser::read_config(const std::string& file) {
   while (std::getline(in, line)) {
     ++line_no;
     const std::string where = "config file '" + file + "' line " + std::to_string(line_no) + ": ";
+    if (line.size() > kMaxConfigLineBytes) {
+      throw UsageError(where + "longer than " + std::to_string(kMaxConfigLineBytes) + " bytes: '" + excerpt(line) + "'");
+    }
     if (line.find('\0') != std::string::npos) throw UsageError(where + "a NUL byte: not a text file");
     const auto hash = line.find('#');
     if (hash != std::string::npos) line.erase(hash);
@@ -167,7 +179,7 @@ ParseResult OptionParser::parse(int argc, const char* const* argv) {
   }
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    if (a.rfind("--", 0) != 0) throw UsageError("unexpected argument '" + a + "' (options start with --; see --help)");
+    if (a.rfind("--", 0) != 0) throw UsageError("unexpected argument '" + excerpt(a) + "' (options start with --; see --help)");
     const std::string key = a.substr(2);
     if (key == "config") {
       ++i;
@@ -180,7 +192,7 @@ ParseResult OptionParser::parse(int argc, const char* const* argv) {
       continue;
     }
     auto it = options_.find(key);
-    if (it == options_.end()) throw UsageError("unknown option '" + a + "' (see --help)");
+    if (it == options_.end()) throw UsageError("unknown option '" + excerpt(a) + "' (see --help)");
     if (it->second.takes_value) {
       if (i + 1 >= args.size()) throw UsageError("option " + a + " needs a value");
       it->second.set(args[++i]);

@@ -10,6 +10,8 @@
 
 namespace quadpath::apps {
 
+struct SchedulingOptions;
+
 /// What the command line asked for.
 enum class ParseResult { Run, Help, Version };
 
@@ -58,6 +60,9 @@ class OptionParser {
                 std::function<void(const std::vector<double>&)> set);
   /// One of `choices` (name -> what it sets).
   void add_choice(const std::string& name, std::map<std::string, std::function<void()>> choices);
+
+  /// --realtime, --rt-priority N (1-99) and --cpu N (-1 = none), into `o` (app_util.hpp's SchedulingOptions).
+  void add_scheduling(SchedulingOptions& o);
 
   /// Parses argv (argv[0] is the program). --help / --version win over everything; then the config file,
   /// then the flags. Throws UsageError naming the option, the value or the file and line.

@@ -91,6 +91,70 @@ def test_the_same_message_replayed_gives_a_stale_hover(lcm_scenario):
     assert len(after) >= 10 and all(c["status"] == C.STATUS_TRACKING for c in after)
 
 
+# ---- a state no vehicle can be in (issue 21: a state at 1e30 m was followed at up to 3.5 m/s) ----
+
+@pytest.mark.parametrize("args, pose", [
+    ([], (1e30, 0.0, 1.0, math.pi / 2)),                        # beyond the default --max-position (1e6 m)
+    ([], (8.1, -2e6, 1.0, math.pi / 2)),
+    (["--max-position", "5"], ON_PATH),                         # x = 8.1 m beyond a bound of 5 m
+])
+def test_a_state_no_vehicle_can_be_in_gives_hover_and_is_counted(lcm_scenario, args, pose):
+    good = (4.0, 0.0, 1.0, math.pi / 2) if args else ON_PATH  # within every bound given
+    res = lcm_scenario({"args": ["--rate", str(RATE), *args], "signal": "SIGINT",
+                        "phases": [{"kind": "states", "duration": 0.5, "pose": good},
+                                   {"kind": "states", "duration": 0.8, "pose": pose},
+                                   {"kind": "states", "duration": 0.5, "pose": good}]})
+    assert res["rc"] == 0, res["stderr"]
+    st = res["stats"]
+    ph = res["phases"][1]
+    far = ph["last_seq"] - ph["first_seq"] + 1
+    assert st["states_implausible"] == far > 30  # every one refused
+    bad = computed_during(res, 1, skip=0.05)
+    assert len(bad) >= 30
+    assert all(c["status"] == C.STATUS_INVALID_STATE and is_hover(c) for c in bad)  # hover, as for NaN
+    assert not answering(res, 1)  # no command ever answered one of them
+    assert st["states_lost"] <= far  # a count of messages, never 9.2e18
+    after = [c for c in answering(res, 2) if (c["utime"] - c["state_utime"]) * 1e-6 < TIMEOUT]
+    assert len(after) >= 10 and all(c["status"] in (C.STATUS_TRACKING, C.STATUS_END_REACHED) for c in after)
+    assert st["loop_heap_allocations"] == 0
+    assert "beyond the bounds" in res["stdout"]
+
+
+# Runs a program from a small Python (its fork is small: ru_maxrss counts a child's memory before exec too) and
+# prints the program's peak RSS [kB] and exit code.
+_PEAK_RSS = ("import os, sys\npid = os.fork()\nif pid == 0:\n    os.execv(sys.argv[1], sys.argv[1:])\n"
+             "_, status, usage = os.wait4(pid, 0)\nprint(usage.ru_maxrss, os.waitstatus_to_exitcode(status))")
+
+
+def _write_with_a_long_line(path, head, n, tail="\n"):
+    with open(path, "w") as f:
+        f.write(head)
+        for _ in range(n >> 20):
+            f.write("9" * (1 << 20))
+        f.write(tail)
+
+
+def test_a_long_bad_line_is_quoted_in_200_bytes_and_memory_stays_bounded(tmp_path):
+    # issue 21: one 60 MB line in a --speed-table file was echoed as a 63 MB error line (496 MB of memory).
+    import sys
+
+    table, path, conf = tmp_path / "speed.csv", tmp_path / "path.csv", tmp_path / "node.conf"
+    _write_with_a_long_line(table, "s,v\n0,1\n", 60 << 20)
+    _write_with_a_long_line(path, "0,0,1\n", 60 << 20)
+    conf.write_text("rate = 20\nvmax = " + "7" * 900_000 + "\n")
+    for args, word, rss_mb in ((["--speed-table", str(table)], "longer than 4096 bytes", 100),
+                               (["--path", str(path)], "longer than 4096 bytes", 100),
+                               (["--config", str(conf)], "longer than 8192 bytes", 30)):
+        r = subprocess.run([sys.executable, "-c", _PEAK_RSS, find_executable("quadpath-node"), *args],
+                           capture_output=True, text=True, timeout=60)
+        peak_kb, code = (int(x) for x in r.stdout.split())
+        assert code == 2, r.stderr[:500]
+        assert len(r.stderr.splitlines()) == 1 and word in r.stderr, r.stderr[:500]
+        assert len(r.stderr.encode()) < 600, len(r.stderr)  # 200 bytes of the line, the file and the reason
+        assert peak_kb < rss_mb * 1024, (args[0], peak_kb)  # the file once (60 MB), no copy of the line
+        print(f"{args[0]}: {len(r.stderr.encode())} bytes of error, peak RSS {peak_kb / 1024:.0f} MB")
+
+
 # ---- signals ----
 
 CATCHABLE = ["SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM", "SIGPROF", "SIGXCPU", "SIGXFSZ",
@@ -155,6 +219,10 @@ def test_a_signal_stops_it_while_the_config_or_path_loads_from_a_fifo_never(tmp_
     (["--lookahead", "99999999999"], "--lookahead"),
     (["--stats-json", "/nonexistent/dir/s.json"], "/nonexistent/dir"),
     (["--state-channel", "C" * 64], "--state-channel"),
+    (["--max-position", "0"], "--max-position"),
+    (["--max-speed", "-1"], "--max-speed"),
+    (["--max-yaw-rate", "1e300"], "--max-yaw-rate"),
+    (["--vmax", "1" * 100000], "--vmax"),  # a long bad value: one short line
 ])
 def test_bad_file_or_unbounded_number_is_one_line_and_exit_2(args, names):
     r = node(*args)

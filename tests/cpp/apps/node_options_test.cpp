@@ -70,7 +70,7 @@ TEST(NodeOptions, ConfigFileThenFlagsOnTop) {
   ASSERT_EQ(parse({"--rate", "30", "--config", f}, o), ParseResult::Run);
   EXPECT_DOUBLE_EQ(o.rate_hz, 30.0);  // the flag wins wherever it stands
   EXPECT_DOUBLE_EQ(o.controller.profile.vmax, 1.5);
-  EXPECT_TRUE(o.realtime);
+  EXPECT_TRUE(o.scheduling.realtime);
   std::ofstream(f) << "rate: 20\n";
   EXPECT_NE(error_of({"--config", f}).find("line 1"), std::string::npos);
 }

@@ -135,6 +135,23 @@ TEST(OptionParser, ConfigErrorsNameTheFileAndLine) {
   EXPECT_NE(error_of({"--config"}).find("--config needs a value"), std::string::npos);
 }
 
+TEST(OptionParser, AnErrorQuotesAtMost200BytesOfTheBadValueNameOrLine) {
+  const std::string big(1u << 20, 'q');
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {"--" + big}, {big}, {"--rate", big}, {"--count", big}, {"--mode", big}, {"--gains", big + ",1,1"},
+           {"--fast=" + big}}) {
+    const std::string e = error_of(args);
+    EXPECT_FALSE(e.empty());
+    EXPECT_LT(e.size(), 400u) << e.substr(0, 400);
+  }
+  const std::string line = error_of({"--config", write_file("long.conf", "rate = 2\nname = " + std::string(9000, 'n') + "\n")});
+  EXPECT_NE(line.find("line 2: longer than 8192 bytes"), std::string::npos) << line.substr(0, 300);
+  EXPECT_LT(line.size(), 500u);
+  const std::string key = error_of({"--config", write_file("key.conf", std::string(8000, 'k') + " = 1\n")});
+  EXPECT_NE(key.find("unknown option 'kkk"), std::string::npos);
+  EXPECT_LT(key.size(), 500u);
+}
+
 TEST(OptionParser, SpecialFilesAreRefusedAsConfigAtOnce) {
   // /dev/zero used to end in silent defaults and a FIFO used to hang: both refused before they are read.
   EXPECT_NE(error_of({"--config", "/dev/zero"}).find("character device"), std::string::npos);
