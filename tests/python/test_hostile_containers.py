@@ -8,8 +8,9 @@ chunks (each a scan for the next chunk), with messages on many channel ids
 that no Channel record defines; a rosbag2 folder whose metadata.yaml names 70k missing files, and one
 whose metadata.yaml is a YAML alias bomb; an LCM type whose fingerprint fans out (each struct using the
 next ten times), in an LCM eventlog read with ``--lcm-types`` and as the schema of an MCAP; a ROS 1
-definition whose sequences of empty messages make the layout walk quadratic (one 23 KB message), and
-2000 messages of a million empty elements each. Valid parts come from the formats' specifications
+definition whose sequences of empty messages make the layout walk quadratic (one 23 KB message),
+2000 messages of a million empty elements each, and 2000 channels sharing one schema of 500 definitions
+(parsed once per channel, it took 38 s of CPU at 200 channels). Valid parts come from the formats' specifications
 (mcap.dev/spec, the LCM type specification, wiki.ros.org/msg) assembled byte by byte, as hostile_corpus.py.
 """
 from __future__ import annotations
@@ -176,6 +177,20 @@ def ros1_walk_mcap(items: int = 5500, empties: int | None = None, messages: int 
     return mcap_file(*recs)
 
 
+def mcap_many_channels_one_big_schema(channels: int = 2000, blocks: int = 500) -> bytes:
+    """``channels`` channels of a recognised type name sharing one schema of ``blocks`` definitions: each
+    channel's decoder needs the schema parsed, once per file, not once per channel."""
+    sep = "=" * 80 + "\n"
+    text = "std_msgs/Header header\nhostile/B0 b\n" + "".join(
+        f"{sep}MSG: hostile/B{k}\nfloat64 x\n" + (f"hostile/B{k + 1} next\n" if k + 1 < min(blocks, 30) else "")
+        for k in range(blocks))
+    recs = [mcap_schema(1, "nav_msgs/Odometry", "ros1msg", text.encode())]
+    recs += [mcap_channel(i, 1, f"/odom{i}", "ros1") for i in range(channels)]
+    recs += [mcap_message(i, 10**18 + i, struct.pack("<III", i, 1, 0) + struct.pack("<I", 0) + b"\0" * 8 * 30)
+             for i in range(channels)]
+    return mcap_file(*recs)
+
+
 def ros1_empty_sequences_mcap(messages: int = 2000, n: int = 1_000_000) -> bytes:
     """``messages`` messages each holding a sequence of ``n`` empty messages (4 bytes on the wire)."""
     text = "Empty[] empties\nfloat64 x\n================================================================================\nMSG: hostile/Empty\n# no fields\n"
@@ -201,6 +216,7 @@ def corpus(tmp_path_factory):
     put("fanout.mcap", lcm_fanout_mcap(lcm_fanout_source()))
     put("ros1_walk.mcap", ros1_walk_mcap())
     put("ros1_empties.mcap", ros1_empty_sequences_mcap())
+    put("shared_schema.mcap", mcap_many_channels_one_big_schema())
     types = d / "types"
     types.mkdir()
     (types / "fan.lcm").write_text(lcm_fanout_source())
@@ -223,6 +239,7 @@ CASES = {
     "ros1_walk.mcap": ({}, "", 1),
     "ros1_walk.mcap+signal": ({"signals": ["vx=/walk:header.seq"]}, "", 1),
     "ros1_empties.mcap": ({"signals": ["vx=/seq:x"]}, "", 2000),
+    "shared_schema.mcap": ({}, "", 2000),
     "missing_files": ({}, "70000 files in all that are no regular file", 1),
     "alias_bomb": ({}, "alias", 0),
 }

@@ -31,6 +31,29 @@ def builtin_types(store: str, limits: Limits = DEFAULT_LIMITS) -> RosTypes:
     return RosTypes.builtin(store, limits)
 
 
+#: Parsed definitions kept for reuse: channels that share a schema (one MCAP schema, many channels) parse it once.
+SCHEMA_CACHE = 32
+_schema_cache: dict = {}
+
+
+def schema_types(data: bytes, type_name: str, ros1: bool, limits: Limits) -> RosTypes:
+    """``RosTypes.from_msgdef`` of a log's definition, parsed once per (definition, type, limits): a file of
+    many channels on one large schema costs one parse, not one per channel (a refusal is kept too)."""
+    key = (data, type_name, ros1, limits)
+    got = _schema_cache.pop(key, None)
+    if got is None:
+        try:
+            got = RosTypes.from_msgdef(data.decode("utf-8", "replace"), type_name, ros1=ros1, limits=limits)
+        except (SchemaError, LimitExceeded) as e:
+            got = e
+    _schema_cache[key] = got  # most recent last
+    while len(_schema_cache) > SCHEMA_CACHE:
+        _schema_cache.pop(next(iter(_schema_cache)))
+    if isinstance(got, Exception):
+        raise got.with_traceback(None)  # the same refusal, without the tracebacks of earlier raises
+    return got
+
+
 def ros_types_for(channel, limits: Limits = DEFAULT_LIMITS) -> RosTypes | None:
     """The definitions that decode a ROS channel: its own schema when it has one, else the standard types
     (None for a channel that is not ROS)."""
@@ -39,8 +62,7 @@ def ros_types_for(channel, limits: Limits = DEFAULT_LIMITS) -> RosTypes | None:
     if enc not in ("cdr", "ros1"):
         return None
     if senc in ("ros2msg", "ros1msg") and channel.schema_data:
-        return RosTypes.from_msgdef(bytes(channel.schema_data).decode("utf-8", "replace"), channel.type_name,
-                                    ros1=enc == "ros1", limits=limits)
+        return schema_types(bytes(channel.schema_data), channel.type_name, enc == "ros1", limits)
     if senc in ("", "rosbags"):
         return builtin_types("ROS1_NOETIC" if enc == "ros1" else ROS2_STORES[0], limits)
     raise DecodeError(f"{enc} with schema encoding {senc!r} is not supported")
