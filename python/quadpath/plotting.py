@@ -295,7 +295,8 @@ def _safe(name: str) -> str:
 
 def plot_log_flight(flight, path, energy_series, errors, out_dir: str, stem: str) -> list[str]:
     """quadpath-analyze --plot: the PNGs of one analysed log (XY and 3-D flown vs reference path, speed over time
-    with the tracking error under it, SOC and voltage over time; each titled with the log's file name). Writes the
+    with the tracking error under it, SOC and voltage over time; each titled with the log's file name; time from the
+    log's zero, as the analysis counts it). Writes the
     PNGs for one flight into ``out_dir`` (created); returns their paths. Never overwrites:
     an existing name (or a symlink) gets a numeric suffix."""
     plt = _plt()
@@ -323,7 +324,7 @@ def plot_log_flight(flight, path, energy_series, errors, out_dir: str, stem: str
         ref = ref.T
     fig, ax = plt.subplots(figsize=(6, 5))
     if ref is not None:
-        ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference P")
+        ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference path")
     ax.plot(p[:, 0], p[:, 1], lw=1.2, label=f"flown ({flight.position_source.split(' ')[0]})")
     if flight.reconstructed is not None and flight.logged is not None:
         ax.plot(flight.reconstructed[:, 0], flight.reconstructed[:, 1], lw=0.8, alpha=0.7, label="dead-reckoned")
@@ -331,18 +332,19 @@ def plot_log_flight(flight, path, energy_series, errors, out_dir: str, stem: str
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="best", fontsize=8)
-    ax.set_title("XY: flown vs reference path")
+    ax.set_title("XY: flown vs reference path" if ref is not None else "XY: flown path")
     save(fig, "xy")
 
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
     if ref is not None:
-        ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=1, label="reference P")
+        ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=1, label="reference path")
     ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.2, label="flown")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.legend(loc="best", fontsize=8)
+    ax.set_title("3-D: flown vs reference path" if ref is not None else "3-D: flown path")
     save(fig, "3d")
 
     # speed and, under it on the same time axis, the tracking error (one figure: the two read together)
@@ -375,10 +377,17 @@ def plot_log_flight(flight, path, energy_series, errors, out_dir: str, stem: str
         fig, ax = plt.subplots(figsize=(7, 3.5))
         ax2 = ax.twinx()
         es = energy_series or {}
-        if "soc" in es:
-            ax.plot(es.get("model_t", es["t"]), es["soc"], color="C0", label="SOC (model)" if "model_t" in es else "SOC")
-        elif "soc" in flight.electrical:
-            ax.plot(*flight.electrical["soc"], color="C0", label="SOC (logged)")
+        # the log's own remaining, and the model's SOC started from it (the model alone starts from a full pack,
+        # which the log may contradict: quadpath.report.model_soc)
+        from .report import model_soc
+
+        if "soc" in flight.electrical:
+            ax.plot(*flight.electrical["soc"], color="C0", label="SOC (logged remaining)")
+        model = model_soc(es, flight.electrical)
+        if model is not None:
+            ax.plot(model[0], model[1], color="C2", ls="--", label=f"SOC ({model[2]})")
+        elif "soc" in es and "soc" not in flight.electrical:
+            ax.plot(es["t"], es["soc"], color="C0", label="SOC")
         if "voltage" in flight.electrical:
             ax2.plot(*flight.electrical["voltage"], color="C1", lw=0.8, label="voltage (logged)")
         elif "model_voltage" in es:

@@ -329,12 +329,16 @@ def main(argv: list[str] | None = None) -> int:
         err.write("quadpath-analyze: error: --report analyses the logs serially (it needs each flight's arrays, "
                   "which --jobs/--dask workers do not send back): drop --jobs/--dask\n")
         return EXIT_USAGE
-    if a.report and os.path.lexists(a.report):
-        err.write(f"quadpath-analyze: error: --report {a.report}: exists already (never overwritten)\n")
-        return EXIT_USAGE
     report = None
     if a.report:
+        from ..io.files import check_new_output
         from ..report import FlightReport, FleetReport
+
+        try:
+            check_new_output(a.report)  # fail now, not after the analysis
+        except FileExistsError as e:
+            err.write(f"quadpath-analyze: error: --report {e}\n")
+            return EXIT_USAGE
 
         report = FleetReport() if len(a.logs) > 1 else None
     if a.dask:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from dataclasses import dataclass, field
 from typing import Any, Optional, Sequence, Union
@@ -502,9 +501,14 @@ def main(argv: Optional[list[str]] = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:
         return 0 if e.code == 0 else 2
-    if args.report and os.path.lexists(args.report):
-        print(f"quadpath-plan: --report {args.report}: exists already (never overwritten)", file=sys.stderr)
-        return 2
+    if args.report:
+        from ..io.files import check_new_output
+
+        try:
+            check_new_output(args.report)  # fail now, not after the simulation
+        except FileExistsError as e:
+            print(f"quadpath-plan: --report {e}", file=sys.stderr)
+            return 2
     try:
         p = plan(args.mission, profile=args.profile, setup=args.setup, vehicle=args.vehicle, battery=args.battery,
                  power=args.power,
