@@ -163,7 +163,7 @@ def _default_registry(limits: Limits) -> LcmTypeRegistry:
 def _lcm_decoder(channel, registry: LcmTypeRegistry) -> Decoder:
     if channel.schema_encoding == "lcm" and channel.schema_data:  # LCM-in-MCAP: schema = .lcm source
         try:
-            registry.add_source(bytes(channel.schema_data).decode("utf-8", "replace"), label=channel.type_name)
+            registry.add_source_bytes(bytes(channel.schema_data), label=channel.type_name)
         except (SchemaError, LimitExceeded) as e:
             raise DecodeError(f"its LCM schema is refused: {e}") from None
     cache: dict[bytes, object] = {}

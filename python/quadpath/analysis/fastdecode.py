@@ -11,6 +11,7 @@ the tests check both paths give the same numbers.
 """
 from __future__ import annotations
 
+import functools
 import struct
 
 import numpy as np
@@ -43,15 +44,25 @@ def _ros_walk(data: bytes, types, msgtype: str, cdr: bool, want: set[str]) -> La
 # ---- LCM (big-endian, 8-byte fingerprint) over the .lcm source ----
 def parse_lcm_struct(source: str, struct_name: str):
     """[(type, name, [dims])] of one struct in .lcm source (dims are ints or member names), from the one
-    LCM grammar parser (:mod:`quadpath.io.lcmtypes`)."""
+    LCM grammar parser (:mod:`quadpath.io.lcmtypes`); parsed once per (source, struct) and shared by the
+    channels that use it (many channels on one large schema cost one parse)."""
+    got = _lcm_struct_cached(source, struct_name)
+    if isinstance(got, UnsupportedLayout):
+        raise UnsupportedLayout(str(got))
+    return [(t, n, list(d)) for t, n, d in got]
+
+
+@functools.lru_cache(maxsize=32)
+def _lcm_struct_cached(source, struct_name: str):
+    # ``source`` as bytes (a channel's schema data: one object per schema, its hash computed once) or str
     try:
-        structs = lcm_parse(source)
+        structs = lcm_parse(source.decode("utf-8", "replace") if isinstance(source, bytes) else source)
     except (SchemaError, LimitExceeded) as e:
-        raise UnsupportedLayout(str(e)) from None
+        return UnsupportedLayout(str(e))
     for st in structs:
         if st.name == struct_name:
-            return [(m.type, m.name, list(m.dims)) for m in st.members]
-    raise UnsupportedLayout(f"struct {struct_name} not in source")
+            return tuple((m.type, m.name, tuple(m.dims)) for m in st.members)
+    return UnsupportedLayout(f"struct {struct_name} not in source")
 
 
 def _lcm_walk(data: bytes, fields, want: set[str]) -> Layout:
@@ -322,7 +333,7 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
         if enc == "lcm":
             source = None
             if channel.schema_encoding == "lcm" and channel.schema_data:
-                source = channel.schema_data.decode("utf-8", "replace")
+                source = bytes(channel.schema_data)
             elif registry is not None:
                 source = registry.source_for(channel.schema_data)
             if not source:

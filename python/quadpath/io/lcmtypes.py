@@ -402,6 +402,7 @@ class LcmTypeRegistry:
         self._structs: dict[str, Struct] = {}
         self._by_fp: dict[bytes, LcmType] = {}
         self._sources: set[str] = set()
+        self._raw_sources: dict[bytes, Exception | None] = {}  #: add_source_bytes: schema -> its refusal or None
         self._pending: set[str] = set()  #: structs not registered by fingerprint yet (a nested type unknown)
         self._hashes: dict[str, int] = {}  #: memoised fingerprint hashes (see _hash)
         self._base: dict[str, int] = {}  #: memoised base_hash of each struct
@@ -425,6 +426,23 @@ class LcmTypeRegistry:
         """The .lcm source text that defined the type with this fingerprint."""
         t = self.lookup(fingerprint)
         return t.source if t is not None else None
+
+    def add_source_bytes(self, raw: bytes, label: str = "schema") -> list[LcmType]:
+        """:meth:`add_source` of a schema as the log holds it (bytes), each distinct one parsed once: many
+        channels on one large schema cost one parse, and a refused schema is refused again at no cost."""
+        raw = bytes(raw)
+        if raw in self._raw_sources:
+            err = self._raw_sources[raw]
+            if err is not None:
+                raise err.with_traceback(None)
+            return []
+        try:
+            out = self.add_source(raw.decode("utf-8", "replace"), label)
+        except (SchemaError, LimitExceeded) as e:
+            self._raw_sources[raw] = e
+            raise
+        self._raw_sources[raw] = None
+        return out
 
     def add_source(self, text: str, label: str = "schema") -> list[LcmType]:
         """Parses one .lcm text and registers its structs (a struct already registered under the same full
