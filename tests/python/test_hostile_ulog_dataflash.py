@@ -121,14 +121,16 @@ def dataflash_damage_train(tmp: Path, train_bytes: int = 9_000_000) -> bytes:
 
 def dataflash_bad_text_rows(tmp: Path, every: int = 10) -> bytes:
     """A text log whose every ``every``-th BAT row has nan or inf in an integer column (TimeUS, Inst, RemPct),
-    and a line that is not UTF-8."""
+    a row that is not UTF-8 and a line that does not even start with UTF-8 (pymavlink's indexer decodes the
+    first four bytes of every line)."""
     lines = _clean_dataflash(tmp / "clean_text.log", text=True).decode().splitlines(True)
     bat = [i for i, ln in enumerate(lines) if ln.startswith("BAT, ")]
     for j, i in enumerate(bat[::every]):
         parts = lines[i].split(", ")
         parts[(1, 2, 10)[j % 3]] = ("nan", "inf", "-inf")[j % 3]
         lines[i] = ", ".join(parts)
-    return "".join(lines).encode() + b"BAT, \xff\xfe\n" + "".join(lines[bat[-3]:]).encode()
+    return ("".join(lines).encode() + b"BAT, \xff\xfe\n" + b"\xff\xfe\xfd\xfc, 1, 2\n" + b"BA\xc3, 1\n"
+            + "".join(lines[bat[-3]:]).encode())
 
 
 # ---- running a file in a child, measured ----

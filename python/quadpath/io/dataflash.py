@@ -147,9 +147,12 @@ def _guarded(kind: str):
 
         def init_arrays(self, progress_callback=None):  # the text reader's index: one parse per new type
             self._qp_indexing = True
+            mapped = self.data_map
+            self.data_map = _TypeNameSafe(mapped)  # a line starting with bytes that are not UTF-8: skipped
             try:
                 super().init_arrays(progress_callback)
             finally:
+                self.data_map = mapped
                 self._qp_indexing = False
 
         def _parse_next(self):
@@ -240,6 +243,32 @@ def _guarded(kind: str):
     Guarded.__name__ = f"Guarded{base.__name__}"
     _GUARDED[kind] = Guarded
     return Guarded
+
+
+class _TypeNameSafe:
+    """The text log's map as pymavlink's text indexer sees it: the same bytes, except that the 4-byte type
+    names it decodes (``data_map[ofs:ofs + 4].decode()``) come back as valid UTF-8 (bad bytes as '?'), so a
+    line that does not start with UTF-8 is one more line of no known type, not the end of the file."""
+
+    __slots__ = ("_m",)
+
+    def __init__(self, mapped):
+        self._m = mapped
+
+    def __getitem__(self, key):
+        got = self._m[key]
+        if isinstance(key, slice) and len(got) <= 4:
+            try:
+                got.decode("utf-8")
+            except UnicodeDecodeError:
+                return got.decode("utf-8", "replace").encode("ascii", "replace")[:len(got)].ljust(len(got), b"?")
+        return got
+
+    def __getattr__(self, name):
+        return getattr(self._m, name)
+
+    def __len__(self):
+        return len(self._m)
 
 
 def _next_header(data, off: int, n: int, formats) -> int:
