@@ -378,18 +378,19 @@ def test_source_longer_than_the_reserved_capacity_is_refused_without_allocating(
                 res["phases"][0]["last_seq"] < c["state_seq"] < res["phases"][2]["first_seq"]]
 
 
-def test_a_finite_state_that_overflows_the_controller_still_gives_no_nan_command(lcm_scenario):
-    # Finite but extreme: the controller stays finite here (measured: commands_nonfinite 0), so this guards
-    # the outcome, not the node's last-line finite check on the command, which no input found reaches.
+def test_a_finite_state_far_beyond_any_flight_gives_hover_and_no_nan_command(lcm_scenario):
+    # Finite but extreme (1e308 m): it used to be flown (the controller stayed finite on it); since issue 21 it is
+    # beyond --max-position (1e6 m), so refused and hovered on as a NaN state is, every number still finite.
     huge = (1e308, -1e308, 1e308, 0.0)
     res = lcm_scenario({"args": ["--rate", str(RATE)], "signal": "SIGINT",
                         "phases": [{"kind": "states", "duration": 0.5, "pose": huge}]})
     assert res["rc"] == 0, res["stderr"]
-    cmds = answering(res, 0)
-    assert len(cmds) >= 10
+    assert res["stats"]["states_implausible"] == res["sent"]["states"] > 30
+    assert answering(res, 0) == []  # no command computed on one
     for c in res["commands"]:
         assert all(math.isfinite(v) for v in [*c["v"], *c["ref"], *c["err"], c["vd"], c["progress"]]), c
-    assert all(c["status"] in (TRACKING, END_REACHED) or (c["status"] == INVALID and is_hover(c)) for c in cmds)
+    hovers = [c for c in res["commands"] if c["status"] == INVALID]
+    assert len(hovers) >= 10 and all(is_hover(c) for c in hovers)
 
 
 def test_sigterm_while_waiting_for_the_path_is_an_orderly_stop(lcm_scenario):
