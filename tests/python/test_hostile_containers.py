@@ -10,7 +10,7 @@ whose metadata.yaml is a YAML alias bomb; an LCM type whose fingerprint fans out
 next ten times), in an LCM eventlog read with ``--lcm-types`` and as the schema of an MCAP; a ROS 1
 definition whose sequences of empty messages make the layout walk quadratic (one 23 KB message),
 2000 messages of a million empty elements each, and 2000 channels sharing one schema of 500 definitions
-(parsed once per channel, it took 38 s of CPU at 200 channels). Valid parts come from the formats' specifications
+(parsed once per channel, it took 38 s of CPU at 200 channels), as ROS 1 and as LCM-in-MCAP. Valid parts come from the formats' specifications
 (mcap.dev/spec, the LCM type specification, wiki.ros.org/msg) assembled byte by byte, as hostile_corpus.py.
 """
 from __future__ import annotations
@@ -191,6 +191,20 @@ def mcap_many_channels_one_big_schema(channels: int = 2000, blocks: int = 500) -
     return mcap_file(*recs)
 
 
+def mcap_lcm_channels_one_big_schema(channels: int = 2000, pads: int = 900) -> bytes:
+    """``channels`` LCM-in-MCAP channels of quadpath's vehicle_state_t sharing one schema, its source with
+    ``pads`` further structs: registered and laid out once, not once per channel."""
+    from quadpath.onboard import msgs
+
+    big = msgs.type_source(msgs.vehicle_state_t) + "\n" + "\n".join(f"struct pad{k} {{ double x; }}"
+                                                                    for k in range(pads))
+    d = msgs.vehicle_state_t()
+    d.position, d.velocity_body = [1.0, 2.0, 1.0], [0.5, 0.0, 0.0]
+    return mcap_file(mcap_schema(1, "quadpath_msgs.vehicle_state_t", "lcm", big.encode()),
+                     *[mcap_channel(i, 1, f"S{i}", "lcm") for i in range(channels)],
+                     *[mcap_message(i, 10**18 + i * 10**6, d.encode()) for i in range(channels)])
+
+
 def ros1_empty_sequences_mcap(messages: int = 2000, n: int = 1_000_000) -> bytes:
     """``messages`` messages each holding a sequence of ``n`` empty messages (4 bytes on the wire)."""
     text = "Empty[] empties\nfloat64 x\n================================================================================\nMSG: hostile/Empty\n# no fields\n"
@@ -217,6 +231,7 @@ def corpus(tmp_path_factory):
     put("ros1_walk.mcap", ros1_walk_mcap())
     put("ros1_empties.mcap", ros1_empty_sequences_mcap())
     put("shared_schema.mcap", mcap_many_channels_one_big_schema())
+    put("lcm_shared_schema.mcap", mcap_lcm_channels_one_big_schema())
     types = d / "types"
     types.mkdir()
     (types / "fan.lcm").write_text(lcm_fanout_source())
@@ -240,6 +255,7 @@ CASES = {
     "ros1_walk.mcap+signal": ({"signals": ["vx=/walk:header.seq"]}, "", 1),
     "ros1_empties.mcap": ({"signals": ["vx=/seq:x"]}, "", 2000),
     "shared_schema.mcap": ({}, "", 2000),
+    "lcm_shared_schema.mcap": ({}, "", 2000),
     "missing_files": ({}, "70000 files in all that are no regular file", 1),
     "alias_bomb": ({}, "alias", 0),
 }
