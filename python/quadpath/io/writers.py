@@ -7,7 +7,7 @@ flight record into any format through the real writers (mcap, mcap_ros2, rosbags
   whose metadata holds the fingerprint. ``quadpath-record`` writes with it.
 - :class:`LcmLogWriter`: an LCM eventlog (the format of ``lcm-logger``) through ``lcm.EventLog``.
 Both create their file exclusively: an existing file (or a symlink, even a dangling one) is never
-overwritten unless ``overwrite`` is given.
+overwritten unless ``overwrite`` is given, and then the name is replaced (a symlink itself, never its target).
 
 :func:`write_log` exports a :class:`FlightRecord` (used by the round-trip tests and the benchmark, and
 handy to give a simulated flight to other tools). Formats (:data:`WRITE_FORMATS`):
@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RecordError  # noqa: F401 (raised here, named here too)
-from .files import create_exclusive
+from .files import create_exclusive, replace_exclusive
 
 MESSAGE_ENCODING = "lcm"
 SCHEMA_ENCODING = "lcm"
@@ -57,8 +57,10 @@ def _utime_ns(data: bytes) -> int | None:
 
 
 def _create(path: str, overwrite: bool):
+    """The new output file: created exclusively, or with ``overwrite`` (--force) replacing whatever name is
+    there, a symlink itself included (its target is never written)."""
     try:
-        return open(path, "wb") if overwrite else create_exclusive(path)
+        return replace_exclusive(path) if overwrite else create_exclusive(path)
     except FileExistsError:
         raise RecordError(f"{path!r} exists: refusing to overwrite it (use --force)") from None
 
@@ -166,15 +168,11 @@ class LcmLogWriter(_Writer):
         import lcm
 
         self.path = os.fspath(path)
-        created = False
-        if not overwrite:
-            _create(self.path, False).close()  # exclusive create; the EventLog then writes into our file
-            created = True
+        _create(self.path, overwrite).close()  # a new file (never through a symlink); the EventLog writes into it
         try:
             self._log = lcm.EventLog(self.path, "w", overwrite=True)
         except Exception as exc:  # the lcm wheel raises IOError/ValueError with no path in it
-            if created:
-                os.remove(self.path)
+            os.remove(self.path)
             raise OSError(f"cannot create LCM log {self.path!r}: {exc}") from None
         self.counts: dict[str, int] = {}
 
