@@ -12,6 +12,8 @@ both relays). Each relay also measures its own part: the command received to the
     python benchmarks/bench_mavlink.py [--duration 20] [--rate 50]
 
 Prints p50 / p99 / max in microseconds and the Python / C++ ratios. Target (issue 12): <= 2 ms p99 at 50 Hz.
+The C++ bridge runs twice in the same run: at default scheduling and with --realtime (SCHED_FIFO + mlockall,
+issue 25); when this machine refuses SCHED_FIFO the script says so and reports the default one only.
 """
 import argparse
 import json
@@ -130,13 +132,17 @@ def main():
     a = ap.parse_args()
     reexec_in_private_netns()
     tmp = tempfile.mkdtemp(prefix="bench_mavlink_")
+    # --target-system 1: the probe's autopilot is locked on at its first heartbeat (no lock window to wait out).
+    bridge = [find_executable("quadpath-mavlink"), "--mavlink", f"udp:127.0.0.1:{RELAY_PORT}", "--quiet",
+              "--target-system", "1", "--duration", str(a.duration + 4)]
     relays = {
-        "cpp": [find_executable("quadpath-mavlink"), "--mavlink", f"udp:127.0.0.1:{RELAY_PORT}", "--quiet",
-                "--duration", str(a.duration + 4)],
+        "cpp": bridge,
+        "cpp_rt": bridge + ["--realtime"],
         "python": [sys.executable, os.path.join(HERE, "bench_mavlink_python.py"), "--mavlink",
                    f"udpin:127.0.0.1:{RELAY_PORT}", "--duration", str(a.duration + 4)],
     }
     r = {name: probe(cmd, os.path.join(tmp, f"{name}.json"), a.duration, a.rate) for name, cmd in relays.items()}
+    rt = r["cpp_rt"] if r["cpp_rt"].get("sched_fifo") else None
     print(f"LCM command -> MAVLink setpoint: quadpath-mavlink (C++) vs the same relay in Python (pymavlink), "
           f"{a.rate:g} Hz for {a.duration:g} s each, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
     print("all figures in microseconds: p50 / p99 / max")
@@ -150,6 +156,21 @@ def main():
           f"{r['python']['round_trip_us']['count']:17d} {r['python']['lost']:9d}")
     p99 = r["cpp"]["round_trip_us"]["p99"]
     print(f"\ntarget: <= 2 ms p99 at {a.rate:g} Hz: {p99 / 1e3:.3f} ms probe to probe -> {'met' if p99 <= 2000 else 'MISSED'}")
+    print()
+    if rt is None:
+        print("quadpath-mavlink --realtime: SCHED_FIFO refused on this machine, so only the default scheduling is "
+              f"reported above ({r['cpp_rt']['stderr'].splitlines()[0] if r['cpp_rt']['stderr'] else 'no warning'})")
+    else:
+        print(f"{'quadpath-mavlink scheduling':46s}{'default':>27s}   {'--realtime (SCHED_FIFO)':>27s}   "
+              "default / realtime p50, p99")
+        for label, key in (("in the relay (command received to sent)", "command_to_setpoint_us"),
+                           ("probe to probe (LCM publish to setpoint recv)", "round_trip_us")):
+            x, y = r["cpp"][key], rt[key]
+            print(f"{label:46s}{fmt(x)}   {fmt(y)}   {x['p50'] / y['p50']:5.2f}x / {x['p99'] / y['p99']:5.2f}x")
+        print(f"{'setpoints measured, lost':46s}{r['cpp']['round_trip_us']['count']:17d} {r['cpp']['lost']:9d}   "
+              f"{rt['round_trip_us']['count']:17d} {rt['lost']:9d}")
+        print("(the probe itself, in Python, runs at normal priority: its receive path is part of the probe-to-probe "
+              "figures, not of the relay's)")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(r, f, indent=2)

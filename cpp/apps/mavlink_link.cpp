@@ -166,11 +166,27 @@ int MavlinkLink::read_chunk() noexcept {
   return static_cast<int>(n);
 }
 
-void MavlinkLink::adopt_sender() noexcept {
+uint64_t MavlinkLink::source_address() const noexcept {
+  if (url_.kind == MavlinkUrl::Kind::Serial) return 0;
+  return (static_cast<uint64_t>(ntohl(source_.sin_addr.s_addr)) << 16) | ntohs(source_.sin_port);
+}
+
+void MavlinkLink::adopt(uint64_t address) noexcept {
   if (url_.kind != MavlinkUrl::Kind::UdpIn) return;
-  peer_ = source_;
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(static_cast<uint32_t>(address >> 16));
+  a.sin_port = htons(static_cast<uint16_t>(address & 0xFFFFu));
+  peer_ = a;
   have_peer_ = true;
   peer_adopted_ = true;
+}
+
+std::string MavlinkLink::address_text(uint64_t address) const {
+  if (url_.kind == MavlinkUrl::Kind::Serial) return "serial";
+  const auto ip = static_cast<uint32_t>(address >> 16);
+  return std::to_string(ip >> 24) + "." + std::to_string((ip >> 16) & 0xFF) + "." + std::to_string((ip >> 8) & 0xFF) +
+         "." + std::to_string(ip & 0xFF) + ":" + std::to_string(address & 0xFFFF);
 }
 
 void MavlinkLink::note_good_frame() noexcept {

@@ -92,9 +92,14 @@ class MavlinkLink {
   /// last datagram that held a good frame). False when it
   /// could not be sent (no peer yet, or the write failed), counted.
   bool send(const mavlink_message_t& msg) noexcept;
-  /// UdpIn: from now on send to the sender of the datagram being received (call it from on_frame, e.g. on the
-  /// autopilot's heartbeat), and no longer follow other senders.
-  void adopt_sender() noexcept;
+  /// The sender of the datagram being received (call it from on_frame): UDP, its IPv4 address and port packed
+  /// as address << 16 | port; serial: 0 (the wire is the sender).
+  [[nodiscard]] uint64_t source_address() const noexcept;
+  /// UdpIn: from now on send to `address` (a source_address(), e.g. the autopilot's once it is locked on), and
+  /// no longer follow other senders. UdpOut and serial: nothing (their peer is given).
+  void adopt(uint64_t address) noexcept;
+  /// "127.0.0.1:14580" for a source_address() ("serial" for 0 on a serial link).
+  [[nodiscard]] std::string address_text(uint64_t address) const;
   /// True when send() has somewhere to go.
   [[nodiscard]] bool has_peer() const noexcept { return have_peer_; }
   [[nodiscard]] const MavlinkLinkCounters& counters() const noexcept { return counters_; }

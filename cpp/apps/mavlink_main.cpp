@@ -12,6 +12,7 @@
 #include <lcm/lcm.h>
 
 #include <cmath>
+#include <cstdarg>
 #include <cstdio>
 #include <optional>
 #include <string>
@@ -54,17 +55,22 @@ struct BridgeOptions {
   std::string state_source{"local"};  // local: LOCAL_POSITION_NED + ATTITUDE; odometry: ODOMETRY
   int system_id{0};                   // 0: the autopilot's own
   int component_id{MAV_COMP_ID_ONBOARD_COMPUTER};
-  int target_system{0};               // 0: the first autopilot heard
   double tick_rate_hz{50.0};
   double duration_s{0.0};
   std::string state_channel{quadpath_msgs::channels::kState};
   std::string command_channel{quadpath_msgs::channels::kCommand};
   std::string battery_channel{quadpath_msgs::channels::kBattery};
   std::string stats_json;
+  SchedulingOptions scheduling{};     // --realtime, --rt-priority, --cpu (as the node's)
   bool quiet{false};
 };
 
-const char* kHelp =
+/// At most this many stderr lines per second (after a burst of kLogBurst): a flood of acks or frames cannot
+/// flood the log; the lines left out are counted and said.
+constexpr double kLogLinesPerSecond = 10.0;
+constexpr int kLogBurst = 20;
+
+const char* kHelpHead =
     "usage: quadpath-mavlink [options]\n"
     "Bridges quadpath's LCM messages and a PX4 or ArduPilot autopilot over MAVLink 2.\n\n"
     "  --mavlink URL          udp:HOST:PORT (listen; default udp:0.0.0.0:14540, PX4's offboard port),\n"
@@ -86,7 +92,9 @@ const char* kHelp =
     "  --stop-timeout S       the stop ends after S s even unconfirmed (default 3)\n"
     "  --state-source NAME    local (LOCAL_POSITION_NED + ATTITUDE, default) or odometry (ODOMETRY)\n"
     "  --system-id N          own MAVLink system id (default: the autopilot's); --component-id N (default 191)\n"
-    "  --target-system N      the autopilot's system id (default: the first autopilot heard)\n"
+    "  --target-system N      the autopilot's system id (default 0: the one autopilot heard within --lock-window)\n";
+
+const char* kHelpTail =
     "  --tick-rate HZ         timeouts and requests checked at this rate (default 50)\n"
     "  --duration S           stop after S s (default 0: until a stop signal)\n"
     "  --lcm-url URL          default $LCM_DEFAULT_URL, else liblcm's default\n"
@@ -98,7 +106,30 @@ const char* kHelp =
     "A stop signal (SIGINT, SIGTERM, ...) while the autopilot flies the setpoints sends zero velocity, then asks\n"
     "PX4 for Hold (AUTO.LOITER); ArduPilot's GUIDED holds position on zero velocity. A second signal exits at once.\n"
     "exit codes: 0 stopped (signal or --duration), 2 bad option, 3 LCM or MAVLink link failure,\n"
-    "            4 aborted (a requested step refused, or another autopilot), 5 ended by a pilot override\n";
+    "            4 aborted (a requested step refused, another autopilot, or several answering), 5 ended by a pilot\n"
+    "            override\n"
+    "stderr carries at most 10 lines a second (after a burst of 20); the lines left out are counted and said.\n";
+
+/// The help text, the defaults of the lock, the bounds and the scheduling printed from their one definition.
+std::string help() {
+  const BridgePolicyConfig d;
+  const SchedulingOptions sd;
+  auto n = [](double v) { return format_number(v); };
+  std::string h = kHelpHead;
+  h += "  --lock-window S        without --target-system: the first autopilot heartbeat (component 1, autopilot type\n"
+       "                         not INVALID) is watched S s for others before the bridge locks on it; another one\n"
+       "                         within S s aborts (exit 4) (default " + n(d.lock_window) + ")\n"
+       "                         After the lock, frames from any other system, component or address are ignored.\n";
+  h += "  --max-position M       the autopilot reports |x|, |y| or |z| beyond M m: commands sent as zero (default " +
+       n(d.bounds.max_position) + ")\n";
+  h += "  --max-speed V          ... a speed beyond V m/s, or a command faster (default " + n(d.bounds.max_speed) + ")\n";
+  h += "  --max-yaw-rate W       ... a yaw rate beyond W rad/s, or a command turning faster (default " +
+       n(d.bounds.max_yaw_rate) + ")\n";
+  h += "  --realtime             SCHED_FIFO (--rt-priority N, default " + std::to_string(sd.rt_priority) +
+       ") and mlockall when permitted; --cpu N pins to CPU N\n";
+  h += kHelpTail;
+  return h;
+}
 
 ParseResult parse(int argc, char** argv, BridgeOptions& o) {
   OptionParser p;
@@ -126,7 +157,12 @@ ParseResult parse(int argc, char** argv, BridgeOptions& o) {
                                 {"odometry", [&o] { o.state_source = "odometry"; }}});
   p.add_int("system-id", o.system_id, 0, 255);
   p.add_int("component-id", o.component_id, 1, 255);
-  p.add_int("target-system", o.target_system, 0, 255);
+  p.add_int("target-system", c.target_system, 0, 255);
+  p.add_number("lock-window", c.lock_window, {0.0, 10.0, false, false, "s"});
+  p.add_number("max-position", c.bounds.max_position, {0.0, 1e12, true, false, "m"});
+  p.add_number("max-speed", c.bounds.max_speed, {0.0, 1e6, true, false, "m/s"});
+  p.add_number("max-yaw-rate", c.bounds.max_yaw_rate, {0.0, 1e6, true, false, "rad/s"});
+  p.add_scheduling(o.scheduling);
   p.add_number("tick-rate", o.tick_rate_hz, {0.0, 1000.0, true, false, "Hz"});
   p.add_number("duration", o.duration_s, {0.0, 1e7, false, false, "s"});
   channel("state-channel", o.state_channel);
@@ -167,12 +203,12 @@ float nan_f() noexcept { return std::nanf(""); }
 
 class Bridge final : public LoopHandler {
  public:
-  Bridge(const BridgeOptions& o, lcm_t* lcm, StopSignals& signals, MavlinkLink& link)
-      : o_(o), policy_(o.policy), lcm_(lcm), signals_(signals), link_(link),
+  Bridge(const BridgeOptions& o, lcm_t* lcm, StopSignals& signals, MavlinkLink& link, bool sched_fifo)
+      : o_(o), policy_(o.policy), lcm_(lcm), signals_(signals), link_(link), sched_fifo_(sched_fifo),
         period_ns_(static_cast<int64_t>(std::llround(1e9 / o.tick_rate_hz))),
         heartbeat_every_(std::max<int64_t>(1, std::llround(o.tick_rate_hz))),
         max_ticks_(o.duration_s > 0.0 ? std::llround(o.duration_s * o.tick_rate_hz) : -1),
-        target_system_(o.target_system), system_id_(o.system_id), odometry_(o.state_source == "odometry") {
+        target_system_(o.policy.target_system), system_id_(o.system_id), odometry_(o.state_source == "odometry") {
     state_.source = "mavlink";
     state_.source.reserve(64);
     state_buf_.resize(static_cast<std::size_t>(state_.getEncodedSize()) + 128);
@@ -223,15 +259,35 @@ class Bridge final : public LoopHandler {
     ++ticks_;
     overruns_ += t.expirations - 1;
     if (ticks_ % heartbeat_every_ == 1 || heartbeat_every_ == 1) send_heartbeat();
-    act(policy_.tick(clocks()));
+    const BridgeOutput out = policy_.tick(clocks());
+    check_lock();  // a lock at the window's end: the ids and the address before anything is sent
+    act(out);
     say();
+    if (log_limit_.pending() > 0 && log_limit_.allow(monotonic_ns())) {
+      std::fprintf(stderr, "quadpath-mavlink: (%lld lines suppressed)\n", static_cast<long long>(log_limit_.take_suppressed()));
+    }
     if (policy_.done()) return false;
+    // Several autopilots and none chosen: nothing the bridge can do until the user gives --target-system.
+    if (policy_.state() == BridgeState::Aborted && policy_.reason() == BridgeReason::SeveralAutopilots) return false;
     if (!stopping_ && max_ticks_ > 0 && ticks_ >= max_ticks_) return false;
     return true;
   }
 
  private:
   static PolicyTime clocks() noexcept { return {monotonic_ns(), wall_utime()}; }
+
+  /// One stderr line "quadpath-mavlink: ...", within the budget (kLogLinesPerSecond); `always` for the few
+  /// lines that end the bridge (they must be seen), which spend the budget all the same.
+  __attribute__((format(printf, 3, 4))) void log(bool always, const char* format, ...) noexcept {
+    if (!log_limit_.allow(monotonic_ns()) && !always) return;
+    const int64_t suppressed = log_limit_.take_suppressed();
+    if (suppressed > 0) std::fprintf(stderr, "quadpath-mavlink: (%lld lines suppressed)\n", static_cast<long long>(suppressed));
+    std::va_list args;
+    va_start(args, format);
+    std::fputs("quadpath-mavlink: ", stderr);
+    std::vfprintf(stderr, format, args);
+    va_end(args);
+  }
 
   /// Prints each change of state, with its reason (and the mode, for a mode change).
   void say() noexcept {
@@ -242,18 +298,45 @@ class Bridge final : public LoopHandler {
     last_reason_ = r;
     if (s == BridgeState::Aborted) aborted_ = true;
     if (o_.quiet && s != BridgeState::Override && s != BridgeState::Aborted && s != BridgeState::Stale) return;
+    const bool final = s == BridgeState::Override || s == BridgeState::Aborted || s == BridgeState::Stopped;
     const double t = static_cast<double>(monotonic_ns() - start_ns_) * 1e-9;
     if (r == BridgeReason::RequestRefused) {
-      std::fprintf(stderr, "quadpath-mavlink: [%.3f s] %s: %s (%s)\n", t, to_string(s), to_string(r),
-                   to_string(policy_.failed_request()));
+      log(final, "[%.3f s] %s: %s (%s)\n", t, to_string(s), to_string(r), to_string(policy_.failed_request()));
+    } else if (r == BridgeReason::SeveralAutopilots) {
+      const FrameSource& a = policy_.first_candidate();
+      const FrameSource& b = policy_.rival_candidate();
+      log(final, "[%.3f s] %s: %s: system %d component %d at %s, then system %d component %d at %s within %s s\n", t,
+          to_string(s), to_string(r), a.system_id, a.component_id, link_.address_text(a.address).c_str(), b.system_id,
+          b.component_id, link_.address_text(b.address).c_str(), format_number(o_.policy.lock_window).c_str());
     } else if (r == BridgeReason::PilotModeChange || r == BridgeReason::EnteredOffboard || r == BridgeReason::HeartbeatHeard ||
                r == BridgeReason::HoldConfirmed) {
-      std::fprintf(stderr, "quadpath-mavlink: [%.3f s] %s: %s (%s %s, %s)\n", t, to_string(s), to_string(r),
-                   to_string(policy_.autopilot()), mode_name(policy_.autopilot(), policy_.custom_mode()),
-                   policy_.armed() ? "armed" : "disarmed");
+      log(final, "[%.3f s] %s: %s (%s %s, %s)\n", t, to_string(s), to_string(r), to_string(policy_.autopilot()),
+          mode_name(policy_.autopilot(), policy_.custom_mode()), policy_.armed() ? "armed" : "disarmed");
     } else {
-      std::fprintf(stderr, "quadpath-mavlink: [%.3f s] %s: %s\n", t, to_string(s), to_string(r));
+      log(final, "[%.3f s] %s: %s\n", t, to_string(s), to_string(r));
     }
+  }
+
+  /// The link's sender of the frame being received, as the policy knows senders.
+  FrameSource source_of(const mavlink_message_t& m) const noexcept { return {m.sysid, m.compid, link_.source_address()}; }
+
+  /// Once the policy locked on the autopilot: its ids are the target of everything sent, its address the peer.
+  void check_lock() noexcept {
+    if (locked_said_ || !policy_.locked()) return;
+    locked_said_ = true;
+    const FrameSource& a = policy_.autopilot_source();
+    target_system_ = a.system_id;
+    target_component_ = a.component_id;
+    link_.adopt(a.address);
+    const Autopilot kind = policy_.autopilot();
+    std::snprintf(source_buf_, sizeof(source_buf_), "mavlink:%s:%d",
+                  kind == Autopilot::Px4 ? "px4" : kind == Autopilot::ArduPilot ? "ardupilot" : "other", target_system_);
+    state_.source.assign(source_buf_);  // reserved: no allocation
+    if (!o_.quiet) {
+      log(false, "locked on the autopilot: system %d component %d at %s (frames from any other source ignored)\n",
+          a.system_id, a.component_id, link_.address_text(a.address).c_str());
+    }
+    send_heartbeat();  // the autopilot learns its peer now, not at the next 1 Hz tick
   }
 
   uint8_t own_system() const noexcept {
@@ -317,8 +400,7 @@ class Bridge final : public LoopHandler {
         if (policy_.autopilot() == Autopilot::Px4) {
           p[6] = have_amsl_ ? static_cast<float>(amsl_m_ + out.climb) : n;
           if (!have_amsl_) {
-            std::fprintf(stderr, "quadpath-mavlink: warning: no GLOBAL_POSITION_INT yet: PX4 takes off to its "
-                                 "MIS_TAKEOFF_ALT, not %.2f m\n", out.climb);
+            log(false, "warning: no GLOBAL_POSITION_INT yet: PX4 takes off to its MIS_TAKEOFF_ALT, not %.2f m\n", out.climb);
           }
         } else {
           p[6] = static_cast<float>(out.climb);
@@ -334,19 +416,17 @@ class Bridge final : public LoopHandler {
     if (!o_.quiet) {
       const double t = static_cast<double>(monotonic_ns() - start_ns_) * 1e-9;
       if (out.request == RequestKind::SetMode) {
-        std::fprintf(stderr, "quadpath-mavlink: [%.3f s] requesting %s (attempt %d)\n", t,
-                     mode_name(policy_.autopilot(), out.custom_mode), out.attempt);
+        log(false, "[%.3f s] requesting %s (attempt %d)\n", t, mode_name(policy_.autopilot(), out.custom_mode), out.attempt);
       } else {
-        std::fprintf(stderr, "quadpath-mavlink: [%.3f s] requesting %s (attempt %d)\n", t, to_string(out.request), out.attempt);
+        log(false, "[%.3f s] requesting %s (attempt %d)\n", t, to_string(out.request), out.attempt);
       }
     }
   }
 
   uint32_t boot_ms() const noexcept { return static_cast<uint32_t>((monotonic_ns() - start_ns_) / 1000000); }
 
-  bool from_target(const mavlink_message_t& m) const noexcept {
-    return target_system_ > 0 && m.sysid == target_system_ && m.compid == target_component_;
-  }
+  /// True for a frame of the autopilot locked on (its system, component and address); else ignored, counted.
+  bool from_target(const mavlink_message_t& m) noexcept { return policy_.from_autopilot(source_of(m)); }
 
   void on_frame(const mavlink_message_t& m) noexcept {
     const PolicyTime now = clocks();
@@ -355,17 +435,15 @@ class Bridge final : public LoopHandler {
         mavlink_heartbeat_t hb;
         mavlink_msg_heartbeat_decode(&m, &hb);
         if (!is_autopilot_heartbeat(hb)) return;
-        if (target_component_ == 0 && (target_system_ == 0 || m.sysid == target_system_)) {
-          target_system_ = m.sysid;
-          target_component_ = m.compid;
-          link_.adopt_sender();
-          std::snprintf(source_buf_, sizeof(source_buf_), "mavlink:%s:%d", hb.autopilot == MAV_AUTOPILOT_PX4 ? "px4"
-                        : hb.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA ? "ardupilot" : "other", static_cast<int>(m.sysid));
-          state_.source.assign(source_buf_);  // reserved above: no allocation
+        const FrameSource from = source_of(m);
+        const SourceVerdict v = policy_.on_heartbeat(
+            {autopilot_of(hb.autopilot), hb.custom_mode, (hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED) != 0}, from, now);
+        check_lock();
+        if (v == SourceVerdict::Foreign && policy_.locked() && !foreign_said_ && !o_.quiet) {
+          foreign_said_ = true;  // the first one said; all counted (heartbeats_foreign)
+          log(false, "ignoring the heartbeat of system %d component %d at %s: not the autopilot locked on\n",
+              from.system_id, from.component_id, link_.address_text(from.address).c_str());
         }
-        if (!from_target(m)) return;
-        policy_.on_heartbeat({autopilot_of(hb.autopilot), hb.custom_mode, (hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED) != 0},
-                             now);
         say();
         return;
       }
@@ -381,9 +459,9 @@ class Bridge final : public LoopHandler {
         if (a.result == MAV_RESULT_IN_PROGRESS) return;
         const RequestKind k = request_of(a.command);
         if (k == RequestKind::None) return;
-        policy_.on_ack(k, a.result == MAV_RESULT_ACCEPTED, now);
-        if (a.result != MAV_RESULT_ACCEPTED && !o_.quiet) {
-          std::fprintf(stderr, "quadpath-mavlink: the autopilot refused %s (MAV_RESULT %d)\n", to_string(k), a.result);
+        // Said once per refused attempt: acks of nothing pending, or repeated, write nothing.
+        if (policy_.on_ack(k, a.result == MAV_RESULT_ACCEPTED, now) && a.result != MAV_RESULT_ACCEPTED && !o_.quiet) {
+          log(false, "the autopilot refused %s (MAV_RESULT %d)\n", to_string(k), a.result);
         }
         return;
       }
@@ -478,6 +556,15 @@ class Bridge final : public LoopHandler {
     if (!finite) {
       ++states_nonfinite_;  // published as it is: the node hovers on a NaN state and counts it
     }
+    // Beyond the bounds (or not finite): published as it is (the node refuses it and hovers), and the bridge
+    // itself sends the node's commands as zero velocity until a state within arrives.
+    const bool within = policy_.on_vehicle_state(p, v_body, yaw_rate, now);
+    if (within == implausible_said_ && !o_.quiet) {
+      log(false, within ? "the autopilot's state is within the bounds again: commands flow\n"
+                        : "the autopilot's state is beyond the bounds (--max-position, --max-speed, --max-yaw-rate) or "
+                          "not finite: commands sent as zero velocity\n");
+    }
+    implausible_said_ = !within;
     state_.utime = now.wall_us;  // the arrival on this machine's wall clock (see cpp/apps/README.md)
     state_.seq = state_seq_++;
     for (int i = 0; i < 3; ++i) {
@@ -537,7 +624,9 @@ class Bridge final : public LoopHandler {
         " %lld refused (old, future or replayed), %lld undecodable\n"
         "  setpoints sent %lld, requests %lld (%lld refused), stale episodes %lld, heartbeat losses %lld, overrides %lld\n"
         "  command to setpoint: p50 %.1f us, p99 %.1f us, max %.1f us\n"
-        "  MAVLink: %lld frames in (%lld bad), %lld sent (%lld failed); %lld states, %lld battery messages published\n",
+        "  MAVLink: %lld frames in (%lld bad), %lld sent (%lld failed); %lld states, %lld battery messages published\n"
+        "  foreign: %lld heartbeats, %lld frames ignored (not the autopilot locked on); %lld states beyond the bounds,"
+        " %lld commands sent as zero for them; %lld stderr lines suppressed; scheduling %s\n",
         to_string(policy_.state()), to_string(policy_.reason()), to_string(policy_.autopilot()),
         mode_name(policy_.autopilot(), policy_.custom_mode()), policy_.armed() ? "armed" : "disarmed",
         static_cast<long long>(c.commands_received), static_cast<long long>(c.commands_forwarded),
@@ -548,7 +637,10 @@ class Bridge final : public LoopHandler {
         static_cast<long long>(c.stale_episodes), static_cast<long long>(c.link_losses), static_cast<long long>(c.overrides),
         latency_.percentile(0.5), latency_.percentile(0.99), latency_.max(), static_cast<long long>(l.frames),
         static_cast<long long>(l.bad_frames), static_cast<long long>(l.sent), static_cast<long long>(l.send_errors),
-        static_cast<long long>(state_seq_), static_cast<long long>(batteries_published_));
+        static_cast<long long>(state_seq_), static_cast<long long>(batteries_published_),
+        static_cast<long long>(c.heartbeats_foreign), static_cast<long long>(c.frames_foreign),
+        static_cast<long long>(c.states_implausible), static_cast<long long>(c.commands_implausible),
+        static_cast<long long>(log_limit_.suppressed_total()), sched_fifo_ ? "SCHED_FIFO" : "normal");
     std::fflush(stdout);
     if (o_.stats_json.empty()) return;
     JsonWriter js;
@@ -561,7 +653,10 @@ class Bridge final : public LoopHandler {
         .field("stopped_by", stop_name(stop_signal_))
         .field("mavlink_url", link_.url().text())
         .field("target_system", target_system_)
-        .field("target_component", target_component_);
+        .field("target_component", target_component_)
+        .field("locked", policy_.locked())
+        .field("autopilot_address", policy_.locked() ? link_.address_text(policy_.autopilot_source().address) : std::string())
+        .field("sched_fifo", sched_fifo_);
     js.begin("counters")
         .field("heartbeats", c.heartbeats)
         .field("commands_received", c.commands_received)
@@ -582,6 +677,11 @@ class Bridge final : public LoopHandler {
         .field("states_nonfinite", states_nonfinite_)
         .field("batteries_published", batteries_published_)
         .field("overruns", overruns_)
+        .field("heartbeats_foreign", c.heartbeats_foreign)
+        .field("frames_foreign", c.frames_foreign)
+        .field("states_implausible", c.states_implausible)
+        .field("commands_implausible", c.commands_implausible)
+        .field("stderr_lines_suppressed", log_limit_.suppressed_total())
         .end();
     js.begin("mavlink")
         .field("reads", l.reads)
@@ -601,6 +701,11 @@ class Bridge final : public LoopHandler {
   lcm_t* lcm_;
   StopSignals& signals_;
   MavlinkLink& link_;
+  bool sched_fifo_;
+  LineRateLimit log_limit_{kLogLinesPerSecond, kLogBurst};
+  bool locked_said_{false};
+  bool foreign_said_{false};
+  bool implausible_said_{false};
   DeadlineTimer timer_;
   lcm_subscription_t* sub_{nullptr};
   int64_t period_ns_;
@@ -645,7 +750,7 @@ int main(int argc, char** argv) {
   if (!signals) return 3;
   BridgeOptions o;
   try {
-    if (print_help_or_version(parse(argc, argv, o), kHelp, "quadpath-mavlink " QUADPATH_VERSION)) return 0;
+    if (print_help_or_version(parse(argc, argv, o), help(), "quadpath-mavlink " QUADPATH_VERSION)) return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "quadpath-mavlink: error: %s\n", e.what());
     return 2;
@@ -657,12 +762,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "quadpath-mavlink: error: %s\n", e.what());
     return 3;
   }
+  // Scheduling before liblcm starts its receive thread, which then inherits it (as quadpath-node does).
+  const bool sched_fifo = apply_scheduling("quadpath-mavlink", o.scheduling);
   const std::string url = resolve_lcm_url(o.lcm_url);
   lcm_t* lcm = open_lcm(url, "quadpath-mavlink");
   if (lcm == nullptr) return 3;
   int code = 0;
   try {
-    Bridge bridge(o, lcm, *signals, *link);
+    Bridge bridge(o, lcm, *signals, *link, sched_fifo);
     if (!o.quiet) {
       std::fprintf(stderr, "quadpath-mavlink: MAVLink %s, autopilot %s%s%s%s; LCM %s ('%s' -> setpoints, states -> '%s')\n",
                    link->url().text().c_str(), to_string(o.policy.autopilot), o.policy.arm ? ", --arm" : "",

@@ -29,6 +29,7 @@ from quadpath.onboard.fly import BRIDGE_PORT, GCS_PORT, TAP_PORT, GroundStation,
 from quadpath.onboard.msgs import battery_state_t, vehicle_state_t, velocity_command_t
 
 PX4_OFFBOARD, PX4_POSCTL, PX4_LOITER = 6 << 16, 3 << 16, (4 << 16) | (3 << 24)
+LOCK_WINDOW_S = 1.5  # quadpath-mavlink's default --lock-window
 
 
 class CommandPublisher:
@@ -304,7 +305,7 @@ def garbage(opt):
     """No node command: garbage and truncated MAVLink (and LCM) reach the bridge; nothing may be sent; then
     real commands still flow."""
     r = Rig(start="0,0,1,0", bridge_args=["--offboard"])
-    time.sleep(1.5)
+    time.sleep(1.5 + LOCK_WINDOW_S)  # the bridge locked on the autopilot (its first heartbeat + the lock window)
     rng = random.Random(opt.get("seed", 3))
     from pymavlink.dialects.v20 import common as m2
 
@@ -337,7 +338,7 @@ def garbage(opt):
 def odometry(opt):
     """The state from ODOMETRY instead of LOCAL_POSITION_NED + ATTITUDE: the same vehicle_state_t."""
     r = Rig(start="2,3,1,0.5", bridge_args=["--state-source", opt.get("source", "odometry")])
-    time.sleep(2.0)
+    time.sleep(2.0 + LOCK_WINDOW_S)  # states are published once the bridge locked on the autopilot
     bridge, sim = r.close()
     return {"states": r.states[-3:], "n_states": len(r.states), "batteries": r.batteries, "bridge": bridge}
 
@@ -414,7 +415,121 @@ def mavsdk(opt):
     return res
 
 
-SCENARIOS = {f.__name__: f for f in (handshake, override, stop_signal, no_flags, garbage, odometry, mavsdk)}
+class Rogue:
+    """Another MAVLink sender on its own UDP port (not the autopilot's address): sends frames to the bridge with
+    the ids it is given, and counts every datagram the bridge sends it (none may come)."""
+
+    def __init__(self, system, component=1):
+        from pymavlink.dialects.v20 import common as m2
+
+        self.m2 = m2
+        self.mav = m2.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.received = 0
+        self.sent = 0
+
+    def send(self, msg):
+        self.sock.sendto(msg.pack(self.mav), ("127.0.0.1", BRIDGE_PORT))
+        self.sent += 1
+
+    def heartbeat(self, mode):
+        self.send(self.m2.MAVLink_heartbeat_message(2, 12, 157, mode, 4, 3))  # quadrotor, PX4, armed
+
+    def drain(self):
+        while True:
+            try:
+                self.sock.recv(65536)
+            except BlockingIOError:
+                return self.received
+            self.received += 1
+
+    def close(self):
+        self.drain()
+        self.sock.close()
+
+
+def rogue_first(opt):
+    """A rogue heartbeat (system 42 on another port, claiming an armed PX4 in OFFBOARD) before the autopilot's,
+    then at 5 Hz: without --target-system the bridge refuses to choose; with it, it follows the autopilot only."""
+    r = Rig(start="0,0,1,0", bridge=False)
+    rogue = Rogue(42)
+    r.commands.velocity = [0.4, 0.0, 0.0, 0.0]
+    r.commands.on = True
+    t_start = time.time()
+    r.start_bridge(opt.get("bridge_args", []))
+    end = time.monotonic() + opt.get("duration", 6.0)
+    k = 0
+    while time.monotonic() < end and r.bridge.poll() is None:
+        rogue.heartbeat(PX4_OFFBOARD)
+        if k % 2 == 0:  # and its "positions"
+            rogue.send(rogue.m2.MAVLink_attitude_message(1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+            rogue.send(rogue.m2.MAVLink_local_position_ned_message(1, 1e30, -1e30, -500.0, 3.0, 0.0, 0.0))
+        rogue.drain()
+        k += 1
+        time.sleep(0.05 if k < 20 else 0.2)  # 20 Hz while the bridge starts, so the rogue is heard first
+    exit_after = time.time() - t_start if r.bridge.poll() is not None else None
+    offboard = r.tap.vehicle_mode == PX4_OFFBOARD
+    bridge = r.stop_bridge()
+    states = list(r.states)
+    rogue.close()
+    _, sim = r.close()
+    return {"exit_after_s": exit_after, "offboard": offboard, "bridge": bridge, "sim": sim,
+            "rogue_sent": rogue.sent, "rogue_received": rogue.received, "setpoints": r.tap.setpoints,
+            "n_states": len(states), "max_abs_position": max((max(abs(v) for v in s["position"]) for s in states),
+                                                              default=None),
+            "sources": sorted({s["source"] for s in states}), "tlog": tlog_summary(r.tlog)}
+
+
+def rogue_port(opt):
+    """Flying in OFFBOARD under the bridge; then a rogue on another port with the autopilot's own ids (system 1,
+    component 1): a POSCTL heartbeat (an override, if believed), positions at 1e30 m, a flood of refusing acks;
+    and the same flood of acks from the autopilot's own address. Nothing of it may be followed or flood stderr."""
+    r = Rig(start="0,0,1,0", bridge_args=["--offboard"])
+    r.commands.velocity = [0.3, 0.0, 0.0, 0.0]
+    r.commands.on = True
+    offboard = r.wait_mode(PX4_OFFBOARD, 15)
+    from pymavlink.dialects.v20 import common as m2
+
+    rogue = Rogue(1)
+    own = m2.MAVLink(None, srcSystem=1, srcComponent=1)
+    ack = m2.MAVLink_command_ack_message(176, 4, 0, 0, 1, 191)  # MAV_RESULT_FAILED for DO_SET_MODE, to the bridge
+    t_rogue = time.time()
+    end = time.monotonic() + opt.get("duration", 3.0)
+    acks = 0
+    k = 0
+    while time.monotonic() < end:
+        if k % 50 == 0:
+            rogue.heartbeat(PX4_POSCTL)
+            rogue.send(m2.MAVLink_local_position_ned_message(1, 1e30, 1e30, -1e30, 0.0, 0.0, 0.0))
+        rogue.send(ack)
+        r.tap.send_to_bridge(ack.pack(own))  # the autopilot's address and ids: acks of nothing pending
+        acks += 2
+        rogue.drain()
+        k += 1
+        time.sleep(0.0005)
+    t_end = time.time()
+    still_offboard = r.tap.vehicle_mode == PX4_OFFBOARD
+    time.sleep(0.5)
+    states = [s for s in r.states if s["t"] >= t_rogue]
+    bridge = r.stop_bridge()
+    rogue.close()
+    _, sim = r.close()
+    return {"offboard": offboard, "still_offboard": still_offboard, "acks": acks, "rogue_sent": rogue.sent,
+            "rogue_received": rogue.received, "bridge": bridge, "sim": sim, "t_rogue": t_rogue, "t_end": t_end,
+            "n_states": len(states), "max_abs_position": max((max(abs(v) for v in s["position"]) for s in states),
+                                                              default=None),
+            "setpoints_during": len(between_t(tlog_summary(r.tlog)["setpoints"], t_rogue, t_end))}
+
+
+def between_t(items, t0, t1):
+    return [x for x in items if t0 <= x["t"] <= t1]
+
+
+
+SCENARIOS = {f.__name__: f for f in (handshake, override, stop_signal, no_flags, garbage, odometry, mavsdk, rogue_first,
+                                     rogue_port)}
 
 
 def main():

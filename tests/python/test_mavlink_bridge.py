@@ -211,6 +211,50 @@ def test_garbage_and_truncated_mavlink_crash_nothing_and_command_nothing(private
     assert r["sim"]["stats"]["setpoints"] == r["setpoints_total"]
 
 
+# ---- the lock (issue 21: a heartbeat from anyone before the autopilot's made the bridge follow the attacker) ----
+
+def test_a_rogue_heartbeat_before_the_autopilots_makes_it_refuse_to_choose(private_netns):  # noqa: F811
+    r = run_scenario("rogue_first", duration=6.0)
+    b = r["bridge"]
+    assert b["rc"] == 4, b["stderr"]
+    assert r["exit_after_s"] is not None and r["exit_after_s"] < 4.0  # within the lock window of the second
+    assert "several autopilots answer" in b["stderr"] and "--target-system" in b["stderr"]
+    assert "system 42" in b["stderr"] and "system 1 " in b["stderr"]
+    assert b["stats"]["reason"].startswith("several autopilots") and not b["stats"]["locked"]
+    # nothing sent to anyone: no setpoint, no request, no state published from either
+    assert r["setpoints"] == 0 and r["tlog"]["requests"] == [] and r["rogue_received"] == 0
+    assert r["n_states"] == 0
+
+
+def test_target_system_follows_the_autopilot_and_ignores_the_rogue(private_netns):  # noqa: F811
+    r = run_scenario("rogue_first", duration=6.0, bridge_args=["--target-system", "1", "--offboard"])
+    b = r["bridge"]
+    assert b["rc"] == 0, b["stderr"]
+    assert r["offboard"] and r["setpoints"] > 50
+    assert r["rogue_received"] == 0 and r["rogue_sent"] > 30  # the rogue got no setpoint, request or heartbeat
+    st = b["stats"]
+    assert st["locked"] and st["target_system"] == 1 and st["target_component"] == 1
+    assert st["counters"]["heartbeats_foreign"] >= 20
+    assert r["sources"] == ["mavlink:px4:1"] and r["max_abs_position"] < 10.0  # never the rogue's 1e30 m
+    assert all(s["target"] == [1, 1] for s in r["tlog"]["setpoints"])
+
+
+def test_after_the_lock_frames_from_another_port_are_ignored_and_an_ack_flood_writes_few_lines(private_netns):  # noqa: F811
+    r = run_scenario("rogue_port", duration=3.0)
+    b = r["bridge"]
+    assert r["offboard"] and r["still_offboard"]
+    assert b["rc"] == 0, b["stderr"][-2000:]  # the rogue's POSCTL heartbeat was no override (that exits 5)
+    st = b["stats"]
+    assert st["state"] == "stopped" and st["counters"]["overrides"] == 0
+    assert st["counters"]["heartbeats_foreign"] >= 2 and st["counters"]["frames_foreign"] >= 0.2 * r["rogue_sent"]
+    assert r["max_abs_position"] < 10.0 and r["n_states"] > 50  # the 1e30 m positions never published
+    assert r["rogue_received"] == 0
+    assert r["setpoints_during"] > 50  # the flight went on through the flood
+    # issue 21: an ack flood with the autopilot's ids wrote 22,000 stderr lines in 5 s
+    assert r["acks"] > 2000
+    assert len(b["stderr"].splitlines()) < 40, b["stderr"][-2000:]
+
+
 def test_odometry_and_local_position_give_the_same_state(private_netns):  # noqa: F811
     odo = run_scenario("odometry", source="odometry")
     loc = run_scenario("odometry", source="local")
@@ -228,6 +272,10 @@ def test_odometry_and_local_position_give_the_same_state(private_netns):  # noqa
     (["--mavlink", "serial:/dev/ttyACM0:12345"], 2, "baud"),
     (["--takeoff", "-1"], 2, "--takeoff"),
     (["--autopilot", "betaflight"], 2, "betaflight"),
+    (["--max-position", "0"], 2, "--max-position"),
+    (["--lock-window", "11"], 2, "--lock-window"),
+    (["--rt-priority", "100"], 2, "--rt-priority"),
+    (["--autopilot", "x" * 100000], 2, "expected one of"),
     (["--mavlink", "serial:/dev/quadpath-no-such-port:921600"], 3, "/dev/quadpath-no-such-port"),
 ])
 def test_bad_options_give_one_line_and_their_exit_code(args, code, word):
@@ -239,7 +287,8 @@ def test_bad_options_give_one_line_and_their_exit_code(args, code, word):
 def test_help_names_the_safety_flags():
     r = subprocess.run([find_executable("quadpath-mavlink"), "--help"], capture_output=True, text=True, timeout=10)
     assert r.returncode == 0
-    for flag in ("--arm", "--takeoff", "--offboard", "--autopilot", "serial:"):
+    for flag in ("--arm", "--takeoff", "--offboard", "--autopilot", "serial:", "--target-system", "--lock-window",
+                 "--max-position", "--realtime"):
         assert flag in r.stdout
 
 
@@ -264,7 +313,7 @@ def test_a_serial_link_over_a_pseudo_terminal(tmp_path):
     hb = m2.MAVLink_heartbeat_message(2, 12, 129, 3 << 16, 4, 3).pack(m2.MAVLink(None, srcSystem=7, srcComponent=1))
     got, parser = [], m2.MAVLink(None)
     parser.robust_parsing = True
-    end = time.monotonic() + 2.0
+    end = time.monotonic() + 2.3  # the bridge locks on 1.5 s (--lock-window) after the first heartbeat
     while time.monotonic() < end:
         os.write(master, hb[:5])  # a frame in two reads: the serial parser keeps its state across them
         time.sleep(0.01)
