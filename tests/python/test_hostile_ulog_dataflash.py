@@ -71,6 +71,14 @@ def ulog_subscription_spam(subscriptions: int = 300_000, fields: int = 4600) -> 
     return ULOG_HEADER + big + spam + _good_topic()
 
 
+def ulog_format_flood(formats: int = 200, fields: int = 4600) -> bytes:
+    """A good topic, then ``formats`` formats of ``fields`` fields each (about 55 KB a record, 11 MB in all,
+    under schema_total_bytes), every one subscribed: laid out, they would take over a gigabyte."""
+    return ULOG_HEADER + _good_topic(0, 50) + b"".join(
+        ulog_format(f"big{j}:uint64_t timestamp;" + "".join(f"float f{i};" for i in range(fields)))
+        + ulog_add(1 + j, f"big{j}") for j in range(formats)) + _good_topic(0, 50)[-50 * 17:]
+
+
 def ulog_zero_size_arrays() -> bytes:
     """Arrays of an empty type: one that multiplies past the limit (60,000 x 60,000 elements of nothing, the
     ``--info`` blow-up) and one that fits (63,000 elements of nothing beside real fields), with data."""
@@ -212,6 +220,18 @@ def test_ulog_subscription_spam_costs_a_look_up_each(tmp_path):
     _good_read(got)
     for run in got["runs"]:
         assert run["n_channels"] == 256 + 1  # big over 256 instances, and good
+
+
+def test_ulog_format_flood_is_bounded_by_the_fields_kept(tmp_path):
+    from quadpath.io.ulog import MAX_FORMAT_FIELDS
+
+    f = tmp_path / "flood.ulg"
+    f.write_bytes(ulog_format_flood())
+    got = analyse_measured(f)
+    _good_read(got)
+    assert _warned(got, f"formats over {MAX_FORMAT_FIELDS} fields in all")
+    for run in got["runs"]:
+        assert run["n_channels"] == 1 + MAX_FORMAT_FIELDS // 4601  # good, and the formats that fit
 
 
 def test_ulog_zero_size_arrays_are_refused_past_the_limit_and_listed_bounded(tmp_path):

@@ -66,6 +66,10 @@ _HDR = struct.Struct("<HB")
 _U16 = struct.Struct("<H")
 _U64 = struct.Struct("<Q")
 _KNOWN_TYPES = frozenset(b"BFIMPQARDLCSO")
+#: Fields of all the formats of one log kept (PX4's logs hold 500-1,500): each field costs a few hundred bytes
+#: once parsed and laid out, so this bounds the memory formats take (about 50 MB), whatever schema_total_bytes
+#: allows; formats past it are skipped with a warning.
+MAX_FORMAT_FIELDS = 100_000
 #: Dropouts and info keys kept (further ones are counted): each costs a record of a few bytes.
 MAX_DROPOUTS = 10_000
 MAX_INFO = 1000
@@ -317,6 +321,7 @@ class UlogReader(LogReader):
         self.dropout_ms = 0
         self.start_us = 0
         self.formats: dict[str, list] = {}
+        self.format_fields = 0  #: fields of the formats kept
         self.corrupt = 0  #: damaged records skipped
         self.subscriptions = 0  #: 'A' records read (counted against the ``records`` limit)
         self.types = TypeCache(self.formats, min(self.limits.message_bytes, MAX_RECORD))
@@ -459,11 +464,20 @@ class UlogReader(LogReader):
                         multi, msg_id = body[0], _U16.unpack_from(body, 1)[0]
                         name = body[3:].decode("utf-8", "replace").rstrip("\x00")
                         self._subscribe(subs, multi, msg_id, name, at)
+                    elif typ == 0x46 and self.format_fields >= MAX_FORMAT_FIELDS:
+                        self.warn(f"formats over {MAX_FORMAT_FIELDS} fields in all: the further ones skipped "
+                                  "(their topics with them)")
                     elif typ == 0x46:  # 'F' format
                         fname, fields = parse_format(body.decode("utf-8", "replace"))
                         if fname not in self.formats:
+                            if self.format_fields + len(fields) > MAX_FORMAT_FIELDS:
+                                self.format_fields = MAX_FORMAT_FIELDS  # full: no further one is parsed
+                                self.warn(f"formats over {MAX_FORMAT_FIELDS} fields in all: the further ones "
+                                          "skipped (their topics with them)")
+                                continue
                             self.budget.keep_schema(len(body), f"ULog format {fname}")
                             self.formats[fname] = fields
+                            self.format_fields += len(fields)
                         elif self.formats[fname] != fields:  # PX4 defines each once: the first is kept, and laid out once
                             self.warn(f"format {fname} defined again differently: the first definition kept")
                     elif typ == 0x50:  # 'P' parameter: a start value in the definitions, else a change
