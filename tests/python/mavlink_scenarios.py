@@ -523,13 +523,44 @@ def rogue_port(opt):
             "setpoints_during": len(between_t(tlog_summary(r.tlog)["setpoints"], t_rogue, t_end))}
 
 
+def absurd_state(opt):
+    """Flying in OFFBOARD; the autopilot's own address and ids report LOCAL_POSITION_NED at 1e30 m, ten times as
+    often as its real ones, for a while: the bridge sends the node's commands as zero velocity meanwhile."""
+    r = Rig(start="0,0,1,0", bridge_args=["--offboard"])
+    r.commands.velocity = [0.3, 0.0, 0.0, 0.0]
+    r.commands.on = True
+    offboard = r.wait_mode(PX4_OFFBOARD, 15)
+    from pymavlink.dialects.v20 import common as m2
+
+    far = m2.MAVLink_local_position_ned_message(1, 1e30, 0.0, -1.0, 0.0, 0.0, 0.0).pack(
+        m2.MAVLink(None, srcSystem=1, srcComponent=1))
+    t0 = time.time()
+    sent = 0
+    end = time.monotonic() + opt.get("duration", 1.5)
+    while time.monotonic() < end:
+        r.tap.send_to_bridge(far)
+        sent += 1
+        time.sleep(0.002)
+    t1 = time.time()
+    time.sleep(1.0)
+    states = list(r.states)
+    bridge, sim = r.close()
+    setpoints = tlog_summary(r.tlog)["setpoints"]
+    during = between_t(setpoints, t0 + 0.05, t1)
+    after = between_t(setpoints, t1 + 0.3, t1 + 1.0)
+    return {"offboard": offboard, "sent": sent, "bridge": bridge, "sim": sim,
+            "during": len(during), "zero_during": sum(1 for x in during if x["v"] == [0.0, 0.0, 0.0, 0.0]),
+            "after": len(after), "moving_after": sum(1 for x in after if x["v"][0] != 0.0),
+            "absurd_published": sum(1 for x in states if max(abs(v) for v in x["position"]) >= 1e29)}
+
+
 def between_t(items, t0, t1):
     return [x for x in items if t0 <= x["t"] <= t1]
 
 
 
 SCENARIOS = {f.__name__: f for f in (handshake, override, stop_signal, no_flags, garbage, odometry, mavsdk, rogue_first,
-                                     rogue_port)}
+                                     rogue_port, absurd_state)}
 
 
 def main():

@@ -255,6 +255,19 @@ def test_after_the_lock_frames_from_another_port_are_ignored_and_an_ack_flood_wr
     assert len(b["stderr"].splitlines()) < 40, b["stderr"][-2000:]
 
 
+def test_an_absurd_state_from_the_autopilot_is_published_as_it_is_and_the_bridge_hovers(private_netns):  # noqa: F811
+    # issue 21: LOCAL_POSITION_NED at 1e30 m was followed; now the node refuses it and the bridge sends zero velocity
+    r = run_scenario("absurd_state", duration=1.5)
+    b = r["bridge"]
+    assert r["offboard"] and b["rc"] == 0, b["stderr"][-2000:]
+    st = b["stats"]["counters"]
+    assert st["states_implausible"] >= 0.5 * r["sent"] and r["absurd_published"] >= 0.5 * r["sent"]
+    assert st["commands_implausible"] > 10
+    assert r["during"] > 20 and r["zero_during"] >= 0.5 * r["during"]  # mostly hover while they come
+    assert r["after"] > 10 and r["moving_after"] == r["after"]  # the real states again: the commands flow
+    assert "beyond the bounds" in b["stderr"]
+
+
 def test_odometry_and_local_position_give_the_same_state(private_netns):  # noqa: F811
     odo = run_scenario("odometry", source="odometry")
     loc = run_scenario("odometry", source="local")
