@@ -101,11 +101,11 @@ def parse_format(text: str) -> tuple[str, list[tuple[str, int, str]]]:
             try:
                 n = int(rest.rstrip("]"))
             except ValueError:
-                raise UlogFormatError(f"format {name}: bad array {part!r}") from None
+                raise UlogFormatError(f"format {name[:64]}: bad array {part[:64]!r}") from None
             if n <= 0:
-                raise UlogFormatError(f"format {name}: bad array length in {part!r}")
+                raise UlogFormatError(f"format {name[:64]}: bad array length in {part[:64]!r}")
         if not fname or not typ:
-            raise UlogFormatError(f"format {name}: bad field {part!r}")
+            raise UlogFormatError(f"format {name[:64]}: bad field {part[:64]!r}")
         fields.append((typ, n, fname.strip()))
     return name, fields
 
@@ -155,10 +155,10 @@ class TypeCache:
 
     def _build(self, name: str):
         if name in self._open:
-            return _error(f"format {name} contains itself: nested deeper than {MAX_NESTING}, without end", True)
+            return _error(f"format {name[:64]} contains itself: nested deeper than {MAX_NESTING}, without end", True)
         fields = self.formats[name]
         if len(self._open) > MAX_NESTING:
-            return _error(f"format {name}: nested deeper than {MAX_NESTING}")
+            return _error(f"format {name[:64]}: nested deeper than {MAX_NESTING}")
         self._open.append(name)
         try:
             return self._layout(name, fields)
@@ -170,7 +170,7 @@ class TypeCache:
         counted, depth = 0, 0
         for typ, n, fname in fields:
             if fname in seen:
-                return _error(f"format {name}: field {fname} twice", True)
+                return _error(f"format {name[:64]}: field {fname[:64]} twice", True)
             seen.add(fname)
             if typ in TYPES:
                 base = np.dtype(TYPES[typ])
@@ -180,16 +180,16 @@ class TypeCache:
             else:
                 sub = self._get(typ)
                 if isinstance(sub, UlogFormatError):
-                    return _error(f"format {name}: {sub}", getattr(sub, "intrinsic", False))
+                    return _error(f"format {name[:64]}: {sub}", getattr(sub, "intrinsic", False))
                 base, size = sub[0], max(sub[1], 1)
                 depth = max(depth, sub[2] + 1)
             out.append((fname, base, (n,)) if n else (fname, base))
             counted += size * max(n, 1)
             if counted > self.limit:
-                return _error(f"format {name}: larger than {self.limit} bytes "
+                return _error(f"format {name[:64]}: larger than {self.limit} bytes "
                               "(every field counted as at least one byte)", True)
         if depth > MAX_NESTING:
-            return _error(f"format {name}: nested deeper than {MAX_NESTING}", True)
+            return _error(f"format {name[:64]}: nested deeper than {MAX_NESTING}", True)
         return np.dtype(out), counted, depth
 
 
@@ -326,7 +326,7 @@ class UlogReader(LogReader):
         self.subscriptions = 0  #: 'A' records read (counted against the ``records`` limit)
         self.types = TypeCache(self.formats, min(self.limits.message_bytes, MAX_RECORD))
         self._subs_by_key: dict = {}
-        self._topic_types: dict = {}  # format name -> (full dtype, trimmed dtype) or the error
+        self._topic_types: dict = {}  # format name -> (full dtype, trimmed dtype, timestamp offset) or the error
         self._field_lists: dict = {}
         self._subs_gen = 0  # changes with the subscriptions (the resync's size tables follow it)
         self._tables = None
@@ -475,11 +475,11 @@ class UlogReader(LogReader):
                                 self.warn(f"formats over {MAX_FORMAT_FIELDS} fields in all: the further ones "
                                           "skipped (their topics with them)")
                                 continue
-                            self.budget.keep_schema(len(body), f"ULog format {fname}")
+                            self.budget.keep_schema(len(body), f"ULog format {fname[:64]}")
                             self.formats[fname] = fields
                             self.format_fields += len(fields)
                         elif self.formats[fname] != fields:  # PX4 defines each once: the first is kept, and laid out once
-                            self.warn(f"format {fname} defined again differently: the first definition kept")
+                            self.warn(f"format {fname[:64]} defined again differently: the first definition kept")
                     elif typ == 0x50:  # 'P' parameter: a start value in the definitions, else a change
                         name, value = _param(body)
                         if name is not None:
