@@ -191,9 +191,6 @@ def test_record_convert_refuses_a_planted_symlink(tmp_path, victim, capsys):
     _untouched(victim, link)
 
 
-@pytest.mark.xfail(strict=True, reason="quadpath.io.writers._create opens with open(path, 'wb') under --force, "
-                                       "which writes through a symlink; files.replace_exclusive is the fix "
-                                       "(writers.py is not this change's file)")
 def test_record_force_replaces_a_planted_symlink_never_its_target(tmp_path, victim):
     link = _plant(tmp_path / "flight.mcap", victim)
     _record([str(link), "--duration", "0.1", "--lcm-url", "memq://", "--force"])

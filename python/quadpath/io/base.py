@@ -184,9 +184,14 @@ class LogReader:
             channel.wanted = bool(self._route(channel))
         return channel.wanted
 
-    def warn(self, text: str) -> None:
-        """Records a warning once (O(1) per call); past MAX_WARNINGS distinct ones, only counts them."""
+    def warn(self, text: str, summary: bool = False) -> None:
+        """Records a warning once (O(1) per call); past MAX_WARNINGS distinct ones, only counts them. A ``summary``
+        (a reader's closing count of one kind of damage) is always listed."""
         if text in self._warned:
+            return
+        if summary:
+            self._warned.add(text)
+            self.warnings.append(text)
             return
         if len(self._warned) >= MAX_WARNINGS:
             self._warnings_dropped += 1
