@@ -157,7 +157,7 @@ class LcmLogReader(LogReader):
             self.warn(f"file truncated or corrupt: {size - end} bytes after the last complete event "
                       f"(byte {end} of {size}) could not be read")
         if self._regions > MAX_DAMAGE_WARNINGS:
-            self.warn(f"{self._regions} damaged regions in all, {self._skipped} bytes skipped")
+            self.warn(f"{self._regions} damaged regions in all, {self._skipped} bytes skipped", summary=True)
         if self.start_ns is None:
             firsts = [ch.first_ns for ch in self.channels.values() if ch.first_ns is not None]
             if firsts:

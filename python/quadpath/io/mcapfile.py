@@ -138,7 +138,7 @@ class McapReader(LogReader):
     def _close_damage(self) -> None:
         for kind, n in self.damage.items():
             if n > MAX_DAMAGE_WARNINGS:
-                self.warn(f"{n} {kind} in all (the first {MAX_DAMAGE_WARNINGS} are listed)")
+                self.warn(f"{n} {kind} in all (the first {MAX_DAMAGE_WARNINGS} are listed)", summary=True)
         if self.start_ns is None:
             firsts = [ch.first_ns for ch in self.channels.values() if ch.first_ns is not None]
             if firsts:

@@ -238,7 +238,8 @@ class Ros1Reader(LogReader):
                 self.warn(f"{self.connections_skipped} connections over the limit channels={self.limits.channels} "
                           "skipped in all")
             if self.chunks_skipped > MAX_DAMAGE_WARNINGS:
-                self.warn(f"{self.chunks_skipped} chunks skipped in all (the first {MAX_DAMAGE_WARNINGS} are listed)")
+                self.warn(f"{self.chunks_skipped} chunks skipped in all (the first {MAX_DAMAGE_WARNINGS} are listed)",
+                          summary=True)
             if self.start_ns is None:
                 firsts = [ch.first_ns for ch in self.channels.values() if ch.first_ns is not None]
                 if firsts:
