@@ -214,22 +214,31 @@ def _guarded(kind: str):
 
         def _qp_skip_lines(self):
             """Steps over the lines pymavlink would skip (fewer than two fields, or a type it has no FMT for),
-            read as it reads them, without a parse (and a recursion) per line."""
+            read as it reads them, without a parse (and a recursion) per line: a block of lines at a time."""
             data, n, formats = self.data_map, self.data_len, self.formats
             delim = self.delimiter.encode()
             off = self.offset
+            block = 256  # the next line first (a good log: one line, then the parse), more when skipping
             while 0 <= off < n:
-                end = data.find(b"\n", off)
-                end = n if end < 0 else end
-                parts = data[off:end].rstrip().split(delim, 1)
-                if len(parts) >= 2:
-                    try:
-                        if parts[0].decode("utf-8") in formats:
-                            break
-                    except UnicodeDecodeError:
-                        break  # pymavlink's parse says what it is
-                off = end + 1
-                self.qp_skipped_lines += 1
+                lines = data[off:off + block].split(b"\n")
+                if off + block < n:  # the block's last line may go on in the next block
+                    lines.pop()
+                block = min(block * 16, 1 << 20)
+                if not lines:  # one line longer than the block
+                    end = data.find(b"\n", off)
+                    lines = [data[off:n if end < 0 else end]]
+                for ln in lines:
+                    parts = ln.rstrip().split(delim, 1)
+                    if len(parts) >= 2:
+                        try:
+                            if parts[0].decode("utf-8") in formats:
+                                self.offset = off
+                                return
+                        except UnicodeDecodeError:
+                            self.offset = off  # pymavlink's parse says what it is
+                            return
+                        self.qp_skipped_lines += 1  # a blank line is no news
+                    off += len(ln) + 1
             self.offset = off
 
         def _add_msg(self, m):
