@@ -141,6 +141,14 @@ def dataflash_bad_text_rows(tmp: Path, every: int = 10) -> bytes:
             + "".join(lines[bat[-3]:]).encode())
 
 
+def dataflash_text_train(tmp: Path, lines: int = 100_000) -> bytes:
+    """A text log with ``lines`` lines of a type no FMT line defines between its rows (pymavlink recursed
+    once per such line: a RecursionError lost the file)."""
+    text = _clean_dataflash(tmp / f"clean_text_train_{lines}.log", text=True).decode().splitlines(True)
+    first = next(i for i, ln in enumerate(text) if ln.startswith("BAT, "))
+    return "".join(text[:first + 150] + ["ZZZ, 1, 2, 3\n"] * lines + text[first + 150:]).encode()
+
+
 # ---- running a file in a child, measured ----
 _CHILD = r"""
 import json, resource, sys, time
@@ -291,6 +299,15 @@ def test_dataflash_damage_train_is_stepped_over_in_seconds_and_the_rest_read(tmp
     for run in got["runs"]:
         assert run["channels"]["BAT"]["count"] == 600, run  # before and after the train
     assert _warned(got, "damaged stretches (9000000 bytes) stepped over")
+
+
+def test_dataflash_text_train_of_unknown_lines_is_stepped_over_and_the_rest_read(tmp_path):
+    f = tmp_path / "text_train.log"
+    f.write_bytes(dataflash_text_train(tmp_path))
+    got = analyse_measured(f)
+    for run in got["runs"]:
+        assert run["channels"]["BAT"]["count"] == 300, run
+    assert _warned(got, "100000 lines with no known message type")
 
 
 def test_dataflash_bad_text_rows_lose_those_rows_not_the_file(tmp_path):
