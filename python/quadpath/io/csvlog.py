@@ -149,7 +149,7 @@ class CsvLogReader(LogReader):
                     self.bytes_read = pos
                 yield ch, t, (dict(zip(cols, nums)) if ch.wanted else None)
             if damaged > MAX_DAMAGE_WARNINGS:
-                self.warn(f"{damaged} damaged lines skipped in all")
+                self.warn(f"{damaged} damaged lines skipped in all", summary=True)
 
 
 def _num(v: str) -> float:

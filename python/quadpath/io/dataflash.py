@@ -438,16 +438,19 @@ class DataFlashReader(LogReader):
 
     def _damage_report(self, r) -> None:
         """The damage the guarded pymavlink stepped over, in a few warnings (counted beyond them)."""
+        if self._bad > MAX_DAMAGE_WARNINGS:
+            self.warn(f"{self._bad} messages with a value their column cannot hold skipped in all", summary=True)
         bad = getattr(r, "qp_bad_rows", 0)
         for t in getattr(r, "qp_bad_text", [])[:MAX_DAMAGE_WARNINGS]:
             self.warn(f"a {'row' if self.text else 'message'} pymavlink cannot read {t}: skipped")
         if bad > MAX_DAMAGE_WARNINGS:
-            self.warn(f"{bad} unreadable {'rows' if self.text else 'messages'} skipped in all")
+            self.warn(f"{bad} unreadable {'rows' if self.text else 'messages'} skipped in all", summary=True)
         if getattr(r, "qp_skipped_lines", 0):
-            self.warn(f"{r.qp_skipped_lines} lines with no known message type (no FMT line for it) skipped")
+            self.warn(f"{r.qp_skipped_lines} lines with no known message type (no FMT line for it) skipped",
+                      summary=True)
         if getattr(r, "qp_skipped", 0):
             self.warn(f"{r.qp_skipped} damaged stretches ({r.qp_skipped_bytes} bytes) stepped over to the next "
-                      "message")
+                      "message", summary=True)
 
     def _local(self, d: dict) -> None:
         """Gives a POS message the log's origin (its first fix): ``_lat0``, ``_lon0`` [deg]."""

@@ -456,7 +456,7 @@ class UlogReader(LogReader):
                 if self.budget.records + data_n > record_limit:
                     self.warn(f"stopped after {record_limit} records ({self.budget.records - 1} of them not data, "
                               f"{self.subscriptions} subscriptions): limit records={record_limit} "
-                              "(raise it with --limit records=N)")
+                              "(raise it with --limit records=N)", summary=True)
                     break
                 try:
                     if typ == 0x41:  # 'A' add subscription
@@ -524,7 +524,7 @@ class UlogReader(LogReader):
             self.notes.append(f"{self.dropout_count} logging dropouts (ULog 'O' records), {self.dropout_ms} ms in "
                               "total: the logger lost data there")
         if self.corrupt:
-            self.warn(f"{self.corrupt} damaged records skipped in all")
+            self.warn(f"{self.corrupt} damaged records skipped in all", summary=True)
 
     def _resync(self, buf, p: int, subs) -> int:
         """Where to go on after damage at ``p``: the next sync record or the next plausible data record
