@@ -385,12 +385,20 @@ void bind_sim(py::module_& m) {
       .def_readwrite("rc_resistance", &BatteryParams::rc_resistance, "Per cell, 2 branches [Ohm]")
       .def_readwrite("rc_time_constant", &BatteryParams::rc_time_constant, "2 branches [s]")
       .def_readwrite("ocv_coefficients", &BatteryParams::ocv_coefficients, "OCV per cell, ascending powers of SOC [V]")
+      .def_readwrite("ocv_table", &BatteryParams::ocv_table, "OCV per cell at SOC i/(ocv_table_points-1) [V]")
+      .def_readwrite("ocv_table_points", &BatteryParams::ocv_table_points, "0 = the polynomial, else 2..11")
       .def_readwrite("initial_soc", &BatteryParams::initial_soc, "[0-1]")
       .def_readwrite("cutoff_cell_voltage", &BatteryParams::cutoff_cell_voltage, "[V]")
       .def("validate", &BatteryParams::validate);
   def_fields_repr(bp, "BatteryParams", {"series_cells", "capacity", "r0", "rc_resistance", "rc_time_constant",
                                         "initial_soc", "cutoff_cell_voltage"});
-  m.def("battery_preset", &battery_preset, "name"_a, "BatteryParams by name ('3s1050', 'ardrone2_3s1050', 'crazyflie2_1s240').");
+  m.def("battery_preset", &battery_preset, "name"_a,
+        "BatteryParams by name ('3s1050', 'ardrone2_3s1050', 'crazyflie2_1s240', 'crazyflie2_1s240_fw').");
+  m.attr("CRAZYFLIE_FIRMWARE_OCV_TABLE") = kCrazyflieFirmwareOcvTable;
+  m.def("soc_from_open_circuit_voltage", &soc_from_open_circuit_voltage, "battery"_a, "pack_voltage"_a,
+        "SOC [0-1] whose pack OCV is pack_voltage [V] (clamped to [0, 1]).");
+  m.def("cell_open_circuit_voltage_slope", &cell_open_circuit_voltage_slope, "battery"_a, "soc"_a,
+        "dOCV/dSOC of one cell [V].");
   m.def("battery_from_spec", &battery_from_spec, "spec"_a,
         "BatteryParams from a preset, 'NsCAPACITY' ('4s5000') and/or FIELD=VALUE items ('4s5000,r0=0.004').");
   m.def("vehicle_from_spec", &vehicle_from_spec, "spec"_a,

@@ -41,8 +41,17 @@ void BatteryParams::validate() const {
   if (!std::isfinite(cutoff_cell_voltage) || cutoff_cell_voltage < 0.0) {
     bad_field("cutoff_cell_voltage", "finite and >= 0 [V]", cutoff_cell_voltage);
   }
-  double full = 0.0;
-  for (int i = kOcvOrder - 1; i >= 0; --i) full = full * 1.0 + ocv_coefficients[i];
+  if (ocv_table_points != 0 && (ocv_table_points < 2 || ocv_table_points > kOcvTableMaxPoints)) {
+    bad_field("ocv_table_points", "0 (the polynomial) or 2..11", ocv_table_points);
+  }
+  for (int i = 0; i < ocv_table_points; ++i) {
+    const std::string idx = "ocv_table[" + std::to_string(i) + "]";
+    if (!std::isfinite(ocv_table[i]) || ocv_table[i] <= 0.0) bad_field(idx, "finite and > 0 [V]", ocv_table[i]);
+    if (i > 0 && ocv_table[i] < ocv_table[i - 1]) {
+      bad_field(idx, "non-decreasing in SOC (>= the point before) [V]", ocv_table[i]);
+    }
+  }
+  const double full = cell_open_circuit_voltage(*this, 1.0);
   if (!(full > cutoff_cell_voltage)) {
     bad_field("ocv_coefficients", "such that OCV(SOC = 1) > cutoff_cell_voltage; OCV(1) is", full);
   }
@@ -53,9 +62,10 @@ BatteryParams battery_preset(const std::string& name) {
   if (name == "crazyflie2_1s240" || name == "crazyflie2" || name == "crazyflie2_decks") {
     return crazyflie2_battery_params();
   }
+  if (name == "crazyflie2_1s240_fw" || name == "crazyflie2_fw") return crazyflie2_fw_battery_params();
   throw std::invalid_argument("battery preset: unknown name '" + name +
                               "' (known: ardrone2_3s1050, 3s1050, ardrone2, crazyflie2_1s240, crazyflie2, "
-                              "crazyflie2_decks)");
+                              "crazyflie2_decks, crazyflie2_1s240_fw, crazyflie2_fw)");
 }
 
 BatteryParams crazyflie2_battery_params() {
@@ -65,6 +75,21 @@ BatteryParams crazyflie2_battery_params() {
   p.capacity = 0.240;
   p.r0 = 0.200;
   p.rc_resistance = {0.0, 0.0};
+  p.cutoff_cell_voltage = 3.0;
+  return p;
+}
+
+BatteryParams crazyflie2_fw_battery_params() {
+  // Every figure's source is in the header's doc comment; the [C] values are what
+  // calibration/predict_crazyflie.py prints (calibration/README.md).
+  BatteryParams p;
+  p.series_cells = 1;
+  p.capacity = 0.240;
+  p.ocv_table = kCrazyflieFirmwareOcvTable;
+  p.ocv_table_points = kOcvTableMaxPoints;
+  p.r0 = 0.214;
+  p.rc_resistance = {0.025, 0.0};
+  p.rc_time_constant = {10.0, 100.0};
   p.cutoff_cell_voltage = 3.0;
   return p;
 }
@@ -99,9 +124,41 @@ void Battery::reset() noexcept {
 
 double cell_open_circuit_voltage(const BatteryParams& params, double soc) noexcept {
   const double s = std::clamp(soc, 0.0, 1.0);
+  if (params.ocv_table_points >= 2) {
+    const int last = std::min(params.ocv_table_points, kOcvTableMaxPoints) - 1;
+    const double x = s * last;
+    const int i = std::min(static_cast<int>(x), last - 1);
+    return params.ocv_table[i] + (x - i) * (params.ocv_table[i + 1] - params.ocv_table[i]);
+  }
   double v = 0.0;
   for (int i = kOcvOrder - 1; i >= 0; --i) v = v * s + params.ocv_coefficients[i];
   return v;
+}
+
+double cell_open_circuit_voltage_slope(const BatteryParams& params, double soc) noexcept {
+  const double s = std::clamp(soc, 0.0, 1.0);
+  if (params.ocv_table_points >= 2) {
+    const int last = std::min(params.ocv_table_points, kOcvTableMaxPoints) - 1;
+    const int i = std::min(static_cast<int>(s * last), last - 1);
+    return (params.ocv_table[i + 1] - params.ocv_table[i]) * last;
+  }
+  double d = 0.0;
+  for (int i = kOcvOrder - 1; i >= 1; --i) d = d * s + i * params.ocv_coefficients[i];
+  return d;
+}
+
+double soc_from_open_circuit_voltage(const BatteryParams& params, double pack_voltage) noexcept {
+  if (!std::isfinite(pack_voltage)) return std::numeric_limits<double>::quiet_NaN();
+  const double cell = pack_voltage / params.series_cells;
+  // Bisection on the running maximum of the curve (monotone even where a polynomial wiggles).
+  double lo = 0.0, hi = 1.0;
+  if (cell <= cell_open_circuit_voltage(params, 0.0)) return 0.0;
+  if (cell >= cell_open_circuit_voltage(params, 1.0)) return 1.0;
+  for (int k = 0; k < 60; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    if (cell_open_circuit_voltage(params, mid) < cell) lo = mid; else hi = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 SteadyDraw steady_draw(const BatteryParams& params, double soc, double power) noexcept {

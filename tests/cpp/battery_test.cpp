@@ -214,5 +214,50 @@ TEST(Battery, InvalidParametersNameTheField) {
   EXPECT_THROW((void)battery_preset("6s"), std::invalid_argument);
 }
 
+TEST(Battery, FirmwareOcvTableIsTheCrazyflieFirmwaresOwn) {
+  // bat671723HS25C of bitcraze/crazyflie-firmware src/hal/src/pm_stm32f4.c: 3.00 V at 0 %, ..., 4.10 V at 90 %.
+  const BatteryParams b = battery_preset("crazyflie2_fw");
+  EXPECT_EQ(b.ocv_table_points, kOcvTableMaxPoints);
+  EXPECT_NEAR(cell_open_circuit_voltage(b, 0.0), 3.00, kTol);
+  EXPECT_NEAR(cell_open_circuit_voltage(b, 0.1), 3.78, kTol);
+  EXPECT_NEAR(cell_open_circuit_voltage(b, 0.5), 3.92, kTol);
+  EXPECT_NEAR(cell_open_circuit_voltage(b, 0.9), 4.10, kTol);
+  EXPECT_NEAR(cell_open_circuit_voltage(b, 1.0), 4.20, kTol);
+  EXPECT_NEAR(cell_open_circuit_voltage(b, 0.55), 0.5 * (3.92 + 3.96), kTol);  // linear in between
+  EXPECT_NEAR(cell_open_circuit_voltage_slope(b, 0.55), (3.96 - 3.92) * 10.0, kTol);
+  EXPECT_NEAR(cell_open_circuit_voltage(b, 1.5), 4.20, kTol);  // clamped
+  for (const double soc : {0.03, 0.25, 0.5, 0.83, 0.97}) {
+    EXPECT_NEAR(soc_from_open_circuit_voltage(b, cell_open_circuit_voltage(b, soc)), soc, 1e-9);
+  }
+  EXPECT_EQ(soc_from_open_circuit_voltage(b, 2.5), 0.0);
+  EXPECT_EQ(soc_from_open_circuit_voltage(b, 4.5), 1.0);
+  EXPECT_TRUE(std::isnan(soc_from_open_circuit_voltage(b, std::nan(""))));
+  EXPECT_EQ(b.series_cells, 1);
+  EXPECT_DOUBLE_EQ(b.capacity, 0.240);
+  // The polynomial's slope is its derivative (checked by a central difference).
+  const BatteryParams poly;
+  const double h = 1e-6;
+  EXPECT_NEAR(cell_open_circuit_voltage_slope(poly, 0.4),
+              (cell_open_circuit_voltage(poly, 0.4 + h) - cell_open_circuit_voltage(poly, 0.4 - h)) / (2 * h), 1e-5);
+  // The default pack keeps its polynomial.
+  EXPECT_EQ(BatteryParams{}.ocv_table_points, 0);
+}
+
+TEST(Battery, OcvTableThatIsNotATableIsRefusedNamingTheField) {
+  BatteryParams p = crazyflie2_fw_battery_params();
+  p.ocv_table[4] = 3.0;  // below ocv_table[3]
+  try {
+    p.validate();
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("ocv_table[4]"), std::string::npos) << e.what();
+  }
+  BatteryParams q = crazyflie2_fw_battery_params();
+  q.ocv_table_points = 1;
+  EXPECT_THROW(q.validate(), std::invalid_argument);
+  q.ocv_table_points = 12;
+  EXPECT_THROW(q.validate(), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace quadpath

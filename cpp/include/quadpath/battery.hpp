@@ -11,6 +11,8 @@ namespace quadpath {
 
 /// Number of coefficients of the OCV polynomial (7th order).
 inline constexpr int kOcvOrder = 8;
+/// Most points of an OCV table (BatteryParams::ocv_table): 11 = every 10 % of SOC.
+inline constexpr int kOcvTableMaxPoints = 11;
 
 /// Parameters of the equivalent circuit. Resistances are per cell; the pack has `series_cells` cells.
 struct BatteryParams {
@@ -24,6 +26,10 @@ struct BatteryParams {
   std::array<double, kOcvOrder> ocv_coefficients{2.5881836050934073,  19.977045504620776, -140.6535733701412,
                                                  515.4239704625197,   -1057.4258331010678, 1226.7602703659068,
                                                  -750.1861137479827,  187.73276915201495};
+  /// OCV per cell as a table instead of the polynomial [V]: ocv_table[i] at SOC = i / (ocv_table_points - 1),
+  /// linear in between (non-decreasing). Used when ocv_table_points >= 2; 0 (the default) = the polynomial.
+  std::array<double, kOcvTableMaxPoints> ocv_table{};
+  int ocv_table_points{0};  ///< Number of points of ocv_table in use: 0 (polynomial) or 2..kOcvTableMaxPoints.
   double initial_soc{1.0};         ///< SOC at construction / reset [0-1] (the paper starts every flight full).
   double cutoff_cell_voltage{3.0}; ///< Terminal voltage per cell at which the pack counts as empty [V]; estimate (common LiPo cut-off).
 
@@ -33,7 +39,9 @@ struct BatteryParams {
 
 /// Preset by name: "ardrone2_3s1050" (alias "3s1050", "ardrone2"): 3S 1050 mAh 11.1 V, the paper's pack;
 /// "crazyflie2_1s240" (alias "crazyflie2", "crazyflie2_decks"): the Crazyflie 2.0's 1S 240 mAh LiPo
-/// (crazyflie2_battery_params()). Throws std::invalid_argument for an unknown name.
+/// (crazyflie2_battery_params()); "crazyflie2_1s240_fw" (alias "crazyflie2_fw"): the same pack with the
+/// Crazyflie firmware's own OCV table and an RC branch (crazyflie2_fw_battery_params()). Throws
+/// std::invalid_argument for an unknown name.
 [[nodiscard]] BatteryParams battery_preset(const std::string& name);
 
 /// The Crazyflie 2.0's stock pack (the "crazyflie2_1s240" preset):
@@ -49,6 +57,36 @@ struct BatteryParams {
 /// - cutoff_cell_voltage 3.0 V: the common LiPo cut-off [E].
 [[nodiscard]] BatteryParams crazyflie2_battery_params();
 
+/// The Crazyflie firmware's 1S LiPo table, per cell [V] at SOC 0, 10, ..., 90 %: `bat671723HS25C` of
+/// bitcraze/crazyflie-firmware, src/hal/src/pm_stm32f4.c (the table pmBatteryChargeFromVoltage() reads the charge
+/// level `pm.batteryLevel` from) [S]; the 100 % point, 4.20 V, is the LiPo's full-charge voltage [E] (the
+/// firmware's table stops at 90 %, 4.10 V).
+inline constexpr std::array<double, kOcvTableMaxPoints> kCrazyflieFirmwareOcvTable{
+    3.00, 3.78, 3.83, 3.87, 3.89, 3.92, 3.96, 4.00, 4.04, 4.10, 4.20};
+
+/// The Crazyflie 2.0's stock pack with the firmware's OCV curve (the "crazyflie2_1s240_fw" preset), the pack of
+/// calibration/predict_crazyflie.py and of the in-flight estimator (battery_estimator.hpp):
+/// - series_cells 1, capacity 0.240 Ah: as crazyflie2_battery_params() [S]; no capacity fade (stated: scale
+///   `capacity` for an aged pack, it is not fitted);
+/// - OCV: kCrazyflieFirmwareOcvTable, the firmware's own table [S] (+ 4.20 V at 100 % [E]), at room temperature
+///   (the table states none; the model has no temperature term);
+/// - r0 0.214 Ohm: the mean over the shared flights of each flight's series resistance identified from its
+///   take-off sag (calibration/predict_crazyflie.py step 1; 19 of the 20 flights, one log starts airborne) [C];
+///   it differs from flight to flight (0.154-0.274 Ohm: their spread is the before-flight interval, and the
+///   in-flight estimator identifies it per flight);
+/// - one RC branch, rc_resistance[0] 0.025 Ohm, rc_time_constant[0] 10 s: fitted on the flights' traces given each
+///   flight's own r0 (step 2, grid 0-0.5 Ohm x 10-2000 s) [C]; the fit sits at the grid's shortest tau, so the
+///   branch is a small transient after take-off and the slow fall of the voltage in flight is the OCV curve's;
+/// - cutoff_cell_voltage 3.0 V: the common LiPo cut-off and the table's 0 % point [E].
+[[nodiscard]] BatteryParams crazyflie2_fw_battery_params();
+
+/// SOC [0-1] whose pack OCV N_s OCV(SOC) is `pack_voltage` [V], inverting the OCV curve of `params` on its
+/// monotonic part (clamped to [0, 1] outside the curve's range; NaN for a non-finite voltage).
+[[nodiscard]] double soc_from_open_circuit_voltage(const BatteryParams& params, double pack_voltage) noexcept;
+
+/// dOCV/dSOC of one cell of `params` at `soc` (clamped to [0, 1]) [V per unit SOC]; the table's segment slope.
+[[nodiscard]] double cell_open_circuit_voltage_slope(const BatteryParams& params, double soc) noexcept;
+
 /// A pack's draw under a steady load: the RC branches settled (their voltage R_j I), so the pack behaves as
 /// E - R I with E = N_s OCV(SOC), R = N_s (R0 + R_1 + R_2) (steady_draw()).
 struct SteadyDraw {
@@ -61,7 +99,8 @@ struct SteadyDraw {
 /// every field for a power the pack cannot deliver (E^2 < 4 R P), or a negative or non-finite power.
 [[nodiscard]] SteadyDraw steady_draw(const BatteryParams& params, double soc, double power) noexcept;
 
-/// OCV of one cell of `params` at `soc` (clamped to [0, 1]) [V]: the polynomial of BatteryParams::ocv_coefficients.
+/// OCV of one cell of `params` at `soc` (clamped to [0, 1]) [V]: BatteryParams::ocv_table when it is in use,
+/// else the polynomial of BatteryParams::ocv_coefficients.
 [[nodiscard]] double cell_open_circuit_voltage(const BatteryParams& params, double soc) noexcept;
 
 /// Outcome of one battery step.
