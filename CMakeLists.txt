@@ -33,6 +33,7 @@ target_compile_options(quadpath_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<
 set(QUADPATH_CORE_SOURCES
   cpp/src/adaptation.cpp
   cpp/src/battery.cpp
+  cpp/src/battery_estimator.cpp
   cpp/src/bridge_policy.cpp
   cpp/src/command_policy.cpp
   cpp/src/controller.cpp
@@ -81,7 +82,7 @@ if(QUADPATH_BUILD_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core bindings/module.cpp bindings/bind_core.cpp bindings/bind_paths.cpp bindings/bind_sim.cpp
-    bindings/bind_timing.cpp bindings/bind_energy.cpp bindings/bind_frames.cpp)
+    bindings/bind_timing.cpp bindings/bind_energy.cpp bindings/bind_frames.cpp bindings/bind_battery_estimator.cpp)
   target_link_libraries(_core PRIVATE quadpath_core quadpath_warnings)
   # The module is link-time optimised with the core it links (pybind11 already links it with -flto; the core's
   # objects must carry LTO code too), so the simulator's 1 kHz step inlines across vehicle.cpp, power.cpp and
@@ -109,6 +110,7 @@ if(QUADPATH_BUILD_TESTS)
   add_executable(quadpath_tests
     tests/cpp/adaptation_test.cpp
     tests/cpp/alloc_counter.cpp
+    tests/cpp/battery_estimator_test.cpp
     tests/cpp/battery_test.cpp
     tests/cpp/bridge_policy_test.cpp
     tests/cpp/command_policy_test.cpp

@@ -9,6 +9,7 @@ void bind_timing(py::module_& m);
 void bind_sim(py::module_& m);
 void bind_energy(py::module_& m);
 void bind_frames(py::module_& m);
+void bind_battery_estimator(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "quadpath C++ core: path-following control (Gandolfo et al. 2017)";
@@ -19,4 +20,5 @@ PYBIND11_MODULE(_core, m) {
   bind_sim(m);
   bind_energy(m);
   bind_frames(m);
+  bind_battery_estimator(m);
 }

@@ -469,12 +469,17 @@ class BatteryParams:
     rc_resistance: list[float]
     rc_time_constant: list[float]
     ocv_coefficients: list[float]
+    ocv_table: list[float]
+    ocv_table_points: int
     initial_soc: float
     cutoff_cell_voltage: float
     def __init__(self, **kwargs: Any) -> None: ...
     def validate(self) -> None: ...
 
 def battery_preset(name: str) -> BatteryParams: ...
+CRAZYFLIE_FIRMWARE_OCV_TABLE: list[float]
+def soc_from_open_circuit_voltage(battery: BatteryParams, pack_voltage: float) -> float: ...
+def cell_open_circuit_voltage_slope(battery: BatteryParams, soc: float) -> float: ...
 def battery_from_spec(spec: str) -> BatteryParams: ...
 def vehicle_from_spec(spec: str) -> VehicleParams: ...
 def power_from_spec(spec: str) -> PowerParams: ...
@@ -759,3 +764,62 @@ class PathFlightTrim:
 
 def path_flight_trim(vehicle: VehicleParams, speed: float, tangential_acceleration: float = 0.0,
                      normal_acceleration: float = 0.0, climb_angle: float = 0.0) -> PathFlightTrim: ...
+
+
+# ---- battery estimator (battery_estimator.hpp) ----
+class EstimatorStatus:
+    Ok: "EstimatorStatus"
+    Empty: "EstimatorStatus"
+    InvalidInput: "EstimatorStatus"
+    def __int__(self) -> int: ...
+
+class BatteryEstimatorParams:
+    battery: BatteryParams
+    soc_std: float
+    r0_std: float
+    rc_voltage_std: float
+    soc_random_walk: float
+    r0_random_walk: float
+    rc_random_walk: float
+    voltage_noise: float
+    rest_current: float
+    def __init__(self, **kwargs: Any) -> None: ...
+    def validate(self) -> None: ...
+
+class BatteryEstimate:
+    time: float
+    soc: float
+    r0: float
+    rc_voltage: float
+    soc_std: float
+    r0_std: float
+    voltage: float
+    innovation: float
+    current: float
+    updates: int
+    status: EstimatorStatus
+
+class BatteryForecast:
+    final_voltage: float
+    lowest_voltage: float
+    final_soc: float
+    empty: bool
+    empty_after: float
+    duration: float
+    steps: int
+
+class BatteryEstimator:
+    def __init__(self, params: BatteryEstimatorParams = ...) -> None: ...
+    def reset_from_rest(self, resting_voltage: float) -> None: ...
+    def reset(self, soc: float, r0: float, rc_voltage: float = 0.0) -> None: ...
+    def update_current(self, dt: float, voltage: float, current: float) -> EstimatorStatus: ...
+    def update_power(self, dt: float, voltage: float, power: float) -> EstimatorStatus: ...
+    def update_power_series(self, voltage: npt.ArrayLike, power: npt.ArrayLike, dt: float) -> EstimatorStatus: ...
+    def forecast(self, power: npt.ArrayLike, dt: float) -> tuple[BatteryForecast, np.ndarray]: ...
+    def remaining_time(self, power: float, dt: float = 0.1, horizon: float = 3600.0) -> float: ...
+    @property
+    def estimate(self) -> BatteryEstimate: ...
+    @property
+    def params(self) -> BatteryEstimatorParams: ...
+    @property
+    def covariance(self) -> np.ndarray: ...
