@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import PredictionError
-from .energy import (MODEL_STEP_S, REST_WINDOW_S, _run_model, _soc_from_voltage, _sym, battery_params,
-                     first_window_voltage, vehicle_params)
+from .energy import (MODEL_STEP_S, REST_WINDOW_S, _run_model, _sym, battery_params, first_window_voltage,
+                     vehicle_params)
 from .flight import Flight
 
 #: Standard deviation of the Gaussian that smooths the positions before they are differentiated [s].
@@ -223,6 +223,10 @@ class FlightInputs:
     mass_kg: float
     smoothing_s: float
     notes: list = field(default_factory=list)
+    travelled: np.ndarray | None = None  #: distance flown along the trajectory at ``t`` since take-off [m]
+    current_t: np.ndarray | None = None  #: logged current times [s] (None: the log has no current)
+    current: np.ndarray | None = None    #: logged current [A]
+    log_start_s: float = math.nan        #: the log's first sample [s]
 
 
 def flight_inputs(flight, vehicle, power, *, start_voltage: float | None = None, smoothing: float = SMOOTHING_S,
@@ -273,9 +277,17 @@ def flight_inputs(flight, vehicle, power, *, start_voltage: float | None = None,
     # on both sides of take-off and landing).
     tu, watts = trajectory_power(flight.t, flight.position, vehicle, power, smoothing)
     span = (tu >= t_off) & (tu <= t_land)
+    pos = np.column_stack([np.interp(tu[span], flight.t, flight.position[:, j]) for j in range(3)])
+    if len(pos) > 1:  # the distance of the smoothed trajectory (the estimate's 1 cm jitter would add to it)
+        pos = _gaussian_smooth(pos, smoothing / float(np.median(np.diff(tu[span]))))
+    travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+    ct = cv = None
+    if "current" in flight.electrical:
+        ct, cv = (np.asarray(x, dtype=float) for x in flight.electrical["current"])
     return FlightInputs(t=tu[span], power=watts[span], voltage_t=tv, voltage=vv, takeoff_s=t_off, landing_s=t_land,
                         start_voltage=float(start_voltage), start_voltage_source=source, mass_kg=float(vehicle.mass),
-                        smoothing_s=float(smoothing), notes=notes)
+                        smoothing_s=float(smoothing), notes=notes, travelled=travelled, current_t=ct, current=cv,
+                        log_start_s=float(flight.t[0]))
 
 
 def predict_from_inputs(inputs: FlightInputs, battery, *, vehicle_label: str = "given",
@@ -290,7 +302,7 @@ def predict_from_inputs(inputs: FlightInputs, battery, *, vehicle_label: str = "
         raise PredictionError(f"the resting voltage at take-off, {v0:.3f} V, cannot be the battery model's pack "
                               f"({battery_label}: {b.series_cells}S, OCV {empty:.2f}-{full:.2f} V): pass the logged "
                               "pack with --battery (e.g. NsCAPACITY)")
-    soc0 = min(1.0, max(0.0, _soc_from_voltage(b, v0)))
+    soc0 = min(1.0, max(0.0, float(_sym("soc_from_open_circuit_voltage")(b, v0))))
     notes = list(inputs.notes)
     kept = b.initial_soc  # a caller's BatteryParams is given back as it came
     b.initial_soc = soc0
@@ -340,5 +352,374 @@ def prediction_text(file: str, s: dict) -> str:
              f"logged {s['logged_landing_v']:.3f} V, error {s['landing_error_v']:+.3f} V",
              f"  trace: MAE {s['mae_v']:.3f} V, max error {s['max_error_v']:.3f} V over {s['steps']} steps of "
              f"{MODEL_STEP_S:g} s"]
+    lines += [f"  note: {n}" for n in s.get("notes", [])]
+    return "\n".join(lines) + "\n"
+
+
+# ---- the two prediction modes of issue 20: before flight (prior on R0) and in flight (the core's estimator) ----
+
+#: The voltage seen over the first seconds airborne gives the take-off sag, hence R0 [s].
+TAKEOFF_WINDOW_S = 1.0
+#: In flight, after the trajectory's end the forecast holds the mean power of the rest of the flight, for at most
+#: this long, to say how long the pack would last [s].
+ENDURANCE_HORIZON_S = 1800.0
+
+
+@dataclass
+class ResistancePrior:
+    """The before-flight prior on a pack's series resistance R0 per cell [Ohm]: the mean over calibration flights of
+    each flight's R0 from its take-off sag (take_off_resistance()), and their spread."""
+
+    mean: float   #: [Ohm]
+    std: float    #: standard deviation between flights [Ohm]
+    low: float    #: 10th percentile [Ohm]: the lower end of the before-flight interval
+    high: float   #: 90th percentile [Ohm]: the upper end
+    source: str = "stated"
+
+    @classmethod
+    def from_flights(cls, r0: np.ndarray, source: str) -> "ResistancePrior":
+        r = np.asarray(r0, dtype=float)
+        return cls(float(np.mean(r)), float(np.std(r, ddof=1)) if len(r) > 1 else 0.0,
+                   float(np.percentile(r, 10)), float(np.percentile(r, 90)), source)
+
+    @classmethod
+    def from_battery(cls, battery) -> "ResistancePrior":
+        """No calibration flights: the pack's own r0, +-25 % (an estimate [E])."""
+        r = float(battery.r0)
+        return cls(r, 0.25 * r, 0.75 * r, 1.25 * r, "the battery's r0 +-25 % [E]: no calibration flights")
+
+
+#: The Crazyflie 2.0 pack "crazyflie2_fw" (battery.hpp crazyflie2_fw_battery_params): the mean, spread and 10-90 %
+#: range of R0 identified from the take-off sag of each of the shared flights (19 of 20: one log starts airborne), as
+#: calibration/predict_crazyflie.py prints them [C]; the preset's r0 is the mean.
+CRAZYFLIE2_R0_PRIOR = ResistancePrior(0.214, 0.033, 0.176, 0.264,
+                                      "take-off sag of the 20 shared Crazyflie flights (calibration/predict_crazyflie.py)")
+#: The before-flight baseline of the Crazyflie: V_landing = V_rest - a - b x airborne time, (a [V], b [V/s]) by
+#: least squares on the 20 shared flights (calibration/predict_crazyflie.py) [C].
+CRAZYFLIE2_LINE = (0.637, 0.00121)
+
+
+def _is_crazyflie_fw(battery) -> bool:
+    fw = _sym("battery_preset")("crazyflie2_fw")
+    return (battery.ocv_table_points == fw.ocv_table_points and list(battery.ocv_table) == list(fw.ocv_table)
+            and battery.series_cells == 1)
+
+
+def default_prior(battery) -> ResistancePrior:
+    """The calibrated prior for the Crazyflie firmware-OCV pack, else ResistancePrior.from_battery()."""
+    return CRAZYFLIE2_R0_PRIOR if _is_crazyflie_fw(battery) else ResistancePrior.from_battery(battery)
+
+
+def rest_current(inputs: FlightInputs, avionics_power: float) -> float:
+    """The current drawn while the resting voltage is read: the avionics' power (motors off) over it [A]."""
+    return float(avionics_power) / inputs.start_voltage if avionics_power > 0 else 0.0
+
+
+@dataclass
+class ModelGrid:
+    """A flight's inputs on the model's steps (MODEL_STEP_S) from take-off: step k covers [t[k], t[k] + dt)."""
+
+    t: np.ndarray          #: step start times [s]
+    dt: float
+    power: np.ndarray      #: mean electrical power from the trajectory [W]
+    voltage: np.ndarray    #: mean logged voltage [V] (NaN where none)
+    current: np.ndarray | None  #: mean logged current [A] (None: not logged; NaN where none)
+    travelled: np.ndarray  #: distance along the trajectory at each step's start [m]
+
+    def landing_mask(self, landing_s: float) -> np.ndarray:
+        """The steps of the last LANDING_WINDOW_S before landing."""
+        end = self.t + self.dt
+        return end >= landing_s - LANDING_WINDOW_S
+
+
+def model_grid(inputs: FlightInputs, step: float = MODEL_STEP_S) -> ModelGrid:
+    """The power, logged voltage (and current) of ``inputs`` averaged over steps of ``step`` [s]."""
+    n = max(1, int(math.floor((inputs.landing_s - inputs.takeoff_s) / step)))
+    edges = inputs.takeoff_s + step * np.arange(n + 1)
+
+    def means(t, v):
+        idx = np.searchsorted(edges, t, side="right") - 1
+        ok = (idx >= 0) & (idx < n) & np.isfinite(v)
+        s = np.bincount(idx[ok], weights=v[ok], minlength=n)[:n]
+        c = np.bincount(idx[ok], minlength=n)[:n]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(c > 0, s / np.maximum(c, 1), np.nan)
+
+    power = means(inputs.t, inputs.power)
+    # a step with no trajectory sample (a coarse trajectory) takes the power interpolated at its middle
+    gap = ~np.isfinite(power)
+    if gap.any():
+        power[gap] = np.interp(edges[:-1][gap] + 0.5 * step, inputs.t, inputs.power)
+    voltage = means(inputs.voltage_t, inputs.voltage)
+    current = None
+    if inputs.current is not None:
+        current = means(inputs.current_t, inputs.current)
+    trav = (np.interp(edges[:-1], inputs.t, inputs.travelled) if inputs.travelled is not None
+            else np.full(n, np.nan))
+    return ModelGrid(t=edges[:-1], dt=step, power=power, voltage=voltage, current=current, travelled=trav)
+
+
+def estimator_params(battery, prior: ResistancePrior, rest_current_a: float = 0.0, **noise):
+    """BatteryEstimatorParams for ``battery`` (BatteryParams) with R0 = the prior's mean and its spread as the
+    prior standard deviation; ``noise``: other BatteryEstimatorParams fields."""
+    b = _sym("BatteryParams")(**{k: getattr(battery, k) for k in (
+        "series_cells", "capacity", "rc_resistance", "rc_time_constant", "ocv_coefficients", "ocv_table",
+        "ocv_table_points", "initial_soc", "cutoff_cell_voltage")})
+    b.r0 = float(prior.mean)
+    p = _sym("BatteryEstimatorParams")(battery=b, r0_std=max(float(prior.std), 1e-3),
+                                       rest_current=float(rest_current_a), **noise)
+    p.validate()
+    return p
+
+
+def take_off_resistance(inputs: FlightInputs, battery, rest_current_a: float = 0.0,
+                        window: float = TAKEOFF_WINDOW_S) -> float:
+    """R0 per cell [Ohm] from the sag when the power steps from (almost) zero to hover at take-off: the pack's OCV
+    at rest (the resting voltage plus the drop of the avionics' current through R0 + R_1), minus the polarisation
+    V_1, minus the mean voltage over the first ``window`` s airborne, over the mean current then (the trajectory's
+    power over that voltage). Solved by a few fixed-point steps (the rest correction needs R0 itself). Raises
+    PredictionError when the log shows no step: airborne within its first REST_WINDOW_S, or no sag."""
+    if inputs.takeoff_s < inputs.log_start_s + REST_WINDOW_S:
+        raise PredictionError(f"the log is airborne within its first {REST_WINDOW_S:g} s: no resting voltage before "
+                              "the take-off, so no take-off sag")
+    m = (inputs.voltage_t >= inputs.takeoff_s) & (inputs.voltage_t < inputs.takeoff_s + window)
+    v = inputs.voltage[m]
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        raise PredictionError(f"no logged voltage in the first {window:g} s airborne: the take-off sag is unknown")
+    pm = (inputs.t >= inputs.takeoff_s) & (inputs.t < inputs.takeoff_s + window)
+    p_air = float(np.mean(inputs.power[pm])) if np.any(pm) else float(inputs.power[0])
+    v_air = float(np.mean(v))
+    ns = battery.series_cells
+    r1 = float(battery.rc_resistance[0])
+    r0 = float(battery.r0)
+    i_air = p_air / v_air
+    for _ in range(5):
+        ocv = inputs.start_voltage + ns * (r0 + r1) * rest_current_a
+        v1 = r1 * rest_current_a
+        r0 = ((ocv - v_air) / ns - v1) / i_air
+        if not r0 > 0.0:
+            raise PredictionError(f"no sag at take-off: {v_air:.3f} V over the first {window:g} s airborne against "
+                                  f"{inputs.start_voltage:.3f} V at rest")
+    return r0
+
+
+def _forecast(est, power: np.ndarray, dt: float):
+    f, trace = est.forecast(np.ascontiguousarray(power, dtype=float), dt)
+    return f, np.asarray(trace, dtype=float)
+
+
+def _landing(trace: np.ndarray, land: np.ndarray) -> float:
+    """Mean forecast voltage over the landing window; NaN when the cut-off comes first."""
+    v = trace[land]
+    return float(np.mean(v)) if len(v) and np.all(np.isfinite(v)) else math.nan
+
+
+@dataclass
+class BeforeFlight:
+    """Before flight: the trajectory and the resting voltage only (prior R0, with its spread as an interval)."""
+
+    t: np.ndarray               #: model step end times [s]
+    predicted: np.ndarray       #: forecast terminal voltage [V] (NaN from the cut-off on)
+    landing_v: float            #: forecast landing voltage [V] (NaN: empty before landing)
+    interval_v: tuple           #: landing voltage at the prior's high and low R0 [V] (NaN where empty)
+    empty_at_s: float           #: time at which the cut-off is reached [s] (NaN: not before landing)
+    start_soc: float
+    r0: float
+    logged_landing_v: float
+
+
+@dataclass
+class InFlight:
+    """In flight at ``at_s``: the estimator fed the voltage so far, the rest of the trajectory forecast."""
+
+    at_s: float
+    landing_v: float            #: forecast landing voltage [V] (NaN: empty before landing)
+    empty_at_s: float           #: time at which the cut-off is reached [s] (NaN: beyond the horizon)
+    remaining_time_s: float     #: from at_s to the cut-off, the trajectory then its mean power held [s] (inf: beyond)
+    remaining_distance_m: float  #: along the trajectory from at_s to its end or the cut-off [m]
+    soc: float                  #: estimated SOC at at_s
+    soc_std: float
+    r0: float                   #: estimated R0 per cell [Ohm]
+    r0_std: float
+    line_landing_v: float       #: the baseline: the straight line through the voltage so far, at landing [V]
+    logged_landing_v: float
+    used_current: bool          #: the logged current was used (else the trajectory's power over the voltage)
+
+
+def _logged_landing(inputs: FlightInputs) -> float:
+    tv, vv = inputs.voltage_t, inputs.voltage
+    m = (tv >= inputs.landing_s - LANDING_WINDOW_S) & (tv <= inputs.landing_s) & np.isfinite(vv)
+    return float(np.mean(vv[m])) if np.any(m) else math.nan
+
+
+def _check_pack(inputs: FlightInputs, battery) -> None:
+    full = battery.series_cells * float(_sym("cell_open_circuit_voltage")(battery, 1.0))
+    empty = battery.series_cells * float(_sym("cell_open_circuit_voltage")(battery, 0.0))
+    v0 = inputs.start_voltage
+    if not (empty - 0.3 * battery.series_cells <= v0 <= full + 0.15 * battery.series_cells):
+        raise PredictionError(f"the resting voltage at take-off, {v0:.3f} V, cannot be the battery model's pack "
+                              f"({battery.series_cells}S, OCV {empty:.2f}-{full:.2f} V): pass the logged pack with "
+                              "--battery (e.g. NsCAPACITY)")
+
+
+def before_flight(inputs: FlightInputs, battery, prior: ResistancePrior | None = None, *,
+                  avionics_power: float = 0.0, grid: ModelGrid | None = None, **noise) -> BeforeFlight:
+    """The before-flight prediction: the pack from its resting voltage (avionics current counted), R0 the prior's
+    mean, the RC branch of ``battery``, drawn the trajectory's power; the interval from the prior's 10-90 % R0."""
+    _check_pack(inputs, battery)
+    prior = prior or default_prior(battery)
+    g = grid or model_grid(inputs)
+    i_rest = rest_current(inputs, avionics_power)
+    est = _sym("BatteryEstimator")(estimator_params(battery, prior, i_rest, **noise))
+    land = g.landing_mask(inputs.landing_s)
+    out = []
+    for r0 in (prior.mean, prior.high, prior.low):
+        est.reset_from_rest(inputs.start_voltage)
+        e = est.estimate
+        est.reset(e.soc, float(r0), e.rc_voltage)
+        f, trace = _forecast(est, g.power, g.dt)
+        out.append((f, trace))
+    (f, trace), (_, hi_r), (_, lo_r) = out
+    est.reset_from_rest(inputs.start_voltage)
+    empty = inputs.takeoff_s + f.empty_after if f.empty else math.nan
+    return BeforeFlight(t=g.t + g.dt, predicted=trace, landing_v=_landing(trace, land),
+                        interval_v=(_landing(hi_r, land), _landing(lo_r, land)), empty_at_s=empty,
+                        start_soc=float(est.estimate.soc), r0=float(prior.mean),
+                        logged_landing_v=_logged_landing(inputs))
+
+
+def in_flight(inputs: FlightInputs, battery, at_s: float, prior: ResistancePrior | None = None, *,
+              avionics_power: float = 0.0, grid: ModelGrid | None = None, **noise) -> InFlight:
+    """The in-flight prediction at ``at_s`` (log time [s], between take-off and landing): the core's
+    BatteryEstimator from the resting voltage, fed each model step's logged voltage up to at_s with the logged
+    current where there is one (else the trajectory's power), then its forecast over the rest of the trajectory;
+    beside it the straight line through the airborne voltage logged so far."""
+    _check_pack(inputs, battery)
+    if not (math.isfinite(at_s) and inputs.takeoff_s <= at_s <= inputs.landing_s):
+        raise PredictionError(f"--at {at_s!r} s is not within the flight (take-off {inputs.takeoff_s:.2f} s, landing "
+                              f"{inputs.landing_s:.2f} s)")
+    prior = prior or default_prior(battery)
+    g = grid or model_grid(inputs)
+    est = _sym("BatteryEstimator")(estimator_params(battery, prior, rest_current(inputs, avionics_power), **noise))
+    est.reset_from_rest(inputs.start_voltage)
+    k = int(np.searchsorted(g.t + g.dt, at_s, side="right"))  # steps that ended by at_s
+    used_current = False
+    if k:
+        if g.current is not None and np.any(np.isfinite(g.current[:k])):
+            used_current = True
+            for j in range(k):
+                if np.isfinite(g.current[j]) and np.isfinite(g.voltage[j]):
+                    est.update_current(g.dt, float(g.voltage[j]), float(g.current[j]))
+                else:
+                    est.update_power(g.dt, float(g.voltage[j]) if np.isfinite(g.voltage[j]) else math.nan,
+                                     float(g.power[j]))
+        else:
+            est.update_power_series(np.ascontiguousarray(g.voltage[:k]), np.ascontiguousarray(g.power[:k]), g.dt)
+    rest = g.power[k:]
+    hold = float(np.mean(rest)) if len(rest) else float(g.power[-1])
+    tail = np.full(int(ENDURANCE_HORIZON_S / g.dt), hold)
+    f, trace = _forecast(est, np.concatenate([rest, tail]), g.dt)
+    land = g.landing_mask(inputs.landing_s)[k:]
+    landing_v = _landing(trace[:len(rest)], land) if len(rest) else float(est.estimate.voltage)
+    t_now = g.t[k] if k < len(g.t) else inputs.landing_s
+    empty_at = t_now + f.empty_after if f.empty else math.nan
+    if f.empty and f.empty_after < len(rest) * g.dt:  # the cut-off comes before the trajectory's end
+        dist = float(np.interp(t_now + f.empty_after, g.t, g.travelled) - np.interp(t_now, g.t, g.travelled))
+    else:
+        dist = float(inputs.travelled[-1] - np.interp(t_now, g.t, g.travelled))
+    e = est.estimate
+    return InFlight(at_s=float(at_s), landing_v=landing_v, empty_at_s=empty_at,
+                    remaining_time_s=float(f.empty_after) if f.empty else math.inf,
+                    remaining_distance_m=dist, soc=float(e.soc), soc_std=float(e.soc_std), r0=float(e.r0),
+                    r0_std=float(e.r0_std), line_landing_v=line_extrapolation(inputs, at_s),
+                    logged_landing_v=_logged_landing(inputs), used_current=used_current)
+
+
+def line_extrapolation(inputs: FlightInputs, at_s: float) -> float:
+    """The in-flight baseline: the least-squares straight line in time through the voltage logged from take-off to
+    ``at_s``, at the middle of the landing window [V] (NaN with fewer than 2 samples)."""
+    tv, vv = inputs.voltage_t, inputs.voltage
+    m = (tv >= inputs.takeoff_s) & (tv <= at_s) & np.isfinite(vv)
+    if np.count_nonzero(m) < 2 or np.ptp(tv[m]) <= 0:
+        return math.nan
+    b, a = np.polyfit(tv[m] - inputs.takeoff_s, vv[m], 1)
+    return float(a + b * (inputs.landing_s - 0.5 * LANDING_WINDOW_S - inputs.takeoff_s))
+
+
+def line_before_flight(inputs: FlightInputs, line: tuple) -> float:
+    """The before-flight baseline: V_rest - a - b x airborne time [V] (``line`` = (a, b), fitted on calibration
+    flights)."""
+    a, b = line
+    return float(inputs.start_voltage - a - b * (inputs.landing_s - inputs.takeoff_s))
+
+
+def predict_voltage_at(flight, at: float, *, vehicle="crazyflie2_decks", battery="crazyflie2_fw",
+                       start_voltage: float | None = None, smoothing: float = SMOOTHING_S,
+                       rate_hz: float | None = None, airborne_altitude: float = 0.2,
+                       prior: ResistancePrior | None = None, line: tuple | None = None) -> dict:
+    """``quadpath-analyze --predict-voltage --at T``: the in-flight prediction at ``at`` s after take-off (a replay of
+    the core's estimator on the log), the before-flight one, and the baselines beside them, as plain data
+    (in_flight_text() prints it). Raises PredictionError naming the problem."""
+    v, pw, b, vlabel, blabel = _params(vehicle, battery)
+    inputs = flight_inputs(flight, v, pw, start_voltage=start_voltage, smoothing=smoothing, rate_hz=rate_hz,
+                           airborne_altitude=airborne_altitude)
+    if not (isinstance(at, (int, float)) and math.isfinite(at) and at >= 0):
+        raise PredictionError(f"--at must be a time >= 0 s after take-off, got {at!r}")
+    airborne = inputs.landing_s - inputs.takeoff_s
+    if at > airborne:
+        raise PredictionError(f"--at {at:g} s is after landing: the flight is airborne for {airborne:.1f} s")
+    prior = prior or default_prior(b)
+    if line is None and _is_crazyflie_fw(b):
+        line = CRAZYFLIE2_LINE
+    g = model_grid(inputs)
+    bf = before_flight(inputs, b, prior, avionics_power=pw.avionics_power, grid=g)
+    inf = in_flight(inputs, b, inputs.takeoff_s + at, prior, avionics_power=pw.avionics_power, grid=g)
+    return {"file": str(flight) if not isinstance(flight, Flight) else "flight", "vehicle": vlabel, "battery": blabel,
+            "takeoff_s": inputs.takeoff_s, "landing_s": inputs.landing_s, "at_s": float(at),
+            "start_voltage_v": inputs.start_voltage, "start_voltage_source": inputs.start_voltage_source,
+            "cutoff_v": b.series_cells * b.cutoff_cell_voltage, "prior": vars(prior).copy(),
+            "before_flight": {"landing_v": bf.landing_v, "interval_v": list(bf.interval_v),
+                              "empty_at_s": bf.empty_at_s, "start_soc": bf.start_soc, "r0": bf.r0,
+                              "line_landing_v": line_before_flight(inputs, line) if line else math.nan},
+            "in_flight": {k: getattr(inf, k) for k in inf.__dataclass_fields__},
+            "logged_landing_v": bf.logged_landing_v, "notes": list(inputs.notes)}
+
+
+def _volts_or_verdict(v: float, empty_at: float, cutoff: float) -> str:
+    if math.isfinite(v):
+        return f"{v:.3f} V"
+    if math.isfinite(empty_at):
+        return f"empty at t = {empty_at:.1f} s, below cut-off ({cutoff:.2f} V)"
+    return "n/a"
+
+
+def in_flight_text(s: dict) -> str:
+    """The lines ``quadpath-analyze --predict-voltage --at T`` prints (``s``: predict_voltage_at(), or
+    {"file": ..., "error": ...})."""
+    if "error" in s:
+        return f"voltage prediction at T: {s.get('file', '?')}: {s['error']}\n"
+    bf, inf, cut = s["before_flight"], s["in_flight"], s["cutoff_v"]
+    lo, hi = bf["interval_v"]
+    iv = (f" (R0 {s['prior']['low']:.3f}-{s['prior']['high']:.3f} Ohm: {_volts_or_verdict(lo, math.nan, cut)} to "
+          f"{_volts_or_verdict(hi, math.nan, cut)})")
+    lines = [f"voltage prediction: {s['file']} (vehicle {s['vehicle']}; battery {s['battery']})",
+             f"  take-off {s['takeoff_s']:.2f} s, landing {s['landing_s']:.2f} s; resting voltage "
+             f"{s['start_voltage_v']:.3f} V ({s['start_voltage_source']})",
+             f"  before flight (R0 {bf['r0']:.3f} Ohm, the prior): landing "
+             f"{_volts_or_verdict(bf['landing_v'], bf['empty_at_s'], cut)}{iv}",
+             "  before-flight baseline (straight line in time): "
+             + (f"{bf['line_landing_v']:.3f} V" if math.isfinite(bf["line_landing_v"])
+                else "none (no calibration flights for this pack)"),
+             f"  in flight at {s['at_s']:g} s after take-off (estimator on the voltage so far"
+             + (", with the logged current" if inf["used_current"] else ", current = power / voltage") + f"): SOC "
+             f"{100 * inf['soc']:.1f} +- {100 * inf['soc_std']:.1f} %, R0 {inf['r0']:.3f} +- {inf['r0_std']:.3f} Ohm",
+             f"    landing {_volts_or_verdict(inf['landing_v'], inf['empty_at_s'], cut)}; remaining "
+             + (f"{inf['remaining_time_s']:.0f} s" if math.isfinite(inf["remaining_time_s"])
+                else f"> {ENDURANCE_HORIZON_S:g} s")
+             + f" to the cut-off, {inf['remaining_distance_m']:.1f} m of the trajectory",
+             "    in-flight baseline (straight line through the voltage so far): "
+             + (f"{inf['line_landing_v']:.3f} V" if math.isfinite(inf["line_landing_v"]) else "n/a (< 2 samples)"),
+             f"  logged landing voltage (mean of the last {LANDING_WINDOW_S:g} s): {s['logged_landing_v']:.3f} V"]
     lines += [f"  note: {n}" for n in s.get("notes", [])]
     return "\n".join(lines) + "\n"
