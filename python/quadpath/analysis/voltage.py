@@ -701,8 +701,10 @@ def in_flight_text(s: dict) -> str:
         return f"voltage prediction at T: {s.get('file', '?')}: {s['error']}\n"
     bf, inf, cut = s["before_flight"], s["in_flight"], s["cutoff_v"]
     lo, hi = bf["interval_v"]
-    iv = (f" (R0 {s['prior']['low']:.3f}-{s['prior']['high']:.3f} Ohm: {_volts_or_verdict(lo, math.nan, cut)} to "
-          f"{_volts_or_verdict(hi, math.nan, cut)})")
+    def end(v):
+        return f"{v:.3f} V" if math.isfinite(v) else "empty before landing"
+    # interval_v holds the landing at the prior's high R0 first (the low end), then at its low R0
+    iv = f" (R0 {s['prior']['high']:.3f} to {s['prior']['low']:.3f} Ohm: {end(lo)} to {end(hi)})"
     lines = [f"voltage prediction: {s['file']} (vehicle {s['vehicle']}; battery {s['battery']})",
              f"  take-off {s['takeoff_s']:.2f} s, landing {s['landing_s']:.2f} s; resting voltage "
              f"{s['start_voltage_v']:.3f} V ({s['start_voltage_source']})",
