@@ -6,7 +6,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 
-APT_PACKAGES=(build-essential pkg-config libeigen3-dev nlohmann-json3-dev libgtest-dev liblcm-dev liblcm-bin iproute2 util-linux)
+APT_PACKAGES=(build-essential pkg-config libeigen3-dev nlohmann-json3-dev libgtest-dev liblcm-dev liblcm-bin iproute2 util-linux chromium)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 command -v cmake >/dev/null 2>&1 || missing+=(cmake)

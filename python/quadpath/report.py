@@ -30,8 +30,10 @@ import numpy as np
 
 __all__ = ["FlightReport", "FleetReport", "plan_report", "decimate", "decimate_path", "DEFAULT_COLUMNS"]
 
-#: Pixel columns a plot is decimated to (min and max of each kept): about a screen's width, twice over.
-DEFAULT_COLUMNS = 2000
+#: Pixel columns a plot is decimated to (the min and the max of each kept): about one per pixel of a plot on a
+#: 1280 px wide page. The browser's time to draw the page grows with it (a 1 h page at 2000 columns took about
+#: twice as long as at 1200).
+DEFAULT_COLUMNS = 1200
 #: Height of a time plot [px].
 PLOT_HEIGHT = 240
 _REF = "#d62728"  # the paper's colours: the reference in red, the quadrotor in black
@@ -502,18 +504,19 @@ class FlightReport:
                 f'<span class="qp-chip" style="background:{self._mode_colour(m)}33;border-color:'
                 f'{self._mode_colour(m)}">{e(m)}</span>' for m in seen) + "</p>")
         parts.append(("html", "".join(h)))
-        order = [("Path", ["xy"]),
-                 ("3-D path (Bokeh has no 3-D view: the XZ and YZ projections)", ["xz", "yz"]),
-                 ("Altitude and speed", ["altitude", "speed"]),
-                 ("Tracking error", ["error_t", "error_s"]),
-                 ("Battery", ["voltage", "current", "soc"])]
-        for head, names in order:
-            figs = [n for n in names if n in self.figures]
-            if not figs:
-                continue
-            parts.append(("html", f"<h3>{e(head)}</h3>"))
-            for n in figs:
-                parts.append(("plot", self.figures[n]))
+        # three plot groups, each one Bokeh root with one toolbar (each root and each toolbar costs the browser
+        # time to lay out: a page of a dozen separate plots renders about twice as slowly)
+        groups = [("path", "Path: XY, and the 3-D path as its XZ and YZ projections (Bokeh has no 3-D view)",
+                   ["xy", "xz", "yz"]),
+                  ("time", "Over time: altitude, speed, tracking error and battery (one time axis: zoom or pan one, "
+                           "all follow; the flight modes shaded)",
+                   ["altitude", "speed", "error_t", "voltage", "current", "soc"]),
+                  ("error_s", "Tracking error along the path", ["error_s"])]
+        for name, head, names in groups:
+            figs = [self.figures[n] for n in names if n in self.figures]
+            if figs:
+                parts.append(("html", f"<h3>{e(head)}</h3>"))
+                parts.append(("plot", _group(figs, self.prefix + name)))
         if r.get("metrics"):
             parts.append(("html", "<h3>Energy</h3>" + _rows_html(r, ENERGY_ROWS, "qp-energy") + _prediction_html(r)))
         parts.append(("html", _messages_html(r) + _notes_html(r, self.notes) + "</section>"))
@@ -521,12 +524,23 @@ class FlightReport:
 
     def html(self) -> str:
         """The page as one self-contained HTML string."""
-        return render_page(self.title, [], self.section_parts())
+        return render_page(f"quadpath flight report: {self.title}", [], self.section_parts())
 
     def write(self, filename: str) -> str:
         """Writes the page into ``filename``, created exclusively (never over an existing file or through a
         symlink: FileExistsError naming it); returns the file name."""
         return write_page(filename, self.html())
+
+
+def _group(figs: list, name: str):
+    """The figures stacked in one Bokeh root with one merged toolbar."""
+    from bokeh.layouts import gridplot
+
+    if len(figs) == 1:
+        return figs[0]
+    g = gridplot(figs, ncols=1, merge_tools=True, sizing_mode="stretch_width", toolbar_location="right")
+    g.name = name
+    return g
 
 
 def plan_report(plan) -> FlightReport:
@@ -736,7 +750,8 @@ vertical-align:top}thead th{background:#f3f3f3}td.qp-value{text-align:right;font
 table.sortable thead th{cursor:pointer}table.sortable thead th:hover{background:#e6eefc}
 .qp-error{color:#a00}.qp-meta,.qp-hint{color:#555;font-size:13px}.qp-chip{border:1px solid;border-radius:3px;padding:1px 6px;
 margin-right:4px;font-size:12px}details{margin:.4em 0}summary{cursor:pointer;font-weight:600}
-.qp-plot{margin:6px 0 10px}
+.qp-plot{margin:6px 0 10px}table.qp-summary td:nth-child(3),table.qp-summary td:nth-child(4),table.qp-energy td:nth-child(3),
+table.qp-energy td:nth-child(4){font-size:11px;color:#555}table.qp-summary th,table.qp-summary td{padding:2px 6px}
 """
 
 _SORT_JS = """

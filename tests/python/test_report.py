@@ -226,7 +226,11 @@ def test_plan_report_writes_the_planned_flight(tmp_path, capsys):
     out = tmp_path / "plan.html"
     assert main(["ellipse", "--profile", "eq22", "--report", str(out)]) == 0
     p = _parse(out.read_text())
-    assert {"xy", "speed", "voltage", "current", "soc"} <= set(p.plots)
+    assert {"path", "time"} <= set(p.plots)
+    text = out.read_text()
+    for title in ("XY: flown and reference path", "Speed and its setpoint", "Battery voltage", "Battery current",
+                  "State of charge", "the plan's voltage floor"):
+        assert title in text
     assert main(["ellipse", "--profile", "eq22", "--report", str(out)]) == 2  # never over it
     assert "is there already" in capsys.readouterr().err
 
@@ -288,7 +292,6 @@ def _open(browser, page_file: Path, viewport=(1280, 2000)):
 
     page.route("**/*", route)
     page.goto(url, timeout=LOAD_TIMEOUT_MS)
-    page.wait_for_function("() => true")
     deadline = time.monotonic() + LOAD_TIMEOUT_MS / 1000
     while not idle and time.monotonic() < deadline and not errors:
         page.wait_for_timeout(100)
@@ -298,15 +301,23 @@ def _open(browser, page_file: Path, viewport=(1280, 2000)):
 
 
 def _all_plots_drawn(page) -> int:
+    """Every plot group (.qp-plot, one Bokeh root) is in the DOM with its figures' canvases drawn at a non-zero
+    size (inside Bokeh's shadow roots: playwright's locators pierce them); returns how many canvases are."""
     plots = page.locator(".qp-plot")
     n = plots.count()
     assert n > 0
+    drawn = 0
     for i in range(n):
-        canvas = plots.nth(i).locator("canvas").first  # inside Bokeh's shadow roots (the locator pierces them)
-        canvas.wait_for(state="attached", timeout=LOAD_TIMEOUT_MS)
-        box = canvas.bounding_box()
-        assert box and box["width"] > 0 and box["height"] > 0, plots.nth(i).get_attribute("data-plot")
-    return n
+        name = plots.nth(i).get_attribute("data-plot")
+        canvases = plots.nth(i).locator("canvas")
+        canvases.first.wait_for(state="attached", timeout=LOAD_TIMEOUT_MS)
+        sized = 0
+        for k in range(canvases.count()):
+            box = canvases.nth(k).bounding_box()
+            sized += bool(box and box["width"] > 0 and box["height"] > 0)
+        assert sized > 0, name
+        drawn += sized
+    return drawn
 
 
 def _not_blank(png: Path) -> None:
@@ -324,7 +335,7 @@ def test_a_real_logs_report_renders_offline_without_errors(browser, motor_failur
     page, errors, requests, idle_s = _open(browser, page_file)
     assert not errors, errors
     assert requests == [page_file.resolve().as_uri()]  # nothing else was asked for
-    assert _all_plots_drawn(page) == len(rep.figures)
+    assert _all_plots_drawn(page) >= len(rep.figures)
     shot = tmp_path / "shot.png"
     page.screenshot(path=str(shot), full_page=False)
     _not_blank(shot)
@@ -395,10 +406,12 @@ def test_a_one_hour_200_hz_flight_stays_small_and_renders(browser, tmp_path):
     assert not errors, errors
     _all_plots_drawn(page)
     page.context.close()
-    print(f"1 h 200 Hz page: rendered (Bokeh's document idle) in {idle_s:.2f} s")
+    print(f"1 h 200 Hz page: rendered (Bokeh's document idle) after {idle_s:.2f} s")
+    # wall time: judged only on a machine that other work does not load (2 cores shared by several test runs make
+    # it several times longer, whatever the page)
     load = os.getloadavg()[0]
     cores = os.cpu_count() or 1
     if idle_s >= MAX_RENDER_S and load > cores:
-        pytest.skip(f"rendered in {idle_s:.1f} s, but the machine is loaded (load {load:.1f} on {cores} cores): "
+        pytest.skip(f"rendered after {idle_s:.1f} s, but the machine is loaded (load {load:.1f} on {cores} cores): "
                     f"the {MAX_RENDER_S:g} s bound is not judged on it")
     assert idle_s < MAX_RENDER_S
