@@ -223,12 +223,6 @@ def _bk():
     return plotting, models
 
 
-@dataclass
-class _Series:
-    t: np.ndarray
-    y: np.ndarray
-
-
 def _line(fig, x, y, *, columns: int, legend: str, color: str, width: float = 1.2, dash="solid", time=True):
     from bokeh.models import ColumnDataSource
 
@@ -280,7 +274,10 @@ class FlightReport:
         self.title = self.title or os.path.basename(str(self.result.get("file", "flight")).rstrip("/"))
         if self.flight is not None:
             self._series()
-            self._build()
+            try:
+                self._build()
+            except Exception as ex:  # noqa: BLE001 (a page that says what failed beats no page after the analysis)
+                self.notes.append(f"the plots could not be made ({type(ex).__name__}: {ex}); please report it")
 
     # the model's SOC and the predicted voltage, from the same options as the analysis
     def _series(self) -> None:
@@ -449,7 +446,8 @@ class FlightReport:
         if "soc" in el or model is not None:
             s = self._time_fig("soc", "State of charge", "SOC [%]")
             if "soc" in el:
-                _line(s, *el["soc"], columns=cols, legend=f"{self.kind} remaining ({srcs.get('soc', '')})", color=_FLOWN)
+                _line(s, *el["soc"], columns=cols, legend=f"{self.kind} remaining ({srcs.get('soc', '')})",
+                      color=_FLOWN)
             if model is not None:
                 _line(s, model[0], model[1], columns=cols, legend=model[2], color="#1f77b4", dash="dashed")
             _hover(s, "t", "%")
@@ -554,7 +552,8 @@ def plan_report(plan) -> FlightReport:
     pos = rec[["x", "y", "z"]].to_numpy(dtype=float)
     speed = np.linalg.norm(rec[["vx_world", "vy_world", "vz_world"]].to_numpy(dtype=float), axis=1)
     model = "the simulated battery model"
-    el = {"voltage": (t, rec["voltage_v"].to_numpy(dtype=float)), "current": (t, rec["current_a"].to_numpy(dtype=float)),
+    el = {"voltage": (t, rec["voltage_v"].to_numpy(dtype=float)),
+          "current": (t, rec["current_a"].to_numpy(dtype=float)),
           "soc": (t, 100.0 * rec["soc"].to_numpy(dtype=float))}
     fl = Flight(t0_ns=0, t=t, position=pos, position_source="simulated (quadpath.simulate)",
                 airborne=np.ones(len(t), dtype=bool), airborne_source="the simulated flight", speed=speed,
@@ -713,7 +712,8 @@ class FleetReport:
 
     def table_html(self) -> str:
         e = html.escape
-        head = "".join(f'<th data-col="{i + 1}" data-key="{k}">{e(h)}</th>' for i, (k, h, _) in enumerate(FLEET_COLUMNS))
+        head = "".join(f'<th data-col="{i + 1}" data-key="{k}">{e(h)}</th>'
+                       for i, (k, h, _) in enumerate(FLEET_COLUMNS))
         rows = []
         for i, rep in enumerate(self.flights):
             m = dict(rep.result.get("metrics", {}))
@@ -741,17 +741,26 @@ class FleetReport:
 
 # ---- the page ---------------------------------------------------------------------------------------------------
 _CSS = """
-body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0 auto;max-width:1280px;padding:0 16px 40px;
-color:#222;height:auto}
-h1{font-size:1.5em;margin:.6em 0 .2em}h2{font-size:1.25em;border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:1.4em}
+body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0 auto;max-width:1280px;
+  padding:0 16px 40px;color:#222;height:auto}
+h1{font-size:1.5em;margin:.6em 0 .2em}
+h2{font-size:1.25em;border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:1.4em}
 h3{font-size:1.05em;margin:1.2em 0 .4em;color:#333}
-table{border-collapse:collapse;font-size:13px;margin:.3em 0}th,td{border:1px solid #ddd;padding:3px 8px;text-align:left;
-vertical-align:top}thead th{background:#f3f3f3}td.qp-value{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
-table.sortable thead th{cursor:pointer}table.sortable thead th:hover{background:#e6eefc}
-.qp-error{color:#a00}.qp-meta,.qp-hint{color:#555;font-size:13px}.qp-chip{border:1px solid;border-radius:3px;padding:1px 6px;
-margin-right:4px;font-size:12px}details{margin:.4em 0}summary{cursor:pointer;font-weight:600}
-.qp-plot{margin:6px 0 10px}table.qp-summary td:nth-child(3),table.qp-summary td:nth-child(4),table.qp-energy td:nth-child(3),
-table.qp-energy td:nth-child(4){font-size:11px;color:#555}table.qp-summary th,table.qp-summary td{padding:2px 6px}
+table{border-collapse:collapse;font-size:13px;margin:.3em 0}
+th,td{border:1px solid #ddd;padding:3px 8px;text-align:left;vertical-align:top}
+thead th{background:#f3f3f3}
+td.qp-value{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
+table.sortable thead th{cursor:pointer}
+table.sortable thead th:hover{background:#e6eefc}
+.qp-error{color:#a00}
+.qp-meta,.qp-hint{color:#555;font-size:13px}
+.qp-chip{border:1px solid;border-radius:3px;padding:1px 6px;margin-right:4px;font-size:12px}
+details{margin:.4em 0}
+summary{cursor:pointer;font-weight:600}
+.qp-plot{margin:6px 0 10px}
+table.qp-summary td:nth-child(3),table.qp-summary td:nth-child(4),
+  table.qp-energy td:nth-child(3),table.qp-energy td:nth-child(4){font-size:11px;color:#555}
+table.qp-summary th,table.qp-summary td{padding:2px 6px}
 """
 
 _SORT_JS = """

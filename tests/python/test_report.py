@@ -177,7 +177,8 @@ def test_the_api_returns_the_figures(motor_failure_report):
     rep, page = motor_failure_report
     from bokeh.models import LayoutDOM
 
-    assert {"xy", "xz", "yz", "altitude", "speed", "error_t", "error_s", "voltage", "current", "soc"} <= set(rep.figures)
+    assert {"xy", "xz", "yz", "altitude", "speed", "error_t", "error_s", "voltage", "current",
+            "soc"} <= set(rep.figures)
     assert isinstance(rep.layout, LayoutDOM)
     # the time plots share one x range (zoom one, all follow); the modes are shaded on each
     time_plots = ["altitude", "speed", "error_t", "voltage", "current", "soc"]
@@ -415,3 +416,15 @@ def test_a_one_hour_200_hz_flight_stays_small_and_renders(browser, tmp_path):
         pytest.skip(f"rendered after {idle_s:.1f} s, but the machine is loaded (load {load:.1f} on {cores} cores): "
                     f"the {MAX_RENDER_S:g} s bound is not judged on it")
     assert idle_s < MAX_RENDER_S
+
+
+def test_the_battery_plot_draws_the_prediction_and_the_cut_off(motor_failure_report):
+    from types import SimpleNamespace
+
+    rep, _ = motor_failure_report
+    t = np.linspace(5.0, 40.0, 100)
+    pred = SimpleNamespace(t=t, predicted=np.linspace(22.5, 21.0, 100))
+    r2 = FlightReport(rep.result, rep.flight, rep.path, energy_series={}, prediction=pred, cutoff=(18.0, "6 x 3.00 V"))
+    labels = [item.label.value for item in r2.figures["voltage"].legend[0].items]
+    assert "predicted from the trajectory" in labels
+    assert any(lab.startswith("cut-off 18.00 V") for lab in labels)
