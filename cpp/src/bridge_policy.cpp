@@ -417,6 +417,12 @@ BridgeOutput BridgePolicy::on_command(const NodeCommand& c, const PolicyTime& no
     ++counters_.commands_refused;  // a replay: never refreshes the stream
     return out;
   }
+  // A jump ahead by more than 2^31 (a forged seq such as 2^63 - 1) is no node's: refused, so the real stream
+  // behind it is not taken as replays (as CommandPolicy does for states).
+  if (have_command_ && saturating_sub(c.seq, last_seq_) > kMaxSeqJump) {
+    ++counters_.commands_refused;
+    return out;
+  }
   in_stream_ = true;
   last_seq_ = c.seq;
   have_command_ = true;

@@ -382,6 +382,17 @@ TEST(BridgePolicy, ReplayedOldAndFutureCommandsAreRefused) {
   EXPECT_TRUE(r.command(0, r.velocity).send_setpoint);
 }
 
+TEST(BridgePolicy, ACommandSeqJumpBeyondTwoToThe31IsRefusedAndTheRealStreamGoesOn) {
+  Rig r;
+  r.heartbeat();
+  EXPECT_TRUE(r.command(10, r.velocity).send_setpoint);
+  EXPECT_FALSE(r.command(std::numeric_limits<int64_t>::max(), r.velocity).send_setpoint);  // forged
+  EXPECT_FALSE(r.command(10 + kMaxSeqJump + 1, r.velocity).send_setpoint);
+  EXPECT_TRUE(r.command(11, r.velocity).send_setpoint);  // not a replay of the forged one
+  EXPECT_TRUE(r.command(11 + kMaxSeqJump, r.velocity).send_setpoint);  // 2^31 ahead: allowed
+  EXPECT_EQ(r.policy.counters().commands_refused, 2);
+}
+
 TEST(BridgePolicy, UndecodableCommandsAreCountedNeverSent) {
   Rig r;
   r.heartbeat();

@@ -209,7 +209,7 @@ struct BridgeCounters {
   int64_t heartbeats{0};           ///< Heartbeats of the autopilot (locked on, or the candidate in the window).
   int64_t commands_received{0};    ///< Messages on the command channel, decodable or not.
   int64_t commands_undecodable{0}; ///< Not a velocity_command_t.
-  int64_t commands_refused{0};     ///< Too old, from the future or replayed (not used).
+  int64_t commands_refused{0};     ///< Too old, from the future, replayed or a seq jump > 2^31 (not used).
   int64_t commands_nonfinite{0};   ///< NaN/inf velocity: sent as zero.
   int64_t commands_hover{0};       ///< Hover commands from the node (sent as zero velocity when streaming).
   int64_t commands_forwarded{0};   ///< Commands sent as setpoints.
