@@ -31,12 +31,16 @@ def test_crazyflie_flights_at_100_hz(n):
     assert m["duration_s"] == pytest.approx((len(d) - 1) / 100.0, abs=1e-6)
     assert r["sources"]["position"] == "csv" and r["sources"]["voltage"] == "csv"
     assert m["min_voltage_v"] >= float(np.min(d["battery_voltage"])) - 1e-9
-    # distance: the 3-D steps over z > 0.2 m, from the file's own columns (one-sample glitches aside)
+    # distance: motion, not the 1 cm steps of the estimate summed (issue 19): below the raw sum of the 3-D steps
+    # over z > 0.2 m (2.0-2.5x the waypoint polygon) and at least the polygon the vehicle flew through
     p = np.column_stack([d["x_estimate"], d["y_estimate"], d["z_estimate"]])
     air = p[:, 2] > 0.2
     steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
     raw = float(steps[air[:-1] & air[1:]].sum())
-    assert 0.8 * raw <= m["distance_m"] <= raw + 1e-9
+    wp = np.loadtxt(SAMPLES / "crazyflie" / "planned" / f"Trajectories_{n}.csv", delimiter=",", skiprows=1)
+    polygon = float(np.linalg.norm(np.diff(wp, axis=0), axis=1).sum())
+    assert polygon <= m["distance_m"] <= 0.7 * raw
+    assert m["distance_method"]["method"] == "smoothed" and m["distance_method"]["quantum_m"] == pytest.approx(0.01)
     assert m["max_speed_mps"] < 5.0  # a Crazyflie, not the 100 m/s of one-sample glitches differenced
 
 

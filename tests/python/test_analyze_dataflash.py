@@ -161,8 +161,8 @@ def test_zero_parameters_and_messages_as_pymavlink_reads_them(tmp_path, text, fm
             parms.append((m.TimeUS, m.Name, m.Value, m.Default))
         elif m.get_type() == "MSG":
             texts.append((m.TimeUS, m.Message))
-    # the writer's FMTU comes first with TimeUS 0: pymavlink counts from it, and so does the reader
-    assert log.start_ns == first_us * 1000 == (0 if fmtu else 400_000_000)
+    # pymavlink counts from the first TimeUS (the writer stamps its FMTU as the first message), and so does the reader
+    assert log.start_ns == first_us * 1000 == 400_000_000
     assert log.start_label == "first TimeUS of the log"
     assert log.params == {"BATT_CAPACITY": 5000.0, "BATT_MONITOR": 4.0}  # the first value of each name
     assert log.param_changes == {"BATT_CAPACITY": [(30_000_000_000, 5200.0)]}

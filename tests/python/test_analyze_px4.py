@@ -85,8 +85,10 @@ def test_motor_failure_flight_figures_match_pyulog():
     assert mt["distance_m"] == pytest.approx(90.2, abs=0.5)  # MANIFEST (all samples: the ground steps are tiny)
     assert mt["airborne_s"] == pytest.approx(float(np.diff(ts)[both].sum()), rel=1e-9)
     assert mt["airborne_s"] == pytest.approx(39.0, abs=1.0)
-    # the default 3S preset is not this 6S pack: the log's own coulomb count, and the analyzer says so
-    assert "coulomb count" in mt["energy_source"] and "not used" in mt["energy_source"]
+    # the log's own 6S pack of unknown capacity (BAT_N_CELLS = 6, BAT_CAPACITY = -1), never the default 3S
+    # preset: the log's own coulomb count, no % against a pack, and the analyzer says so
+    assert "coulomb count" in mt["energy_source"] and mt["pack_cells"] == 6
+    assert math.isnan(mt["energy_soc_pct"]) and "capacity is unknown" in mt["soc_note"]
     assert mt["energy_mah"] == pytest.approx(mah, rel=1e-3)
     assert mt["energy_wh"] == pytest.approx(wh, rel=1e-3)
     assert 0.9 * 609 < mt["energy_mah"] < 609 and 0.9 * 13.4 < mt["energy_wh"] < 13.4

@@ -54,6 +54,7 @@ class AnalyzeOptions:
     smoothing: float | None = None  #: --smoothing: sigma of the position smoothing [s] (default voltage.SMOOTHING_S)
     allow_implausible: bool = False  #: --allow-implausible: figures no multirotor can have give exit 0 (warned)
     tf_frame: tuple | None = None  #: --tf CHILD[:PARENT]: the /tf transform that gives the position (child, parent)
+    predict_at: float | None = None  #: --at T: the in-flight voltage prediction T s after take-off [s]
 
 
 def load_reference_path(spec: str):
@@ -264,6 +265,16 @@ def _predict(flight, opt: AnalyzeOptions, res: dict) -> None:
     except PredictionError as e:
         res["voltage_prediction"] = {"error": str(e)}
         res["exit_code"] = max(res["exit_code"], EXIT_NO_SIGNAL)
+    if opt.predict_at is not None:
+        from .voltage import predict_voltage_at
+
+        try:
+            res["voltage_prediction_at"] = predict_voltage_at(
+                flight, opt.predict_at, vehicle=opt.energy.vehicle, battery=opt.energy.battery or "crazyflie2_fw",
+                start_voltage=opt.start_voltage, smoothing=SMOOTHING_S if opt.smoothing is None else opt.smoothing)
+        except PredictionError as e:
+            res["voltage_prediction_at"] = {"error": str(e)}
+            res["exit_code"] = max(res["exit_code"], EXIT_NO_SIGNAL)
 
 
 def _instance_notes(log, sources: dict) -> list[str]:
@@ -293,18 +304,34 @@ def _check_mapping_topics(mapping: list[MappingSpec], log, res) -> None:
                                 f"(topics: {', '.join(sorted(topics)) or 'none'})")
 
 
+#: Fields --info lists in all, over every channel (each type once) [count].
+MAX_INFO_FIELDS = 20_000
+
+
 def _summary(log, ex, fields_registry=None) -> dict:
     """What the file holds; with ``fields_registry`` (--info) each channel's fields and their types."""
     from .decoders import channel_fields
 
     chans = []
     firsts, lasts = [], []
+    typed: dict = {}  # --info: each type's fields computed once, MAX_INFO_FIELDS listed in all
+    listed = 0
     for key, c in log.channels.items():
         sig = (ex.channel_signals.get(key, []) if ex else [])
         chans.append({"topic": c.topic, "type": c.type_name, "encoding": c.encoding, "count": c.count,
                       "rate_hz": c.rate_hz, "signals": list(sig)})
         if fields_registry is not None:
-            chans[-1]["fields"] = [list(f) for f in channel_fields(log, c, fields_registry)]
+            tkey = (c.encoding, c.type_name) if c.type_name else None
+            fl = typed.get(tkey) if tkey is not None else None
+            if fl is None and listed < MAX_INFO_FIELDS:  # each type's fields computed once
+                fl = [list(f) for f in channel_fields(log, c, fields_registry)]
+                if tkey is not None:
+                    typed[tkey] = fl
+            if fl is not None and listed < MAX_INFO_FIELDS:
+                chans[-1]["fields"] = fl[:MAX_INFO_FIELDS - listed]
+                listed += len(chans[-1]["fields"])
+            else:
+                chans[-1]["fields_omitted"] = True
         if c.first_ns is not None:
             if c.first_ns:  # 0: a message never stamped (PX4 logs a few so), not the log's start
                 firsts.append(c.first_ns)

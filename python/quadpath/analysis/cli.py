@@ -118,6 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smoothing", type=float, metavar="S",
                    help="with --predict-voltage: standard deviation of the Gaussian smoothing of the positions "
                         "before they are differentiated [s] (default 0.2)")
+    p.add_argument("--at", type=float, default=None, metavar="T",
+                   help="with --predict-voltage: also the in-flight prediction T s after take-off (the core's "
+                        "BatteryEstimator replayed on the log's voltage up to T, then the rest of the trajectory): "
+                        "landing voltage, remaining time and distance, beside the before-flight one and the "
+                        "straight-line baselines")
     p.add_argument("--plot", metavar="DIR", help="write PNG plots (XY, 3-D, speed with the tracking error, SOC/voltage), "
                                                  "titled with the file name, into DIR; an existing file is never "
                                                  "overwritten (a new name is taken) and every file written is listed")
@@ -302,6 +307,8 @@ def main(argv: list[str] | None = None) -> int:
             load_reference_path(a.path_spec)  # fail early on a bad spec
         if (a.start_voltage is not None or a.smoothing is not None) and not a.predict_voltage:
             raise ValueError("--start-voltage and --smoothing go with --predict-voltage")
+        if a.at is not None and not a.predict_voltage:
+            raise ValueError("--at goes with --predict-voltage")
         if a.start_voltage is not None and not (a.start_voltage > 0 and a.start_voltage < 1e4):
             raise ValueError(f"--start-voltage must be a voltage > 0 V, got {a.start_voltage:g}")
         if a.smoothing is not None and not (a.smoothing >= 0 and a.smoothing < 60):
@@ -318,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
                          energy=energy_opt, plot_dir=a.plot, fast=a.fast, debug=a.debug, limits=limits,
                          rate_hz=a.rate, info=a.info, predict_voltage=a.predict_voltage,
                          start_voltage=a.start_voltage, smoothing=a.smoothing,
-                         allow_implausible=a.allow_implausible, tf_frame=tf_frame)
+                         allow_implausible=a.allow_implausible, tf_frame=tf_frame, predict_at=a.at)
     jobs = a.jobs or os.cpu_count() or 1
     jobs = min(jobs, len(a.logs))
     results = []
@@ -367,11 +374,13 @@ def main(argv: list[str] | None = None) -> int:
             out.write(summary_text(r) + "\n")
     out.write(render(results, a.format))
     if a.predict_voltage and a.format != "json":  # JSON holds it as each file's "voltage_prediction"
-        from .voltage import prediction_text
+        from .voltage import in_flight_text, prediction_text
 
         for r in results:
             if "voltage_prediction" in r:
                 out.write(prediction_text(r["file"], r["voltage_prediction"]))
+            if "voltage_prediction_at" in r:
+                out.write(in_flight_text({**r["voltage_prediction_at"], "file": r["file"]}))
     code = EXIT_OK
     if report is not None:
         try:

@@ -552,8 +552,12 @@ def _voltage_fit(params, t: np.ndarray, v: np.ndarray, v_first: float, at_rest: 
 
 
 def _ocv(params, soc: np.ndarray) -> np.ndarray:
-    c = np.asarray(params.ocv_coefficients, dtype=float)
-    return np.polynomial.polynomial.polyval(np.clip(soc, 0.0, 1.0), c)
+    """The cell's OCV at ``soc`` [V]: the core's (its table where the pack has one, else its polynomial)."""
+    f = _sym("cell_open_circuit_voltage")
+    s = np.clip(np.asarray(soc, dtype=float), 0.0, 1.0)
+    if f is not None:
+        return np.vectorize(lambda x: f(params, float(x)))(s)
+    return np.polynomial.polynomial.polyval(s, np.asarray(params.ocv_coefficients, dtype=float))
 
 
 def _soc_from_voltage(params, pack_voltage: float) -> float:

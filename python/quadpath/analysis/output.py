@@ -154,6 +154,8 @@ def summary_text(result: dict) -> str:
                              f"{c['count']:>8} msgs  {c['rate_hz']:8.2f} Hz  {c['encoding'] or '?':<8} -> {sig}")
                 if c.get("fields"):
                     lines.append("      fields: " + ", ".join(f"{n} ({t})" for n, t in c["fields"]))
+                elif c.get("fields_omitted"):
+                    lines.append("      fields: not listed (--info lists at most 20000 in all)")
     src = result.get("sources")
     if src:
         lines.append("signals:   " + ", ".join(f"{k} <- {v}" for k, v in src.items()))

@@ -181,10 +181,12 @@ def write_dataflash(path: str | os.PathLike, messages: Iterable[tuple[str, dict]
             else:
                 f.write(bytes([0xA3, 0x95, tid]) + _df_body(fmt, vals))
 
+        first_us = next((int(d["TimeUS"]) for _n, d in msgs if "TimeUS" in d), 0)
         for name, col in (instance_units or {}).items():
             tid, fmt, cols = fm[name]
             units = "".join("#" if c == col else "-" for c in cols.split(","))
-            emit("FMTU", {"TimeUS": 0, "FmtType": tid, "UnitIds": units, "MultIds": "-" * len(units)})
+            # stamped as the first message: pymavlink's clock (the log's zero) starts at the first TimeUS
+            emit("FMTU", {"TimeUS": first_us, "FmtType": tid, "UnitIds": units, "MultIds": "-" * len(units)})
         for name, d in msgs:
             emit(name, d)
     return os.fspath(path)

@@ -43,6 +43,8 @@ HEAD_BYTES = 64
 MAX_WARNINGS = 100
 #: Text messages of the log (PX4 'L', ArduPilot MSG, STATUSTEXT) kept for ``--info``; further ones are counted.
 MAX_LOG_MESSAGES = 2000
+#: Parameter changes kept in all (each name keeps at most MAX_LOG_MESSAGES); further ones are counted.
+MAX_PARAM_CHANGES = 100_000
 #: Bytes of one log text message, parameter name or value text kept (the rest is cut, and said with "...").
 MAX_TEXT_BYTES = 200
 
@@ -127,6 +129,8 @@ class LogReader:
         #: The log's text messages, [(t_ns, level, text)] in file order, at most MAX_LOG_MESSAGES.
         self.log_messages: list = []
         self.log_messages_dropped = 0
+        self._param_changes_n = 0
+        self.param_changes_dropped = 0
         self._warned: set = set()
         self._skipped_channels: dict = {}
         self.channels_skipped = 0  #: channels over the ``channels`` limit (skipped, counted)
@@ -221,9 +225,12 @@ class LogReader:
             if len(self.params) < self.limits.channels or name in self.params:
                 self.params[name] = value
             return
-        ch = self.param_changes.setdefault(name, [])
-        if len(ch) < MAX_LOG_MESSAGES:
-            ch.append((int(t_ns), value))
+        ch = self.param_changes.get(name)
+        if self._param_changes_n < MAX_PARAM_CHANGES and (ch is None or len(ch) < MAX_LOG_MESSAGES):
+            self.param_changes.setdefault(name, []).append((int(t_ns), value))
+            self._param_changes_n += 1
+        else:
+            self.param_changes_dropped += 1
 
     # ---- what users call ----
     def iter_messages(self, topics: Topics = None) -> Iterator[tuple[Channel, int, object]]:
