@@ -17,9 +17,7 @@ import numpy as np
 import pytest
 from _analyze_helpers import REPO, SAMPLES
 
-pytest.importorskip("bokeh", reason="the report needs bokeh (a default dependency of quadpath)")
-
-from quadpath.report import DEFAULT_COLUMNS, FlightReport, decimate, decimate_path  # noqa: E402
+from quadpath.report import DEFAULT_COLUMNS, FlightReport, decimate, decimate_path
 
 CHROMIUM = "/usr/bin/chromium"
 PX4_LOGS = sorted(SAMPLES.glob("px4/*.ulg")) if SAMPLES.is_dir() else []
