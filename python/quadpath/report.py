@@ -341,14 +341,15 @@ class FlightReport:
             xy = plotting.figure(title="XY: flown" + (" and reference path" if ref is not None else " path"),
                                  height=460, sizing_mode="stretch_width", match_aspect=True, tools=_TOOLS,
                                  x_axis_label="x (east) [m]", y_axis_label="y (north) [m]", name=self.prefix + "xy")
+            pc = max(1, cols // 2)  # a path: index bins keeping each drawn coordinate's min and max (4 samples)
             if ref is not None:
-                r = decimate_path(ref, cols)
+                r = decimate_path(ref[:, :2], pc)
                 _line(xy, r[:, 0], r[:, 1], columns=cols, legend="reference", color=_REF, time=False)
-            d = decimate_path(p, cols)
+            d = decimate_path(p[:, :2], pc)
             _line(xy, d[:, 0], d[:, 1], columns=cols, legend=f"flown ({src})", color=_FLOWN, time=False)
             rec = getattr(fl, "reconstructed", None)
             if rec is not None and getattr(fl, "logged", None) is not None:
-                rr = decimate_path(rec, cols)
+                rr = decimate_path(np.asarray(rec)[:, :2], pc)
                 _line(xy, rr[:, 0], rr[:, 1], columns=cols, legend="dead-reckoned (Section V)", color="#888888",
                       dash="dashed", time=False)
             elif getattr(fl, "logged", None) is not None:
@@ -356,14 +357,16 @@ class FlightReport:
             _hover(xy, "x", "y")
             _finish(xy)
             self.figures["xy"] = xy
-            for k, (i, lab) in enumerate(((0, "x (east) [m]"), (1, "y (north) [m]"))):
+            for i, lab in ((0, "x (east) [m]"), (1, "y (north) [m]")):
                 name = "xz" if i == 0 else "yz"
                 f = plotting.figure(title=f"3-D path, {name.upper()} projection", height=300,
                                     sizing_mode="stretch_width", tools=_TOOLS, x_axis_label=lab,
                                     y_axis_label="z (up) [m]", name=self.prefix + name)
                 if ref is not None:
-                    _line(f, r[:, i], r[:, 2], columns=cols, legend="reference", color=_REF, time=False)
-                _line(f, d[:, i], d[:, 2], columns=cols, legend="flown", color=_FLOWN, time=False)
+                    rp = decimate_path(ref[:, [i, 2]], pc)
+                    _line(f, rp[:, 0], rp[:, 1], columns=cols, legend="reference", color=_REF, time=False)
+                dp = decimate_path(p[:, [i, 2]], pc)
+                _line(f, dp[:, 0], dp[:, 1], columns=cols, legend="flown", color=_FLOWN, time=False)
                 _hover(f, name[0], "z")
                 _finish(f)
                 self.figures[name] = f
@@ -405,8 +408,9 @@ class FlightReport:
                              x_axis_label="s [m]", y_axis_label="error [m]", name=self.prefix + "error_s")
         from bokeh.models import ColumnDataSource
 
-        d = decimate_path(np.column_stack([s, dist]), self.columns)
-        es.scatter("x", "y", source=ColumnDataSource({"x": d[:, 0], "y": d[:, 1]}), size=3, color=_REF,
+        # the min and the max error of each column of s (the laps together)
+        ds, de = decimate(s, dist, self.columns)
+        es.scatter("x", "y", source=ColumnDataSource({"x": ds, "y": de}), size=3, color=_REF,
                    legend_label="distance to the path")
         _hover(es, "s", "m")
         _finish(es)
