@@ -3,9 +3,10 @@ symlink planted at the output's name by someone else. The symlink is never follo
 clear error naming it (or, for quadpath-analyze --plot, which documents it, written under a new name), and the
 symlink's target keeps its bytes.
 
-The output flags, from each tool's --help: quadpath-experiments --out DIR; quadpath-analyze --plot DIR (it has no
---out or --report); quadpath-plan --write-profile FILE (and --force); quadpath-fly --out DIR; quadpath-record OUTPUT,
---lcm-log FILE, --convert LCMLOG OUTPUT (and --force). quadpath-demo writes no file."""
+The output flags, from each tool's --help: quadpath-experiments --out DIR; quadpath-analyze --plot DIR and --report
+FILE; quadpath-plan --write-profile FILE (and --force) and --report FILE; quadpath-fly --out DIR (its report.html
+inside); quadpath-record OUTPUT, --lcm-log FILE, --convert LCMLOG OUTPUT (and --force). quadpath-demo writes no file.
+The symlink tests of the --report flags are in test_report.py."""
 import os
 import subprocess
 import sys

@@ -121,7 +121,7 @@ def analyze_file(path: str, options: AnalyzeOptions | None = None, reference_pat
         _check_mapping_topics(opt.mapping, log, res)
         if ex.message_count == 0:
             raise NoSignalError("the log holds no messages")
-        flight = assemble(ex, opt.flight, keep_reconstructed=bool(opt.plot_dir))
+        flight = assemble(ex, opt.flight, keep_reconstructed=bool(opt.plot_dir) or keep is not None)
         res["summary"]["zero"] = flight.zero
         res["summary"]["duration_s"] = _log_duration(
             log, flight.t0_ns, float(flight.t[-1]) if len(flight.t) else None)

@@ -218,6 +218,14 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
     if res.get("error"):
         raise FlightError(f"{mcap_path}: the analyzer could not analyse the flight: {res['error']}")
     metrics, flight, path = res["metrics"], keep["flight"], keep["path"]
+    report_html = None
+    try:  # the flight's report beside its recording (issue 23), created exclusively
+        from ..report import FlightReport
+
+        report_html = FlightReport(res, flight, path).write(
+            os.path.join(os.path.dirname(os.path.abspath(mcap_path)), "report.html"))
+    except (ImportError, OSError) as e:
+        res["notes"].append(f"report.html not written: {e}")
     # The converged window: from settle_s after the first command (with MAVLink: after the OFFBOARD entry,
     # `tracking_from_ns`) to the cut (or the pilot's override, `tracking_until_ns`), and before the first path
     # switch: each new path is judged in `switches`, on its own.
@@ -328,6 +336,7 @@ def analyze_flight(mcap_path: str, cut_time_ns: int, target_rate_hz: float, stat
         # age of the last state when the node first said "stale" [s] (the node's stamps)
         "first_hover_after_cut_s": (first_hover.utime - first_hover.state_utime) * 1e-6 if first_hover else None,
         "soc_start_percent": soc[0] if soc else None,
+        "report_html": report_html,
         "soc_end_percent": soc[-1] if soc else None,
         "consumed_soc_percent": (soc[0] - soc[-1]) if soc else None,
         "energy_wh": energy[-1] if energy else None,
@@ -921,6 +930,8 @@ def format_summary(s: dict) -> str:
         f"  travelled {fl['travelled_m']:.1f} m, mean speed {fl['mean_speed_mps']:.2f} m/s "
         f"(max {fl['max_speed_mps']:.2f} m/s)",
     ]
+    if fl.get("report_html"):
+        lines.append(f"  report: {fl['report_html']} (the flight's interactive page)")
     if fl["soc_start_percent"] is not None:
         lines.append(f"  battery: SOC {fl['soc_start_percent']:.2f} % -> {fl['soc_end_percent']:.2f} % "
                      f"({fl['consumed_soc_percent']:.2f} % consumed, {fl['energy_wh']:.3f} Wh, mean {fl['mean_power_w']:.1f} W)")
