@@ -35,6 +35,18 @@ from ._core import (  # noqa: F401
 from . import paths  # noqa: F401
 from .errors import QuadpathError  # noqa: F401
 
+# ---- the battery estimator (issue 20): SOC and R0 from the voltage observed so far, the forecast to landing ----
+from ._core import (  # noqa: F401,E402
+    CRAZYFLIE_FIRMWARE_OCV_TABLE,
+    BatteryEstimate,
+    BatteryEstimator,
+    BatteryEstimatorParams,
+    BatteryForecast,
+    EstimatorStatus,
+    cell_open_circuit_voltage_slope,
+    soc_from_open_circuit_voltage,
+)
+
 # ---- simulation (issue 3): vehicle, adaptation stage, power, battery, closed-loop simulator ----
 from ._core import (  # noqa: F401,E402
     AttitudeCommand,
