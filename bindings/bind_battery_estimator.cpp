@@ -7,6 +7,7 @@
 #include <sstream>
 #include <string>
 
+#include "pickle.hpp"
 #include "quadpath/battery_estimator.hpp"
 
 namespace py = pybind11;
@@ -62,8 +63,9 @@ void bind_battery_estimator(py::module_& m) {
       .def_readwrite("rc_random_walk", &BatteryEstimatorParams::rc_random_walk, "[V/sqrt(s)]")
       .def_readwrite("voltage_noise", &BatteryEstimatorParams::voltage_noise, "Std of one voltage sample [V]")
       .def_readwrite("rest_current", &BatteryEstimatorParams::rest_current, "Current at rest (avionics) [A]")
-      .def("validate", &BatteryEstimatorParams::validate)
-      .def("__repr__", [](const BatteryEstimatorParams& q) {
+      .def("validate", &BatteryEstimatorParams::validate);
+  quadpath::bindings::def_field_pickle(p);  // read-write fields: pickles from its properties, as every struct
+  p.def("__repr__", [](const BatteryEstimatorParams& q) {
         std::ostringstream os;
         os << "BatteryEstimatorParams(r0=" << q.battery.r0 << ", r0_std=" << q.r0_std << ", soc_std=" << q.soc_std
            << ", voltage_noise=" << q.voltage_noise << ", rest_current=" << q.rest_current << ")";

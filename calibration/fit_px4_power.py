@@ -22,11 +22,10 @@ import sys
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "python"))
-
-from quadpath.analysis import fit  # noqa: E402
+from quadpath.analysis import fit  # noqa: E402  (the installed quadpath, as the other calibration scripts)
 from quadpath.errors import PredictionError  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 #: The vehicle the fit starts from, per log (fields not fitted stay at these values): motor_failure.ulg is a
 #: hexacopter (MANIFEST.md) of ~1.2 kW on 6S; its propellers are not in the log: 10-inch (R = 0.127 m) [E].

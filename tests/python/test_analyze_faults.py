@@ -14,7 +14,8 @@ from quadpath.analysis.cli import main
 from quadpath.io.writers import write_log
 
 CASES = int(os.environ.get("QUADPATH_FAULT_CASES", "40"))
-ALLOWED = {0, 3, 4, 5}  # never 1 (internal error) or an exception
+#: never 1 (internal error) or an exception; 6: the damage made a figure no multirotor can have, refused as such
+ALLOWED = {0, 3, 4, 5, 6}
 BASES = ["mcap-ros2", "mcap-lcm", "ros1", "ros2-sqlite3", "lcm"]
 #: The vehicles' own formats (issue 11), written by quadpath.io.autopilot_writers and checked by their libraries.
 VEHICLE_BASES = ["ulog", "dataflash-bin", "dataflash-log", "csv"]
@@ -79,7 +80,8 @@ def test_corrupt_files_are_read_as_far_as_possible_without_crashing(tmp_path, ba
         r = analyze_file(str(f), AnalyzeOptions(path_spec="ellipse"))
         assert r["exit_code"] in ALLOWED, f"seed {seed} ({what}): {r.get('error')}"
         if r["exit_code"] != 0 or r["warnings"]:
-            assert r.get("error") or r["warnings"] or r["notes"], f"seed {seed} ({what}): silent failure"
+            assert r.get("error") or r.get("implausible") or r["warnings"] or r["notes"], \
+                f"seed {seed} ({what}): silent failure"
         codes[r["exit_code"]] = codes.get(r["exit_code"], 0) + 1
         f.unlink()
     assert codes  # for the record: pytest -s shows the spread

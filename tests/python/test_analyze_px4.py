@@ -74,9 +74,14 @@ def test_motor_failure_flight_figures_match_pyulog():
     span = ts[air][0], ts[air][-1]
     bs = ref[("battery_status", 0)]
     tb = (bs["timestamp"].astype(np.int64) - t[0]) * 1e-6
-    m = (tb >= span[0]) & (tb <= span[1])
-    mah = np.trapezoid(bs["current_a"][m], tb[m]) / 3.6
-    wh = np.trapezoid(bs["voltage_v"][m] * bs["current_a"][m], tb[m]) / 3600.0
+    # the whole airborne span: the current and voltage interpolated at its ends (a 2 Hz battery_status would
+    # otherwise lose up to 0.5 s at each end), as the analyzer counts it
+    m = (tb > span[0]) & (tb < span[1])
+    tw = np.concatenate([[span[0]], tb[m], [span[1]]])
+    cur = np.interp(tw, tb, bs["current_a"].astype(float))
+    volt = np.interp(tw, tb, bs["voltage_v"].astype(float))
+    mah = np.trapezoid(cur, tw) / 3.6
+    wh = np.trapezoid(volt * cur, tw) / 3600.0
 
     r = analyze_file(str(PX4 / "motor_failure.ulg"))
     assert r["exit_code"] == 0, r.get("error")

@@ -58,8 +58,10 @@ def analyze_child(path, info=False, fast=True, signals=(), lcm_types=(), repeat=
     peak memory [MB]."""
     arg = json.dumps({"path": str(path), "info": info, "fast": fast, "signals": list(signals),
                       "lcm_types": [str(p) for p in lcm_types], "repeat": repeat})
+    import quadpath
+
     env = dict(os.environ)
-    src = str(Path(__file__).resolve().parents[2] / "python")
+    src = str(Path(quadpath.__file__).resolve().parents[1])  # the quadpath this test imports (installed or not)
     env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
     r = subprocess.run([sys.executable, "-c", _CHILD, arg], capture_output=True, text=True, env=env,
                        timeout=30 * TIME_LIMIT * repeat, stdin=subprocess.DEVNULL)

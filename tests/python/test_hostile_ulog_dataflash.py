@@ -169,8 +169,10 @@ print(json.dumps({"runs": out, "maxrss": resource.getrusage(resource.RUSAGE_SELF
 def analyse_measured(path: Path) -> dict:
     """The three analyses of ``path`` in one child process: per run its time, result and channels, and the
     child's peak RSS [bytes]."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[2] / "python"),
+    import quadpath
+
+    env = dict(os.environ)  # the child imports the quadpath this test imports (installed or not)
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(quadpath.__file__).resolve().parents[1]),
                                          env.get("PYTHONPATH", "")])
     r = subprocess.run([sys.executable, "-c", _CHILD, str(path)], capture_output=True, text=True,
                        timeout=3 * TIME_LIMIT_S + 60, env=env, stdin=subprocess.DEVNULL, cwd=path.parent)
