@@ -97,7 +97,7 @@ def test_motor_failure_flight_figures_match_pyulog():
     assert mt["energy_mah"] == pytest.approx(mah, rel=1e-3)
     assert mt["energy_wh"] == pytest.approx(wh, rel=1e-3)
     assert 0.9 * 609 < mt["energy_mah"] < 609 and 0.9 * 13.4 < mt["energy_wh"] < 13.4
-    dm = bs["discharged_mah"][m]
+    dm = np.interp(tw, tb, bs["discharged_mah"].astype(float))  # PX4's own counter at the same window's ends
     assert mt["logged_mah"] == pytest.approx(float(dm[-1] - dm[0]), rel=1e-6)
     assert abs(mt["mah_difference_pct"]) < 5.0  # coulomb count vs PX4's own: the cross-check
     assert mt["min_voltage_v"] == pytest.approx(float(bs["voltage_v"][m].min()), rel=1e-6)
