@@ -21,6 +21,7 @@ physical); 2 bad command line, unreadable input, or an existing --out file witho
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
 import os
@@ -198,13 +199,9 @@ def predict_power(samples: PowerSamples, vehicle, power, smoothing: Optional[flo
 
 # ------------------------------------------------------------------------------------------------ the fit
 def _copy(obj):
-    cls = type(obj)
-    out = cls()
-    for n in dir(cls):
-        a = getattr(cls, n, None)
-        if not n.startswith("_") and isinstance(a, property) and a.fset is not None:
-            setattr(out, n, getattr(obj, n))
-    return out
+    """A copy of a bound parameter struct: every bound struct with read-write fields pickles from its fields
+    (bindings/pickle.hpp), so copy.copy is a field-by-field copy."""
+    return copy.copy(obj)
 
 
 def _to_u(name: str, value: float) -> float:
