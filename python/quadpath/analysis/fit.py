@@ -199,8 +199,8 @@ def predict_power(samples: PowerSamples, vehicle, power, smoothing: Optional[flo
 
 # ------------------------------------------------------------------------------------------------ the fit
 def _copy(obj):
-    """A copy of a bound parameter struct: every bound struct with read-write fields pickles from its fields
-    (bindings/pickle.hpp), so copy.copy is a field-by-field copy."""
+    """A copy of a bound parameter struct: every bound struct with read-write fields serialises its state from
+    those fields (bindings/pickle.hpp), so copy.copy is a field-by-field copy."""
     return copy.copy(obj)
 
 
