@@ -200,7 +200,7 @@ def predict_power(samples: PowerSamples, vehicle, power, smoothing: Optional[flo
 # ------------------------------------------------------------------------------------------------ the fit
 def _copy(obj):
     """A copy of a bound parameter struct: every bound struct with read-write fields serialises its state from
-    those fields (bindings/pickle.hpp), so copy.copy is a field-by-field copy."""
+    those fields (the bindings' shared state helper), so copy.copy is a field-by-field copy."""
     return copy.copy(obj)
 
 
