@@ -40,6 +40,7 @@ set(QUADPATH_CORE_SOURCES
   cpp/src/dead_reckoning.cpp
   cpp/src/frames.cpp
   cpp/src/energy_profile.cpp
+  cpp/src/energy_reserve.cpp
   cpp/src/kinematics.cpp
   cpp/src/model_spec.cpp
   cpp/src/navdata.cpp
@@ -118,6 +119,7 @@ if(QUADPATH_BUILD_TESTS)
     tests/cpp/dead_reckoning_test.cpp
     tests/cpp/frames_test.cpp
     tests/cpp/energy_profile_test.cpp
+    tests/cpp/energy_reserve_test.cpp
     tests/cpp/kinematics_test.cpp
     tests/cpp/model_spec_test.cpp
     tests/cpp/navdata_test.cpp

@@ -68,10 +68,21 @@ void BatteryEstimator::reset_from_rest(double resting_voltage) {
     throw std::invalid_argument("BatteryEstimator.reset_from_rest: the resting voltage must be finite and > 0 V, got " +
                                 std::to_string(resting_voltage));
   }
+  reset_from_load(resting_voltage, params_.rest_current);
+}
+
+void BatteryEstimator::reset_from_load(double voltage, double current) {
+  if (!std::isfinite(voltage) || voltage <= 0.0) {
+    throw std::invalid_argument("BatteryEstimator.reset_from_load: the voltage must be finite and > 0 V, got " +
+                                std::to_string(voltage));
+  }
+  if (!std::isfinite(current) || current < 0.0) {
+    throw std::invalid_argument("BatteryEstimator.reset_from_load: the current must be finite and >= 0 A, got " +
+                                std::to_string(current));
+  }
   const BatteryParams& b = params_.battery;
-  const double i_rest = params_.rest_current;
-  const double ocv = resting_voltage + b.series_cells * (b.r0 + b.rc_resistance[0]) * i_rest;
-  reset(soc_from_open_circuit_voltage(b, ocv), b.r0, b.rc_resistance[0] * i_rest);
+  const double ocv = voltage + b.series_cells * (b.r0 + b.rc_resistance[0]) * current;
+  reset(soc_from_open_circuit_voltage(b, ocv), b.r0, b.rc_resistance[0] * current);
 }
 
 void BatteryEstimator::predict(double dt, double current) noexcept {
