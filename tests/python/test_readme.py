@@ -1,6 +1,7 @@
 """The README's commands are true: every tool it names exists, every flag it gives that tool is one the tool's
 own --help lists, and the commands that run on files shipped beside the repository print what the README says.
-(Issue 9: every example in the README and --help texts runs.)"""
+(Issue 9: every example in the README and --help texts runs.) The documentation site's pages (docs/**/*.md, issue
+22) are held to the same: their command blocks are checked and their Python blocks run, as the README's."""
 import re
 import shlex
 import shutil
@@ -12,8 +13,12 @@ import pytest
 from _analyze_helpers import SAMPLES, needs_samples
 
 REPO = Path(__file__).resolve().parents[2]
+#: The documentation site's pages (the C++ reference pages are generated at build time and hold no commands).
+DOCS = sorted((REPO / "docs").glob("**/*.md"))
 READMES = [REPO / "README.md", REPO / "cpp" / "apps" / "README.md", REPO / "examples" / "README.md",
-           REPO / "calibration" / "README.md"]
+           REPO / "calibration" / "README.md", *DOCS]
+#: The page that holds the quadpath-plan examples (moved there from the README's "Beyond the paper").
+PLAN_PAGE = REPO / "docs" / "energy.md"
 
 
 def _tool(name: str) -> str:
@@ -60,6 +65,14 @@ def test_the_readmes_show_commands():
     assert len(COMMANDS) > 20 and {"quadpath-analyze", "quadpath-node", "quadpath-plan"} <= {t for _, t, _ in COMMANDS}
 
 
+def test_the_docs_pages_are_covered():
+    """The pages the README's text moved to are read here: a docs folder without its pages would pass vacuously."""
+    names = {p.relative_to(REPO / "docs").as_posix() for p in DOCS}
+    assert {"index.md", "analysis.md", "energy.md", "python.md", "onboard.md"} <= names, names
+    docs_tools = {t for r, t, _ in COMMANDS if r.startswith("docs/")}
+    assert {"quadpath-analyze", "quadpath-node", "quadpath-plan", "quadpath-mavlink", "quadpath-fly"} <= docs_tools
+
+
 @pytest.mark.parametrize("tool", TOOLS)
 def test_every_tool_has_help(tool):
     assert "usage" in _help(tool).lower() or "--" in _help(tool)
@@ -87,10 +100,10 @@ def test_the_crazyflie_csv_command_runs():
 
 
 def test_the_table4_plan_prints_what_the_readme_says():
-    readme = (REPO / "README.md").read_text()
+    readme = PLAN_PAGE.read_text()
     said = re.search(r"quadpath-plan ellipse --profile eq22 --vmax 2 --distance 500 +# the paper's Table IV flight: "
                      r"([\d.]+) % SOC, FITS", readme)
-    assert said, "the README's Table IV plan line changed: update this test"
+    assert said, f"{PLAN_PAGE.relative_to(REPO)}: the Table IV plan line changed: update this test"
     r = _run("quadpath-plan", "ellipse", "--profile", "eq22", "--vmax", "2", "--distance", "500")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "FITS" in r.stdout and said.group(1) in r.stdout, r.stdout
@@ -103,14 +116,19 @@ def test_the_plan_that_empties_the_battery_exits_1_and_says_where():
 
 
 def _python_blocks():
-    text = (REPO / "README.md").read_text()
-    return re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
+    """The Python blocks of README.md and the docs pages, each text once (the front page repeats an example)."""
+    blocks = []
+    for page in [REPO / "README.md", *DOCS]:
+        for block in re.findall(r"^```python\n(.*?)^```", page.read_text(), flags=re.S | re.M):
+            if block not in blocks:
+                blocks.append(block)
+    return blocks
 
 
 def test_the_readmes_python_blocks_run(tmp_path):
-    """Every README Python block that stands alone runs as shown, in a folder holding the flight.mcap it reads
-    (a simulated flight written by the real writer). A fragment that uses names it does not define (s, v, path: the
-    user's own arrays) is left out, and named here so that a new block is not skipped by accident."""
+    """Every README and docs Python block that stands alone runs as shown, in a folder holding the flight.mcap it
+    reads (a simulated flight written by the real writer). A fragment that uses names it does not define (s, v, path:
+    the user's own arrays) is left out, and named here so that a new block is not skipped by accident."""
     import quadpath as qp
     from quadpath.io.writers import record_from_simulation, write_log
 
@@ -123,4 +141,4 @@ def test_the_readmes_python_blocks_run(tmp_path):
         if block in fragments:
             continue
         r = subprocess.run([sys.executable, "-c", block], capture_output=True, text=True, timeout=600, cwd=tmp_path)
-        assert r.returncode == 0, f"README block failed:\n{block}\n{r.stderr[-3000:]}"
+        assert r.returncode == 0, f"README/docs block failed:\n{block}\n{r.stderr[-3000:]}"
