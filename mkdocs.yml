@@ -21,6 +21,8 @@ theme:
 
 markdown_extensions:
   - tables
+  - mdx_truly_sane_lists:       # nested lists indented by 2 spaces, as the pages (and GitHub) write them
+      nested_indent: 2
   - toc:
       permalink: true
   - admonition
