@@ -1,9 +1,11 @@
-"""Running many independent tasks: serially, on any ``concurrent.futures.Executor``, or on Dask.
+"""Running many independent tasks: serially, on any ``concurrent.futures.Executor``, on Dask, or in forked worker
+processes that may die (``run_isolated``).
 
-One place for what ``quadpath.sweep`` and ``quadpath.analysis.analyze_logs`` share: results come back in input
-order whatever the order they finish in, a progress callback counts finished tasks across every worker, and Dask
-is imported only when asked for (``pip install "quadpath[dask]"``). Tasks must be picklable top-level functions
-taking plain arguments: nothing unpicklable crosses a process.
+One place for what ``quadpath.sweep``, ``quadpath.analysis.analyze_logs`` and ``quadpath-analyze --jobs`` share:
+results come back in input order whatever the order they finish in, a progress callback counts finished tasks
+across every worker (``ProgressBar`` draws one on a terminal), and Dask is imported only when asked for
+(``pip install "quadpath[dask]"``). Tasks must be picklable top-level functions taking plain arguments: nothing
+unpicklable crosses a process.
 
 A Dask cluster runs code as the cluster decides: use only your own cluster (``dask_client`` says what each kind
 of address trusts; a local cluster is closed to other processes by TLS credentials made for the run).
@@ -11,11 +13,14 @@ of address trusts; a local cluster is closed to other processes by TLS credentia
 from __future__ import annotations
 
 import concurrent.futures as cf
+import json
 import os
+import signal
+import time
 from typing import Any, Callable, Iterable, Optional, Sequence
 
 __all__ = ["DASK_EXTRA_HINT", "DASK_TRUST", "require_dask", "dask_client", "load_security", "map_ordered",
-           "is_dask_client"]
+           "is_dask_client", "ProgressBar", "run_isolated"]
 
 #: How to get Dask, named in every error about its absence.
 DASK_EXTRA_HINT = 'pip install "quadpath[dask]"  (dask + distributed)'
@@ -220,3 +225,122 @@ def map_ordered(fn: Callable[[Any], Any], items: Sequence[Any] | Iterable[Any], 
     for f in cf.as_completed(futures):
         tick(index[id(f)])
     return [result_of(x, f.result) for x, f in zip(items, futures)]
+
+
+class ProgressBar:
+    """A progress callback ``(done, size)`` that draws ``name [#####   ]  42.0%`` on ``stream`` (a terminal), at
+    most every 0.2 s, and a newline when done."""
+
+    def __init__(self, name: str, stream):
+        self.name, self.stream, self.last = name, stream, 0.0
+
+    def __call__(self, done: int, size: int) -> None:
+        now = time.monotonic()
+        if now - self.last < 0.2 and done < size:
+            return
+        self.last = now
+        frac = min(1.0, done / size) if size else 1.0
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{self.name[-30:]:30} [{bar:<30}] {100 * frac:5.1f}%")
+        if done >= size:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _worker(tasks, results, fn: Callable[[Any], Any], items: list) -> None:
+    """A forked worker: runs ``fn`` on the items it is sent (by index), one at a time, until it is sent None."""
+    try:
+        while True:
+            i = tasks.recv()
+            if i is None:
+                return
+            results.send_bytes(json.dumps(fn(items[i]), default=_plain).encode())
+    except (EOFError, OSError, KeyboardInterrupt):  # the parent went away or stopped us
+        return
+    finally:
+        results.close()
+
+
+def _plain(obj):
+    return obj.item() if hasattr(obj, "item") else str(obj)
+
+
+def _how_it_died(code) -> str:
+    return f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
+
+
+def run_isolated(fn: Callable[[Any], Any], items: Sequence[Any], jobs: int,
+                 died: Callable[[Any, str], Any]) -> list:
+    """[fn(x) for x in items] in ``jobs`` forked worker processes; results in the order of ``items``.
+
+    A worker runs one item at a time and is sent the next when it has answered, so a worker that dies (a signal,
+    an exit without a result) costs only the item it was on: its result is ``died(item, how)`` (``how`` names the
+    signal or the exit code), and a new worker takes its place for the rest. The workers are forked once, not
+    once per item (a fork and the first touch of the parent's memory cost more than a small task takes), so load
+    what every task needs before calling. ``fn`` and ``items`` reach the workers through the fork (they need not
+    pickle); the workers send back ``fn``'s results as JSON (plain data: nothing is unpickled), numpy scalars as
+    numbers."""
+    import multiprocessing as mp
+    from multiprocessing.connection import wait
+
+    items = list(items)
+    ctx = mp.get_context("fork")
+    results: list = [None] * len(items)
+    pending = list(range(len(items)))
+    pending.reverse()  # popped from the end: input order
+    idle: list = []  # workers waiting for an item: (process, task connection, result connection)
+    busy: dict = {}  # result connection -> (index, process, task connection)
+
+    def start():
+        task_recv, task_send = ctx.Pipe(duplex=False)
+        res_recv, res_send = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_worker, args=(task_recv, res_send, fn, items), daemon=True)
+        proc.start()
+        task_recv.close()
+        res_send.close()
+        return proc, task_send, res_recv
+
+    def stop(worker) -> None:
+        proc, task_send, res_recv = worker
+        try:
+            task_send.send(None)
+        except OSError:
+            pass
+        proc.join()
+        task_send.close()
+        res_recv.close()
+
+    try:
+        while pending or busy:
+            while pending and len(busy) < jobs:
+                worker = idle.pop() if idle else start()
+                i = pending.pop()
+                worker[1].send(i)
+                busy[worker[2]] = (i, worker[0], worker[1])
+            ready = wait(list(busy) + [b[1].sentinel for b in busy.values()])
+            for res_recv in list(busy):
+                i, proc, task_send = busy[res_recv]
+                if res_recv in ready:
+                    try:
+                        results[i] = json.loads(res_recv.recv_bytes())
+                        del busy[res_recv]
+                        idle.append((proc, task_send, res_recv))
+                        continue
+                    except (EOFError, OSError):  # died while (or before) answering
+                        pass
+                elif proc.sentinel not in ready:
+                    continue
+                proc.join()
+                results[i] = died(items[i], _how_it_died(proc.exitcode))
+                task_send.close()
+                res_recv.close()
+                del busy[res_recv]
+    finally:
+        for worker in idle:
+            stop(worker)
+        for res_recv, (_, proc, task_send) in busy.items():  # interrupted: the running ones are stopped
+            proc.terminate()
+            proc.join()
+            task_send.close()
+            res_recv.close()
+    return results

@@ -21,11 +21,32 @@ import copy
 import multiprocessing
 from typing import Any, Callable, Iterable, Optional
 
-from ..parallel import map_ordered
+from ..parallel import ProgressBar, map_ordered, run_isolated
 from .analyze import EXIT_INTERNAL, EXIT_OK, AnalyzeOptions, analyze_file
 from .output import rows_for
 
-__all__ = ["analyze_logs", "analyze_results", "analyze_dask"]
+__all__ = ["analyze_logs", "analyze_results", "analyze_dask", "analyze_isolated"]
+
+
+def analyze_isolated(files: list[str], options: AnalyzeOptions, jobs: int) -> list[dict]:
+    """The result dicts of analyze_file for ``files`` (in their order), analysed in ``jobs`` forked worker
+    processes (``quadpath.parallel.run_isolated``; ``quadpath-analyze --jobs``): a file that kills its worker gets
+    an internal-error result naming how it died, and costs no other file. The readers' libraries are loaded
+    first (``quadpath.io.preload``), so that no worker loads them again."""
+    from ..io import preload
+
+    preload()
+
+    def one(path: str) -> dict:  # reaches the workers through the fork: nothing is pickled
+        return analyze_file(path, options)
+
+    return run_isolated(one, files, jobs, died=_died)
+
+
+def _died(file: str, how: str) -> dict:
+    return {"file": file, "warnings": [], "notes": [], "exit_code": EXIT_INTERNAL,
+            "error": f"internal error: the analysis process died ({how}); the other files are not affected; "
+                     "please report it"}
 
 
 def _can_fork_children() -> bool:
@@ -35,13 +56,11 @@ def _can_fork_children() -> bool:
 
 def _analyze_chunk(task: tuple) -> list[dict]:
     """Some files (a picklable top-level function): (paths, options, isolate) -> their plain result dicts. With
-    ``isolate`` they are analysed in one forked worker of ``run_isolated``, one at a time, so a file that kills it
+    ``isolate`` they are analysed in one forked worker of ``analyze_isolated``, one at a time, so a file that kills it
     costs that file only (a new worker takes the rest) while the fork is paid once per chunk, not per file."""
     paths, opt, isolate = task
     if isolate and _can_fork_children():
-        from .cli import run_isolated
-
-        return run_isolated(list(paths), opt, 1)
+        return analyze_isolated(list(paths), opt, 1)
     return [analyze_file(p, opt) for p in paths]
 
 
@@ -117,9 +136,7 @@ def analyze_dask(paths: list[str], options: AnalyzeOptions, address: str, progre
     try:
         bar = None
         if progress == "on" or (progress == "auto" and stream.isatty()):
-            from .cli import _Progress
-
-            bar = _Progress(f"{len(paths)} files", stream)
+            bar = ProgressBar(f"{len(paths)} files", stream)
         return analyze_results(paths, options, executor=client, progress=bar)
     finally:
         client.close()

@@ -25,13 +25,11 @@ follow a symlink. Warnings (damaged parts, limits hit, rejected samples) turn in
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import signal
 import sys
-import time
 
 from .. import _core
+from ..parallel import ProgressBar
 from ..io.limits import DEFAULT_LIMITS, Limits, format_size
 
 from .analyze import (
@@ -43,6 +41,7 @@ from .analyze import (
     analyze_file,
     load_reference_path,
 )
+from .batch import analyze_isolated
 from .energy import EnergyOptions
 from ..errors import MappingError
 from .flight import FlightOptions
@@ -160,125 +159,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-class _Progress:
-    def __init__(self, name: str, stream):
-        self.name, self.stream, self.last = name, stream, 0.0
-
-    def __call__(self, done: int, size: int) -> None:
-        now = time.monotonic()
-        if now - self.last < 0.2 and done < size:
-            return
-        self.last = now
-        frac = min(1.0, done / size) if size else 1.0
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{self.name[-30:]:30} [{bar:<30}] {100 * frac:5.1f}%")
-        if done >= size:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
-def _worker(tasks, results, opt: AnalyzeOptions) -> None:
-    """A forked worker: analyses the files it is sent, one at a time, until it is sent None."""
-    try:
-        while True:
-            path = tasks.recv()
-            if path is None:
-                return
-            results.send_bytes(json.dumps(analyze_file(path, opt), default=_plain).encode())
-    except (EOFError, OSError, KeyboardInterrupt):  # the parent went away or stopped us
-        return
-    finally:
-        results.close()
-
-
-def _plain(obj):
-    return obj.item() if hasattr(obj, "item") else str(obj)
-
-
-def _died(file: str, code) -> dict:
-    how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
-    return {"file": file, "warnings": [], "notes": [], "exit_code": EXIT_INTERNAL,
-            "error": f"internal error: the analysis process died ({how}); the other files are not affected; "
-                     "please report it"}
-
-
-def run_isolated(files: list[str], opt: AnalyzeOptions, jobs: int) -> list[dict]:
-    """Analyses ``files`` in ``jobs`` forked worker processes; results in the order of ``files``.
-
-    A worker analyses one file at a time and is sent the next when it has answered, so a worker that dies (a
-    signal, an exit without a result) costs only the file it was on: that file gets an internal error result
-    naming how it died, and a new worker takes its place for the rest. The workers are forked once, not once
-    per file (a fork and the first touch of the parent's memory cost more than a small log takes to analyse),
-    after the readers' libraries are loaded (``quadpath.io.preload``) so that none loads them again. Results
-    come back as JSON (plain data: nothing is unpickled)."""
-    import multiprocessing as mp
-    from multiprocessing.connection import wait
-
-    from ..io import preload
-
-    preload()
-    ctx = mp.get_context("fork")
-    results: list[dict | None] = [None] * len(files)
-    pending = list(enumerate(files))
-    pending.reverse()  # popped from the end: input order
-    idle: list = []  # workers waiting for a file: (process, task connection, result connection)
-    busy: dict = {}  # result connection -> (index, process, task connection)
-
-    def start():
-        task_recv, task_send = ctx.Pipe(duplex=False)
-        res_recv, res_send = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=_worker, args=(task_recv, res_send, opt), daemon=True)
-        proc.start()
-        task_recv.close()
-        res_send.close()
-        return proc, task_send, res_recv
-
-    def stop(worker) -> None:
-        proc, task_send, res_recv = worker
-        try:
-            task_send.send(None)
-        except OSError:
-            pass
-        proc.join()
-        task_send.close()
-        res_recv.close()
-
-    try:
-        while pending or busy:
-            while pending and len(busy) < jobs:
-                worker = idle.pop() if idle else start()
-                i, f = pending.pop()
-                worker[1].send(f)
-                busy[worker[2]] = (i, worker[0], worker[1])
-            ready = wait(list(busy) + [b[1].sentinel for b in busy.values()])
-            for res_recv in list(busy):
-                i, proc, task_send = busy[res_recv]
-                if res_recv in ready:
-                    try:
-                        results[i] = json.loads(res_recv.recv_bytes())
-                        del busy[res_recv]
-                        idle.append((proc, task_send, res_recv))
-                        continue
-                    except (EOFError, OSError):  # died while (or before) answering
-                        pass
-                elif proc.sentinel not in ready:
-                    continue
-                proc.join()
-                results[i] = _died(files[i], proc.exitcode)
-                task_send.close()
-                res_recv.close()
-                del busy[res_recv]
-    finally:
-        for worker in idle:
-            stop(worker)
-        for res_recv, (_, proc, task_send) in busy.items():  # interrupted: the running ones are stopped
-            proc.terminate()
-            proc.join()
-            task_send.close()
-            res_recv.close()
-    return results  # type: ignore[return-value]
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -357,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     elif jobs <= 1:
         for f in a.logs:
             show = a.progress == "on" or (a.progress == "auto" and err.isatty() and _size(f) > 20e6)
-            opt.progress = _Progress(os.path.basename(f.rstrip("/")), err) if show else None
+            opt.progress = ProgressBar(os.path.basename(f.rstrip("/")), err) if show else None
             keep: dict | None = {} if a.report else None
             results.append(analyze_file(f, opt, keep=keep))
             if keep is not None:  # the figures are made now, so that the flight's arrays are not kept
@@ -367,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
                 else:
                     report = FlightReport(*args, options=opt)
     else:
-        results = run_isolated(a.logs, opt, jobs)
+        results = analyze_isolated(a.logs, opt, jobs)
     out = sys.stdout
     if a.info:
         for r in results:
