@@ -91,7 +91,7 @@ class McapLcmWriter(_Writer):
                  chunk_size: int | None = None, chunk_seconds: float | None = None):
         from mcap.writer import IndexType, Writer
 
-        from ..onboard import msgs
+        from . import lcm_messages as msgs
 
         self.path = os.fspath(path)
         self._file = _create(self.path, overwrite)
@@ -394,7 +394,7 @@ def _to_dict(msg):
 # ---- LCM ----
 def _lcm_classes():
     """quadpath's generated LCM classes by name, and their .lcm sources by name."""
-    from ..onboard import msgs
+    from . import lcm_messages as msgs
 
     return ({cls.__name__: cls for cls in msgs.MESSAGE_TYPES},
             {cls.__name__: msgs.type_source(cls) for cls in msgs.MESSAGE_TYPES})
@@ -408,7 +408,7 @@ def _at(a, i: int) -> float:
 def _lcm_events(record: FlightRecord, classes):
     """Yields (utime [us], channel, type name, bytes) in time order, on quadpath's default channels (the
     ``@channel`` lines of lcm_types/*.lcm)."""
-    from ..onboard.msgs import CHANNELS
+    from .lcm_messages import CHANNELS
     if record.path_points is not None:
         p = classes["path_t"]()
         pts = np.asarray(record.path_points)
