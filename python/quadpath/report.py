@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .analysis.energy import model_soc  # noqa: F401 (defined with the energy series it reads; used here)
+
 __all__ = ["FlightReport", "FleetReport", "plan_report", "decimate", "decimate_path", "DEFAULT_COLUMNS"]
 
 #: Pixel columns a plot is decimated to (the min and the max of each kept): about one per pixel of a plot on a
@@ -390,14 +392,14 @@ class FlightReport:
         self._battery()
 
     def _tracking(self, ref, t, p) -> None:
-        import quadpath
+        from . import _core
 
         plotting, _ = _bk()
         air = np.asarray(self.flight.airborne, dtype=bool)
         if not air.any():
             return
         ta, pa = t[air], np.ascontiguousarray(p[air])
-        cp = quadpath.closest_points(self.path, pa)
+        cp = _core.closest_points(self.path, pa)
         dist, s = np.asarray(cp["distance"], dtype=float), np.asarray(cp["s"], dtype=float)
         et = self._time_fig("error_t", "Tracking error over time (distance to the path, airborne)", "error [m]")
         _line(et, ta, dist, columns=self.columns, legend="distance to the path", color=_REF)
@@ -579,24 +581,6 @@ def plan_report(plan) -> FlightReport:
     floor = (plan.min_voltage, "the plan's voltage floor") if plan.min_voltage else None
     return FlightReport(result, fl, plan.path, energy_series={}, kind="simulated", cutoff=floor,
                         title=f"quadpath-plan {plan.mission}")
-
-
-def model_soc(es: dict, el: dict):
-    """(t, SOC [%], label) of the battery model, started from the logged remaining at the model's start when the
-    log states one (the model's own start is a full pack, which the log may contradict), or None."""
-    if "soc" not in es or "model_t" not in es:
-        return None
-    t = np.asarray(es["model_t"], dtype=float)
-    s = np.asarray(es["soc"], dtype=float)
-    if not len(t):
-        return None
-    if "soc" in el and len(el["soc"][0]):
-        lt, ls = (np.asarray(a, dtype=float) for a in el["soc"])
-        ok = np.isfinite(ls)
-        if ok.any():
-            start = float(np.interp(t[0], lt[ok], ls[ok]))
-            return t, s - s[0] + start, f"battery model, from the logged {start:.0f} % at take-off"
-    return t, s, f"battery model (starts full: {s[0]:.0f} %; the log states no remaining)"
 
 
 def _prediction_html(r: dict) -> str:

@@ -47,18 +47,12 @@ class EnergyOptions:
 
 
 def _sym(name: str):
-    """A name of the C++ core (re-exported by quadpath or only in quadpath._core), or None."""
-    import quadpath
-
-    obj = getattr(quadpath, name, None)
-    if obj is None:
-        try:
-            from quadpath import _core
-
-            obj = getattr(_core, name, None)
-        except ImportError:
-            obj = None
-    return obj
+    """A name of the C++ core (quadpath._core, which quadpath re-exports), or None."""
+    try:
+        from .. import _core
+    except ImportError:
+        return None
+    return getattr(_core, name, None)
 
 
 def resolve_spec(spec: str, what: str) -> str:
@@ -595,3 +589,21 @@ def _power_model_energy(flight: Flight, opt: EnergyOptions, params, t_start: flo
                              "through the battery model" + (f"; {note}" if note else ""),
             "_series": {"t": t, "model_t": r["time"], "soc": r["soc"] * 100.0, "model_voltage": r["voltage"],
                         "power": power}}
+
+
+def model_soc(es: dict, el: dict):
+    """(t, SOC [%], label) of the battery model, started from the logged remaining at the model's start when the
+    log states one (the model's own start is a full pack, which the log may contradict), or None."""
+    if "soc" not in es or "model_t" not in es:
+        return None
+    t = np.asarray(es["model_t"], dtype=float)
+    s = np.asarray(es["soc"], dtype=float)
+    if not len(t):
+        return None
+    if "soc" in el and len(el["soc"][0]):
+        lt, ls = (np.asarray(a, dtype=float) for a in el["soc"])
+        ok = np.isfinite(ls)
+        if ok.any():
+            start = float(np.interp(t[0], lt[ok], ls[ok]))
+            return t, s - s[0] + start, f"battery model, from the logged {start:.0f} % at take-off"
+    return t, s, f"battery model (starts full: {s[0]:.0f} %; the log states no remaining)"

@@ -286,7 +286,7 @@ def path_errors(path, position: np.ndarray) -> np.ndarray:
     as the controller tracks x_r) is used; it is validated against the global minimum on an evenly spread
     subset, and the global search (O(path) per sample) replaces it if any of those differ.
     """
-    import quadpath
+    from .. import _core
 
     if len(position) == 0:
         return np.zeros(0)
@@ -295,15 +295,15 @@ def path_errors(path, position: np.ndarray) -> np.ndarray:
     # in blocks, so the core's per-call outputs (point, s, index, angles) stay small; the tracker
     # re-acquires at each block start, which the global check below covers like any other sample
     for a in range(0, len(pos), BLOCK):
-        blk = quadpath.closest_points(path, pos[a:a + BLOCK], sequential=True)
+        blk = _core.closest_points(path, pos[a:a + BLOCK], sequential=True)
         d[a:a + BLOCK] = blk["distance"]
         del blk
     idx = np.unique(np.linspace(0, len(pos) - 1, min(len(pos), CHECK_SAMPLES)).astype(int))
-    g = np.asarray(quadpath.closest_points(path, np.ascontiguousarray(pos[idx]))["distance"], dtype=float)
+    g = np.asarray(_core.closest_points(path, np.ascontiguousarray(pos[idx]))["distance"], dtype=float)
     ok = np.isfinite(g)
     if np.any(np.abs(d[idx][ok] - g[ok]) > kTolWindowed):
         for a in range(0, len(pos), BLOCK):
-            d[a:a + BLOCK] = quadpath.closest_points(path, pos[a:a + BLOCK])["distance"]
+            d[a:a + BLOCK] = _core.closest_points(path, pos[a:a + BLOCK])["distance"]
     return d
 
 

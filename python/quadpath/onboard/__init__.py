@@ -2,7 +2,8 @@
 ``quadpath-record``), the flight runner (``fly``, ``quadpath-fly``), the private network namespace
 (``netns``) and finding the installed executables (``apps``).
 
-Layering: imports the core, ``quadpath.paths``, ``quadpath.io``, ``quadpath.analysis`` (fly computes its
-flight metrics with the analyzer's code) and ``quadpath.errors``. ``quadpath.io`` may import ``msgs`` (the
-message definitions) to write quadpath's own types; nothing else below imports this package.
+Layering (tests/python/test_layers.py): imports the core, ``quadpath.paths``, ``quadpath.io``,
+``quadpath.analysis`` (fly computes its flight metrics with the analyzer's code), ``quadpath.sim`` and
+``quadpath.errors``; ``record``, ``fly`` and ``apps`` are console-script modules on top. Nothing below imports this
+package: ``quadpath.io`` writes quadpath's own types from ``quadpath_msgs`` itself (``quadpath.io.lcm_messages``).
 """

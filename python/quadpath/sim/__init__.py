@@ -2,8 +2,10 @@
 experiments (``quadpath.sim.experiments``, ``quadpath-experiments``) and the mission energy planner
 (``quadpath.sim.planner``, ``quadpath-plan``).
 
-Layering: imports the core (``quadpath._core``), ``quadpath.paths``, ``quadpath.errors`` and
-``quadpath.plotting``; never ``quadpath.onboard`` or ``quadpath.analysis``.
+Layering (tests/python/test_layers.py): imports the core (``quadpath._core``, ``quadpath.paths``),
+``quadpath.errors``, ``quadpath.parallel`` and io's file helpers; ``quadpath.sim.results`` holds what the figures
+draw (``TableResult``). The experiments and the planner are console-script modules on top (they use
+``quadpath.energy``, ``quadpath.plotting`` and ``quadpath.report``); nothing below imports them.
 """
 from .simulation import (  # noqa: F401
     RECORD_COLUMNS,

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Optional, Sequence
 
 from .. import paths
+from .results import TableResult
 from .simulation import FlightResult, make_setup, simulate
 
 __all__ = ["PAPER", "RATIO_GOAL", "ExperimentSetup", "TableResult", "table1", "table2", "table3", "table4", "table5",
@@ -139,26 +140,6 @@ class ExperimentSetup:
         out.append(f"forced landing: distance to the path above {self.max_tracking_error:g} m once the path is reached"
                    " [E: the paper gives no threshold]")
         return out
-
-
-@dataclass
-class TableResult:
-    """One reproduced table: rows (simulated, each with the paper's comparable values and the ratios), the
-    paper's rows, trend checks, the headline and the flights."""
-
-    name: str
-    title: str
-    rows: list[dict[str, Any]]
-    paper: Any
-    trends: list[dict[str, Any]]
-    flights: dict[str, FlightResult] = field(default_factory=dict, repr=False)
-    notes: list[str] = field(default_factory=list)
-    headline: str = ""
-    scan: list[tuple[float, float]] = field(default_factory=list)  # (V_d, RMSE) of the equal-RMSE search
-
-    @property
-    def reproduced(self) -> bool:
-        return all(t["ok"] for t in self.trends)
 
 
 def _ratio(sim: Optional[float], paper: Optional[float]) -> Optional[float]:
