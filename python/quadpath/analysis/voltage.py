@@ -178,15 +178,16 @@ def _bin_means(t: np.ndarray, v: np.ndarray, edges: np.ndarray) -> np.ndarray:
 
 
 def _flight_from_file(path, rate_hz, airborne_altitude):
-    from .analyze import AnalyzeOptions, analyze_file
+    """The Flight of a log file, read as quadpath-analyze reads it (quadpath.analysis.reading); PredictionError
+    with the analyzer's own message when it cannot be read."""
     from .flight import FlightOptions
+    from .reading import AnalyzeOptions, failure, open_analysis_log, read_flight
 
-    keep: dict = {}
-    r = analyze_file(os.fspath(path), AnalyzeOptions(rate_hz=rate_hz, flight=FlightOptions(
-        airborne_altitude=airborne_altitude)), keep=keep)
-    if r.get("error"):
-        raise PredictionError(f"{path}: {r['error']}")
-    return keep["flight"]
+    opt = AnalyzeOptions(rate_hz=rate_hz, flight=FlightOptions(airborne_altitude=airborne_altitude))
+    try:
+        return read_flight(open_analysis_log(os.fspath(path), opt), opt, {}, keep_reconstructed=True)
+    except Exception as e:  # noqa: BLE001 (what analyze_file would say of this file)
+        raise PredictionError(f"{path}: {failure(e)['error']}") from None
 
 
 def predict_voltage(flight, *, vehicle="ardrone2", battery="ardrone2_3s1050", start_voltage: float | None = None,
