@@ -1,5 +1,6 @@
 #include "msg_guard.hpp"
 
+#include "quadpath_msgs/battery_state_t.hpp"
 #include "quadpath_msgs/path_t.hpp"
 #include "quadpath_msgs/vehicle_state_t.hpp"
 #include "quadpath_msgs/velocity_command_t.hpp"
@@ -82,6 +83,14 @@ std::size_t max_path_bytes(int32_t max_points, std::size_t max_name_chars) noexc
   const auto fixed = static_cast<std::size_t>(quadpath_msgs::path_t().getEncodedSize()) - kLengthBytes - 1;
   const std::size_t points = max_points > 0 ? static_cast<std::size_t>(max_points) : 0;
   return fixed + 4 * sizeof(double) * points + kLengthBytes + max_name_chars + 1;
+}
+
+WireCheck check_battery_state(const void* data, std::size_t size) noexcept {
+  const auto* b = static_cast<const uint8_t*>(data);
+  if (!fingerprint_is(b, size, quadpath_msgs::battery_state_t::getHash())) return WireCheck::WrongType;
+  const auto expected = static_cast<std::size_t>(quadpath_msgs::battery_state_t().getEncodedSize());
+  if (size < expected) return WireCheck::Truncated;
+  return size == expected ? WireCheck::Ok : WireCheck::Oversized;
 }
 
 WireCheck check_velocity_command(const void* data, std::size_t size) noexcept {

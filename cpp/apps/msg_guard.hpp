@@ -34,6 +34,9 @@ enum class WireCheck : uint8_t {
 /// The largest datagram check_path() accepts with these limits: a buffer this size holds any path_t it passes [bytes].
 [[nodiscard]] std::size_t max_path_bytes(int32_t max_points, std::size_t max_name_chars) noexcept;
 
+/// battery_state_t (fixed size).
+[[nodiscard]] WireCheck check_battery_state(const void* data, std::size_t size) noexcept;
+
 /// velocity_command_t (fixed size).
 [[nodiscard]] WireCheck check_velocity_command(const void* data, std::size_t size) noexcept;
 

@@ -13,12 +13,18 @@
 // next cycle boundary the loop takes the outcome with one atomic exchange, swaps the controller pointer, flies
 // the cycle's command on the new path (its tracker searching the whole path once), then republishes the path
 // and announces the switch (or the refusal) on the status channel. The old path is destroyed on the worker.
+//
+// The energy reserve (--battery-channel): each battery_state_t is checked (msg_guard.hpp) and fed, the moment it
+// arrives, to the core's EnergyReserve (quadpath/energy_reserve.hpp: the in-flight battery estimator), and each
+// accepted state's speed to its mean; at each status message it forecasts the time, distance and landing voltage
+// left at the mean power, and controller_status_t carries them.
 #include <lcm/lcm.h>
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -35,7 +41,9 @@
 #include "path_spec.hpp"
 #include "quadpath/command_policy.hpp"
 #include "quadpath/controller.hpp"
+#include "quadpath/energy_reserve.hpp"
 #include "quadpath/path_switch_policy.hpp"
+#include "quadpath_msgs/battery_state_t.hpp"
 #include "quadpath_msgs/controller_status_t.hpp"
 #include "quadpath_msgs/vehicle_state_t.hpp"
 #include "quadpath_msgs/velocity_command_t.hpp"
@@ -90,7 +98,8 @@ class Node final : public LoopHandler {
         signals_(signals),
         period_ns_(static_cast<int64_t>(std::llround(1e9 / options.rate_hz))),
         status_every_(std::max<int64_t>(1, std::llround(options.rate_hz / options.status_rate_hz))),
-        spin_ns_(static_cast<int64_t>(std::llround(options.spin_us * 1e3))) {
+        spin_ns_(static_cast<int64_t>(std::llround(options.spin_us * 1e3))),
+        reserve_(options.reserve) {
     timing_.period_ns = period_ns_;
     incoming_.source.reserve(kSourceChars + 1);
     command_buf_.resize(static_cast<std::size_t>(CommandMsg().getEncodedSize()) + 64);
@@ -98,11 +107,15 @@ class Node final : public LoopHandler {
     // Touch every message once so each lazily initialised piece (type hashes, the guard's sizes) exists
     // before the loop.
     command_.seq = -1;
+    fill_reserve(status_, ReserveState{});  // NaN until a battery state is used (or always, without one)
     (void)command_.encode(command_buf_.data(), 0, static_cast<int>(command_buf_.size()));
     (void)status_.encode(status_buf_.data(), 0, static_cast<int>(status_buf_.size()));
     std::vector<uint8_t> state_bytes(static_cast<std::size_t>(incoming_.getEncodedSize()));
     (void)incoming_.encode(state_bytes.data(), 0, static_cast<int>(state_bytes.size()));
     (void)check_vehicle_state(state_bytes.data(), state_bytes.size(), kSourceChars);
+    std::vector<uint8_t> battery_bytes(static_cast<std::size_t>(battery_in_.getEncodedSize()));
+    (void)battery_in_.encode(battery_bytes.data(), 0, static_cast<int>(battery_bytes.size()));
+    (void)check_battery_state(battery_bytes.data(), battery_bytes.size());
     int32_t points = 0;
     (void)check_path(current_->message.data(), current_->message.size(), o_.path_options.max_points, kPathNameChars, points);
   }
@@ -118,6 +131,9 @@ class Node final : public LoopHandler {
       request_subscription_ = lcm_subscribe(lcm_, o_.path_request_channel.c_str(), &Node::on_path_request, this);
     }
     if (builder_) path_subscription_ = lcm_subscribe(lcm_, o_.path_channel.c_str(), &Node::on_path, this);
+    if (!o_.battery_channel.empty()) {
+      battery_subscription_ = lcm_subscribe(lcm_, o_.battery_channel.c_str(), &Node::on_battery, this);
+    }
     set_fine_timer_slack();
     // Warm up (and publish the path once) before the first deadline is set: the warm-up may take up to
     // 500 ms, which must not count as missed deadlines or jitter.
@@ -139,6 +155,7 @@ class Node final : public LoopHandler {
     lcm_unsubscribe(lcm_, subscription_);
     if (request_subscription_ != nullptr) lcm_unsubscribe(lcm_, request_subscription_);
     if (path_subscription_ != nullptr) lcm_unsubscribe(lcm_, path_subscription_);
+    if (battery_subscription_ != nullptr) lcm_unsubscribe(lcm_, battery_subscription_);
     report();
     return 0;
   }
@@ -238,6 +255,21 @@ class Node final : public LoopHandler {
     static_cast<Node*>(user)->policy_.on_path_request();
   }
 
+  static void on_battery(const lcm_recv_buf_t* rbuf, const char*, void* user) {
+    static_cast<Node*>(user)->handle_battery(rbuf->data, rbuf->data_size);
+  }
+
+  /// A battery_state_t: checked, decoded into the preallocated message, and fed to the reserve (its own utime the
+  /// time: the sample's, not its arrival's).
+  void handle_battery(const void* data, std::size_t size) noexcept {
+    if (check_battery_state(data, size) != WireCheck::Ok || battery_in_.decode(data, 0, static_cast<int>(size)) < 0) {
+      (void)reserve_.on_battery(std::numeric_limits<double>::quiet_NaN(), 0.0, 0.0, 0.0);  // counted as ignored
+      return;
+    }
+    (void)reserve_.on_battery(static_cast<double>(battery_in_.utime) * 1e-6, battery_in_.voltage, battery_in_.current,
+                              battery_in_.power);
+  }
+
   static void on_state(const lcm_recv_buf_t* rbuf, const char*, void* user) {
     static_cast<Node*>(user)->handle_state(rbuf->data, rbuf->data_size);
   }
@@ -260,6 +292,7 @@ class Node final : public LoopHandler {
     s.other_fields_finite = other_fields_finite(incoming_);
     if (policy_.on_state(s, now) != StateVerdict::Accepted) return;
     fresh_ = true;
+    reserve_.on_speed(static_cast<double>(s.stamp_us) * 1e-6, s.velocity_body.head<3>().norm());
     if (builder_) builder_->set_pose(s.pose);  // for the re-acquisition of a new path on the worker
     if (o_.trigger_on_state) {
       control_and_publish(now);
@@ -347,14 +380,23 @@ class Node final : public LoopHandler {
     const PathSwitchCounters& p = paths_.counters();
     return NodeReport{o_, timing_, policy_.counters(), p.refused, static_cast<int8_t>(p.last_refusal), stop_signal_,
                       static_cast<double>(stop_ns_ - timer_.first_deadline_ns()) * 1e-9, loop_allocations_, p,
-                      current_->utime, builder_ ? builder_->last_publish_us() : -1.0};
+                      current_->utime, builder_ ? builder_->last_publish_us() : -1.0,
+                      o_.battery_channel.empty() ? nullptr : &reserve_.state()};
   }
 
   void publish_status(CommandStatus status) noexcept {
     if (o_.status_channel.empty()) return;
     fill_status(status_, summary(), status, last_state_age_s_, wall_utime());
+    if (!o_.battery_channel.empty()) fill_reserve(status_, reserve_.forecast(remaining_path()));
     const int len = status_.encode(status_buf_.data(), 0, static_cast<int>(status_buf_.size()));
     if (len > 0) lcm_publish(lcm_, o_.status_channel.c_str(), status_buf_.data(), static_cast<unsigned>(len));
+  }
+
+  /// What is left of the path to its end [m]; +inf for a closed path.
+  [[nodiscard]] double remaining_path() const noexcept {
+    const Path& p = current_->controller.path();
+    if (p.closed()) return std::numeric_limits<double>::infinity();
+    return std::max(0.0, p.length() - current_->controller.progress());
   }
 
   void report() const {
@@ -376,9 +418,12 @@ class Node final : public LoopHandler {
   lcm_subscription_t* subscription_{nullptr};
   lcm_subscription_t* request_subscription_{nullptr};
   lcm_subscription_t* path_subscription_{nullptr};
+  lcm_subscription_t* battery_subscription_{nullptr};
   int64_t period_ns_;
   int64_t status_every_;
   int64_t spin_ns_;
+  EnergyReserve reserve_;
+  quadpath_msgs::battery_state_t battery_in_{};
   int64_t max_cycles_{-1};
   int64_t stop_ns_{0};
   int stop_signal_{0};

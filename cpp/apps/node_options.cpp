@@ -74,6 +74,8 @@ void register_options(OptionParser& p, NodeOptions& o) {
   channel("status-channel", o.status_channel);
   channel("path-out-channel", o.path_out_channel);
   channel("path-request-channel", o.path_request_channel);
+  channel("battery-channel", o.battery_channel);
+  p.add_string("battery", o.battery_spec, kMaxText);
   p.add_scheduling(o.scheduling);
   p.add_number("spin-us", o.spin_us, {0.0, 1e6, false, true, "us"});
   p.add_string("stats-json", o.stats_json, kMaxText);
@@ -98,7 +100,7 @@ void load_speed_table(NodeOptions& o) {
   }
 }
 
-void validate(const NodeOptions& o) {
+void validate(NodeOptions& o) {
   if (!(o.status_rate_hz <= o.rate_hz)) {
     throw UsageError("--status-rate must be in (0, rate] Hz, got " + format_number(o.status_rate_hz));
   }
@@ -122,6 +124,12 @@ void validate(const NodeOptions& o) {
     o.path_options.validate();
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
+  }
+  try {
+    o.reserve.estimator.battery = battery_from_spec(o.battery_spec);
+    o.reserve.validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--battery: ") + e.what());
   }
   if (!o.stats_json.empty()) check_output_path(o.stats_json, "--stats-json");
 }
@@ -237,6 +245,15 @@ std::string node_help() {
     << "  --path-request-interval S  at most one such answer per S seconds; requests in between wait (default "
     << n(d.policy.path_request_interval)
     << ")\n"
+       "energy reserve (in controller_status_t: SOC, R0, time, distance and landing voltage left):\n"
+       "  --battery-channel CH   battery_state_t messages feeding the in-flight battery estimator (default "
+    << d.battery_channel
+    << "; \"\" disables)\n"
+       "  --battery SPEC         the pack: a preset, NsCAPACITY (4s5000) and/or FIELD=VALUE items (default "
+    << d.battery_spec
+    << ");\n"
+       "                         the forecast holds the mean power of the last "
+    << n(d.reserve.mean_time_constant) << " s\n"
        "other:\n"
        "  --config FILE          key = value lines with the option names above (flags override)\n"
        "  --stats-json FILE      write the timing statistics as JSON at exit\n"

@@ -9,6 +9,8 @@
 #include "options.hpp"
 #include "quadpath/command_policy.hpp"
 #include "quadpath/controller.hpp"
+#include "quadpath/energy_reserve.hpp"
+#include "quadpath/model_spec.hpp"
 #include "quadpath/path_switch_policy.hpp"
 #include "quadpath_msgs/channels.hpp"
 
@@ -52,6 +54,10 @@ struct NodeOptions {
   std::string status_channel{quadpath_msgs::channels::kStatus};    ///< --status-channel ("" disables).
   std::string path_out_channel{quadpath_msgs::channels::kPath};    ///< --path-out-channel: the path in use, once at start and on request ("" disables).
   std::string path_request_channel{quadpath_msgs::channels::kPathRequest};  ///< --path-request-channel: any message here -> path_t again ("" disables).
+  /// --battery-channel: battery_state_t messages feed the energy reserve in controller_status_t ("" disables).
+  std::string battery_channel{quadpath_msgs::channels::kBattery};
+  std::string battery_spec{kDefaultBatterySpec};  ///< --battery SPEC: the pack (quadpath/model_spec.hpp).
+  EnergyReserveParams reserve{};                 ///< The reserve's estimator; its battery is --battery's, set at validation.
   double spin_us{0.0};                           ///< --spin-us: wake this early and spin to the deadline [us].
   SchedulingOptions scheduling{};                ///< --realtime, --rt-priority, --cpu (app_util.hpp).
   std::string stats_json;                        ///< --stats-json FILE: timing statistics at exit.

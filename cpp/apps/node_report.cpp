@@ -67,6 +67,21 @@ void fill_status(quadpath_msgs::controller_status_t& m, const NodeReport& r, Com
   m.path_utime = r.path_utime;
 }
 
+void fill_reserve(quadpath_msgs::controller_status_t& m, const ReserveState& r) noexcept {
+  m.battery_states = r.states_used;
+  m.battery_states_invalid = r.states_invalid;
+  m.reserve_soc = 100.0 * r.soc;
+  m.reserve_soc_std = 100.0 * r.soc_std;
+  m.reserve_r0_ohm = r.r0;
+  m.reserve_power_w = r.power;
+  m.reserve_speed_mps = r.speed;
+  m.reserve_time_s = r.remaining_time;
+  m.reserve_distance_m = r.remaining_distance;
+  m.reserve_time_to_end_s = r.time_to_end;
+  m.reserve_landing_voltage = r.landing_voltage;
+  m.reserve_empty = r.empty ? 1 : 0;
+}
+
 std::string report_text(const NodeReport& r) {
   const NodeTiming& t = r.timing;
   const CommandPolicyCounters& k = r.counters;
@@ -95,6 +110,19 @@ std::string report_text(const NodeReport& r) {
       ll(k.stale_by_arrival), ll(k.stale_by_stamp), ll(k.stale_by_replay), ll(k.streams), ll(k.commands), ll(k.hover_commands),
       ll(k.commands_nonfinite), ll(k.path_requests), ll(k.path_answers), o.policy.path_request_interval,
       ll(r.paths_refused), ll(r.loop_allocations));
+  if (r.reserve != nullptr) {
+    const ReserveState& e = *r.reserve;
+    if (e.states_used == 0) {
+      s += printf_string("  energy reserve: no battery_state_t used on %s (%lld ignored)\n", o.battery_channel.c_str(),
+                         ll(e.states_invalid));
+    } else {
+      s += printf_string(
+          "  energy reserve (%s, %lld battery states, %lld ignored): SOC %.1f +- %.1f %%, R0 %.4f Ohm per cell, %.1f W "
+          "mean; %.0f s and %.0f m left to the cut-off%s\n",
+          o.battery_spec.c_str(), ll(e.states_used), ll(e.states_invalid), 100.0 * e.soc, 100.0 * e.soc_std, e.r0, e.power,
+          e.remaining_time, e.remaining_distance, e.empty ? " (EMPTY: the cut-off comes first)" : "");
+    }
+  }
   if (!o.path_channel.empty()) {
     const PathSwitchCounters& p = r.paths;
     s += printf_string(
@@ -163,6 +191,24 @@ std::string report_json(const NodeReport& r) {
   }
   js.end()
       .field("loop_heap_allocations", r.loop_allocations);
+  if (r.reserve != nullptr) {
+    const ReserveState& e = *r.reserve;
+    js.begin("energy_reserve")
+        .field("battery", r.options.battery_spec)
+        .field("battery_states", e.states_used)
+        .field("battery_states_invalid", e.states_invalid)
+        .field("soc_pct", 100.0 * e.soc)
+        .field("soc_std_pct", 100.0 * e.soc_std)
+        .field("r0_ohm", e.r0)
+        .field("power_w", e.power)
+        .field("speed_mps", e.speed)
+        .field("time_s", e.remaining_time)
+        .field("distance_m", e.remaining_distance)
+        .field("time_to_end_s", e.time_to_end)
+        .field("landing_voltage", e.landing_voltage)
+        .field("empty", e.empty)
+        .end();
+  }
   return js.str();
 }
 

@@ -7,6 +7,7 @@
 #include "loop_stats.hpp"
 #include "node_options.hpp"
 #include "quadpath/command_policy.hpp"
+#include "quadpath/energy_reserve.hpp"
 #include "quadpath/path_switch_policy.hpp"
 #include "quadpath_msgs/controller_status_t.hpp"
 
@@ -48,11 +49,15 @@ struct NodeReport {
   PathSwitchCounters paths{};  ///< Paths received, refused, switched in (the two fields above are its refusals).
   int64_t path_utime{0};       ///< path_t.utime of the path in use [us].
   double path_publish_us{-1.0};  ///< The builder's send of the last new path it republished [us] (-1: none).
+  const ReserveState* reserve{nullptr};  ///< The energy reserve at its last forecast (null: --battery-channel "").
 };
 
 /// Fills the status message (allocates nothing).
 void fill_status(quadpath_msgs::controller_status_t& m, const NodeReport& r, CommandStatus status, double state_age_s,
                  int64_t wall_us) noexcept;
+
+/// Fills the energy reserve fields of the status message (NaN until a battery state was used; allocates nothing).
+void fill_reserve(quadpath_msgs::controller_status_t& m, const ReserveState& r) noexcept;
 
 /// The lines printed at exit.
 [[nodiscard]] std::string report_text(const NodeReport& r);

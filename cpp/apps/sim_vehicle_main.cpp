@@ -41,7 +41,7 @@ struct SimOptions {
   double duration_s{0.0};          // 0 = until a stop signal [s]
   Vector4d start{0.0, 0.0, 1.0, 0.0};  // x, y, z [m], yaw [rad], hovering
   std::string vehicle{"ardrone2"};
-  std::string battery{"ardrone2_3s1050"};
+  std::string battery{kDefaultBatterySpec};
   double noise{0.0};               // velocity-sensor noise std [m/s]
   int seed{1};
   Vector3d wind{Vector3d::Zero()};

@@ -68,7 +68,10 @@ void BatteryEstimator::reset_from_rest(double resting_voltage) {
     throw std::invalid_argument("BatteryEstimator.reset_from_rest: the resting voltage must be finite and > 0 V, got " +
                                 std::to_string(resting_voltage));
   }
-  reset_from_load(resting_voltage, params_.rest_current);
+  const BatteryParams& b = params_.battery;
+  const double i_rest = params_.rest_current;
+  const double ocv = resting_voltage + b.series_cells * (b.r0 + b.rc_resistance[0]) * i_rest;
+  reset(soc_from_open_circuit_voltage(b, ocv), b.r0, b.rc_resistance[0] * i_rest);
 }
 
 void BatteryEstimator::reset_from_load(double voltage, double current) {
@@ -81,8 +84,11 @@ void BatteryEstimator::reset_from_load(double voltage, double current) {
                                 std::to_string(current));
   }
   const BatteryParams& b = params_.battery;
-  const double ocv = voltage + b.series_cells * (b.r0 + b.rc_resistance[0]) * current;
-  reset(soc_from_open_circuit_voltage(b, ocv), b.r0, b.rc_resistance[0] * current);
+  reset(soc_from_open_circuit_voltage(b, voltage + b.series_cells * b.r0 * current), b.r0, 0.0);
+  if (b.rc_resistance[0] > 0.0) {
+    const double spread = b.rc_resistance[0] * current;
+    cov_(2, 2) = std::max(cov_(2, 2), spread * spread);
+  }
 }
 
 void BatteryEstimator::predict(double dt, double current) noexcept {

@@ -77,10 +77,11 @@ class BatteryEstimator {
   /// V + N_s (R0 + R_1) I_rest, SOC from the OCV curve, V_1 = R_1 I_rest, R0 the pack's prior. Throws
   /// std::invalid_argument for a voltage that is not finite and > 0.
   void reset_from_rest(double resting_voltage);
-  /// Starts from the pack reading `voltage` [V] while it has drawn `current` [A] long enough for its RC branch to
-  /// settle: OCV = V + N_s (R0 + R_1) I, V_1 = R_1 I, R0 the pack's prior (reset_from_rest is this at
-  /// params().rest_current). Throws std::invalid_argument for a voltage that is not finite and > 0, or a current
-  /// that is not finite and >= 0.
+  /// Starts from the pack reading `voltage` [V] as it begins to draw `current` [A] after a rest (the first sample of
+  /// a take-off): its RC branch not yet charged, so OCV = V + N_s R0 I and V_1 = 0, with V_1's prior standard
+  /// deviation widened to R_1 I (the branch may have charged already: the node started in flight); R0 the pack's
+  /// prior. Throws std::invalid_argument for a voltage that is not finite and > 0, or a current that is not
+  /// finite and >= 0.
   void reset_from_load(double voltage, double current);
   /// Starts from `soc` [0-1], `r0` per cell [Ohm] and `rc_voltage` per cell [V] with the prior's covariance.
   /// Throws std::invalid_argument outside the ranges.

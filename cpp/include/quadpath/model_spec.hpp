@@ -20,6 +20,9 @@
 
 namespace quadpath {
 
+/// The battery spec of a vehicle when none is given: the paper's 3S 1050 mAh pack (Section II).
+inline constexpr const char* kDefaultBatterySpec = "ardrone2_3s1050";
+
 /// Battery parameters from a spec (see the file comment). Throws std::invalid_argument.
 [[nodiscard]] BatteryParams battery_from_spec(const std::string& spec);
 
