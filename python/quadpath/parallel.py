@@ -278,8 +278,8 @@ def run_isolated(fn: Callable[[Any], Any], items: Sequence[Any], jobs: int,
     signal or the exit code), and a new worker takes its place for the rest. The workers are forked once, not
     once per item (a fork and the first touch of the parent's memory cost more than a small task takes), so load
     what every task needs before calling. ``fn`` and ``items`` reach the workers through the fork (they need not
-    pickle); the workers send back ``fn``'s results as JSON (plain data: nothing is unpickled), numpy scalars as
-    numbers."""
+    be serialisable); the workers send back ``fn``'s results as JSON (plain data: nothing is unpickled), numpy
+    scalars as numbers."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
 

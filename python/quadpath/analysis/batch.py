@@ -25,7 +25,7 @@ from ..parallel import ProgressBar, map_ordered, run_isolated
 from .analyze import EXIT_INTERNAL, EXIT_OK, AnalyzeOptions, analyze_file
 from .output import rows_for
 
-__all__ = ["analyze_logs", "analyze_results", "analyze_dask", "analyze_isolated"]
+__all__ = ["analyze_logs", "analyze_results", "analyze_dask", "analyze_isolated", "died_result"]
 
 
 def analyze_isolated(files: list[str], options: AnalyzeOptions, jobs: int) -> list[dict]:
@@ -40,10 +40,12 @@ def analyze_isolated(files: list[str], options: AnalyzeOptions, jobs: int) -> li
     def one(path: str) -> dict:  # reaches the workers through the fork: nothing is pickled
         return analyze_file(path, options)
 
-    return run_isolated(one, files, jobs, died=_died)
+    return run_isolated(one, files, jobs, died=died_result)
 
 
-def _died(file: str, how: str) -> dict:
+def died_result(file: str, how: str) -> dict:
+    """The result of a file whose analysis process died (``how``: the signal or the exit code, as
+    ``quadpath.parallel.run_isolated`` names it)."""
     return {"file": file, "warnings": [], "notes": [], "exit_code": EXIT_INTERNAL,
             "error": f"internal error: the analysis process died ({how}); the other files are not affected; "
                      "please report it"}

@@ -29,7 +29,7 @@ import os
 import sys
 
 from .. import _core
-from ..parallel import ProgressBar
+from ..parallel import ProgressBar, run_isolated
 from ..io.limits import DEFAULT_LIMITS, Limits, format_size
 
 from .analyze import (
@@ -41,7 +41,7 @@ from .analyze import (
     analyze_file,
     load_reference_path,
 )
-from .batch import analyze_isolated
+from .batch import died_result
 from .energy import EnergyOptions
 from ..errors import MappingError
 from .flight import FlightOptions
@@ -247,7 +247,14 @@ def main(argv: list[str] | None = None) -> int:
                 else:
                     report = FlightReport(*args, options=opt)
     else:
-        results = analyze_isolated(a.logs, opt, jobs)
+        from ..io import preload
+
+        preload()  # the readers' libraries loaded once, before the workers are forked
+
+        def one(f: str) -> dict:  # reaches the workers through the fork: nothing is pickled
+            return analyze_file(f, opt)
+
+        results = run_isolated(one, a.logs, jobs, died=died_result)
     out = sys.stdout
     if a.info:
         for r in results:
