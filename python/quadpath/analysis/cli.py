@@ -110,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--predict-voltage", action="store_true",
                    help="predict the voltage trace from the flown trajectory (power model of --vehicle) and the "
                         "resting voltage at take-off only (battery model of --battery), and print it against the "
-                        "logged voltage: at landing, and the trace's MAE and max error (README: what it assumes)")
+                        "logged voltage: at landing, and the trace's MAE and max error (docs/battery.md: what it assumes)")
     p.add_argument("--start-voltage", type=float, metavar="V",
                    help="with --predict-voltage: the resting pack voltage at take-off [V] (default: the median of "
                         "the log's first 0.5 s, taken at rest with the motors off)")
@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="raise (or lower) a reading limit; VALUE may end in K, M, G. Limits and defaults: "
                         + ", ".join(f"{n}={format_size(getattr(d, n)) if n.endswith('bytes') else getattr(d, n)}"
                                     for n in Limits.names())
-                        + " (what an untrusted log may make the analyzer spend: see the README)")
+                        + " (what an untrusted log may make the analyzer spend: see docs/analysis.md, Untrusted logs)")
     return p
 
 

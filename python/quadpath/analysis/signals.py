@@ -333,7 +333,7 @@ _SPEC = re.compile(r"^(?P<sig>\w+)=(?P<topic>[^:]+):(?P<field>[\w.\[\]-]+)"
 
 _CONSTANT = re.compile(r"^(?P<sig>\w+)=(?P<value>[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)(?:@(?P<unit>[\w/%]+))?$")
 
-#: The mapping syntax, as --help and the README state it.
+#: The mapping syntax, as --help and docs/analysis.md state it.
 MAPPING_SYNTAX = ("SIGNAL=TOPIC:FIELD[@UNIT][*SCALE] (e.g. vx=/navdata:vx@mm/s, x=csv:x_estimate, "
                   "current=battery_status[1]:current_a) or SIGNAL=NUMBER[@UNIT] for a constant (vy=0)")
 

@@ -8,7 +8,7 @@ Used by the analyzer (``quadpath.analysis``) and the onboard tools (``quadpath-r
         ...
     log.channels, log.warnings                          # every channel counted; damage, without aborting
 
-What an untrusted log can make quadpath spend is bounded by :class:`Limits` (see the README's threat model).
+What an untrusted log can make quadpath spend is bounded by :class:`Limits` (see the threat model in docs/analysis.md).
 A new format is one :class:`LogReader` subclass registered with :func:`register_reader` (see
 :mod:`quadpath.io.base`).
 

@@ -6,37 +6,16 @@
 """
 from __future__ import annotations
 
-from importlib import resources
-
-try:
-    import quadpath_msgs as _pkg
-    from quadpath_msgs import (
-        battery_state_t,
-        channels,
-        controller_status_t,
-        path_t,
-        vehicle_state_t,
-        velocity_command_t,
-    )
-except ImportError as exc:  # pragma: no cover - only without the apps build
-    raise ImportError(
-        "quadpath_msgs is not installed: quadpath was built without its LCM apps "
-        "(needs Debian liblcm-dev and liblcm-bin, and QUADPATH_BUILD_APPS=ON)"
-    ) from exc
+# One definition of the message set, shared with io's writers (its ImportError names what is missing).
+from ..io.lcm_messages import CHANNELS, MESSAGE_TYPES, by_fingerprint, full_name, type_source  # noqa: F401
+from quadpath_msgs import (  # noqa: F401
+    battery_state_t, channels, controller_status_t, path_t, vehicle_state_t, velocity_command_t)
 
 __all__ = [
     "battery_state_t", "controller_status_t", "path_t", "vehicle_state_t", "velocity_command_t", "channels",
     "MESSAGE_TYPES", "CHANNELS", "STATUS", "HOVER_STATUSES", "PATH_REFUSAL", "full_name", "type_source",
     "by_fingerprint", "decode",
 ]
-
-#: Every quadpath message type.
-MESSAGE_TYPES = (vehicle_state_t, velocity_command_t, battery_state_t, path_t, controller_status_t)
-
-#: Default channels, as quadpath-node and quadpath-sim-vehicle use them, from the ``// @channel NAME = CHANNEL``
-#: lines of ``lcm_types/*.lcm`` (generated into ``quadpath_msgs.channels``), by lower-case name: ``"state"``,
-#: ``"command"``, ``"battery"``, ``"path"``, ``"path_request"``, ``"status"``.
-CHANNELS = {name.lower(): channel for name, channel in channels.ALL.items()}
 
 _C = velocity_command_t
 #: velocity_command_t.status codes (the ``STATUS_*`` constants of lcm_types/velocity_command_t.lcm) and their names.
@@ -56,21 +35,6 @@ _S = controller_status_t
 #: controller_status_t.path_refusal codes (the ``PATH_*`` constants of lcm_types/controller_status_t.lcm).
 PATH_REFUSAL = {_S.PATH_OK: "none", _S.PATH_UNDECODABLE: "undecodable", _S.PATH_TOO_LARGE: "too large",
                 _S.PATH_INVALID: "invalid"}
-
-
-def full_name(cls) -> str:
-    """The LCM full type name, e.g. ``"quadpath_msgs.vehicle_state_t"``."""
-    return f"{_pkg.__name__}.{cls.__name__}"
-
-
-def type_source(cls) -> str:
-    """The ``.lcm`` definition text the class was generated from."""
-    return resources.files(_pkg).joinpath(f"{cls.__name__}.lcm").read_text()
-
-
-def by_fingerprint() -> dict:
-    """Map of the 8-byte packed fingerprint (the first 8 bytes of every encoded message) to its class."""
-    return {cls._get_packed_fingerprint(): cls for cls in MESSAGE_TYPES}
 
 
 _FINGERPRINTS: dict | None = None
