@@ -21,7 +21,7 @@ option(QUADPATH_BUILD_APPS "Build the LCM executables (quadpath-node, ...)" ON)
 option(QUADPATH_WERROR "Treat warnings as errors on quadpath's own targets" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-# JSON for the QGroundControl .plan reader (cpp/src/waypoints.cpp only; header-only, never installed or exported).
+# JSON for the QGroundControl .plan reader (cpp/src/core/waypoints.cpp only; header-only, never installed or exported).
 find_package(nlohmann_json 3 REQUIRED)
 include(GNUInstallDirs)
 
@@ -29,37 +29,40 @@ include(GNUInstallDirs)
 add_library(quadpath_warnings INTERFACE)
 target_compile_options(quadpath_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${QUADPATH_WERROR}>:-Werror>)
 
-# ---- core: the math. No I/O, clocks, threads, LCM or pybind11 in here. ----
+# ---- the library, in folders by layer (docs/architecture.md): core < models < sim, energy; core < policy.
+#      The math. No I/O, clocks, threads, LCM or pybind11 in here (tests/python/test_architecture.py). ----
 set(QUADPATH_CORE_SOURCES
-  cpp/src/adaptation.cpp
-  cpp/src/battery.cpp
-  cpp/src/battery_estimator.cpp
-  cpp/src/bridge_policy.cpp
-  cpp/src/command_policy.cpp
-  cpp/src/controller.cpp
-  cpp/src/dead_reckoning.cpp
-  cpp/src/frames.cpp
-  cpp/src/energy_profile.cpp
-  cpp/src/energy_reserve.cpp
-  cpp/src/kinematics.cpp
-  cpp/src/model_spec.cpp
-  cpp/src/navdata.cpp
-  cpp/src/path.cpp
-  cpp/src/path_spec.cpp
-  cpp/src/path_switch_policy.cpp
-  cpp/src/power.cpp
-  cpp/src/simulation_setup.cpp
-  cpp/src/simulator.cpp
-  cpp/src/speed_profile.cpp
-  cpp/src/vehicle.cpp
-  cpp/src/vehicle_models.cpp
-  cpp/src/waypoints.cpp)
+  cpp/src/core/controller.cpp
+  cpp/src/core/frames.cpp
+  cpp/src/core/kinematics.cpp
+  cpp/src/core/path.cpp
+  cpp/src/core/path_spec.cpp
+  cpp/src/core/speed_profile.cpp
+  cpp/src/core/waypoints.cpp
+  cpp/src/models/adaptation.cpp
+  cpp/src/models/battery.cpp
+  cpp/src/models/dead_reckoning.cpp
+  cpp/src/models/model_spec.cpp
+  cpp/src/models/navdata.cpp
+  cpp/src/models/power.cpp
+  cpp/src/models/vehicle.cpp
+  cpp/src/models/vehicle_models.cpp
+  cpp/src/sim/simulation_setup.cpp
+  cpp/src/sim/simulator.cpp
+  cpp/src/energy/battery_estimator.cpp
+  cpp/src/energy/energy_profile.cpp
+  cpp/src/energy/energy_reserve.cpp
+  cpp/src/policy/bridge_policy.cpp
+  cpp/src/policy/command_policy.cpp
+  cpp/src/policy/path_switch_policy.cpp)
 add_library(quadpath_core STATIC ${QUADPATH_CORE_SOURCES})
 add_library(quadpath::core ALIAS quadpath_core)
 set_target_properties(quadpath_core PROPERTIES EXPORT_NAME core OUTPUT_NAME quadpath_core)
 target_include_directories(quadpath_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  # The library's own internals (cpp/src/common/validation.hpp as "common/validation.hpp"), never installed.
+  PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_link_libraries(quadpath_core PUBLIC Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:quadpath_warnings> $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 # Eigen's run-time malloc check, switched on for the library itself inside the build tree, so the

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "pickle.hpp"
-#include "quadpath/battery_estimator.hpp"
+#include "quadpath/energy/battery_estimator.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;

@@ -12,10 +12,10 @@
 #include <string>
 
 #include "pickle.hpp"
-#include "quadpath/controller.hpp"
-#include "quadpath/kinematics.hpp"
-#include "quadpath/path.hpp"
-#include "quadpath/speed_profile.hpp"
+#include "quadpath/core/controller.hpp"
+#include "quadpath/core/kinematics.hpp"
+#include "quadpath/core/path.hpp"
+#include "quadpath/core/speed_profile.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;

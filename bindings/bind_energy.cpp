@@ -7,9 +7,9 @@
 #include <sstream>
 #include <string>
 
-#include "quadpath/battery.hpp"
-#include "quadpath/energy_profile.hpp"
-#include "quadpath/power.hpp"
+#include "quadpath/energy/energy_profile.hpp"
+#include "quadpath/models/battery.hpp"
+#include "quadpath/models/power.hpp"
 #include "pickle.hpp"
 
 namespace py = pybind11;

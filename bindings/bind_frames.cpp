@@ -6,8 +6,8 @@
 
 #include <stdexcept>
 
-#include "quadpath/frames.hpp"
-#include "quadpath/waypoints.hpp"
+#include "quadpath/core/frames.hpp"
+#include "quadpath/core/waypoints.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;

@@ -1,4 +1,4 @@
-// Bindings of the path grammar and the waypoint readers (quadpath/path_spec.hpp, quadpath/waypoints.hpp).
+// Bindings of the path grammar and the waypoint readers (quadpath/core/path_spec.hpp, quadpath/core/waypoints.hpp).
 // Thin: the file itself is read by the caller's Python function (quadpath.paths), passed in as read_file.
 #include <pybind11/eigen.h>
 #include <pybind11/functional.h>
@@ -7,8 +7,8 @@
 
 #include <string>
 
-#include "quadpath/path_spec.hpp"
-#include "quadpath/waypoints.hpp"
+#include "quadpath/core/path_spec.hpp"
+#include "quadpath/core/waypoints.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;

@@ -13,16 +13,16 @@
 #include <vector>
 
 #include "pickle.hpp"
-#include "quadpath/adaptation.hpp"
-#include "quadpath/battery.hpp"
-#include "quadpath/dead_reckoning.hpp"
-#include "quadpath/model_spec.hpp"
-#include "quadpath/navdata.hpp"
-#include "quadpath/power.hpp"
-#include "quadpath/simulation_setup.hpp"
-#include "quadpath/simulator.hpp"
-#include "quadpath/vehicle.hpp"
-#include "quadpath/vehicle_models.hpp"
+#include "quadpath/models/adaptation.hpp"
+#include "quadpath/models/battery.hpp"
+#include "quadpath/models/dead_reckoning.hpp"
+#include "quadpath/models/model_spec.hpp"
+#include "quadpath/models/navdata.hpp"
+#include "quadpath/models/power.hpp"
+#include "quadpath/models/vehicle.hpp"
+#include "quadpath/models/vehicle_models.hpp"
+#include "quadpath/sim/simulation_setup.hpp"
+#include "quadpath/sim/simulator.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;

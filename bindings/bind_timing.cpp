@@ -7,7 +7,7 @@
 
 #include <pybind11/stl.h>
 
-#include "quadpath/controller.hpp"
+#include "quadpath/core/controller.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;

@@ -216,7 +216,7 @@ def main(argv=None) -> int:
     print(f"   -> r0 = {r0:.3f} Ohm, efficiency x {scale:g} = motor_efficiency {eta * scale:.3f}; mean trace MAE "
           f"{1000 * obj:.0f} mV" + (f" (at the edge of the grid: {', '.join(edge)})" if edge else ""))
     report(flights, battery, avionics, eta, r0, scale, mae, land)
-    print("   values for cpp/src (power.cpp crazyflie2_power_params, battery.cpp crazyflie2_battery_params):")
+    print("   values for cpp/src/models (power.cpp crazyflie2_power_params, battery.cpp crazyflie2_battery_params):")
     print(f"     p.motor_efficiency = {eta * scale:.3f};  p.profile_power_hover = {p0:.3f};  p.r0 = {r0:.3f};")
     print(f"({time.perf_counter() - t0:.1f} s)")
     return 0

@@ -127,7 +127,7 @@ def report(d0, t_o, q):
     all_rs = ratios(res, "rmse") + ratios(res, "td") + ratios(res, "energy") + ratios(res, "time")
     print(f"   largest factor over every compared RMSE, TD, time and energy: {math.exp(worst(all_rs)):.2f}"
           f" (goal {ex.RATIO_GOAL:g}); every trend {'reproduced' if trends_ok(res) else 'NOT reproduced'}")
-    print("   values for cpp/src/simulation_setup.cpp:")
+    print("   values for cpp/src/sim/simulation_setup.cpp:")
     print(f"     c.start_offset = {d0:g};  c.hover_overhead = {t_o:g};  v.battery.capacity = 1.05 * {q:.2f};")
 
 

@@ -285,7 +285,7 @@ def main(argv=None) -> int:
             return f"{x:.3f}" if math.isfinite(x) else "empty"
         print(f"   {name:17} {pv._logged_landing(fi):.3f} V   {v(bf.landing_v)} [{v(lo)}, {v(hi)}]   "
               + "  ".join(v(r[f'{int(100 * h)}%'][0]) for h in HORIZONS))
-    print("   values for cpp/src/battery.cpp crazyflie2_fw_battery_params and voltage.py:")
+    print("   values for cpp/src/models/battery.cpp crazyflie2_fw_battery_params and voltage.py:")
     print(f"     p.r0 = {prior.mean:.3f};  p.rc_resistance = {{{r1:.3f}, 0.0}};  p.rc_time_constant = {{{tau1:g}, 100.0}};")
     print(f"     CRAZYFLIE2_R0_PRIOR = ResistancePrior({prior.mean:.3f}, {prior.std:.3f}, {prior.low:.3f}, "
           f"{prior.high:.3f}, ...);  CRAZYFLIE2_LINE = ({a:.3f}, {b:.5f})")

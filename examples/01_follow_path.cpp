@@ -2,8 +2,8 @@
 // and the speed profile of eq. (22), flown against the kinematic model of eq. (1) with perfect velocity tracking
 // (Theorem 1). Built against the installed library: find_package(quadpath), target quadpath::core.
 // Exits non-zero unless the tracking error converges.
-#include <quadpath/controller.hpp>
-#include <quadpath/path_spec.hpp>
+#include <quadpath/core/controller.hpp>
+#include <quadpath/core/path_spec.hpp>
 
 #include <cmath>
 #include <cstdio>

@@ -2,9 +2,9 @@
 // for 80 s at a constant 1.5 m/s and with the curvature profile of eq. (22) (V_max = 2 m/s, k_sc = 2, k_c = 0.8),
 // against the paper's set-up (simulation_setup("paper"): the AR.Drone as its authors identified it, 30 Hz over
 // a delayed link, dead-reckoned navdata, the LiPo model). Exits non-zero unless eq. (22) covers more distance.
-#include <quadpath/path_spec.hpp>
-#include <quadpath/simulation_setup.hpp>
-#include <quadpath/simulator.hpp>
+#include <quadpath/core/path_spec.hpp>
+#include <quadpath/sim/simulation_setup.hpp>
+#include <quadpath/sim/simulator.hpp>
 
 #include <cstdio>
 

@@ -3,8 +3,8 @@
 // waypoints and says what it did with each corner (rounded by an arc within corner_tolerance, or flown
 // stop-and-turn); eq. (22) with a look-ahead slows the vehicle before each corner. Flown against eq. (1) with perfect velocity tracking and the timed update(), which
 // also watches for a stall. Exits non-zero unless the end is reached, within the corner tolerance all along.
-#include <quadpath/controller.hpp>
-#include <quadpath/path_spec.hpp>
+#include <quadpath/core/controller.hpp>
+#include <quadpath/core/path_spec.hpp>
 
 #include <cstdio>
 

@@ -3,10 +3,10 @@
 // V_max, |dV/dt| <= a_max and the tilt limit, against eq. (22) (V_max = 2 m/s, k_sc = 2, k_c = 0.8) evaluated
 // with the same models. Built against the installed library: find_package(quadpath), target quadpath::core.
 // Exits non-zero unless the optimum keeps every bound and needs no more energy per metre than eq. (22).
-#include <quadpath/energy_profile.hpp>
-#include <quadpath/path_spec.hpp>
-#include <quadpath/simulation_setup.hpp>
-#include <quadpath/speed_profile.hpp>
+#include <quadpath/energy/energy_profile.hpp>
+#include <quadpath/core/path_spec.hpp>
+#include <quadpath/sim/simulation_setup.hpp>
+#include <quadpath/core/speed_profile.hpp>
 
 #include <cmath>
 #include <cstdio>

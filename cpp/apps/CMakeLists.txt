@@ -135,7 +135,7 @@ add_executable(quadpath-loop-probe loop_probe_main.cpp)
 target_link_libraries(quadpath-loop-probe PRIVATE quadpath_apps_common quadpath_warnings)
 list(APPEND QUADPATH_APP_TARGETS quadpath-loop-probe)
 
-if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/quadpath/vehicle.hpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_vehicle_main.cpp)
+if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/quadpath/models/vehicle.hpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_vehicle_main.cpp)
   add_executable(quadpath-sim-vehicle sim_vehicle_main.cpp sim_mavlink.cpp)
   target_link_libraries(quadpath-sim-vehicle PRIVATE quadpath_apps_mavlink quadpath_warnings)
   target_compile_definitions(quadpath-sim-vehicle PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")

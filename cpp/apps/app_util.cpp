@@ -12,7 +12,7 @@
 #include <cstring>
 #include <sstream>
 
-#include "quadpath/text_excerpt.hpp"
+#include "quadpath/core/text_excerpt.hpp"
 
 namespace quadpath::apps {
 

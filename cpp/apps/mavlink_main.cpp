@@ -1,9 +1,9 @@
 // quadpath-mavlink: the bridge between quadpath's LCM messages and a PX4 or ArduPilot autopilot, as wiring.
 // MAVLink in (HEARTBEAT, LOCAL_POSITION_NED + ATTITUDE or ODOMETRY, BATTERY_STATUS / SYS_STATUS, COMMAND_ACK)
-// -> vehicle_state_t / battery_state_t on LCM, converted from NED/FRD to quadpath's ENU/FLU (quadpath/frames.hpp)
+// -> vehicle_state_t / battery_state_t on LCM, converted from NED/FRD to quadpath's ENU/FLU (quadpath/core/frames.hpp)
 // where they enter; velocity_command_t from LCM -> SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED (velocity
 // and yaw rate; position, acceleration and yaw ignored by the type mask), FLU -> FRD. What may be sent, and
-// when the mode handshake asks for what, is the core's BridgePolicy (quadpath/bridge_policy.hpp); this file only
+// when the mode handshake asks for what, is the core's BridgePolicy (quadpath/policy/bridge_policy.hpp); this file only
 // wires the MAVLink link, LCM, the timer and the stop signals to it (event_loop.hpp).
 //
 // One thread, one poll() over {timerfd, LCM fd, signalfd, MAVLink fd}. A command is sent the moment it arrives
@@ -28,8 +28,8 @@
 #include "mavlink_link.hpp"
 #include "msg_guard.hpp"
 #include "options.hpp"
-#include "quadpath/bridge_policy.hpp"
-#include "quadpath/frames.hpp"
+#include "quadpath/core/frames.hpp"
+#include "quadpath/policy/bridge_policy.hpp"
 #include "quadpath_msgs/battery_state_t.hpp"
 #include "quadpath_msgs/channels.hpp"
 #include "quadpath_msgs/vehicle_state_t.hpp"

@@ -1,5 +1,5 @@
 // quadpath-node: the onboard loop, as wiring. LCM sockets, the absolute-deadline timer and the stop signals
-// (event_loop.hpp) feed the command policy (quadpath/command_policy.hpp: which state may be used, the
+// (event_loop.hpp) feed the command policy (quadpath/policy/command_policy.hpp: which state may be used, the
 // watchdog, hover, the counters), which runs PathFollowingController and yields the velocity_command_t.
 //
 // One thread, one poll() over {timerfd, LCM fd, signalfd}: a state is checked (msg_guard.hpp) and decoded the
@@ -8,14 +8,14 @@
 // allocations (malloc interposed: liblcm's and GLib's count too) are counted and reported.
 //
 // A new path in flight (--path-channel): the loop checks the datagram (msg_guard.hpp) and copies it into a
-// preallocated staging buffer; the path switch policy (quadpath/path_switch_policy.hpp) says when to hand it to
+// preallocated staging buffer; the path switch policy (quadpath/policy/path_switch_policy.hpp) says when to hand it to
 // the builder's worker thread (path_builder.hpp), which decodes, validates and builds the new controller; at the
 // next cycle boundary the loop takes the outcome with one atomic exchange, swaps the controller pointer, flies
 // the cycle's command on the new path (its tracker searching the whole path once), then republishes the path
 // and announces the switch (or the refusal) on the status channel. The old path is destroyed on the worker.
 //
 // The energy reserve (--battery-channel): each battery_state_t is checked (msg_guard.hpp) and fed, the moment it
-// arrives, to the core's EnergyReserve (quadpath/energy_reserve.hpp: the in-flight battery estimator), and each
+// arrives, to the core's EnergyReserve (quadpath/energy/energy_reserve.hpp: the in-flight battery estimator), and each
 // accepted state's speed to its mean; at each status message it forecasts the time, distance and landing voltage
 // left at the mean power, and controller_status_t carries them.
 #include <lcm/lcm.h>
@@ -39,10 +39,10 @@
 #include "node_report.hpp"
 #include "path_builder.hpp"
 #include "path_spec.hpp"
-#include "quadpath/command_policy.hpp"
-#include "quadpath/controller.hpp"
-#include "quadpath/energy_reserve.hpp"
-#include "quadpath/path_switch_policy.hpp"
+#include "quadpath/core/controller.hpp"
+#include "quadpath/energy/energy_reserve.hpp"
+#include "quadpath/policy/command_policy.hpp"
+#include "quadpath/policy/path_switch_policy.hpp"
 #include "quadpath_msgs/battery_state_t.hpp"
 #include "quadpath_msgs/controller_status_t.hpp"
 #include "quadpath_msgs/vehicle_state_t.hpp"

@@ -7,11 +7,11 @@
 
 #include "app_util.hpp"
 #include "options.hpp"
-#include "quadpath/command_policy.hpp"
-#include "quadpath/controller.hpp"
-#include "quadpath/energy_reserve.hpp"
-#include "quadpath/model_spec.hpp"
-#include "quadpath/path_switch_policy.hpp"
+#include "quadpath/core/controller.hpp"
+#include "quadpath/energy/energy_reserve.hpp"
+#include "quadpath/models/model_spec.hpp"
+#include "quadpath/policy/command_policy.hpp"
+#include "quadpath/policy/path_switch_policy.hpp"
 #include "quadpath_msgs/channels.hpp"
 
 namespace quadpath::apps {
@@ -30,7 +30,7 @@ constexpr int kNodeMaxPathPoints = 100000;
 /// Everything quadpath-node is configured with, validated once before anything is published.
 struct NodeOptions {
   std::string lcm_url;                           ///< --lcm-url, else $LCM_DEFAULT_URL.
-  std::string path_spec{"ellipse"};              ///< --path: a path spec (quadpath/path_spec.hpp) or a waypoint file.
+  std::string path_spec{"ellipse"};              ///< --path: a path spec (quadpath/core/path_spec.hpp) or a waypoint file.
   bool path_given{false};                        ///< --path was given (on the command line or in --config).
   /// --path-channel: new paths as path_t messages, any time in flight; without --path the first one is awaited
   /// at start-up and flown from there.
@@ -56,7 +56,7 @@ struct NodeOptions {
   std::string path_request_channel{quadpath_msgs::channels::kPathRequest};  ///< --path-request-channel: any message here -> path_t again ("" disables).
   /// --battery-channel: battery_state_t messages feed the energy reserve in controller_status_t ("" disables).
   std::string battery_channel{quadpath_msgs::channels::kBattery};
-  std::string battery_spec{kDefaultBatterySpec};  ///< --battery SPEC: the pack (quadpath/model_spec.hpp).
+  std::string battery_spec{kDefaultBatterySpec};  ///< --battery SPEC: the pack (quadpath/models/model_spec.hpp).
   EnergyReserveParams reserve{};                 ///< The reserve's estimator; its battery is --battery's, set at validation.
   double spin_us{0.0};                           ///< --spin-us: wake this early and spin to the deadline [us].
   SchedulingOptions scheduling{};                ///< --realtime, --rt-priority, --cpu (app_util.hpp).

@@ -11,7 +11,7 @@
 #include "app_util.hpp"
 #include "msg_guard.hpp"
 #include "path_spec.hpp"
-#include "quadpath/controller.hpp"
+#include "quadpath/core/controller.hpp"
 #include "quadpath_msgs/controller_status_t.hpp"
 
 namespace quadpath::apps {

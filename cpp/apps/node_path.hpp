@@ -11,8 +11,8 @@
 
 #include "event_loop.hpp"
 #include "node_options.hpp"
-#include "quadpath/path.hpp"
-#include "quadpath/path_switch_policy.hpp"
+#include "quadpath/core/path.hpp"
+#include "quadpath/policy/path_switch_policy.hpp"
 #include "quadpath_msgs/path_t.hpp"
 
 namespace quadpath::apps {

@@ -6,9 +6,9 @@
 
 #include "loop_stats.hpp"
 #include "node_options.hpp"
-#include "quadpath/command_policy.hpp"
-#include "quadpath/energy_reserve.hpp"
-#include "quadpath/path_switch_policy.hpp"
+#include "quadpath/energy/energy_reserve.hpp"
+#include "quadpath/policy/command_policy.hpp"
+#include "quadpath/policy/path_switch_policy.hpp"
 #include "quadpath_msgs/controller_status_t.hpp"
 
 namespace quadpath::apps {

@@ -9,7 +9,7 @@
 
 #include "app_util.hpp"
 #include "files.hpp"
-#include "quadpath/text_excerpt.hpp"
+#include "quadpath/core/text_excerpt.hpp"
 
 namespace quadpath::apps {
 namespace {

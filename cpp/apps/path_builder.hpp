@@ -35,8 +35,8 @@
 #include <lcm/lcm.h>
 
 #include "node_options.hpp"
-#include "quadpath/controller.hpp"
-#include "quadpath/path_switch_policy.hpp"
+#include "quadpath/core/controller.hpp"
+#include "quadpath/policy/path_switch_policy.hpp"
 
 namespace quadpath::apps {
 

@@ -1,11 +1,11 @@
 #pragma once
-/// Reference paths for the executables: the core's path grammar (quadpath/path_spec.hpp), with the file reading
+/// Reference paths for the executables: the core's path grammar (quadpath/core/path_spec.hpp), with the file reading
 /// that the core leaves to its callers (regular files only, at most PathOptions::max_file_bytes).
 #include <string>
 
-#include "quadpath/path.hpp"
-#include "quadpath/path_spec.hpp"
-#include "quadpath/waypoints.hpp"
+#include "quadpath/core/path.hpp"
+#include "quadpath/core/path_spec.hpp"
+#include "quadpath/core/waypoints.hpp"
 
 namespace quadpath::apps {
 

@@ -9,7 +9,7 @@
 //     in OFFBOARD, no setpoint for COM_OF_LOSS_T -> Hold (AUTO.LOITER), told in a STATUSTEXT;
 //   - SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED (velocity taken in the heading frame, FRD, as ArduPilot
 //     reads it, and yaw rate) and
-//     MAV_FRAME_LOCAL_NED (velocity or position), converted into quadpath's frames (quadpath/frames.hpp);
+//     MAV_FRAME_LOCAL_NED (velocity or position), converted into quadpath's frames (quadpath/core/frames.hpp);
 //   - telemetry at PX4's onboard-link rates: ATTITUDE 100 Hz (the tick), LOCAL_POSITION_NED and ODOMETRY 30 Hz,
 //     GLOBAL_POSITION_INT 50 Hz, SYS_STATUS and EXTENDED_SYS_STATE 5 Hz, BATTERY_STATUS and HOME_POSITION 0.5 Hz;
 //   - Hold, Position and the other manual modes hold the position (sticks centred); AUTO.TAKEOFF climbs at
@@ -32,8 +32,8 @@
 #include "files.hpp"
 #include "json_writer.hpp"
 #include "mavlink_link.hpp"
-#include "quadpath/bridge_policy.hpp"
-#include "quadpath/frames.hpp"
+#include "quadpath/core/frames.hpp"
+#include "quadpath/policy/bridge_policy.hpp"
 
 namespace quadpath::apps {
 namespace {

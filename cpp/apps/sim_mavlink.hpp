@@ -5,8 +5,8 @@
 #include <vector>
 
 #include "event_loop.hpp"
-#include "quadpath/kinematics.hpp"
-#include "quadpath/simulator.hpp"
+#include "quadpath/core/kinematics.hpp"
+#include "quadpath/sim/simulator.hpp"
 
 namespace quadpath::apps {
 

@@ -1,4 +1,4 @@
-#include "quadpath/adaptation.hpp"
+#include "quadpath/models/adaptation.hpp"
 
 #include <cmath>
 #include <limits>

@@ -1,4 +1,4 @@
-#include "quadpath/battery_estimator.hpp"
+#include "quadpath/energy/battery_estimator.hpp"
 
 #include <cmath>
 #include <stdexcept>

@@ -1,4 +1,4 @@
-#include "quadpath/battery.hpp"
+#include "quadpath/models/battery.hpp"
 
 #include <cmath>
 #include <limits>

@@ -1,4 +1,4 @@
-#include "quadpath/bridge_policy.hpp"
+#include "quadpath/policy/bridge_policy.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
-// Tests of the node's command policy (cpp/include/quadpath/command_policy.hpp), driven by a fake clock:
+// Tests of the node's command policy (cpp/include/quadpath/policy/command_policy.hpp), driven by a fake clock:
 // every status transition, the stream and replay rules, the stamp checks, the counters, the request limit.
-#include "quadpath/command_policy.hpp"
+#include "quadpath/policy/command_policy.hpp"
 
 #include <gtest/gtest.h>
 

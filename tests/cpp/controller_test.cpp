@@ -1,4 +1,4 @@
-#include "quadpath/controller.hpp"
+#include "quadpath/core/controller.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,11 +1,11 @@
-#include "quadpath/dead_reckoning.hpp"
+#include "quadpath/models/dead_reckoning.hpp"
 
 #include <cmath>
 #include <vector>
 
 #include <gtest/gtest.h>
 
-#include "quadpath/navdata.hpp"
+#include "quadpath/models/navdata.hpp"
 
 namespace quadpath {
 namespace {

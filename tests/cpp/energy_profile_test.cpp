@@ -1,4 +1,4 @@
-#include "quadpath/energy_profile.hpp"
+#include "quadpath/energy/energy_profile.hpp"
 
 #include <gtest/gtest.h>
 
@@ -6,9 +6,9 @@
 #include <stdexcept>
 #include <string>
 
-#include "quadpath/controller.hpp"
-#include "quadpath/simulation_setup.hpp"
-#include "quadpath/simulator.hpp"
+#include "quadpath/core/controller.hpp"
+#include "quadpath/sim/simulation_setup.hpp"
+#include "quadpath/sim/simulator.hpp"
 #include "test_util.hpp"
 
 using namespace quadpath;

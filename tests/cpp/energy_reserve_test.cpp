@@ -1,4 +1,4 @@
-#include "quadpath/energy_reserve.hpp"
+#include "quadpath/energy/energy_reserve.hpp"
 
 #include <cmath>
 #include <limits>

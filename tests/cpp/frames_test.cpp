@@ -1,4 +1,4 @@
-#include "quadpath/frames.hpp"
+#include "quadpath/core/frames.hpp"
 
 #include <gtest/gtest.h>
 

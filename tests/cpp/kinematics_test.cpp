@@ -1,4 +1,4 @@
-#include "quadpath/kinematics.hpp"
+#include "quadpath/core/kinematics.hpp"
 
 #include <gtest/gtest.h>
 

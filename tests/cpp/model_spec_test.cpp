@@ -1,6 +1,6 @@
-#include "quadpath/model_spec.hpp"
+#include "quadpath/models/model_spec.hpp"
 
-#include "quadpath/power.hpp"
+#include "quadpath/models/power.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "quadpath/navdata.hpp"
+#include "quadpath/models/navdata.hpp"
 
 #include <cmath>
 #include <stdexcept>

@@ -1,5 +1,5 @@
-// The path grammar (quadpath/path_spec.hpp): shapes, points in parameters, files through a reader, bounds.
-#include "quadpath/path_spec.hpp"
+// The path grammar (quadpath/core/path_spec.hpp): shapes, points in parameters, files through a reader, bounds.
+#include "quadpath/core/path_spec.hpp"
 
 #include <gtest/gtest.h>
 

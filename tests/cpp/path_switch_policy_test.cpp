@@ -1,6 +1,6 @@
-// Tests of the node's path switch policy (cpp/include/quadpath/path_switch_policy.hpp), driven by a fake clock:
+// Tests of the node's path switch policy (cpp/include/quadpath/policy/path_switch_policy.hpp), driven by a fake clock:
 // one build at a time, the rate limit, the newest waiting path winning, the counters, the announcements.
-#include "quadpath/path_switch_policy.hpp"
+#include "quadpath/policy/path_switch_policy.hpp"
 
 #include <gtest/gtest.h>
 

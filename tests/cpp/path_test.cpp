@@ -1,4 +1,4 @@
-#include "quadpath/path.hpp"
+#include "quadpath/core/path.hpp"
 
 #include <gtest/gtest.h>
 

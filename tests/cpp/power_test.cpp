@@ -1,4 +1,4 @@
-#include "quadpath/power.hpp"
+#include "quadpath/models/power.hpp"
 
 #include <cmath>
 #include <limits>

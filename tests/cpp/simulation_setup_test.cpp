@@ -1,4 +1,4 @@
-#include "quadpath/simulation_setup.hpp"
+#include "quadpath/sim/simulation_setup.hpp"
 
 #include <cmath>
 #include <stdexcept>

@@ -1,4 +1,4 @@
-#include "quadpath/simulator.hpp"
+#include "quadpath/sim/simulator.hpp"
 
 #include <cmath>
 #include <limits>

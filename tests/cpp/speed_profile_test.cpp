@@ -1,5 +1,5 @@
-#include "quadpath/speed_profile.hpp"
-#include "quadpath/text_excerpt.hpp"
+#include "quadpath/core/speed_profile.hpp"
+#include "quadpath/core/text_excerpt.hpp"
 
 #include <gtest/gtest.h>
 

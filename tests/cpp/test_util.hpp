@@ -3,7 +3,7 @@
 #include <cmath>
 #include <cstdlib>
 
-#include "quadpath/path.hpp"
+#include "quadpath/core/path.hpp"
 
 namespace quadpath::test {
 

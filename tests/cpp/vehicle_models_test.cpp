@@ -1,4 +1,4 @@
-#include "quadpath/vehicle_models.hpp"
+#include "quadpath/models/vehicle_models.hpp"
 
 #include <algorithm>
 #include <array>
@@ -8,8 +8,8 @@
 
 #include <gtest/gtest.h>
 
-#include "quadpath/power.hpp"
-#include "quadpath/vehicle.hpp"
+#include "quadpath/models/power.hpp"
+#include "quadpath/models/vehicle.hpp"
 
 #if __has_include("alloc_counter.hpp")
 #include "alloc_counter.hpp"

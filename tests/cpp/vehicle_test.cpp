@@ -1,4 +1,4 @@
-#include "quadpath/vehicle.hpp"
+#include "quadpath/models/vehicle.hpp"
 
 #include <cmath>
 #include <limits>

@@ -1,5 +1,5 @@
-// Waypoint files as text (quadpath/waypoints.hpp): CSV with yaw and speed columns, QGroundControl .plan.
-#include "quadpath/waypoints.hpp"
+// Waypoint files as text (quadpath/core/waypoints.hpp): CSV with yaw and speed columns, QGroundControl .plan.
+#include "quadpath/core/waypoints.hpp"
 
 #include <gtest/gtest.h>
 
