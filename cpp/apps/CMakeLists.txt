@@ -106,37 +106,43 @@ else()
   message(STATUS "quadpath apps: MAVLink headers generated from ${QUADPATH_MAVLINK_XML}")
 endif()
 
-# ---- the executables ----
-# The apps' toolkit (timer, signals and loop; flags and config files; a user's files; --stats-json; datagram
-# checks) and quadpath-node's options, path intake, path builder (a worker thread), report and path specs.
-add_library(quadpath_apps_common STATIC app_util.cpp event_loop.cpp files.cpp json_writer.cpp loop_stats.cpp msg_guard.cpp
-            node_options.cpp node_path.cpp node_report.cpp options.cpp path_builder.cpp path_spec.cpp)
+# ---- the executables: one folder each, the toolkit they share in common/ (docs/architecture.md) ----
+# Files are included by their folder ("common/event_loop.hpp", "node/node_path.hpp"), from this directory.
+# The toolkit: timer, signals and loop; flags and config files; a user's files; --stats-json; datagram checks.
+add_library(quadpath_apps_common STATIC common/app_util.cpp common/event_loop.cpp common/files.cpp
+            common/json_writer.cpp common/loop_stats.cpp common/msg_guard.cpp common/options.cpp)
 target_include_directories(quadpath_apps_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(Threads REQUIRED)
 target_link_libraries(quadpath_apps_common PUBLIC quadpath_core quadpath_msgs Threads::Threads PRIVATE quadpath_warnings)
 add_dependencies(quadpath_apps_common quadpath_msgs_gen)
 
-add_executable(quadpath-node node_main.cpp alloc_counter.cpp)
-target_link_libraries(quadpath-node PRIVATE quadpath_apps_common quadpath_warnings)
-target_compile_definitions(quadpath-node PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
-set(QUADPATH_APP_TARGETS quadpath-node)
-
 # The MAVLink link (UDP / serial, MAVLink's own parser) for the bridge and the simulated autopilot.
-add_library(quadpath_apps_mavlink STATIC mavlink_link.cpp)
+add_library(quadpath_apps_mavlink STATIC common/mavlink_link.cpp)
 target_link_libraries(quadpath_apps_mavlink PUBLIC quadpath_apps_common quadpath_mavlink PRIVATE quadpath_warnings)
 add_dependencies(quadpath_apps_mavlink quadpath_mavlink_gen)
 
-add_executable(quadpath-mavlink mavlink_main.cpp)
+# quadpath-node: its options, path intake, path builder (a worker thread), report and path specs, in a library
+# that the apps' tests link too; the malloc interposer goes into the executable only.
+add_library(quadpath_apps_node STATIC node/node_options.cpp node/node_path.cpp node/node_report.cpp
+            node/path_builder.cpp node/path_spec.cpp)
+target_link_libraries(quadpath_apps_node PUBLIC quadpath_apps_common PRIVATE quadpath_warnings)
+
+add_executable(quadpath-node node/node_main.cpp node/alloc_counter.cpp)
+target_link_libraries(quadpath-node PRIVATE quadpath_apps_node quadpath_warnings)
+target_compile_definitions(quadpath-node PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
+set(QUADPATH_APP_TARGETS quadpath-node)
+
+add_executable(quadpath-mavlink mavlink/mavlink_main.cpp)
 target_link_libraries(quadpath-mavlink PRIVATE quadpath_apps_mavlink quadpath_warnings)
 target_compile_definitions(quadpath-mavlink PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
 list(APPEND QUADPATH_APP_TARGETS quadpath-mavlink)
 
-add_executable(quadpath-loop-probe loop_probe_main.cpp)
+add_executable(quadpath-loop-probe loop_probe/loop_probe_main.cpp)
 target_link_libraries(quadpath-loop-probe PRIVATE quadpath_apps_common quadpath_warnings)
 list(APPEND QUADPATH_APP_TARGETS quadpath-loop-probe)
 
-if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/quadpath/models/vehicle.hpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_vehicle_main.cpp)
-  add_executable(quadpath-sim-vehicle sim_vehicle_main.cpp sim_mavlink.cpp)
+if(EXISTS ${PROJECT_SOURCE_DIR}/cpp/include/quadpath/models/vehicle.hpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_vehicle/sim_vehicle_main.cpp)
+  add_executable(quadpath-sim-vehicle sim_vehicle/sim_vehicle_main.cpp sim_vehicle/sim_mavlink.cpp)
   target_link_libraries(quadpath-sim-vehicle PRIVATE quadpath_apps_mavlink quadpath_warnings)
   target_compile_definitions(quadpath-sim-vehicle PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
   list(APPEND QUADPATH_APP_TARGETS quadpath-sim-vehicle)
@@ -166,12 +172,12 @@ if(QUADPATH_BUILD_TESTS)
     ${QUADPATH_APPS_TEST_DIR}/path_spec_test.cpp
     ${PROJECT_SOURCE_DIR}/tests/cpp/alloc_counter.cpp)
   target_include_directories(quadpath_apps_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
-  target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_common quadpath_apps_mavlink quadpath_warnings GTest::gtest GTest::gtest_main)
+  target_link_libraries(quadpath_apps_tests PRIVATE quadpath_apps_node quadpath_apps_mavlink quadpath_warnings GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(quadpath_apps_tests DISCOVERY_TIMEOUT 60)
   find_package(Threads REQUIRED)
   # The malloc interposer in its own binary (it replaces malloc for the whole executable).
-  add_executable(quadpath_alloc_counter_tests ${PROJECT_SOURCE_DIR}/tests/cpp/apps/alloc/alloc_counter_test.cpp alloc_counter.cpp)
+  add_executable(quadpath_alloc_counter_tests ${PROJECT_SOURCE_DIR}/tests/cpp/apps/alloc/alloc_counter_test.cpp node/alloc_counter.cpp)
   target_link_libraries(quadpath_alloc_counter_tests PRIVATE quadpath_warnings GTest::gtest GTest::gtest_main Threads::Threads)
   gtest_discover_tests(quadpath_alloc_counter_tests DISCOVERY_TIMEOUT 60)
 endif()

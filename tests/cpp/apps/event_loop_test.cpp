@@ -1,5 +1,5 @@
 // Tests of the apps' loop: stop signals, the absolute-deadline timer, the event loop (cpp/apps/event_loop.hpp).
-#include "event_loop.hpp"
+#include "common/event_loop.hpp"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -8,7 +8,7 @@
 
 #include <string>
 
-#include "app_util.hpp"
+#include "common/app_util.hpp"
 
 using quadpath::apps::DeadlineTimer;
 using quadpath::apps::LoopHandler;

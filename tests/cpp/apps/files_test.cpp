@@ -1,5 +1,5 @@
 // Tests of the apps' handling of a user's files (cpp/apps/files.hpp).
-#include "files.hpp"
+#include "common/files.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
@@ -9,7 +9,7 @@
 #include <sstream>
 #include <string>
 
-#include "app_util.hpp"
+#include "common/app_util.hpp"
 
 using quadpath::apps::check_output_path;
 using quadpath::apps::read_user_file;

@@ -1,5 +1,5 @@
 // Tests of the --stats-json writer (cpp/apps/json_writer.hpp) and the histogram summary (loop_stats.hpp).
-#include "json_writer.hpp"
+#include "common/json_writer.hpp"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 #include <limits>
 #include <string>
 
-#include "loop_stats.hpp"
+#include "common/loop_stats.hpp"
 
 using quadpath::apps::JsonWriter;
 

@@ -1,7 +1,7 @@
 // Tests of the onboard loop's fixed-memory statistics (cpp/apps/loop_stats.hpp).
 #include <gtest/gtest.h>
 
-#include "loop_stats.hpp"
+#include "common/loop_stats.hpp"
 
 using quadpath::apps::DurationHistogram;
 

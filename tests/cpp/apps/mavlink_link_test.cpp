@@ -1,6 +1,6 @@
 // Tests of the MAVLink link (cpp/apps/mavlink_link.hpp): URLs as PX4 / ArduPilot / MAVSDK users write them, and
 // frames over a real UDP socket pair on loopback, garbage and truncated datagrams included.
-#include "mavlink_link.hpp"
+#include "common/mavlink_link.hpp"
 
 #include <gtest/gtest.h>
 #include <poll.h>
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "app_util.hpp"
+#include "common/app_util.hpp"
 
 using quadpath::apps::MavlinkLink;
 using quadpath::apps::MavlinkUrl;

@@ -1,7 +1,7 @@
 // Tests of the datagram checks run before the lcm-gen decoders (cpp/apps/msg_guard.hpp): every valid
 // encoding accepted, every truncation and every bad length refused, and whatever is accepted decodes
 // exactly, without an exception and within the limits.
-#include "msg_guard.hpp"
+#include "common/msg_guard.hpp"
 
 #include <gtest/gtest.h>
 

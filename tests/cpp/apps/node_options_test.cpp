@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "app_util.hpp"
-#include "node_options.hpp"
+#include "common/app_util.hpp"
+#include "node/node_options.hpp"
 #include "quadpath_msgs/channels.hpp"
 
 using quadpath::apps::NodeOptions;

@@ -1,6 +1,6 @@
 // Tests of quadpath-node's path intake (cpp/apps/node_path.hpp): a path_t is taken, or refused with its
 // controller_status_t PATH_* code and a reason, before anything large is allocated.
-#include "node_path.hpp"
+#include "node/node_path.hpp"
 
 #include <gtest/gtest.h>
 

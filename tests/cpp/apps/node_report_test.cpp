@@ -1,6 +1,6 @@
 // Tests of quadpath-node's report (cpp/apps/node_report.hpp): the status message, the text and the JSON carry
 // the policy's counters and the loop's timing.
-#include "node_report.hpp"
+#include "node/node_report.hpp"
 
 #include <gtest/gtest.h>
 #include <signal.h>

@@ -1,5 +1,5 @@
 // Tests of the apps' one flag and config-file parser (cpp/apps/options.hpp).
-#include "options.hpp"
+#include "common/options.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "app_util.hpp"
+#include "common/app_util.hpp"
 
 using quadpath::apps::OptionParser;
 using quadpath::apps::ParseResult;

@@ -1,7 +1,7 @@
 // Tests of quadpath-node's path builder (cpp/apps/path_builder.hpp): a staged path_t is built on the worker into
 // a controller and its path message, or refused with its reason; the loop side's calls allocate nothing on the
 // calling thread; what is retired is destroyed on the worker; nothing is lost at destruction.
-#include "path_builder.hpp"
+#include "node/path_builder.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "alloc_counter.hpp"
-#include "msg_guard.hpp"
-#include "node_path.hpp"
+#include "common/msg_guard.hpp"
+#include "node/node_path.hpp"
 #include "quadpath_msgs/path_t.hpp"
 
 using quadpath::PathRefusal;

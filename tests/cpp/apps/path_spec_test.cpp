@@ -6,8 +6,8 @@
 #include <fstream>
 #include <string>
 
-#include "app_util.hpp"
-#include "path_spec.hpp"
+#include "common/app_util.hpp"
+#include "node/path_spec.hpp"
 
 using quadpath::apps::make_path;
 using quadpath::apps::UsageError;

@@ -1,4 +1,4 @@
-#include "path_builder.hpp"
+#include "node/path_builder.hpp"
 
 #include <poll.h>
 #include <pthread.h>
@@ -17,8 +17,8 @@
 #include <stdexcept>
 #include <utility>
 
-#include "msg_guard.hpp"
-#include "node_path.hpp"
+#include "common/msg_guard.hpp"
+#include "node/node_path.hpp"
 
 namespace quadpath::apps {
 namespace {

@@ -1,4 +1,4 @@
-#include "event_loop.hpp"
+#include "common/event_loop.hpp"
 
 #include <poll.h>
 #include <string.h>

@@ -12,13 +12,13 @@
 #include <string>
 #include <vector>
 
-#include "app_util.hpp"
-#include "event_loop.hpp"
-#include "files.hpp"
-#include "json_writer.hpp"
-#include "loop_stats.hpp"
-#include "msg_guard.hpp"
-#include "options.hpp"
+#include "common/app_util.hpp"
+#include "common/event_loop.hpp"
+#include "common/files.hpp"
+#include "common/json_writer.hpp"
+#include "common/loop_stats.hpp"
+#include "common/msg_guard.hpp"
+#include "common/options.hpp"
 #include "quadpath_msgs/channels.hpp"
 #include "quadpath_msgs/vehicle_state_t.hpp"
 #include "quadpath_msgs/velocity_command_t.hpp"

@@ -1,4 +1,4 @@
-#include "mavlink_link.hpp"
+#include "common/mavlink_link.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -10,7 +10,7 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "app_util.hpp"
+#include "common/app_util.hpp"
 
 namespace quadpath::apps {
 namespace {

@@ -20,14 +20,14 @@
 
 #include <Eigen/Geometry>
 
-#include "app_util.hpp"
-#include "event_loop.hpp"
-#include "files.hpp"
-#include "json_writer.hpp"
-#include "loop_stats.hpp"
-#include "mavlink_link.hpp"
-#include "msg_guard.hpp"
-#include "options.hpp"
+#include "common/app_util.hpp"
+#include "common/event_loop.hpp"
+#include "common/files.hpp"
+#include "common/json_writer.hpp"
+#include "common/loop_stats.hpp"
+#include "common/mavlink_link.hpp"
+#include "common/msg_guard.hpp"
+#include "common/options.hpp"
 #include "quadpath/core/frames.hpp"
 #include "quadpath/policy/bridge_policy.hpp"
 #include "quadpath_msgs/battery_state_t.hpp"

@@ -1,4 +1,4 @@
-#include "msg_guard.hpp"
+#include "common/msg_guard.hpp"
 
 #include "quadpath_msgs/battery_state_t.hpp"
 #include "quadpath_msgs/path_t.hpp"

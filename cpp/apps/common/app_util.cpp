@@ -1,4 +1,4 @@
-#include "app_util.hpp"
+#include "common/app_util.hpp"
 
 #include <sched.h>
 #include <sys/mman.h>

@@ -1,12 +1,12 @@
-#include "node_options.hpp"
+#include "node/node_options.hpp"
 
 #include <lcm/lcm.h>
 
 #include <sstream>
 
-#include "app_util.hpp"
-#include "files.hpp"
-#include "path_spec.hpp"
+#include "common/app_util.hpp"
+#include "common/files.hpp"
+#include "node/path_spec.hpp"
 
 namespace quadpath::apps {
 namespace {

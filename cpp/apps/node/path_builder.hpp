@@ -34,7 +34,7 @@
 
 #include <lcm/lcm.h>
 
-#include "node_options.hpp"
+#include "node/node_options.hpp"
 #include "quadpath/core/controller.hpp"
 #include "quadpath/policy/path_switch_policy.hpp"
 

@@ -1,10 +1,10 @@
-#include "node_report.hpp"
+#include "node/node_report.hpp"
 
 #include <cstdarg>
 #include <cstdio>
 
-#include "event_loop.hpp"
-#include "json_writer.hpp"
+#include "common/event_loop.hpp"
+#include "common/json_writer.hpp"
 
 namespace quadpath::apps {
 namespace {

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "app_util.hpp"
-#include "options.hpp"
+#include "common/app_util.hpp"
+#include "common/options.hpp"
 #include "quadpath/core/controller.hpp"
 #include "quadpath/energy/energy_reserve.hpp"
 #include "quadpath/models/model_spec.hpp"

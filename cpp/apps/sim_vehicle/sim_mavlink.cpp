@@ -15,7 +15,7 @@
 //   - Hold, Position and the other manual modes hold the position (sticks centred); AUTO.TAKEOFF climbs at
 //     MPC_TKO_SPEED 1.5 m/s (slowing over the last metre) then holds; AUTO.LAND descends at MPC_LAND_SPEED 0.7 m/s and disarms 2 s after
 //     touch-down (COM_DISARM_LAND); armed on the ground without a take-off for 10 s disarms (COM_DISARM_PRFLT).
-#include "sim_mavlink.hpp"
+#include "sim_vehicle/sim_mavlink.hpp"
 
 #include <sys/epoll.h>
 #include <unistd.h>
@@ -28,10 +28,10 @@
 
 #include <Eigen/Geometry>
 
-#include "app_util.hpp"
-#include "files.hpp"
-#include "json_writer.hpp"
-#include "mavlink_link.hpp"
+#include "common/app_util.hpp"
+#include "common/files.hpp"
+#include "common/json_writer.hpp"
+#include "common/mavlink_link.hpp"
 #include "quadpath/core/frames.hpp"
 #include "quadpath/policy/bridge_policy.hpp"
 

@@ -1,4 +1,4 @@
-#include "node_path.hpp"
+#include "node/node_path.hpp"
 
 #include <poll.h>
 
@@ -8,9 +8,9 @@
 #include <cmath>
 #include <exception>
 
-#include "app_util.hpp"
-#include "msg_guard.hpp"
-#include "path_spec.hpp"
+#include "common/app_util.hpp"
+#include "common/msg_guard.hpp"
+#include "node/path_spec.hpp"
 #include "quadpath/core/controller.hpp"
 #include "quadpath_msgs/controller_status_t.hpp"
 

@@ -1,4 +1,4 @@
-#include "options.hpp"
+#include "common/options.hpp"
 
 #include <sched.h>
 
@@ -7,8 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "app_util.hpp"
-#include "files.hpp"
+#include "common/app_util.hpp"
+#include "common/files.hpp"
 #include "quadpath/core/text_excerpt.hpp"
 
 namespace quadpath::apps {

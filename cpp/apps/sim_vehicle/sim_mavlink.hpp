@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "event_loop.hpp"
+#include "common/event_loop.hpp"
 #include "quadpath/core/kinematics.hpp"
 #include "quadpath/sim/simulator.hpp"
 

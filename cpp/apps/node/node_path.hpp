@@ -9,8 +9,8 @@
 
 #include <lcm/lcm.h>
 
-#include "event_loop.hpp"
-#include "node_options.hpp"
+#include "common/event_loop.hpp"
+#include "node/node_options.hpp"
 #include "quadpath/core/path.hpp"
 #include "quadpath/policy/path_switch_policy.hpp"
 #include "quadpath_msgs/path_t.hpp"

@@ -1,4 +1,4 @@
-#include "files.hpp"
+#include "common/files.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -7,7 +7,7 @@
 #include <cerrno>
 #include <cstring>
 
-#include "app_util.hpp"
+#include "common/app_util.hpp"
 
 namespace quadpath::apps {
 namespace {

@@ -1,7 +1,7 @@
-#include "path_spec.hpp"
+#include "node/path_spec.hpp"
 
-#include "app_util.hpp"
-#include "files.hpp"
+#include "common/app_util.hpp"
+#include "common/files.hpp"
 
 namespace quadpath::apps {
 

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <string>
 
-#include "loop_stats.hpp"
-#include "node_options.hpp"
+#include "common/loop_stats.hpp"
+#include "node/node_options.hpp"
 #include "quadpath/energy/energy_reserve.hpp"
 #include "quadpath/policy/command_policy.hpp"
 #include "quadpath/policy/path_switch_policy.hpp"

@@ -1,9 +1,9 @@
-#include "loop_stats.hpp"
+#include "common/loop_stats.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "json_writer.hpp"
+#include "common/json_writer.hpp"
 
 namespace quadpath::apps {
 

@@ -1,9 +1,9 @@
-#include "json_writer.hpp"
+#include "common/json_writer.hpp"
 
 #include <cmath>
 #include <cstdio>
 
-#include "options.hpp"
+#include "common/options.hpp"
 
 namespace quadpath::apps {
 
