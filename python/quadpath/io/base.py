@@ -33,6 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Union
 
+import numpy as np
+
 from ..errors import UnknownFormatError, UnreadableLogError
 from .files import check_input, open_regular
 from .limits import DEFAULT_LIMITS, Budget, Limits
@@ -64,6 +66,9 @@ class Channel:
     key: object = None  #: reader-specific identity
     source: object = None  #: the reader that read it (decoders may need its typestore)
     wanted: bool | None = None  #: the routing decision of the current iter_messages (None: not made yet)
+    #: The consumer takes this channel's messages in blocks (set by the routing predicate; see
+    #: :meth:`LogReader.iter_messages`). A reader may then yield runs of its messages as one block.
+    blocks: bool = False
 
     def seen(self, t_ns: int, count: int = 1) -> None:
         self.count += count
@@ -235,7 +240,14 @@ class LogReader:
     # ---- what users call ----
     def iter_messages(self, topics: Topics = None) -> Iterator[tuple[Channel, int, object]]:
         """Yields (channel, log time [ns], data) in file order for the channels ``topics`` selects: None
-        (all), topic names, or a predicate called once per channel. Call it once per reader."""
+        (all), topic names, or a predicate called once per channel. Call it once per reader.
+
+        Blocks: for a channel whose ``blocks`` the predicate set, a reader may yield a run of consecutive
+        messages of that channel as one item ``(channel, times, rows)``: ``times`` a numpy array of their
+        log times [ns] (int64 or uint64), ``rows`` an (n, L) uint8 array of their data, all of length L
+        (a view into the reader's buffer, valid until the next item). The order within the channel is
+        the file's; only the interleaving with other channels' messages is lost. Readers yield blocks for
+        no other channel (except, with ``rows`` None, unwanted ones: only counted)."""
         self._route = _router(topics)
         for ch in list(self.channels.values()):  # channels known before the first message (an index)
             ch.wanted = bool(self._route(ch))
@@ -248,6 +260,37 @@ class LogReader:
         progress = self.progress
         try:
             for ch, t, data in self._messages():
+                if type(t) is np.ndarray:  # a block: a run of one channel's messages
+                    k = len(t)
+                    cut = n + k > limit  # the records limit holds message by message: the block is cut
+                    if cut:
+                        k = max(0, limit - n)
+                        t = t[:k]
+                        data = data[:k] if data is not None else None
+                    if k:
+                        lo, hi = int(t.min()), int(t.max())
+                        ch.count += k
+                        if ch.first_ns is None or lo < ch.first_ns:
+                            ch.first_ns = lo
+                        if ch.last_ns is None or hi > ch.last_ns:
+                            ch.last_ns = hi
+                        n += k
+                        if n >= mark:
+                            mark = min(n + 1024, limit + 1)
+                            self.message_total = n
+                            if progress is not None:
+                                progress(self.bytes_read, self.size)
+                        if ch.wanted:
+                            if data.shape[1] > msg_limit:
+                                self.warn(f"messages on {ch.topic!r} over the limit message_bytes={msg_limit} "
+                                          "skipped (raise it with --limit message_bytes=N)")
+                            else:
+                                yield ch, t, data
+                    if cut:
+                        self.warn(f"stopped after {limit} messages: limit records={limit} "
+                                  f"(raise it with --limit records=N)")
+                        break
+                    continue
                 ch.count += 1
                 if ch.first_ns is None or t < ch.first_ns:
                     ch.first_ns = t
