@@ -9,9 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numpy as np
+
 from ..io import Channel, LcmTypeRegistry, LogReader
 from ..errors import DecodeError, MappingError
 from .decoders import channel_fields, make_decoder
+from .fastdecode import FastCollector
 from .signals import (
     PATH_TYPES,
     MappingSpec,
@@ -79,11 +82,16 @@ def extract(log: LogReader, mapping: list[MappingSpec] | None = None,
 
     def route(ch: Channel) -> bool:  # once per channel: decode it only if it maps to a signal or a path
         st = states[ch.key] = _setup(log, ch, by_topic, lcm_registry, out, fast, tf_frame)
+        # the vectorised decoders take runs of messages as blocks, straight from the reader's buffer
+        ch.blocks = st is not None and isinstance(st.fast, FastCollector)
         return st is not None
 
     for ch, t, data in log.iter_messages(topics=route):
         st = states[ch.key]
         if st is None:  # given up after too many decode failures
+            continue
+        if type(t) is np.ndarray:  # a block of messages (only for the channels that take them)
+            st.fast.add_block(t, data)
             continue
         sink = st.sink
         if sink is not None:  # the vectorised decoders' hot path: append to the batch, decode it when full

@@ -169,21 +169,71 @@ class FastCollector:
             data = [d for d, k in zip(data, ok) if k]
             t = np.array([v for v, k in zip(times, ok) if k], dtype=np.int64)
         lengths = np.fromiter((len(d) for d in data), dtype=np.int64, count=len(data))
+        if len(lengths) and (lengths == lengths[0]).all():  # one length: the rows as they are
+            L = int(lengths[0])
+            self._decode(t, np.frombuffer(b"".join(data), dtype=np.uint8).reshape(len(data), L))
+            return
+        # several lengths: each length's rows decoded apart, the samples put back in the messages' order
+        parts = []
         for L in np.unique(lengths):
             idx = np.flatnonzero(lengths == L)
-            self._bucket(int(L), [data[i] for i in idx], t[idx])
+            arr = np.frombuffer(b"".join([data[i] for i in idx]), dtype=np.uint8).reshape(len(idx), int(L))
+            done, cols, stamps = self._rows(arr)
+            parts.append((idx[done], cols, stamps))
+        self._merge(t, parts)
 
-    def _bucket(self, L: int, rows: list[bytes], t: np.ndarray) -> None:
-        # A layout applies to every row whose bytes at the layout's shape positions equal the values the
-        # walk read there: the walk's control flow depends on nothing else. Past MAX_LAYOUTS shapes of one
-        # length (each message shaped differently), the rest are walked and emitted one by one: matching
-        # every row against every shape would cost rows x shapes.
-        arr = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(len(rows), L)
-        todo = np.ones(len(rows), dtype=bool)
+    def add_block(self, times: np.ndarray, rows: np.ndarray) -> None:
+        """A run of the channel's messages as one block (``times`` [ns], ``rows`` (n, L) uint8): decoded
+        at once, after the messages buffered before it (the order stays the file's)."""
+        if self.data:
+            self.flush()
+        if times.dtype != np.int64:  # uint64 log times (MCAP): one past int64 is corrupt, dropped
+            bad = times >= np.uint64(1 << 63)
+            if bad.any():
+                self.failed += int(np.count_nonzero(bad))
+                times, rows = times[~bad], rows[~bad]
+            times = times.astype(np.int64)
+        if len(times):
+            self._decode(times, rows)
+
+    def _decode(self, t: np.ndarray, arr: np.ndarray) -> None:
+        done, cols, stamps = self._rows(arr)
+        if done.all():
+            self._add(t, cols, stamps)
+        else:
+            self._merge(t, [(np.flatnonzero(done), cols, stamps)])
+
+    def _merge(self, t: np.ndarray, parts) -> None:
+        """Adds the decoded rows of ``parts`` ([(indices in t, columns, stamps)]) in the order of ``t``."""
+        idx = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, np.int64)
+        if not len(idx):
+            return
+        order = np.argsort(idx, kind="stable")
+        cols = {k: np.concatenate([p[1][k] for p in parts])[order] for k in parts[0][1]}
+        stamps = None if parts[0][2] is None else np.concatenate([p[2] for p in parts])[order]
+        self._add(t[idx[order]], cols, stamps)
+
+    def _add(self, t, cols, stamps) -> None:
+        if len(t):
+            self.group.add_columns(t, cols, stamps)
+            self.count += len(t)
+
+    def _rows(self, arr: np.ndarray):
+        """Decodes the rows of one length: (which rows were decoded, their columns, their stamps), the
+        values of the decoded rows in row order.
+
+        A layout applies to every row whose bytes at the layout's shape positions equal the values the
+        walk read there: the walk's control flow depends on nothing else. Past MAX_LAYOUTS shapes of one
+        length (each message shaped differently), the rest are walked one by one: matching every row
+        against every shape would cost rows x shapes."""
+        nrow, L = arr.shape
+        todo = np.ones(nrow, dtype=bool)
+        done = np.zeros(nrow, dtype=bool)
         cands = self.layouts.setdefault(L, [])
+        parts = []  # (row mask, columns, stamps)
         while todo.any():
             first = int(np.flatnonzero(todo)[0])
-            row = rows[first]
+            row = arr[first].tobytes()
             lay = next((c for c in cands if all(row[o:o + n] == v for (o, n), v in zip(c.sig, c.sigval))), None)
             if lay is None:
                 lay = self._walk_row(row)
@@ -191,14 +241,36 @@ class FastCollector:
                     todo[first] = False
                     continue
                 if len(cands) >= MAX_LAYOUTS:
-                    self._one_by_one(rows, arr, t, todo)
-                    return
+                    for i in np.flatnonzero(todo):
+                        lay = self._walk_row(arr[i].tobytes())
+                        if lay is not None:
+                            m = np.zeros(nrow, dtype=bool)
+                            m[i] = True
+                            parts.append((m, *self._values(lay, arr[i:i + 1])))
+                    break
                 cands.append(lay)
             m = todo.copy()
             for (o, n), v in zip(lay.sig, lay.sigval):
                 m &= np.all(arr[:, o:o + n] == np.frombuffer(v, dtype=np.uint8), axis=1)
-            self._emit(lay, arr[m], t[m])
+            parts.append((m, *self._values(lay, arr if m.all() else arr[m])))
             todo &= ~m
+        for m, _, _ in parts:
+            done |= m
+        if len(parts) == 1 and parts[0][0].all():
+            return done, parts[0][1], parts[0][2]
+        # rows of several layouts: each row's values put back at its place
+        where = np.cumsum(done) - 1
+        names = [s for s, *_ in self.specs]
+        k = int(np.count_nonzero(done))
+        cols = {sig: np.empty(k) for sig in names}
+        stamps = np.empty(k, dtype=np.int64) if self.stamp is not None else None
+        for m, c, st in parts:
+            at = where[m]
+            for sig in names:
+                cols[sig][at] = c[sig]
+            if stamps is not None:
+                stamps[at] = st
+        return done, cols, stamps
 
     def _walk_row(self, row: bytes) -> Layout | None:
         """The layout of one message, or None (counted as failed) when the walk refuses it."""
@@ -213,20 +285,13 @@ class FastCollector:
         lay.sigval = [row[o:o + n] for o, n in lay.sig]
         return lay
 
-    def _one_by_one(self, rows, arr: np.ndarray, t: np.ndarray, todo: np.ndarray) -> None:
-        for i in np.flatnonzero(todo):
-            lay = self._walk_row(rows[i])
-            if lay is not None:
-                self._emit(lay, arr[i:i + 1], t[i:i + 1])
-
     def _col(self, lay: Layout, arr: np.ndarray, path: str) -> np.ndarray:
         off, kind = lay.leaves[path]
         size = np.dtype(kind).itemsize
         return np.ascontiguousarray(arr[:, off:off + size]).view(kind)[:, 0].astype(np.float64)
 
-    def _emit(self, lay: Layout, arr: np.ndarray, t: np.ndarray) -> None:
-        if len(arr) == 0:
-            return
+    def _values(self, lay: Layout, arr: np.ndarray):
+        """(columns, stamps) of rows ``arr`` of one layout."""
         cols = {}
         for sig, op, path, f in self.specs:
             if op == "val":
@@ -246,8 +311,7 @@ class FastCollector:
                 stamps = self._int(lay, arr, path) * 1000
             else:
                 stamps = self._int(lay, arr, f"{path}.sec") * 1_000_000_000 + self._int(lay, arr, f"{path}.nanosec")
-        self.group.add_columns(t, cols, stamps)
-        self.count += len(arr)
+        return cols, stamps
 
     def _int(self, lay: Layout, arr: np.ndarray, path: str) -> np.ndarray:
         off, kind = lay.leaves[path]
