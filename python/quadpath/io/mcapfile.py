@@ -15,6 +15,8 @@ import bisect
 import struct
 import zlib
 
+import numpy as np
+
 from ..errors import LimitExceeded, UnreadableLogError
 from .base import Channel, LogReader, register_reader
 from .files import open_regular
@@ -35,6 +37,9 @@ _SCAN_FIRST = 1024
 #: Warnings listed per kind of damage (bad chunks, CRC mismatches, unknown channel ids, corrupt records);
 #: further ones are only counted, and one line per kind closes the read with the totals.
 MAX_DAMAGE_WARNINGS = 20
+#: Messages walked one by one before looking for a repeating pattern of records (runs, read as blocks);
+#: the longest pattern looked for (records); the fewest repetitions read as a run.
+_RUN_PROBE, _RUN_MAX_PERIOD, _RUN_MIN = 16, 8, 4
 #: Statistics record: the offset of message_start_time (after message_count u64, schema_count u16,
 #: channel_count u32, attachment_count u32, metadata_count u32, chunk_count u32).
 _STATS_START = 8 + 2 + 4 + 4 + 4 + 4
@@ -416,7 +421,8 @@ class McapReader(LogReader):
         return None
 
     def _chunk_records(self, buf, pos: int):
-        """Yields the messages of an inflated chunk (from the chunk record at ``pos``)."""
+        """Yields the messages of an inflated chunk (from the chunk record at ``pos``): one by one, and
+        as blocks (see :meth:`LogReader.iter_messages`) where the chunk's records repeat a pattern."""
         lim = self.limits
         where = f"chunk at byte {pos}"
         # the records of the chunk; the data of a message is copied only for a routed channel
@@ -429,8 +435,20 @@ class McapReader(LogReader):
         budget = self.budget
         left = lim.records - budget.records
         count = 0
+        # blocks only when every wanted channel takes them (else the file order across channels must hold)
+        runs = any(ch.blocks and ch.wanted for ch in chans.values())
+        hist: list = []  # (offset, record length, channel) of the messages walked since the last run
         try:
             while q + 9 <= n:
+                if runs and len(hist) >= _RUN_PROBE:
+                    got = self._run(buf, hist, q, n, left - count)
+                    hist = []
+                    if got is not None:
+                        q2, k, blocks = got
+                        count += k
+                        yield from blocks
+                        q = q2
+                        continue
                 op, rl = unpack_rec(buf, q)
                 e = q + 9 + rl
                 if e > n:
@@ -453,22 +471,78 @@ class McapReader(LogReader):
                         ch = self._channel_for(cid)
                     if ch is not None:
                         if rl > msg_limit:
+                            hist = []
                             self.warn(str(LimitExceeded("message_bytes", rl, msg_limit,
                                                         f"message in the {where} skipped")))
                         else:
+                            if runs:
+                                hist.append((q, rl, ch))
                             yield ch, t, bytes(mv[q + 31:e]) if ch.wanted else None
-                elif op in (OP_SCHEMA, OP_CHANNEL):
-                    if rl > lim.schema_bytes:
-                        self.warn(str(LimitExceeded("schema_bytes", rl, lim.schema_bytes,
-                                                    f"record in the {where} skipped")))
                     else:
-                        try:
-                            self._meta_record(op, buf, q + 9, e)
-                        except LimitExceeded as exc:
-                            self.warn(f"record in the {where} skipped: {exc}")
+                        hist = []
+                else:
+                    hist = []
+                    if op in (OP_SCHEMA, OP_CHANNEL):
+                        if rl > lim.schema_bytes:
+                            self.warn(str(LimitExceeded("schema_bytes", rl, lim.schema_bytes,
+                                                        f"record in the {where} skipped")))
+                        else:
+                            try:
+                                self._meta_record(op, buf, q + 9, e)
+                            except LimitExceeded as exc:
+                                self.warn(f"record in the {where} skipped: {exc}")
                 q = e
             if q != n:
                 raise _Corrupt(f"{n - q} stray bytes at its end")
         except (_Corrupt, LimitExceeded) as exc:
             self._damaged("chunks cut short by a damaged record", f"{where}: the rest of it skipped: {exc}")
         budget.records += count
+
+    @staticmethod
+    def _run(buf, hist: list, q: int, n: int, left: int):
+        """The messages from ``q`` on as blocks, when the last messages walked (``hist``, all messages of
+        known channels within the limits) repeat with a period of P records and the records from ``q`` on
+        continue it: (end offset, records, [(channel, log times, rows)]), else None.
+
+        Exact, not a guess: a record at a predicted offset whose opcode, length and channel id are the
+        period's leads the walk to the next predicted offset, so every record accepted is the one the walk
+        would read there; the first that differs ends the run and the walk goes on from it."""
+        m = len(hist)
+        for P in range(1, _RUN_MAX_PERIOD + 1):
+            if 2 * P > m:
+                return None
+            if all(hist[m - 1 - i][1:] == hist[m - 1 - i - P][1:] for i in range(P)):
+                break
+        else:
+            return None
+        period = hist[m - P:]
+        if any(ch.wanted and not ch.blocks for _, _, ch in period):
+            return None  # such a channel's messages must come one by one, in file order
+        S = sum(9 + rl for _, rl, _ in period)  # bytes of one period
+        J = min((n - q) // S, left // P)
+        if J < _RUN_MIN:
+            return None
+        u8 = np.frombuffer(buf, dtype=np.uint8)
+        ok = np.ones(J, dtype=bool)
+        pre = 0
+        heads = []
+        for _, rl, ch in period:  # opcode, record length and channel id of each record of the period
+            h = np.lib.stride_tricks.as_strided(u8[q + pre:], shape=(J, 11), strides=(S, 1), writeable=False)
+            want = np.frombuffer(_REC.pack(OP_MESSAGE, rl) + _U16.pack(ch.key), dtype=np.uint8)
+            ok &= np.all(h == want, axis=1)
+            heads.append(pre)
+            pre += 9 + rl
+        J = int(np.argmin(ok)) if not ok.all() else J  # whole periods up to the first that differs
+        if J < _RUN_MIN:
+            return None
+        blocks = []
+        for pre, (_, rl, ch) in zip(heads, period):
+            base = q + pre
+            raw = np.lib.stride_tricks.as_strided(u8[base + 15:], shape=(J, 8), strides=(S, 1), writeable=False)
+            times = np.ascontiguousarray(raw).view("<u8").ravel()
+            rows = None
+            if ch.wanted:
+                rows = np.lib.stride_tricks.as_strided(u8[base + 31:], shape=(J, rl - 22), strides=(S, 1),
+                                                       writeable=False)
+            blocks.append((ch, times, rows))
+        return q + J * S, J * P, blocks
