@@ -18,11 +18,17 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import LimitExceeded, UnreadableLogError
 from .base import Channel, LogReader, _detect, register_reader
 from .files import confined, read_limited
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
+#: Rows of the messages query fetched at a time when the channels read take blocks.
+BATCH_ROWS = 16384
+#: Runs of equal-length messages of one channel in a batch above which its messages go one by one.
+MAX_RUNS = 64
 #: Files of metadata.yaml that are no regular file in the folder, named one by one; the rest are counted.
 MAX_MISSING_WARNINGS = 20
 
@@ -107,7 +113,12 @@ class Ros2Db3Reader(LogReader):
             except sqlite3.Error as e:
                 raise UnreadableLogError(f"{self.path}: not a readable rosbag2 sqlite file: {e}") from None
             n = 0
+            blocks = any(ch.wanted for ch in by_id.values()) and all(
+                ch.blocks for ch in by_id.values() if ch.wanted)
             try:
+                if blocks:  # every channel read takes blocks: the rows are handled a batch at a time
+                    yield from self._batches(rows, by_id, total)
+                    return
                 for tid, t, data, length in rows:
                     n += 1
                     if n & 1023 == 0 and total:
@@ -125,6 +136,92 @@ class Ros2Db3Reader(LogReader):
                 self.warn(f"read stopped after {n} messages: sqlite: {e}")
         finally:
             con.close()
+
+
+    def _batches(self, rows, by_id: dict, total: int):
+        """The rows of the messages query, BATCH_ROWS at a time, as blocks per channel (see
+        :meth:`LogReader.iter_messages`): the same messages, checks and warnings as one by one."""
+        import itertools
+        import sqlite3
+
+        n = 0
+        while True:
+            batch: list = []
+            err = None
+            try:
+                batch.extend(itertools.islice(rows, BATCH_ROWS))  # the rows before an error are kept
+            except sqlite3.Error as e:
+                err = e
+            n += len(batch)
+            if total:
+                self.bytes_read = int(self.size * min(n, total) / total)
+            if batch:
+                yield from self._batch(batch, by_id)
+            if err is not None:
+                self.warn(f"read stopped after {n} messages: sqlite: {err}")
+                return
+            if len(batch) < BATCH_ROWS:
+                return
+
+    def _batch(self, batch: list, by_id: dict):
+        tids, times, datas, lengths = zip(*batch)
+        try:
+            tid_arr = np.array(tids, dtype=np.int64)
+            t_arr = np.array(times, dtype=np.int64)
+            # NULL (no data, or over the limit message_bytes: the query leaves it out) is NaN here
+            len_arr = np.array(lengths, dtype=np.float64)
+        except (OverflowError, TypeError, ValueError):  # not integers: row by row, as without blocks
+            yield from self._rows_one_by_one(batch, by_id)
+            return
+        limit = self.limits.message_bytes
+        for tid in np.unique(tid_arr).tolist():
+            ch = by_id.get(tid)
+            if ch is None:
+                continue
+            idx = np.flatnonzero(tid_arr == tid)
+            lens = len_arr[idx]
+            if not ch.wanted:
+                ok = lens <= limit  # the rows a one-by-one read would yield
+                if ok.all():
+                    yield ch, t_arr[idx], None
+                else:
+                    yield from self._rows_one_by_one([batch[i] for i in idx.tolist()], by_id)
+                continue
+            sel = [datas[i] for i in idx.tolist()]
+            if not (lens <= limit).all():  # over the limit or NULL: warned (or skipped) one by one
+                yield from self._rows_one_by_one([batch[i] for i in idx.tolist()], by_id)
+                continue
+            cuts = np.flatnonzero(np.diff(lens)) + 1
+            if len(cuts) > MAX_RUNS:  # lengths change from message to message: one by one
+                yield from self._rows_one_by_one([batch[i] for i in idx.tolist()], by_id)
+                continue
+            try:
+                joined = b"".join(sel)
+            except TypeError:  # not blobs: as one by one (which refuses them)
+                yield from self._rows_one_by_one([batch[i] for i in idx.tolist()], by_id)
+                continue
+            if len(joined) != int(lens.sum()):  # text, whose length() counts characters
+                yield from self._rows_one_by_one([batch[i] for i in idx.tolist()], by_id)
+                continue
+            u8 = np.frombuffer(joined, dtype=np.uint8)
+            start, pos = 0, 0
+            for stop in [*cuts.tolist(), len(sel)]:
+                L = int(lens[start])
+                yield ch, t_arr[idx[start:stop]], u8[pos:pos + L * (stop - start)].reshape(stop - start, L)
+                pos += L * (stop - start)
+                start = stop
+
+    def _rows_one_by_one(self, rows, by_id: dict):
+        for tid, t, data, length in rows:
+            ch = by_id.get(tid)
+            if ch is None:
+                continue
+            if data is None:
+                if length is not None:
+                    self.warn(str(LimitExceeded("message_bytes", length, self.limits.message_bytes,
+                                                f"message on {ch.topic} skipped")))
+                continue
+            yield ch, int(t), bytes(data) if ch.wanted else None
 
 
 class AliasRefused(ValueError):
