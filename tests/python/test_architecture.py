@@ -38,6 +38,8 @@ ALLOWED_THIRD_PARTY = {"Eigen/": None, "nlohmann/json.hpp": {"cpp/src/core/waypo
 _IO_CALL = re.compile(r"\b(?:std::)?(?:printf|fprintf|vprintf|vfprintf|puts|fputs|putchar|fputc|fopen|freopen|"
                       r"fclose|fread|fwrite|fgets|fgetc|getchar|scanf|fscanf|perror|fflush|remove|rename|tmpfile)"
                       r"\s*\(|\bstd::(?:cout|cerr|clog|cin)\b")
+#: Python layers the drawing shows by their module rather than by the layer's name in test_layers.py.
+PYTHON_DRAWN_AS = {"compiled": "_core", "msgs": "quadpath_msgs", "core": "paths"}
 _INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^>"]+)[>"]', re.M)
 _CODE = re.compile(r"`([^`]+)`")
 
@@ -106,6 +108,27 @@ def test_the_doc_has_the_tables(doc):
     assert {"core", "models", "sim", "energy", "policy", PRIVATE} <= set(layers), layers.keys()
     assert TOOLKIT in {f.split("/")[2] for f in app_folders(doc)}
     assert len(doc["The Python layers"]) > 5
+
+
+def drawing(text: str) -> str:
+    """The doc's drawing: its first fenced block."""
+    m = re.search(r"^```[a-z]*\n(.*?)^```", text, flags=re.S | re.M)
+    assert m, "docs/architecture.md: no drawing (a fenced block)"
+    return m.group(1)
+
+
+def test_the_drawing_names_every_layer_and_program(doc):
+    text = drawing(DOC.read_text(encoding="utf-8"))
+    for layer in library_layers(doc):
+        if layer != PRIVATE:
+            assert re.search(rf"\b{layer} \(", text), f"the drawing has no C++ layer '{layer} (...)'"
+    for folder in app_folders(doc):
+        name = folder.rstrip("/").split("/")[-1] + "/"
+        assert re.search(rf"(?<![\w/]){re.escape(name)}", text), f"the drawing does not name {name} ({folder})"
+    for name, _, _ in _test_layers().LAYERS:
+        drawn_as = PYTHON_DRAWN_AS.get(name, name)
+        assert re.search(rf"(?<![\w.]){re.escape(drawn_as)}\b", text), \
+            f"the drawing has no Python layer {name} (drawn as {drawn_as})"
 
 
 def test_every_folder_of_the_tree_is_drawn_and_every_drawn_folder_exists(doc):
