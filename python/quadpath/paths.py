@@ -1,5 +1,5 @@
 """Reference paths: one grammar, one implementation. The shapes, the spec parser and the waypoint-file parsers are
-the C++ core's (``cpp/include/quadpath/path_spec.hpp``, ``waypoints.hpp``), the same that ``quadpath-node --path``
+the C++ core's (``cpp/include/quadpath/core/path_spec.hpp``, ``waypoints.hpp``), the same that ``quadpath-node --path``
 uses; this module only reads files (the core reads none) and maps errors to :class:`PathFileError`.
 
 Specs: ``SHAPE[:KEY=VALUE,...]`` where a point's numbers follow its key (``"line:start=0,0,1,end=10,0,1"``),

@@ -9,7 +9,7 @@ y north, z up), body = the yaw frame FLU (x forward, y left, z up), yaw counter-
     yaw_enu = pi/2 - yaw_ned                      (the same heading, other reference and sense)
     v_body = R(-yaw_enu) v_enu                     (the yaw frame of eq. (1), x forward, y left)
 
-The conventions are stated once, in the core (cpp/include/quadpath/frames.hpp, bound as quadpath._core's
+The conventions are stated once, in the core (cpp/include/quadpath/core/frames.hpp, bound as quadpath._core's
 ``yaw_enu_from_ned``, ``enu_from_ned``, ...): the yaw map and the GPS projection here *are* the core's; the
 axis permutations are numpy one-liners of the same maps, checked against the core's element for element
 (tests/python/test_analyze_frames.py). Every function works on numbers and on numpy arrays alike (a message or
