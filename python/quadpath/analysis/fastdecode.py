@@ -127,11 +127,29 @@ def _needed_paths(specs) -> set[str]:
     return want
 
 
+_UINT = {1: "u1", 2: "<u2", 4: "<u4", 8: "<u8"}
+
+
+def _equal_bytes(arr: np.ndarray, o: int, v: bytes) -> np.ndarray:
+    """Which rows of ``arr`` hold the bytes ``v`` at column ``o`` (one integer compare for 1, 2, 4, 8 bytes)."""
+    kind = _UINT.get(len(v))
+    if kind is None:
+        return np.all(arr[:, o:o + len(v)] == np.frombuffer(v, dtype=np.uint8), axis=1)
+    col = np.ascontiguousarray(arr[:, o:o + len(v)]).view(kind)[:, 0]
+    return col == np.frombuffer(v, dtype=kind)[0]
+
+
 class FastCollector:
     """Buffers a channel's raw messages and decodes them in vectorised batches into a SignalGroup."""
 
-    def __init__(self, group: SignalGroup, specs, walk, stamp: tuple[str, str] | None = None):
+    def __init__(self, group: SignalGroup, specs, walk, stamp: tuple[str, str] | None = None,
+                 header: int = 0, fallback=None):
         self.group, self.specs, self.walk = group, specs, walk
+        #: Leading bytes every row of a layout shares (CDR's encapsulation kind: the byte order).
+        self.header = header
+        #: fn() -> the generic decoder of the channel: it decodes the messages the walk refuses (None: none).
+        self.fallback = fallback
+        self._decoder = None
         self.want = _needed_paths(specs)
         self.stamp = stamp  #: (kind, path) of the type's own stamp (signals.STAMP_SPECS), or None
         if stamp is not None:
@@ -144,6 +162,8 @@ class FastCollector:
         self.failed = 0
         self.pending = 0
         self.batch = BATCH  #: set from the first message's size: at most BATCH_BYTES per batch
+        self.blocks: list[tuple[np.ndarray, np.ndarray]] = []  #: blocks pending: (times, rows)
+        self.block_rows = 0
 
     def add(self, t: int, data: bytes) -> None:
         if not self.data and not self.count:
@@ -154,6 +174,8 @@ class FastCollector:
             self.flush()
 
     def flush(self) -> None:
+        if self.blocks:  # the blocks pending came before the messages pending
+            self._flush_blocks()
         if not self.data:
             return
         data = list(self.data)
@@ -183,18 +205,59 @@ class FastCollector:
         self._merge(t, parts)
 
     def add_block(self, times: np.ndarray, rows: np.ndarray) -> None:
-        """A run of the channel's messages as one block (``times`` [ns], ``rows`` (n, L) uint8): decoded
-        at once, after the messages buffered before it (the order stays the file's)."""
-        if self.data:
-            self.flush()
+        """A run of the channel's messages as one block (``times`` [ns], ``rows`` (n, L) uint8, possibly a
+        view into the reader's buffer): kept until about a batch of rows is pending, then decoded at once,
+        in the file's order with the messages added one by one before it."""
         if times.dtype != np.int64:  # uint64 log times (MCAP): one past int64 is corrupt, dropped
             bad = times >= np.uint64(1 << 63)
             if bad.any():
                 self.failed += int(np.count_nonzero(bad))
                 times, rows = times[~bad], rows[~bad]
             times = times.astype(np.int64)
-        if len(times):
-            self._decode(times, rows)
+        if not len(times):
+            return
+        if not self.count and not self.blocks and not self.data:
+            self.batch = max(256, min(BATCH, BATCH_BYTES // max(1, rows.shape[1])))
+        if self.data:  # the messages added one by one since the last block come before this one
+            self._absorb()
+        self.blocks.append((times, rows))
+        self.block_rows += len(times)
+        if self.block_rows >= self.batch:
+            self._flush_blocks()
+
+    def _absorb(self) -> None:
+        """The pending messages (all added after the pending blocks) as one more block, or, when their
+        lengths or times do not allow it, everything pending decoded now."""
+        L = len(self.data[0])
+        try:
+            t = np.array(self.t, dtype=np.int64)
+        except OverflowError:
+            t = None
+        if t is None or any(len(d) != L for d in self.data):
+            self.flush()
+            return
+        rows = np.frombuffer(b"".join(self.data), dtype=np.uint8).reshape(len(self.data), L)
+        self.t.clear()
+        self.data.clear()
+        self.blocks.append((t, rows))
+        self.block_rows += len(t)
+
+    def _flush_blocks(self) -> None:
+        """Decodes the pending blocks, those of one length together, in their order."""
+        blocks, self.blocks, self.block_rows = self.blocks, [], 0
+        i = 0
+        while i < len(blocks):
+            L = blocks[i][1].shape[1]
+            j = i + 1
+            while j < len(blocks) and blocks[j][1].shape[1] == L:
+                j += 1
+            if j == i + 1:
+                t, arr = blocks[i]
+            else:
+                t = np.concatenate([b[0] for b in blocks[i:j]])
+                arr = np.concatenate([b[1] for b in blocks[i:j]])
+            self._decode(t, arr)
+            i = j
 
     def _decode(self, t: np.ndarray, arr: np.ndarray) -> None:
         done, cols, stamps = self._rows(arr)
@@ -239,19 +302,22 @@ class FastCollector:
                 lay = self._walk_row(row)
                 if lay is None:
                     todo[first] = False
+                    self._generic_row(row, first, nrow, parts)
                     continue
                 if len(cands) >= MAX_LAYOUTS:
                     for i in np.flatnonzero(todo):
                         lay = self._walk_row(arr[i].tobytes())
+                        m = np.zeros(nrow, dtype=bool)
+                        m[i] = True
                         if lay is not None:
-                            m = np.zeros(nrow, dtype=bool)
-                            m[i] = True
                             parts.append((m, *self._values(lay, arr[i:i + 1])))
+                        else:
+                            self._generic_row(arr[i].tobytes(), int(i), nrow, parts)
                     break
                 cands.append(lay)
             m = todo.copy()
             for (o, n), v in zip(lay.sig, lay.sigval):
-                m &= np.all(arr[:, o:o + n] == np.frombuffer(v, dtype=np.uint8), axis=1)
+                m &= _equal_bytes(arr, o, v)
             parts.append((m, *self._values(lay, arr if m.all() else arr[m])))
             todo &= ~m
         for m, _, _ in parts:
@@ -273,17 +339,48 @@ class FastCollector:
         return done, cols, stamps
 
     def _walk_row(self, row: bytes) -> Layout | None:
-        """The layout of one message, or None (counted as failed) when the walk refuses it."""
+        """The layout of one message, or None when the walk refuses it."""
         try:
             lay = self.walk(row, self.want)
             missing = self.want - set(lay.leaves)
             if missing:
                 raise UnsupportedLayout(f"fields {sorted(missing)} not in the message")
         except Exception:
-            self.failed += 1
             return None
+        if self.header and len(row) >= self.header:
+            lay.sig.insert(0, (0, self.header))
         lay.sigval = [row[o:o + n] for o, n in lay.sig]
         return lay
+
+    def _generic_row(self, row: bytes, i: int, nrow: int, parts: list) -> None:
+        """A message the walk refuses (big-endian CDR, ...), decoded by the channel's generic decoder and
+        read by the group's getters as :meth:`SignalGroup.add` reads it; its values join ``parts`` at row
+        ``i``. Undecodable: counted as failed; a getter's error counted in the group, as there."""
+        try:
+            if self._decoder is None:
+                if self.fallback is None:
+                    raise UnsupportedLayout("no generic decoder")
+                self._decoder = self.fallback()
+            msg = self._decoder(row)
+        except Exception:
+            self.failed += 1
+            return
+        grp = self.group
+        try:
+            vals = [float(g(msg)) for g in grp.getters]
+            st = grp.stamp(msg) if grp.stamp is not None else None
+            if st is not None and not -(1 << 63) <= st < (1 << 63):
+                st = 0  # a corrupt stamp: unset, the log time stands in
+        except Exception as e:  # a field missing in this message: counted, as SignalGroup.add does
+            grp.errors += 1
+            if not grp.first_error:
+                grp.first_error = f"{type(e).__name__}: {e}"
+            return
+        m = np.zeros(nrow, dtype=bool)
+        m[i] = True
+        cols = {n: np.array([v]) for n, v in zip(grp.names, vals)}
+        stamps = np.array([0 if st is None else st], dtype=np.int64) if self.stamp is not None else None
+        parts.append((m, cols, stamps))
 
     def _col(self, lay: Layout, arr: np.ndarray, path: str) -> np.ndarray:
         off, kind = lay.leaves[path]
@@ -383,6 +480,12 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
 
     stamp = STAMP_SPECS.get(normalize_type(channel.type_name))
     enc = (channel.encoding or "").lower()
+
+    def generic():  # built on the first message the walk refuses
+        from .decoders import make_decoder
+
+        return make_decoder(log, channel, registry)
+
     try:
         if enc in ("cdr", "ros1"):
             from .decoders import normalize_ros_type, ros_types_for
@@ -393,7 +496,8 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
                 return None
             ts.check(t)
             cdr = enc == "cdr"
-            return FastCollector(group, specs, lambda data, want: _ros_walk(data, ts, t, cdr, want), stamp)
+            return FastCollector(group, specs, lambda data, want: _ros_walk(data, ts, t, cdr, want), stamp,
+                                 header=2 if cdr else 0, fallback=generic)
         if enc == "lcm":
             source = None
             if channel.schema_encoding == "lcm" and channel.schema_data:
@@ -403,7 +507,8 @@ def make_fast_collector(channel, group: SignalGroup, registry=None, log=None):
             if not source:
                 return None
             fields = parse_lcm_struct(source, channel.type_name.rpartition(".")[2])
-            return FastCollector(group, specs, lambda data, want: _lcm_walk(data, fields, want), stamp)
+            return FastCollector(group, specs, lambda data, want: _lcm_walk(data, fields, want), stamp,
+                                 fallback=generic)
     except UnsupportedLayout:
         return None
     except Exception:
