@@ -491,6 +491,7 @@ class McapReader(LogReader):
                                 self._meta_record(op, buf, q + 9, e)
                             except LimitExceeded as exc:
                                 self.warn(f"record in the {where} skipped: {exc}")
+                            runs = any(ch.blocks and ch.wanted for ch in chans.values())  # a new channel
                 q = e
             if q != n:
                 raise _Corrupt(f"{n - q} stray bytes at its end")
@@ -527,9 +528,11 @@ class McapReader(LogReader):
         pre = 0
         heads = []
         for _, rl, ch in period:  # opcode, record length and channel id of each record of the period
-            h = np.lib.stride_tricks.as_strided(u8[q + pre:], shape=(J, 11), strides=(S, 1), writeable=False)
-            want = np.frombuffer(_REC.pack(OP_MESSAGE, rl) + _U16.pack(ch.key), dtype=np.uint8)
-            ok &= np.all(h == want, axis=1)
+            h = np.ascontiguousarray(np.lib.stride_tricks.as_strided(u8[q + pre:], shape=(J, 11), strides=(S, 1),
+                                                                     writeable=False))
+            ok &= h[:, 0] == OP_MESSAGE
+            ok &= h[:, 1:9].view("<u8")[:, 0] == rl
+            ok &= h[:, 9:11].view("<u2")[:, 0] == ch.key
             heads.append(pre)
             pre += 9 + rl
         J = int(np.argmin(ok)) if not ok.all() else J  # whole periods up to the first that differs

@@ -113,7 +113,9 @@ class Ros2Db3Reader(LogReader):
             except sqlite3.Error as e:
                 raise UnreadableLogError(f"{self.path}: not a readable rosbag2 sqlite file: {e}") from None
             n = 0
-            blocks = any(ch.wanted for ch in by_id.values()) and all(
+            # blocks lose the order across channels: only when no one needs it (the channels read all
+            # take blocks) and the limit records, counted in that order, cannot be reached
+            blocks = total <= self.limits.records and any(ch.wanted for ch in by_id.values()) and all(
                 ch.blocks for ch in by_id.values() if ch.wanted)
             try:
                 if blocks:  # every channel read takes blocks: the rows are handled a batch at a time
