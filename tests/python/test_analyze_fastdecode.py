@@ -146,7 +146,7 @@ def _write_odd_db3(path):
     return next(path.glob("*.db3"))
 
 
-def _assert_paths_agree(f, limits=None, blocks_expected=True, monkeypatch=None):
+def _assert_paths_agree(f, limits=None, blocks_expected=True, monkeypatch=None, topics=("/battery", "/odom")):
     from quadpath.analysis import fastdecode
 
     calls = []
@@ -158,7 +158,9 @@ def _assert_paths_agree(f, limits=None, blocks_expected=True, monkeypatch=None):
     fast, slow = extract(la, fast=True), extract(lb, fast=False)
     if blocks_expected:
         assert calls, "no block was read"
-    assert sorted(fast.fast_channels) == ["/battery", "/odom"] and not slow.fast_channels
+    assert fast.fast_channels and not slow.fast_channels
+    if topics is not None:
+        assert sorted(fast.fast_channels) == sorted(topics)
     assert la.message_total == lb.message_total and la.warnings == lb.warnings
     assert {c.topic: (c.count, c.first_ns, c.last_ns) for c in la.channels.values()} == \
            {c.topic: (c.count, c.first_ns, c.last_ns) for c in lb.channels.values()}
@@ -211,3 +213,27 @@ def test_blocks_keep_the_message_bytes_limit(tmp_path, monkeypatch, kind):
     limit = 760 if kind == "mcap" else 730
     _, log = _assert_paths_agree(f, limits=Limits(message_bytes=limit), monkeypatch=monkeypatch)
     assert any("message_bytes" in w for w in log.warnings)
+
+
+@pytest.mark.parametrize("damage", [False, True])
+def test_lcm_blocks_agree_with_the_per_message_path(tmp_path, monkeypatch, damage):
+    import lcm
+
+    path, rec = kinematic_flight("ellipse", 1.5)
+    full = write_log(rec, tmp_path / "full.lcmlog", "lcm")
+    # the state and the battery only: a channel decoded one by one (the commands) stops runs in file order
+    f = tmp_path / "x.lcmlog"
+    out = lcm.EventLog(str(f), "w", overwrite=True)
+    for ev in lcm.EventLog(str(full), "r"):
+        if ev.channel in ("QUADPATH_STATE", "QUADPATH_BATTERY"):
+            out.write_event(ev.timestamp, ev.channel, ev.data)
+    out.close()
+    if damage:  # garbage in the middle: the run ends there, the reader resynchronises, a run starts again
+        from quadpath.io.lcmlog import SYNC_BYTES
+
+        raw = bytearray(f.read_bytes())
+        at = raw.find(SYNC_BYTES, len(raw) // 2)  # an event's head (damage inside data is the decoders' matter)
+        raw[at:at + 40] = b"\xee" * 40
+        f.write_bytes(bytes(raw))
+    fast, log = _assert_paths_agree(f, monkeypatch=monkeypatch, topics=None)
+    assert bool(log.warnings) == damage

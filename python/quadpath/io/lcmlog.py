@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import struct
 
+import numpy as np
+
 from .base import Channel, LogReader, register_reader
 from .files import open_regular
 from .limits import LimitExceeded
@@ -26,6 +28,67 @@ MAX_CHANNEL_NAME = 255
 BLOCK = 1 << 20
 #: Damaged regions reported one by one; further ones are only counted.
 MAX_DAMAGE_WARNINGS = 20
+
+
+#: Events walked one by one before looking for a repeating pattern (a run, read as blocks); the longest
+#: pattern looked for (events); the fewest repetitions read as a run.
+_RUN_PROBE, _RUN_MAX_PERIOD, _RUN_MIN = 16, 8, 4
+#: |utime| [us] whose nanoseconds fit int64.
+_MAX_UTIME = ((1 << 63) - 1) // 1000
+
+
+def _run(buf: bytes, hist: list, p: int, blen: int):
+    """The events from ``p`` on as blocks (see :meth:`LogReader.iter_messages`), when the last events
+    walked (``hist``: clean events of known channels) repeat with a period of P events and the bytes from
+    ``p`` on continue it: (end offset, [(channel, times [ns], rows)]), else None.
+
+    Exact: an event at a predicted offset with the period's sync word, lengths, channel name and
+    fingerprint is the event the walk would read there, and leads it to the next predicted offset; the
+    first that differs (or whose utime would overflow in nanoseconds) ends the run."""
+    m = len(hist)
+    for P in range(1, _RUN_MAX_PERIOD + 1):
+        if 2 * P > m:
+            return None
+        if all(hist[m - 1 - i][1:] == hist[m - 1 - i - P][1:] for i in range(P)):
+            break
+    else:
+        return None
+    period = hist[m - P:]
+    if any(hit[2].wanted and not hit[2].blocks for _, _, _, hit in period):
+        return None  # such a channel's events must come one by one, in file order
+    S = sum(HEAD_SIZE + clen + dlen for _, clen, dlen, _ in period)
+    J = (blen - p) // S
+    if J < _RUN_MIN:
+        return None
+    u8 = np.frombuffer(buf, dtype=np.uint8)
+    ok = np.ones(J, dtype=bool)
+    pre = 0
+    heads = []
+    for _, clen, dlen, (name, fp, _ch) in period:
+        w = HEAD_SIZE + clen + 8
+        h = np.ascontiguousarray(np.lib.stride_tricks.as_strided(u8[p + pre:], shape=(J, w), strides=(S, 1),
+                                                                 writeable=False))
+        want = np.frombuffer(SYNC_BYTES + b"\0" * 16 + struct.pack(">ii", clen, dlen) + name + fp, np.uint8)
+        keep = np.ones(w, dtype=bool)
+        keep[4:20] = False  # the event number and the utime may be anything (utime checked below)
+        ok &= np.all(h[:, keep] == want[keep], axis=1)
+        utime = h[:, 12:20].copy().view(">i8")[:, 0]
+        ok &= np.abs(utime) <= _MAX_UTIME
+        heads.append((pre, utime))
+        pre += HEAD_SIZE + clen + dlen
+    if not ok.all():
+        J = int(np.argmin(ok))
+    if J < _RUN_MIN:
+        return None
+    blocks = []
+    for (pre, utime), (_, clen, dlen, (_n, _f, ch)) in zip(heads, period):
+        times = utime[:J].astype(np.int64) * 1000
+        rows = None
+        if ch.wanted:
+            rows = np.lib.stride_tricks.as_strided(u8[p + pre + HEAD_SIZE + clen:], shape=(J, dlen),
+                                                   strides=(S, 1), writeable=False)
+        blocks.append((ch, times, rows))
+    return p + J * S, blocks
 
 
 @register_reader
@@ -60,7 +123,11 @@ class LcmLogReader(LogReader):
         if ch is None:
             ch = self.add_channel(key, Channel(topic=key[0], encoding="lcm", schema_encoding="lcm-fingerprint",
                                                schema_data=key[1]))
+            self._runs = any(c.blocks and c.wanted for c in self.channels.values())
         return ch
+
+    #: Some channel read takes blocks (runs of events are then looked for).
+    _runs = False
 
     def _messages(self):
         size = self.size
@@ -73,10 +140,18 @@ class LcmLogReader(LogReader):
             buf = f.read(BLOCK)
             off = 0  # file offset of buf[0]
             p = 0
+            hist: list = []  # (offset, channel length, data length, hit) of the events since the last run
             while True:
                 blen = len(buf)
                 # the common case: whole, plausible events inside the block, no damage pending
                 while damage is None and blen - p >= HEAD_SIZE:
+                    if len(hist) >= _RUN_PROBE:
+                        got = _run(buf, hist, p, blen) if self._runs else None
+                        hist = []
+                        if got is not None:
+                            p, blocks = got
+                            yield from blocks
+                            continue
                     sync, _num, utime, clen, dlen = unpack(buf, p)
                     q = p + HEAD_SIZE + clen
                     e = q + dlen
@@ -87,7 +162,9 @@ class LcmLogReader(LogReader):
                     if (hit is not None and dlen >= 8 and buf.startswith(hit[0], p + HEAD_SIZE)
                             and buf.startswith(hit[1], q)):
                         ch = hit[2]
+                        hist.append((p, clen, dlen, hit))
                     else:
+                        hist = []
                         name = buf[p + HEAD_SIZE:q]
                         if b"\x00" in name:
                             break
@@ -103,7 +180,9 @@ class LcmLogReader(LogReader):
                     if off + blen >= size:
                         break
                     buf, off, p = buf[p:] + f.read(BLOCK), off + p, 0
+                    hist = []
                     continue
+                hist = []
                 sync, _num, utime, clen, dlen = unpack(buf, p)
                 total = HEAD_SIZE + clen + dlen
                 if sync != SYNC or not 0 < clen <= MAX_CHANNEL_NAME or dlen < 0 or off + p + total > size:
