@@ -6,8 +6,13 @@ computed by walking the schema over one message, and every message of the same l
 layout-determining bytes (string and sequence lengths, LCM array dimensions) are equal has the same
 layout, so each field is one strided numpy view over the batch. Messages with another layout get their
 own walk. Only the fields of the recognised type's FieldSpecs are read. Anything this module does not
-understand (big-endian CDR, wstrings, nested LCM types) returns None and the generic decoder is used;
-the tests check both paths give the same numbers.
+understand (wstrings, nested LCM types) returns None and the generic decoder is used; a message the walk
+refuses (big-endian CDR, damage) is decoded by the generic decoder in its place. The tests check both
+paths give the same numbers.
+
+Readers that can (MCAP chunks, LCM eventlogs, ROS 2 .db3 pages of rows) hand runs of a channel's messages
+over as blocks, an (n, L) uint8 array straight over their buffer (:meth:`FastCollector.add_block`): no
+Python object per message at all.
 """
 from __future__ import annotations
 

@@ -2,6 +2,7 @@
 
 - ``.db3`` (sqlite3) storage files are read with Python's sqlite3, read-only (sqlite checks the file's
   structure; there is no compression inside a storage file); message sizes are checked in the query.
+  When every channel read takes blocks, the rows are fetched a page at a time and handed over as blocks.
 - ``.mcap`` storage files are MCAP (:mod:`quadpath.io.mcapfile`).
 - A folder's storage files are read one by one: opening the folder itself with rosbags can yield nothing
   when metadata.yaml's QoS disagrees with the storage file (log-formats.md). The files metadata.yaml names
