@@ -34,7 +34,8 @@ def require_dask():
         import dask  # noqa: F401
         import distributed
     except ImportError as e:
-        raise ImportError(f"Dask is not installed ({e}); install the extra: {DASK_EXTRA_HINT}") from None
+        raise ImportError(f"Dask needs the {e.name or 'dask'} package: pip install 'quadpath[dask]'",
+                          name=e.name) from None
     return distributed
 
 
@@ -159,9 +160,9 @@ def _local_client(distributed, n: int):
 
     try:
         import cryptography  # noqa: F401 (what Security.temporary() makes the credentials with)
-    except ImportError as e:
-        raise ImportError(f"a local Dask cluster is secured with TLS, which needs the cryptography package ({e}); "
-                          f"install the extra: {DASK_EXTRA_HINT}") from None
+    except ImportError:
+        raise ImportError("a local Dask cluster (TLS) needs the cryptography package: pip install 'quadpath[dask]'",
+                          name="cryptography") from None
     # Workers not daemonic, so a task may start child processes (quadpath.analysis isolates each file in one).
     # Dask's HTTP servers (the scheduler's and each worker's) cannot be switched off: bound to 127.0.0.1 on a free
     # port, with no dashboard and no routes (no cluster state, no proxy), they serve nothing but "not found".

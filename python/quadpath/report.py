@@ -220,7 +220,11 @@ def summary_html(result: dict) -> str:
 
 # ---- figures ----------------------------------------------------------------------------------------------------
 def _bk():
-    from bokeh import models, plotting
+    try:
+        from bokeh import models, plotting
+    except ImportError:
+        raise ImportError("--report needs the bokeh package: pip install bokeh",
+                          name="bokeh") from None
 
     return plotting, models
 
@@ -775,7 +779,11 @@ document.querySelectorAll('table.sortable').forEach(function(table){
 def render_page(title: str, head_parts: list, parts: list) -> str:
     """One self-contained page (bokeh.embed.file_html with INLINE resources and quadpath's template): the
     ("html", text) parts as they are, each ("plot", figure) part embedded where it stands."""
-    from bokeh.core.templates import FILE
+    try:
+        from bokeh.core.templates import FILE
+    except ImportError:
+        raise ImportError("--report needs the bokeh package: pip install bokeh",
+                          name="bokeh") from None
     from bokeh.embed import file_html
     from bokeh.resources import INLINE
     from jinja2 import Template

@@ -18,7 +18,11 @@ FONT = {"font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "legend.fon
 
 def pyplot():
     """``matplotlib.pyplot`` on the Agg backend (no display needed) with quadpath's font sizes."""
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        raise ImportError("--plot needs the matplotlib package: pip install matplotlib",
+                          name="matplotlib") from None
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

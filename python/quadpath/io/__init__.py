@@ -37,11 +37,17 @@ def preload() -> None:
     import bz2  # noqa: F401
     import sqlite3  # noqa: F401
 
-    import lz4.frame  # noqa: F401
-    import zstandard  # noqa: F401
-    from pymavlink import DFReader  # noqa: F401  (DataFlash)
-    from pymavlink.dialects.v20 import ardupilotmega  # noqa: F401  (tlog: about 0.5 s to import)
+    try:  # a missing package is said by the reader that needs it, for the file that needs it
+        import lz4.frame  # noqa: F401
+        import zstandard  # noqa: F401
+        from pymavlink import DFReader  # noqa: F401  (DataFlash)
+        from pymavlink.dialects.v20 import ardupilotmega  # noqa: F401  (tlog: about 0.5 s to import)
+    except ImportError:
+        pass
 
     from . import rosmsg
 
-    rosmsg.preload()
+    try:
+        rosmsg.preload()
+    except ImportError:
+        pass

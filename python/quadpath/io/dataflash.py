@@ -130,7 +130,11 @@ def _guarded(kind: str):
     cls = _GUARDED.get(kind)
     if cls is not None:
         return cls
-    from pymavlink import DFReader
+    try:
+        from pymavlink import DFReader
+    except ImportError:
+        raise ImportError("reading a DataFlash log needs the pymavlink package: pip install pymavlink",
+                          name="pymavlink") from None
 
     base = DFReader.DFReader_binary if kind == "binary" else DFReader.DFReader_text
 

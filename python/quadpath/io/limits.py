@@ -133,7 +133,11 @@ def decompress(compression: str, data, declared: int | None, budget: Budget, wha
     out = bytearray()
     try:
         if compression == "zstd":
-            import zstandard
+            try:
+                import zstandard
+            except ImportError:
+                raise UnreadableLogError(f"{what}: zstd chunks need the zstandard package: pip install zstandard") \
+                    from None
 
             reader = zstandard.ZstdDecompressor().stream_reader(memoryview(data), read_across_frames=True)
             while True:
@@ -145,7 +149,10 @@ def decompress(compression: str, data, declared: int | None, budget: Budget, wha
                     break
         elif compression in ("lz4", "bz2"):
             if compression == "lz4":
-                import lz4.frame
+                try:
+                    import lz4.frame
+                except ImportError:
+                    raise UnreadableLogError(f"{what}: lz4 chunks need the lz4 package: pip install lz4") from None
 
                 dec = lz4.frame.LZ4FrameDecompressor()
             else:

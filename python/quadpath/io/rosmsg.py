@@ -38,7 +38,11 @@ _SPLIT = re.compile(r"^=+\s*$", re.MULTILINE)
 def _builtin_fielddefs(store: str) -> tuple:
     """The (name, definition) pairs of a rosbags type store, built once per process (tens of ms: rosbags imports
     every distribution's stores) and shared by every file read after; immutable, so a reader never alters them."""
-    from rosbags.typesys import Stores, get_typestore
+    try:
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise ImportError("decoding ROS messages needs the rosbags package: pip install rosbags",
+                          name="rosbags") from None
 
     return tuple(get_typestore(getattr(Stores, store)).fielddefs.items())
 
@@ -115,7 +119,11 @@ class RosTypes:
     @classmethod
     def from_msgdef(cls, text: str, type_name: str, ros1: bool, limits: Limits | None = None) -> "RosTypes":
         """The standard types plus those of a (concatenated) message definition, parsed as data."""
-        from rosbags.typesys import get_types_from_msg
+        try:
+            from rosbags.typesys import get_types_from_msg
+        except ImportError:
+            raise ImportError("decoding ROS messages needs the rosbags package: pip install rosbags",
+                              name="rosbags") from None
 
         lim = limits or DEFAULT_LIMITS
         if len(text) > lim.schema_bytes:

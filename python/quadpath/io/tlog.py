@@ -133,7 +133,11 @@ def looks_like_tlog(data: bytes, size: int) -> bool:
 
 
 def _dialect():
-    from pymavlink.dialects.v20 import ardupilotmega as mav
+    try:
+        from pymavlink.dialects.v20 import ardupilotmega as mav
+    except ImportError:
+        raise ImportError("reading a tlog needs the pymavlink package: pip install pymavlink",
+                          name="pymavlink") from None
 
     return mav
 

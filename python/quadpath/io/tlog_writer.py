@@ -23,7 +23,11 @@ def record_to_tlog(rec, path, battery_every: int = 5, boot_us: int = 1_000_000,
     counted from the current) and EXTENDED_SYS_STATE (in air) every ``battery_every`` samples, a HEARTBEAT
     (OFFBOARD) every second. ``rec.t`` [s] starts ``boot_us`` after the vehicle's boot; each frame is recorded
     ``delay_us`` after its time. The file is created exclusively; returns its path."""
-    from pymavlink.dialects.v20 import ardupilotmega as mav
+    try:
+        from pymavlink.dialects.v20 import ardupilotmega as mav
+    except ImportError:
+        raise ImportError("writing a tlog needs the pymavlink package: pip install pymavlink",
+                          name="pymavlink") from None
 
     link = mav.MAVLink(None, srcSystem=1, srcComponent=1)
     t = np.asarray(rec.t, dtype=float)

@@ -89,7 +89,11 @@ class McapLcmWriter(_Writer):
 
     def __init__(self, path: str | os.PathLike, overwrite: bool = False, library: str = "quadpath-record",
                  chunk_size: int | None = None, chunk_seconds: float | None = None):
-        from mcap.writer import IndexType, Writer
+        try:
+            from mcap.writer import IndexType, Writer
+        except ImportError:
+            raise ImportError("writing MCAP needs the mcap package: pip install mcap",
+                              name="mcap") from None
 
         from . import lcm_messages as msgs
 
@@ -165,7 +169,11 @@ class LcmLogWriter(_Writer):
     exclusively unless ``overwrite``. Use as a context manager, or call :meth:`close`."""
 
     def __init__(self, path: str | os.PathLike, overwrite: bool = False):
-        import lcm
+        try:
+            import lcm
+        except ImportError:
+            raise ImportError("writing an LCM log needs the lcm package: pip install lcm",
+                              name="lcm") from None
 
         self.path = os.fspath(path)
         _create(self.path, overwrite).close()  # a new file (never through a symlink); the EventLog writes into it
@@ -330,7 +338,11 @@ def _navdata_message(record: FlightRecord, ts, i: int):
 
 
 def _write_ros1(record: FlightRecord, path: Path, navdata_msgdef: str | None) -> None:
-    from rosbags.rosbag1 import Writer
+    try:
+        from rosbags.rosbag1 import Writer
+    except ImportError:
+        raise ImportError("writing a ROS 1 bag needs the rosbags package: pip install rosbags",
+                          name="rosbags") from None
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     ts = get_typestore(Stores.ROS1_NOETIC)
@@ -349,7 +361,11 @@ def _write_ros1(record: FlightRecord, path: Path, navdata_msgdef: str | None) ->
 
 
 def _write_ros2(record: FlightRecord, path: Path, storage: str) -> None:
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    try:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+    except ImportError:
+        raise ImportError("writing a ROS 2 bag needs the rosbags package: pip install rosbags",
+                          name="rosbags") from None
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
@@ -365,7 +381,11 @@ def _write_ros2(record: FlightRecord, path: Path, storage: str) -> None:
 
 
 def _write_mcap_ros2(record: FlightRecord, path: Path) -> None:
-    from mcap_ros2.writer import Writer
+    try:
+        from mcap_ros2.writer import Writer
+    except ImportError:
+        raise ImportError("writing ROS 2 MCAP needs the mcap-ros2-support package: pip install 'quadpath[analysis]'",
+                          name="mcap-ros2-support") from None
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
@@ -467,7 +487,11 @@ def _write_mcap_lcm(record: FlightRecord, path: Path) -> None:
 
 
 def _write_mcap_json(record: FlightRecord, path: Path) -> None:
-    from mcap.writer import Writer
+    try:
+        from mcap.writer import Writer
+    except ImportError:
+        raise ImportError("writing MCAP needs the mcap package: pip install mcap",
+                          name="mcap") from None
 
     with create_exclusive(path) as f:  # never over a file or through a symlink, even one made since the check
         w = Writer(f, chunk_size=MCAP_CHUNK_SIZE)

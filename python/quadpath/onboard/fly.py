@@ -402,7 +402,11 @@ def px4_mode_name(custom_mode: int) -> str:
 
 def _mavlink_frames(datagram: bytes) -> list:
     """The good MAVLink frames of one datagram (pymavlink's parser, fresh for each: a frame never spans two)."""
-    from pymavlink.dialects.v20 import common as mavlink2
+    try:
+        from pymavlink.dialects.v20 import common as mavlink2
+    except ImportError:
+        raise ImportError("quadpath-fly --mavlink needs the pymavlink package: pip install pymavlink",
+                          name="pymavlink") from None
 
     parser = mavlink2.MAVLink(None)
     parser.robust_parsing = True
@@ -508,7 +512,11 @@ class GroundStation:
     """A ground station on the autopilot's GCS link (MAVLink system 255), for the pilot's mode switch."""
 
     def __init__(self, port: int = GCS_PORT, host: str = "127.0.0.1"):
-        from pymavlink import mavutil
+        try:
+            from pymavlink import mavutil
+        except ImportError:
+            raise ImportError("quadpath-fly --mavlink needs the pymavlink package: pip install pymavlink",
+                              name="pymavlink") from None
 
         self._conn = mavutil.mavlink_connection(f"udpout:{host}:{port}", source_system=255, source_component=190,
                                                 dialect="common")
@@ -531,7 +539,11 @@ class GroundStation:
 
 def read_tlog(path: str) -> list:
     """Every frame of a .tlog with its time, by pymavlink's own reader: [(t [s since the epoch], message)]."""
-    from pymavlink import mavutil
+    try:
+        from pymavlink import mavutil
+    except ImportError:
+        raise ImportError("reading a tlog needs the pymavlink package: pip install pymavlink",
+                          name="pymavlink") from None
 
     log = mavutil.mavlink_connection(path, dialect="common", robust_parsing=True)
     out = []
@@ -779,7 +791,11 @@ def fly(path: str = "ellipse", duration: float = 80.0, rate: float = 50.0, state
         t_end, sent, lc = t_start + duration, [], None
         while time.monotonic() < t_end:
             if pending and time.monotonic() >= t_start + pending[0][1]:
-                import lcm
+                try:
+                    import lcm
+                except ImportError:
+                    raise ImportError("quadpath-fly --switch-path needs the lcm package: pip install lcm",
+                                      name="lcm") from None
 
                 lc = lc or lcm.LCM(url)
                 spec, at = pending.pop(0)

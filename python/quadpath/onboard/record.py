@@ -135,7 +135,11 @@ def _open_outputs(output: Optional[str], lcm_log: Optional[str], overwrite: bool
 def record(output: Optional[str], lcm_log: Optional[str], channels: str = ".*", duration: float = 0.0,
            url: Optional[str] = None, overwrite: bool = False, ready_file: Optional[str] = None) -> dict:
     """Records live LCM traffic until SIGINT/SIGTERM or `duration` [s]; returns counts per channel."""
-    import lcm
+    try:
+        import lcm
+    except ImportError:
+        raise ImportError("quadpath-record needs the lcm package: pip install lcm",
+                          name="lcm") from None
 
     if output is None and lcm_log is None:
         raise RecordError("nothing to write: give an MCAP output and/or --lcm-log")

@@ -978,7 +978,8 @@ def _run(args, executor) -> int:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            print("quadpath-experiments: the figures need matplotlib (pip install matplotlib), or use --no-plots",
+            print("quadpath-experiments: the figures need the matplotlib package: pip install matplotlib "
+                  "(or use --no-plots)",
                   file=sys.stderr)
             return 2
     if not args.no_plots:  # every figure's name is free before anything flies (each is still created exclusively)
