@@ -10,6 +10,13 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
+# ccache, when present, makes a rebuild of unchanged sources (a second `pip install .`, scripts/test.sh again)
+# take seconds; a launcher the user chose wins.
+find_program(QUADPATH_CCACHE ccache)
+if(QUADPATH_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${QUADPATH_CCACHE})
+endif()
+
 option(QUADPATH_BUILD_TESTS "Build the GoogleTest suite" OFF)
 if(SKBUILD)
   set(_quadpath_python_default ON)
@@ -24,6 +31,16 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 # JSON for the QGroundControl .plan reader (cpp/src/core/waypoints.cpp only; header-only, never installed or exported).
 find_package(nlohmann_json 3 REQUIRED)
 include(GNUInstallDirs)
+# Where the devel component (headers, libquadpath_core.a, the CMake package) goes, below the install prefix: in
+# a wheel, quadpath/cmake_prefix/ inside the package (quadpath.cmake_prefix() prints it), never include/ and lib/
+# at the top of site-packages; under plain `cmake --install`, the prefix itself.
+if(SKBUILD)
+  set(QUADPATH_DEVEL_INCLUDEDIR quadpath/cmake_prefix/include)
+  set(QUADPATH_DEVEL_LIBDIR quadpath/cmake_prefix/lib)  # lib, never lib64: quadpath.cmake_prefix() looks there
+else()
+  set(QUADPATH_DEVEL_INCLUDEDIR ${CMAKE_INSTALL_INCLUDEDIR})
+  set(QUADPATH_DEVEL_LIBDIR ${CMAKE_INSTALL_LIBDIR})
+endif()
 
 # Warnings for quadpath's own targets only (never for consumers).
 add_library(quadpath_warnings INTERFACE)
@@ -60,7 +77,7 @@ add_library(quadpath::core ALIAS quadpath_core)
 set_target_properties(quadpath_core PROPERTIES EXPORT_NAME core OUTPUT_NAME quadpath_core)
 target_include_directories(quadpath_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  $<INSTALL_INTERFACE:${QUADPATH_DEVEL_INCLUDEDIR}>
   # The library's own internals (cpp/src/common/validation.hpp as "common/validation.hpp"), never installed.
   PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_link_libraries(quadpath_core PUBLIC Eigen3::Eigen
@@ -95,6 +112,11 @@ if(QUADPATH_BUILD_PYTHON)
   check_ipo_supported(RESULT _quadpath_ipo LANGUAGES CXX)
   if(_quadpath_ipo AND SKBUILD)
     set_property(TARGET quadpath_core PROPERTY INTERPROCEDURAL_OPTIMIZATION ON)
+    # The wheel installs this library for C++ users too (the devel component): fat objects carry machine code
+    # beside the LTO code, so any compiler and linker can link it, not only this GCC with -flto.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      target_compile_options(quadpath_core PRIVATE -ffat-lto-objects)
+    endif()
   endif()
   target_compile_definitions(_core PRIVATE QUADPATH_VERSION="${PROJECT_VERSION}")
   install(TARGETS _core LIBRARY DESTINATION quadpath COMPONENT python)
@@ -142,14 +164,15 @@ if(QUADPATH_BUILD_TESTS)
 endif()
 
 # ---- install: headers, library and a CMake package for find_package(quadpath) ----
-install(DIRECTORY cpp/include/quadpath DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT devel)
+set(_quadpath_cmake_dir ${QUADPATH_DEVEL_LIBDIR}/cmake/quadpath)
+install(DIRECTORY cpp/include/quadpath DESTINATION ${QUADPATH_DEVEL_INCLUDEDIR} COMPONENT devel)
 install(TARGETS quadpath_core EXPORT quadpathTargets
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT devel)
+  ARCHIVE DESTINATION ${QUADPATH_DEVEL_LIBDIR} COMPONENT devel)
 install(EXPORT quadpathTargets NAMESPACE quadpath:: FILE quadpathTargets.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadpath COMPONENT devel)
+  DESTINATION ${_quadpath_cmake_dir} COMPONENT devel)
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/quadpathConfig.cmake.in
-  ${PROJECT_BINARY_DIR}/quadpathConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadpath)
+  ${PROJECT_BINARY_DIR}/quadpathConfig.cmake INSTALL_DESTINATION ${_quadpath_cmake_dir})
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/quadpathConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/quadpathConfig.cmake ${PROJECT_BINARY_DIR}/quadpathConfigVersion.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadpath COMPONENT devel)
+  DESTINATION ${_quadpath_cmake_dir} COMPONENT devel)

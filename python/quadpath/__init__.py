@@ -115,3 +115,17 @@ from ._core import (  # noqa: F401,E402
 from . import energy  # noqa: F401,E402
 from .energy import read_speed_table, speed_table, write_speed_table  # noqa: F401,E402
 from .sim.planner import MissionPlan, plan  # noqa: F401,E402
+
+
+def cmake_prefix() -> str:
+    """The CMake prefix of the installed C++ library (headers, ``libquadpath_core.a``, ``quadpathConfig.cmake``)
+    that a wheel carries: ``cmake -DCMAKE_PREFIX_PATH=$(python -c "import quadpath; print(quadpath.cmake_prefix())")``
+    then ``find_package(quadpath)`` (docs/install.md). FileNotFoundError when this install has none (a source
+    checkout: use ``cmake --install`` there)."""
+    import os
+
+    prefix = os.path.join(os.path.dirname(os.path.abspath(__file__)), "cmake_prefix")
+    if not os.path.isfile(os.path.join(prefix, "lib", "cmake", "quadpath", "quadpathConfig.cmake")):
+        raise FileNotFoundError(f"{prefix}: no CMake package for quadpath in this install (a wheel has one; from a "
+                                "source checkout, `cmake --install BUILD --prefix DIR --component devel`)")
+    return prefix

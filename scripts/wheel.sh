@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# Builds quadpath's binary wheel as a user gets it (issue 24) and leaves the repaired wheel in OUTDIR:
+#   1. the sdist, from the committed tree (git archive HEAD; the working tree when this is no git checkout);
+#   2. the wheel, built FROM that sdist (so the sdist is proven to build), without build isolation, with the
+#      build requirements of PYTHON (default: .venv's, which scripts/setup.sh made);
+#   3. auditwheel repair: liblcm and GLib (the executables' and _core's) bundled, tagged manylinux for this
+#      glibc (or PLAT).
+# Nothing is written into the source tree: the work happens in a temporary folder, removed at exit.
+#
+#   bash scripts/wheel.sh OUTDIR          PYTHON=... PLAT=manylinux_2_36_x86_64 KEEP=1 (keep the work folder)
+set -euo pipefail
+
+if [[ $# -ne 1 || $1 == -* ]]; then
+  echo "usage: bash scripts/wheel.sh OUTDIR" >&2
+  exit 2
+fi
+OUT=$(mkdir -p "$1" && cd "$1" && pwd)
+REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+PY=${PYTHON:-$REPO/.venv/bin/python}
+PLAT=${PLAT:-manylinux_2_36_x86_64}
+for mod in build scikit_build_core pybind11 pymavlink auditwheel; do
+  if ! "$PY" -c "import $mod" 2>/dev/null; then
+    echo "scripts/wheel.sh: $PY cannot import $mod: $PY -m pip install build auditwheel patchelf" \
+         "scikit-build-core pybind11 pymavlink" >&2
+    exit 2
+  fi
+done
+if ! command -v patchelf >/dev/null && [[ ! -x $(dirname "$PY")/patchelf ]]; then
+  echo "scripts/wheel.sh: auditwheel needs patchelf: $PY -m pip install patchelf" >&2
+  exit 2
+fi
+export PATH="$(dirname "$PY"):$PATH"  # patchelf, cmake and ninja of that environment first
+
+WORK=$(mktemp -d /tmp/quadpath-wheel.XXXXXX)
+if [[ -z ${KEEP:-} ]]; then trap 'rm -rf "$WORK"' EXIT; else echo "work folder: $WORK"; fi
+t0=$(date +%s)
+stamp() { echo "[wheel.sh +$(( $(date +%s) - t0 )) s] $*"; }
+
+# ---- 1. the sdist ----
+if git -C "$REPO" rev-parse --git-dir >/dev/null 2>&1; then
+  mkdir "$WORK/tree"
+  git -C "$REPO" archive HEAD | tar -x -C "$WORK/tree"
+  SRC=$WORK/tree
+  stamp "sources: git archive HEAD ($(git -C "$REPO" rev-parse --short HEAD))"
+else
+  SRC=$REPO
+fi
+"$PY" -m build --sdist --no-isolation --outdir "$WORK/sdist" "$SRC" >"$WORK/sdist.log" 2>&1 \
+  || { cat "$WORK/sdist.log" >&2; exit 1; }
+SDIST=$(ls "$WORK"/sdist/quadpath-*.tar.gz)
+stamp "sdist: $(basename "$SDIST") ($(tar -tzf "$SDIST" | wc -l) files)"
+
+# ---- 2. the wheel, from the sdist ----
+mkdir "$WORK/unpacked"
+tar -xzf "$SDIST" -C "$WORK/unpacked"
+"$PY" -m pip wheel "$WORK"/unpacked/quadpath-* --no-deps --no-build-isolation -w "$WORK/wheel"
+WHEEL=$(ls "$WORK"/wheel/quadpath-*.whl)
+stamp "wheel: $(basename "$WHEEL")"
+
+# ---- 3. repaired: the shared libraries it needs beyond the manylinux set, bundled ----
+"$PY" -m auditwheel show "$WHEEL"
+"$PY" -m auditwheel repair --plat "$PLAT" -w "$WORK/repaired" "$WHEEL"
+REPAIRED=$(ls "$WORK"/repaired/quadpath-*.whl)
+"$PY" -m auditwheel show "$REPAIRED"
+cp "$REPAIRED" "$OUT/"
+stamp "repaired wheel: $OUT/$(basename "$REPAIRED") ($(du -h "$REPAIRED" | cut -f1))"
