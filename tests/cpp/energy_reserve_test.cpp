@@ -114,6 +114,10 @@ TEST(EnergyReserve, LandingVoltageAtThePathsEnd) {
   ASSERT_NEAR(s.time_to_end, remaining_path / kSpeed, 1.0);
   EXPECT_NEAR(s.landing_voltage, voltage_after(f.truth, kFlightPower, s.time_to_end), 0.05);
   EXPECT_FALSE(s.empty);
+  // The time to the end as the caller knows it (the speed profile's) wins over the remaining path at the mean speed.
+  const ReserveState& t = f.reserve.forecast(remaining_path, 20.0);
+  EXPECT_EQ(t.time_to_end, 20.0);
+  EXPECT_NEAR(t.landing_voltage, voltage_after(f.truth, kFlightPower, 20.0), 0.05);
 }
 
 TEST(EnergyReserve, ACutOffBeforeThePathsEndIsAVerdictNotAVoltage) {

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <stdexcept>
 
@@ -57,6 +59,36 @@ TEST(SpeedProfile, SlowsDownBeforeACornerWhenLookingAhead) {
   EXPECT_NEAR(now.at_index(corner - 10), 2.0, kTol);
   EXPECT_NEAR(ahead.at_index(corner - 10), now.at_index(corner), kTol);
   EXPECT_LT(ahead.at_index(corner - 10), 1.0);
+}
+
+TEST(SpeedProfile, TimeToTheEndIsTheIntegralOfDsOverVd) {
+  Rows pts(3, 3);
+  pts << 0, 0, 0, 10, 0, 0, 10, 10, 0;
+  const Path p(pts, PathOptions{0.1, false});
+  const SpeedProfile constant(p, SpeedProfileParams{SpeedMode::Constant, 1.5, 2.0, 0.8, 0});
+  EXPECT_NEAR(constant.time_to_end(0.0), p.length() / 1.5, 1e-9);
+  EXPECT_NEAR(constant.time_to_end(5.05), (p.length() - 5.05) / 1.5, 1e-9);
+  EXPECT_EQ(constant.time_to_end(p.length()), 0.0);
+  EXPECT_EQ(constant.time_to_end(p.length() + 1.0), 0.0);
+  EXPECT_NEAR(constant.time_to_end(-1.0), p.length() / 1.5, 1e-9);
+  EXPECT_TRUE(std::isnan(constant.time_to_end(std::nan(""))));
+  // Eq. (22) over the corner: against a fine midpoint sum of ds / V_d(s), V_d linear between points.
+  const SpeedProfile curved(p, SpeedProfileParams{SpeedMode::Curvature, 2.0, 2.0, 0.8, 10});
+  for (double s0 : {0.0, 3.33, 9.97, 15.0}) {
+    double sum = 0.0;
+    const int k = 200000;
+    const double h = (p.length() - s0) / k;
+    for (int j = 0; j < k; ++j) {
+      const double s = s0 + (j + 0.5) * h;
+      const double x = s / p.spacing();
+      const int i = std::min(static_cast<int>(x), p.size() - 2);
+      const double f = x - i;
+      sum += h / (curved.at_index(i) + f * (curved.at_index(i + 1) - curved.at_index(i)));
+    }
+    EXPECT_NEAR(curved.time_to_end(s0), sum, 1e-6 * sum) << "from s = " << s0;
+  }
+  const SpeedProfile loop(quadpath::test::paper_ellipse(), SpeedProfileParams{});
+  EXPECT_TRUE(std::isinf(loop.time_to_end(1.0)));  // a closed path has no end
 }
 
 TEST(SpeedProfile, ConstantModeIsFlat) {

@@ -16,8 +16,9 @@
 //
 // The energy reserve (--battery-channel): each battery_state_t is checked (msg_guard.hpp) and fed, the moment it
 // arrives, to the core's EnergyReserve (quadpath/energy/energy_reserve.hpp: the in-flight battery estimator), and each
-// accepted state's speed to its mean; at each status message it forecasts the time, distance and landing voltage
-// left at the mean power, and controller_status_t carries them.
+// accepted state's speed to its mean; at each status message it forecasts, at the mean power, the time and distance
+// left to the cut-off and the landing voltage at the path's end (reached after the speed profile's time over the
+// rest of the path: SpeedProfile::time_to_end), and controller_status_t carries them.
 #include <lcm/lcm.h>
 
 #include <algorithm>
@@ -387,7 +388,10 @@ class Node final : public LoopHandler {
   void publish_status(CommandStatus status) noexcept {
     if (o_.status_channel.empty()) return;
     fill_status(status_, summary(), status, last_state_age_s_, wall_utime());
-    if (!o_.battery_channel.empty()) fill_reserve(status_, reserve_.forecast(remaining_path()));
+    if (!o_.battery_channel.empty()) {
+      const PathFollowingController& c = current_->controller;
+      fill_reserve(status_, reserve_.forecast(remaining_path(), c.profile().time_to_end(c.progress())));
+    }
     const int len = status_.encode(status_buf_.data(), 0, static_cast<int>(status_buf_.size()));
     if (len > 0) lcm_publish(lcm_, o_.status_channel.c_str(), status_buf_.data(), static_cast<unsigned>(len));
   }

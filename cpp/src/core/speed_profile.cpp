@@ -236,6 +236,29 @@ SpeedProfile::SpeedProfile(const Path& path, const SpeedProfileParams& params)
       for (int i = 0; i < n; ++i) table_[i] = std::min(table_[i], limit[i]);
     }
   }
+  arc_ = arc;
+  tail_time_ = Eigen::VectorXd::Zero(n);
+  for (int i = n - 2; i >= 0; --i) {  // the trapezoid of 1 / V_d is not the segment's time: V_d is linear in s
+    const double v0 = table_[i], v1 = table_[i + 1], ds = arc[i + 1] - arc[i];
+    const double dt = std::abs(v1 - v0) > 1e-9 * v0 ? ds * std::log(v1 / v0) / (v1 - v0) : ds / v0;
+    tail_time_[i] = tail_time_[i + 1] + dt;
+  }
+}
+
+double SpeedProfile::time_to_end(double s) const noexcept {
+  if (!std::isfinite(s)) return std::numeric_limits<double>::quiet_NaN();
+  if (closed_) return std::numeric_limits<double>::infinity();
+  const Eigen::Index n = arc_.size();
+  if (n < 2 || s >= arc_[n - 1]) return 0.0;
+  if (s <= arc_[0]) s = arc_[0];
+  const double* first = arc_.data();
+  const auto i = static_cast<Eigen::Index>(std::upper_bound(first, first + n, s) - first) - 1;  // arc_[i] <= s
+  const double ds_seg = arc_[i + 1] - arc_[i];
+  const double v0 = table_[i], v1 = table_[i + 1];
+  const double vs = v0 + (ds_seg > 0.0 ? (s - arc_[i]) / ds_seg : 0.0) * (v1 - v0);  // V_d at s
+  const double ds = arc_[i + 1] - s;
+  const double dt = std::abs(v1 - vs) > 1e-9 * vs ? ds * std::log(v1 / vs) / (v1 - vs) : ds / vs;
+  return tail_time_[i + 1] + dt;
 }
 
 double SpeedProfile::at_index(int i) const noexcept {

@@ -81,7 +81,7 @@ void EnergyReserve::on_speed(double time, double speed) noexcept {
   last_speed_time_ = time;
 }
 
-const ReserveState& EnergyReserve::forecast(double remaining_path) noexcept {
+const ReserveState& EnergyReserve::forecast(double remaining_path, double time_to_end) noexcept {
   ReserveState& s = state_;
   s.time_to_end = kNaN;
   s.landing_voltage = kNaN;
@@ -100,8 +100,12 @@ const ReserveState& EnergyReserve::forecast(double remaining_path) noexcept {
     s.remaining_distance = std::isfinite(s.speed) ? s.remaining_time * s.speed : kNaN;
   }
   s.empty = measured_empty;
-  if (moving && std::isfinite(remaining_path) && remaining_path >= 0.0) {
+  if (std::isfinite(time_to_end) && time_to_end >= 0.0) {
+    s.time_to_end = time_to_end;
+  } else if (moving && std::isfinite(remaining_path) && remaining_path >= 0.0) {
     s.time_to_end = remaining_path / s.speed;
+  }
+  if (std::isfinite(s.time_to_end)) {
     if (s.remaining_time <= s.time_to_end) {
       s.empty = true;
     } else if (s.time_to_end <= params_.horizon) {

@@ -86,10 +86,16 @@ class SpeedProfile {
   [[nodiscard]] const SpeedProfileParams& params() const noexcept { return params_; }
   /// Tabulated V_d per point [m/s].
   [[nodiscard]] const Eigen::VectorXd& table() const noexcept { return table_; }
+  /// Time to fly from arc length `s` to the end of an open path at V_d, the integral of ds / V_d (V_d linear
+  /// between points; the stops' ramps not counted) [s]: 0 from the end on, +inf on a closed path, NaN for a
+  /// non-finite s.
+  [[nodiscard]] double time_to_end(double s) const noexcept;
 
  private:
   SpeedProfileParams params_;
   Eigen::VectorXd table_;
+  Eigen::VectorXd arc_;        // arc length of each point [m]
+  Eigen::VectorXd tail_time_;  // time_to_end at each point (open paths) [s]
   bool closed_{false};
 };
 

@@ -55,7 +55,8 @@ struct ReserveState {
   /// Time from now until the cut-off at `power` [s]; +inf beyond the horizon; 0 at or below the cut-off.
   double remaining_time{std::numeric_limits<double>::quiet_NaN()};
   double remaining_distance{std::numeric_limits<double>::quiet_NaN()};  ///< remaining_time at `speed` [m].
-  /// Time from now to the path's end at `speed` [s]; NaN for a closed path, a path's end passed, or hovering.
+  /// Time from now to the path's end [s]: as the caller gives it, else the remaining path at `speed`; NaN for a
+  /// closed path, or hovering without a time given.
   double time_to_end{std::numeric_limits<double>::quiet_NaN()};
   /// Terminal voltage when the path's end is reached [V]; NaN when time_to_end is NaN or the cut-off comes first.
   double landing_voltage{std::numeric_limits<double>::quiet_NaN()};
@@ -72,9 +73,11 @@ class EnergyReserve {
   BatteryInput on_battery(double time, double voltage, double current, double power) noexcept;
   /// The vehicle's speed [m/s] at `time` [s] (the mean the distance is counted at); non-finite input is ignored.
   void on_speed(double time, double speed) noexcept;
-  /// Forecasts from the present estimate, with `remaining_path` [m] to the path's end (+inf or NaN: a closed
-  /// path, or none), and returns the reserve.
-  const ReserveState& forecast(double remaining_path) noexcept;
+  /// Forecasts from the present estimate and returns the reserve. The path's end is `time_to_end` [s] away when
+  /// the caller knows it (the speed profile over the rest of the path: SpeedProfile::time_to_end); otherwise
+  /// (NaN) `remaining_path` [m] at the mean speed, when moving. +inf or NaN for both: a closed path, or none.
+  const ReserveState& forecast(double remaining_path,
+                               double time_to_end = std::numeric_limits<double>::quiet_NaN()) noexcept;
 
   [[nodiscard]] const ReserveState& state() const noexcept { return state_; }
   [[nodiscard]] const BatteryEstimator& estimator() const noexcept { return estimator_; }
