@@ -20,7 +20,7 @@ import time
 from typing import Any, Callable, Iterable, Optional, Sequence
 
 __all__ = ["DASK_EXTRA_HINT", "DASK_TRUST", "require_dask", "dask_client", "load_security", "map_ordered",
-           "is_dask_client", "ProgressBar", "run_isolated"]
+           "is_dask_client", "add_dask_arguments", "dask_argument_error", "ProgressBar", "run_isolated"]
 
 #: How to get Dask, named in every error about its absence.
 DASK_EXTRA_HINT = 'pip install "quadpath[dask]"  (dask + distributed)'
@@ -47,6 +47,25 @@ def is_dask_client(executor: Any) -> bool:
 #: What a Dask address trusts, said in every --dask help text and docstring: Dask pickles both ways.
 DASK_TRUST = ("a Dask cluster runs code as the cluster decides: use only your own cluster (Dask pickles both ways: "
               "whoever runs or can reach its scheduler can run code in this process and on its workers)")
+
+def add_dask_arguments(parser, dask_help: str) -> None:
+    """A CLI's ``--dask ADDRESS`` (its ``dask_help``, then what a cluster trusts and how to install Dask) and
+    ``--dask-security FILE`` (the same for every CLI) on an ``argparse`` parser; ``dask_argument_error`` checks
+    them."""
+    parser.add_argument("--dask", default=None, metavar="ADDRESS",
+                        help=f"{dask_help}. A Dask cluster runs code as the cluster decides: use only your own "
+                             'cluster (Dask pickles both ways). Needs pip install "quadpath[dask]"')
+    parser.add_argument("--dask-security", default=None, metavar="FILE",
+                        help="with --dask tls://HOST:PORT: a file of NAME = PATH lines naming the CA (ca), this "
+                             "client's certificate (cert) and its key (key), paths relative to the file")
+
+
+def dask_argument_error(args) -> Optional[str]:
+    """What is wrong with the parsed ``add_dask_arguments`` (None: nothing)."""
+    if args.dask_security and not args.dask:
+        return "--dask-security goes with --dask tls://HOST:PORT"
+    return None
+
 
 #: The longest --dask-security file read [bytes].
 SECURITY_FILE_BYTES = 64 * 1024

@@ -29,7 +29,7 @@ import os
 import sys
 
 from .. import _core
-from ..parallel import ProgressBar, run_isolated
+from ..parallel import ProgressBar, add_dask_arguments, dask_argument_error, run_isolated
 from ..io.limits import DEFAULT_LIMITS, Limits, format_size
 
 from .analyze import (
@@ -136,14 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-implausible", action="store_true",
                    help="print figures no multirotor can have as warnings with exit 0 instead of exit 6")
     p.add_argument("--jobs", "-j", type=int, default=1, help="files analysed in parallel (0 = all cores)")
-    p.add_argument("--dask", metavar="ADDRESS", help="analyse on Dask: local[:N] (a LocalCluster of N worker "
-                   "processes, default 2, on 127.0.0.1 over TLS with credentials made for this run, dashboard off), "
-                   "tcp://HOST:PORT (a running scheduler, unauthenticated) or tls://HOST:PORT (with "
-                   "--dask-security); the workers read the files. A Dask cluster runs code as the cluster decides: "
-                   'use only your own cluster (Dask pickles both ways). Needs pip install "quadpath[dask]"')
-    p.add_argument("--dask-security", metavar="FILE",
-                   help="with --dask tls://HOST:PORT: a file of NAME = PATH lines naming the CA (ca), this client's "
-                        "certificate (cert) and its key (key), paths relative to the file")
+    add_dask_arguments(p, "analyse on Dask: local[:N] (a LocalCluster of N worker processes, default 2, on "
+                          "127.0.0.1 over TLS with credentials made for this run, dashboard off), tcp://HOST:PORT (a "
+                          "running scheduler, unauthenticated) or tls://HOST:PORT (with --dask-security); the "
+                          "workers read the files")
     p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
                    help="progress bar on stderr (auto: on a terminal, for files > 20 MB)")
     p.add_argument("--strict", action="store_true", help="exit 3 when a file had warnings")
@@ -209,8 +205,9 @@ def main(argv: list[str] | None = None) -> int:
     jobs = a.jobs or os.cpu_count() or 1
     jobs = min(jobs, len(a.logs))
     results = []
-    if a.dask_security and not a.dask:
-        err.write("quadpath-analyze: error: --dask-security goes with --dask tls://HOST:PORT\n")
+    dask_error = dask_argument_error(a)
+    if dask_error:
+        err.write(f"quadpath-analyze: error: {dask_error}\n")
         return EXIT_USAGE
     if a.report and (a.dask or jobs > 1):
         err.write("quadpath-analyze: error: --report analyses the logs serially (it needs each flight's arrays, "

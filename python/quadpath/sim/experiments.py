@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Optional, Sequence
 
 from .. import paths
+from ..parallel import add_dask_arguments, dask_argument_error
 from .results import TableResult
 from .simulation import FlightResult, make_setup, simulate
 
@@ -913,15 +914,9 @@ def main(argv: Optional[list[str]] = None) -> int:
                         help="forced-landing distance to the path [m] (default: the set-up's)")
     parser.add_argument("--jobs", "-j", type=int, default=1,
                         help="fly the equal-RMSE scans on N local processes (default: 1, serially)")
-    parser.add_argument("--dask", default=None, metavar="ADDRESS",
-                        help="fly the equal-RMSE scans on Dask: local[:N] (a LocalCluster of N workers, default 2, "
-                             "on 127.0.0.1 over TLS with credentials made for this run), tcp://HOST:PORT (a running "
-                             "scheduler, unauthenticated) or tls://HOST:PORT (with --dask-security). A Dask cluster "
-                             "runs code as the cluster decides: use only your own cluster (Dask pickles both ways). "
-                             "Needs pip install \"quadpath[dask]\"")
-    parser.add_argument("--dask-security", default=None, metavar="FILE",
-                        help="with --dask tls://HOST:PORT: a file of NAME = PATH lines naming the CA (ca), this "
-                             "client's certificate (cert) and its key (key), paths relative to the file")
+    add_dask_arguments(parser, "fly the equal-RMSE scans on Dask: local[:N] (a LocalCluster of N workers, default "
+                               "2, on 127.0.0.1 over TLS with credentials made for this run), tcp://HOST:PORT (a "
+                               "running scheduler, unauthenticated) or tls://HOST:PORT (with --dask-security)")
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:
@@ -929,8 +924,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     if args.jobs < 1:
         print(f"quadpath-experiments: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
         return 2
-    if args.dask_security is not None and args.dask is None:
-        print("quadpath-experiments: --dask-security goes with --dask tls://HOST:PORT", file=sys.stderr)
+    dask_error = dask_argument_error(args)
+    if dask_error:
+        print(f"quadpath-experiments: {dask_error}", file=sys.stderr)
         return 2
     if args.dask is not None and args.jobs > 1:
         print("quadpath-experiments: give --jobs or --dask, not both", file=sys.stderr)
