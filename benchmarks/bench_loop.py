@@ -17,7 +17,6 @@ Prints medians, p99 and max in microseconds and the Python / C++ ratios. Targets
 <= 100 us and latency p99 <= 200 us at 1 kHz, and >= 10x better than the Python loop.
 """
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -25,6 +24,7 @@ import tempfile
 import time
 
 
+from _common import read_json, wait_stderr, write_json
 from quadpath.onboard.apps import find_executable
 from quadpath.onboard.netns import reexec_in_private_netns
 
@@ -42,15 +42,9 @@ def harness(loop_cmd, rate, duration, stats_file, realtime=False):
                             "--warmup", "0.5", "--json", probe_json] + (["--realtime"] if realtime else []), capture_output=True, text=True, timeout=60)
     if probe.returncode != 0:
         raise RuntimeError(f"quadpath-loop-probe failed: {probe.stderr}")
-    try:
-        _, err = proc.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        _, err = proc.communicate()
-    with open(stats_file) as f:
-        stats = json.load(f)
-    with open(probe_json) as f:
-        pr = json.load(f)
+    err = wait_stderr(proc, timeout=30)
+    stats = read_json(stats_file)
+    pr = read_json(probe_json)
     stats["round_trip_us"] = pr["round_trip_us"]
     stats["command_interval_us"] = pr["command_interval_us"]
     stats["stderr"] = err.strip()
@@ -123,9 +117,7 @@ def main():
           f"round trip p99 {ratio(ps1['round_trip_us']['p99'], cs1['round_trip_us']['p99']):.1f}x")
     for w in sorted(x for x in warn if x):
         print(f"note: {w}")
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump({f"{k[0]:g}-{k[1]}-{k[2]}": v for k, v in r.items()}, f, indent=2)
+    write_json(a.json, {f"{k[0]:g}-{k[1]}-{k[2]}": v for k, v in r.items()})
     return 0
 
 

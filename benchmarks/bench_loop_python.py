@@ -21,6 +21,7 @@ import lcm
 import numpy as np
 
 import quadpath
+from _common import decode_or_none
 from quadpath import paths
 from quadpath.onboard.msgs import velocity_command_t, vehicle_state_t
 
@@ -100,9 +101,8 @@ def main():
     def on_state(channel, data):
         now = time.monotonic_ns()
         counts["states"] += 1
-        try:
-            s = vehicle_state_t.decode(data)
-        except Exception:
+        s = decode_or_none(vehicle_state_t, data)
+        if s is None:
             counts["undecodable"] += 1
             st["bad"] = True
             return

@@ -16,7 +16,6 @@ The C++ bridge runs twice in the same run: at default scheduling and with --real
 issue 25); when this machine refuses SCHED_FIFO the script says so and reports the default one only.
 """
 import argparse
-import json
 import os
 import select
 import socket
@@ -29,6 +28,7 @@ import time
 import lcm
 import numpy as np
 
+from _common import read_json, wait_stderr, write_json
 from quadpath.onboard.apps import find_executable
 from quadpath.onboard.msgs import velocity_command_t
 from quadpath.onboard.netns import reexec_in_private_netns
@@ -103,13 +103,8 @@ def probe(relay_cmd, stats_file, duration, rate, warmup=1.0):
                 if k in sent_at and k >= warmup * rate:
                     latencies.append((t - sent_at.pop(k)) * 1e-3)
     relay.send_signal(2)
-    try:
-        _, err = relay.communicate(timeout=15)
-    except subprocess.TimeoutExpired:
-        relay.kill()
-        _, err = relay.communicate()
-    with open(stats_file) as f:
-        stats = json.load(f)
+    err = wait_stderr(relay, timeout=15)
+    stats = read_json(stats_file)
     us = np.array(latencies)
     measured = int(n_total - warmup * rate)
     stats["round_trip_us"] = {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)),
@@ -171,9 +166,7 @@ def main():
               f"{rt['round_trip_us']['count']:17d} {rt['lost']:9d}")
         print("(the probe itself, in Python, runs at normal priority: its receive path is part of the probe-to-probe "
               "figures, not of the relay's)")
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(r, f, indent=2)
+    write_json(a.json, r)
     return 0
 
 

@@ -18,6 +18,7 @@ import lcm
 import numpy as np
 from pymavlink import mavutil
 
+from _common import decode_or_none
 from quadpath.onboard.msgs import velocity_command_t
 
 MASK = 0x05C7  # position, acceleration and yaw ignored
@@ -42,9 +43,8 @@ def main():
     def on_command(channel, data):
         t = time.monotonic_ns()
         counts["commands"] += 1
-        try:
-            c = velocity_command_t.decode(data)
-        except Exception:
+        c = decode_or_none(velocity_command_t, data)
+        if c is None:
             return
         if target[0] == 0:
             return

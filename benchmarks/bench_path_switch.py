@@ -18,7 +18,6 @@ no new path. Every figure is the node's own clock:
 Prints the figures in microseconds and the switching / baseline ratios of the interval p99 and max.
 """
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -27,6 +26,7 @@ import time
 
 import numpy as np
 
+from _common import read_json, write_json
 from quadpath.onboard.apps import find_executable
 from quadpath.onboard.msgs import controller_status_t, path_t, vehicle_state_t, velocity_command_t
 from quadpath.onboard.netns import reexec_in_private_netns
@@ -83,8 +83,7 @@ def run(points, switching, rate, duration, every, realtime):
     end = time.monotonic() + 0.3
     while time.monotonic() < end:
         lc.handle_timeout(20)
-    with open(stats_file) as f:
-        st = json.load(f)
+    st = read_json(stats_file)
     os.remove(stats_file)
     commands = sorted((c for c in commands if c.status != velocity_command_t.STATUS_STOPPING), key=lambda c: c.seq)
     utime = np.array([c.utime for c in commands], dtype=np.int64)
@@ -146,9 +145,7 @@ def main():
                        "switching_interval_us": {"p50": pct(s, 50), "p99": pct(s, 99), "max": float(s.max())}}
     for w in sorted(x for x in notes if x):
         print(f"note: {w}")
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(out, f, indent=2)
+    write_json(a.json, out)
     return 0
 
 
