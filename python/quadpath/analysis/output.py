@@ -138,6 +138,12 @@ def summary_text(result: dict) -> str:
     signals taken from each; then the sources used, warnings and notes."""
     s = result.get("summary", {})
     lines = [f"file:      {result['file']}"]
+
+    def add(label: str, value) -> None:
+        """A line 'label: value', the values aligned, where there is a value."""
+        if value:
+            lines.append(f"{label + ':':<11}{value}")
+
     if s:
         lines.append(f"format:    {s.get('format', '?')}" + (f" (profile {s['profile']})" if s.get("profile") else ""))
         lines.append(f"messages:  {s.get('messages', 0)}")
@@ -159,25 +165,19 @@ def summary_text(result: dict) -> str:
     src = result.get("sources")
     if src:
         lines.append("signals:   " + ", ".join(f"{k} <- {v}" for k, v in src.items()))
-    if result.get("position_source"):
-        lines.append(f"position:  {result['position_source']}")
-    if result.get("airborne_source"):
-        lines.append(f"airborne:  {result['airborne_source']}")
+    add("position", result.get("position_source"))
+    add("airborne", result.get("airborne_source"))
     d = result.get("drift")
     if d:
         lines.append(f"drift:     reconstructed vs logged position: final {d['final_m']:.3f} m, "
                      f"max {d['max_m']:.3f} m, rms {d['rms_m']:.3f} m")
     if result.get("time_sources"):
         lines.append("times:     " + "; ".join(f"{k}: {v}" for k, v in result["time_sources"].items()))
-    if result.get("window"):
-        lines.append(f"window:    {result['window']}")
-    if result.get("path"):
-        lines.append(f"path:      {result['path']}")
+    add("window", result.get("window"))
+    add("path", result.get("path"))
     m = result.get("metrics", {})
-    if m.get("pack"):
-        lines.append(f"pack:      {m['pack']}")
-    if m.get("soc_note"):
-        lines.append(f"soc:       {m['soc_note']}")
+    add("pack", m.get("pack"))
+    add("soc", m.get("soc_note"))
     if "logged_soc_drop_pct" in m:
         lines.append(f"remaining: the autopilot's own estimate {m['logged_soc_start_pct']:.0f} % -> "
                      f"{m['logged_soc_end_pct']:.0f} % over the airborne span"
@@ -185,9 +185,7 @@ def summary_text(result: dict) -> str:
     if m.get("distance_method"):
         from .metrics import describe_motion
 
-        d = describe_motion(m["distance_method"])
-        if d:
-            lines.append(f"TD:        {d}")
+        add("TD", describe_motion(m["distance_method"]))
     if m.get("airborne_from_s") is not None:
         lines.append(f"windows:   airborne {m['airborne_from_s']:.2f} - {m['airborne_to_s']:.2f} s (TD, time, energy); "
                      f"whole log {m.get('log_duration_s') or 0:.2f} s"
@@ -200,15 +198,12 @@ def summary_text(result: dict) -> str:
                      + " (airborne, in the window)")
     for a, b, name in result.get("mode_segments", [])[:50]:
         lines.append(f"  {a:9.2f} - {b:9.2f} s  {name}")
-    if m.get("distance_note"):
-        lines.append(f"distance:  {m['distance_note']}")
+    add("distance", m.get("distance_note"))
     if "logged_mah" in m:
         lines.append(f"battery:   {m.get('energy_mah', float('nan')):.0f} mAh counted from the current, "
                      f"{m['logged_mah']:.0f} mAh by the autopilot's own count"
                      + (f" ({m['mah_difference_pct']:+.1f} %)" if "mah_difference_pct" in m else ""))
-    e = result.get("metrics", {}).get("energy_source")
-    if e:
-        lines.append(f"energy:    {e}")
+    add("energy", m.get("energy_source"))
     msgs = s.get("log_messages") if s else None
     if msgs:
         lines.append(f"log messages ({len(msgs)}" + (f", {s['log_messages_dropped']} more not kept"
@@ -237,6 +232,5 @@ def summary_text(result: dict) -> str:
         lines.append(f"implausible: {why}")
     for n in result.get("notes", []):
         lines.append(f"note:      {n}")
-    if result.get("error"):
-        lines.append(f"error:     {result['error']}")
+    add("error", result.get("error"))
     return "\n".join(lines) + "\n"
