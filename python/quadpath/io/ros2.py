@@ -27,7 +27,7 @@ from .files import confined, read_limited
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
 #: Rows of the messages query fetched at a time when the channels read take blocks.
-BATCH_ROWS = 16384
+BATCH_ROWS = 4096
 #: Runs of equal-length messages of one channel in a batch above which its messages go one by one.
 MAX_RUNS = 64
 #: Files of metadata.yaml that are no regular file in the folder, named one by one; the rest are counted.
