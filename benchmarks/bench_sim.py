@@ -14,7 +14,11 @@ may change results only within the stated tolerance (relative 1e-9 on RMSE, TD a
 Peer, in the same command: RotorPy's Multirotor (hummingbird parameters) with its velocity-command abstraction
 ('cmd_vel') stepped at 100 Hz for the same 180 s, the velocity command from the same quadpath controller.
 
-    python benchmarks/bench_sim.py [--rounds 5] [--inner 3] [--baseline REV|none] [--rotorpy-repeats 1]
+A baseline already built (an installed quadpath, or a copy of the package with its _core module) is given with
+``--baseline-site DIR``, DIR being the folder that holds the ``quadpath`` package; it replaces ``--baseline``.
+
+    python benchmarks/bench_sim.py [--rounds 5] [--inner 3] [--baseline REV|none] [--baseline-site DIR]
+                                   [--rotorpy-repeats 1]
 """
 from __future__ import annotations
 
@@ -132,6 +136,8 @@ def main(argv=None) -> int:
     ap.add_argument("--inner", type=int, default=3, help="flights of each case per worker round")
     ap.add_argument("--baseline", default=DEFAULT_BASELINE,
                     help=f"git revision timed as the baseline (default {DEFAULT_BASELINE}); 'none' to skip")
+    ap.add_argument("--baseline-site", type=Path, default=None,
+                    help="folder holding an already built quadpath package, timed as the baseline (replaces --baseline)")
     ap.add_argument("--rotorpy-repeats", type=int, default=1, help="RotorPy runs (median); 0 to skip")
     ap.add_argument("--rotorpy-rate", type=float, default=100.0, help="RotorPy step / controller rate [Hz]")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -139,7 +145,12 @@ def main(argv=None) -> int:
     if args.worker:
         return worker(args.duration, args.inner)
 
-    site = None if args.baseline == "none" else baseline_site(args.baseline)
+    if args.baseline_site is not None:
+        if not (args.baseline_site / "quadpath" / "__init__.py").is_file():
+            ap.error(f"--baseline-site {args.baseline_site}: no quadpath package in that folder")
+        site = args.baseline_site.resolve()
+    else:
+        site = None if args.baseline == "none" else baseline_site(args.baseline)
     impls = {"current": None} if site is None else {"baseline": site, "current": None}
     walls: dict[str, dict[str, list[float]]] = {k: {c[0]: [] for c in CASES} for k in impls}
     metrics: dict[str, dict] = {}
