@@ -491,11 +491,11 @@ class SignalGroup:
 
     def add_columns(self, t_ns: np.ndarray, columns: dict[str, np.ndarray], stamps: np.ndarray | None = None) -> None:
         """Batch form of :meth:`add` (the vectorised decoders)."""
-        self.t_ns.frombytes(np.ascontiguousarray(t_ns, dtype=np.int64).tobytes())
+        self.t_ns.frombytes(memoryview(np.ascontiguousarray(t_ns, dtype=np.int64)).cast("B"))
         if stamps is not None:
-            self.stamps.frombytes(np.ascontiguousarray(stamps, dtype=np.int64).tobytes())
+            self.stamps.frombytes(memoryview(np.ascontiguousarray(stamps, dtype=np.int64)).cast("B"))
         for name, c in zip(self.names, self.cols):
-            c.frombytes(np.ascontiguousarray(columns[name], dtype=np.float64).tobytes())
+            c.frombytes(memoryview(np.ascontiguousarray(columns[name], dtype=np.float64)).cast("B"))
 
     def _times(self, t: np.ndarray) -> np.ndarray:
         """The samples' times: their own stamps where the type has them (and they are set), else ``t``
