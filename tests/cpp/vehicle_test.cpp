@@ -1,10 +1,12 @@
 #include "quadpath/models/vehicle.hpp"
+#include "quadpath/models/vehicle_models.hpp"
 
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
 #if __has_include("alloc_counter.hpp")
@@ -21,6 +23,20 @@ Vehicle hovering(const VehicleParams& p = {}) {
   Vehicle v(p);
   v.reset_hover(Vector4d(0.0, 0.0, 1.0, 0.0));
   return v;
+}
+
+TEST(ThrustDirection, IsTheBodyZAxisOfTheZyxEulerAngles) {
+  constexpr double kTol = 1e-15;
+  const double angles[][3] = {{0.0, 0.0, 0.0}, {0.2, -0.1, 1.0}, {-0.3, 0.25, -2.5}, {0.05, 0.4, 3.1}};
+  for (const auto& a : angles) {
+    IncrementalSinCos roll, pitch, yaw;
+    roll.set(a[0]);
+    pitch.set(a[1]);
+    yaw.set(a[2]);
+    const Eigen::Matrix3d r = (Eigen::AngleAxisd(a[2], Vector3d::UnitZ()) * Eigen::AngleAxisd(a[1], Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(a[0], Vector3d::UnitX())).toRotationMatrix();
+    EXPECT_LT((thrust_direction(roll, pitch, yaw) - r.col(2)).norm(), kTol) << a[0] << " " << a[1] << " " << a[2];
+  }
 }
 
 void fly(Vehicle& v, const AttitudeCommand& c, double seconds) {

@@ -12,13 +12,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// The shared checks (validation.hpp), bound to this struct's name.
 constexpr const char* kOwner = "VehicleParams";
-[[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
-  detail::invalid_field(kOwner, field, requirement, value);
-}
-void require_positive(const char* field, double v) { detail::require_positive(kOwner, field, v); }
-void require_non_negative(const char* field, double v) { detail::require_non_negative(kOwner, field, v); }
 
 double wrap(double a) noexcept {
   if (a > -kPi && a <= kPi) return a;
@@ -39,6 +33,12 @@ double first_order(double x, double target, double factor, double dt, double rat
 }  // namespace
 
 void VehicleParams::validate() const {
+  // The shared checks (validation.hpp), bound to this struct's name.
+  const auto require_positive = [](const char* field, double v) { detail::require_positive(kOwner, field, v); };
+  const auto require_non_negative = [](const char* field, double v) { detail::require_non_negative(kOwner, field, v); };
+  const auto bad_field = [](const char* field, const char* requirement, double v) {
+    detail::invalid_field(kOwner, field, requirement, v);
+  };
   require_positive("mass", mass);
   require_positive("gravity", gravity);
   require_positive("air_density", air_density);
@@ -128,10 +128,7 @@ void Vehicle::reset(const VehicleState& initial) noexcept {
   roll_sc_.set(state_.roll);
   pitch_sc_.set(state_.pitch);
   yaw_sc_.set(state_.yaw);
-  const double sr = roll_sc_.s, cr = roll_sc_.c;
-  const double sp = pitch_sc_.s, cp = pitch_sc_.c;
-  const double sy = yaw_sc_.s, cy = yaw_sc_.c;
-  state_.thrust_direction_world = Vector3d(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+  state_.thrust_direction_world = thrust_direction(roll_sc_, pitch_sc_, yaw_sc_);
   state_.airspeed_world = state_.velocity_world - params_.wind_world;
   state_.on_ground = state_.position_world.z() <= 0.0 && state_.thrust < params_.mass * params_.gravity;
   rng_.seed(params_.seed);
@@ -214,15 +211,13 @@ VehicleStatus Vehicle::step(const AttitudeCommand& command, double dt) noexcept 
   roll_sc_.update(state_.roll);
   pitch_sc_.update(state_.pitch);
   yaw_sc_.update(state_.yaw);
-  const double sr = roll_sc_.s, cr = roll_sc_.c;
-  const double sp = pitch_sc_.s, cp = pitch_sc_.c;
-  const double sy = yaw_sc_.s, cy = yaw_sc_.c;
-  const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+  const Vector3d n = thrust_direction(roll_sc_, pitch_sc_, yaw_sc_);
+  const double cp_cr = pitch_sc_.c * roll_sc_.c;
 
   // Vertical-speed loop: the thrust follows the tilt so that its vertical component gives the commanded
   // vertical acceleration (Fig. 1: E' = E / cos(tilt) > E).
   const double az_c = (vz_c - state_.velocity_world.z()) * inv_vertical_time_constant_;
-  const double thrust_wanted = p.mass * (p.gravity + az_c) / (cp * cr);
+  const double thrust_wanted = p.mass * (p.gravity + az_c) / cp_cr;
   const double thrust = std::clamp(thrust_wanted, 0.0, p.max_thrust);
   state_.thrust_saturated = thrust != thrust_wanted;
   state_.thrust = thrust;

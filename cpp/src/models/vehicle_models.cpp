@@ -35,6 +35,7 @@ void cache_rates(ModelStepCache& cache, const Eigen::Vector4d& k, double dt) noe
     cache.gain[i] = k[i] > 0.0 ? (1.0 - cache.decay[i]) / k[i] : dt;
   }
   cache.dt = dt;
+  cache.inv_dt = 1.0 / dt;
 }
 
 }  // namespace
@@ -119,7 +120,7 @@ bool identified_model_step(const VehicleParams& p, const AttitudeCommand& comman
 
   // Quasi-static thrust: its horizontal part gives the identified acceleration Ku u (Kv v is the aerodynamic
   // damping, not thrust); its vertical part holds the weight plus the vertical acceleration of the step.
-  const double az = (vz - vz_old) / dt;
+  const double az = (vz - vz_old) * cache.inv_dt;
   const Vector3d thrust_world(p.mass * (cy * a[0] - sy * a[1]), p.mass * (sy * a[0] + cy * a[1]),
                               p.mass * (p.gravity + az));
   const double thrust = thrust_world.norm();
@@ -158,10 +159,7 @@ bool tum_ardrone_model_step(const VehicleParams& p, const AttitudeCommand& comma
   cache.roll.update(s.roll);
   cache.pitch.update(s.pitch);
   cache.yaw.update(s.yaw);
-  const double sr = cache.roll.s, cr = cache.roll.c;
-  const double sp = cache.pitch.s, cp = cache.pitch.c;
-  const double sy = cache.yaw.s, cy = cache.yaw.c;
-  const Vector3d n(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+  const Vector3d n = thrust_direction(cache.roll, cache.pitch, cache.yaw);
   s.thrust_direction_world = n;
 
   // v_dot = c1 (c2 f - v) on the air-relative horizontal velocity, f = (n_x, n_y); exact with f held.
@@ -177,8 +175,8 @@ bool tum_ardrone_model_step(const VehicleParams& p, const AttitudeCommand& comma
   s.velocity_world = Vector3d(vx + p.wind_world.x(), vy + p.wind_world.y(), vz);
   s.position_world += Vector3d(dx + p.wind_world.x() * dt, dy + p.wind_world.y() * dt, dz);
 
-  const double az = (vz - vz_old) / dt;
-  const double thrust_wanted = p.mass * (p.gravity + az) / (cp * cr);
+  const double az = (vz - vz_old) * cache.inv_dt;
+  const double thrust_wanted = p.mass * (p.gravity + az) / (cache.pitch.c * cache.roll.c);
   s.thrust = std::max(0.0, thrust_wanted);
   return thrust_wanted > p.max_thrust || thrust_wanted < 0.0;
 }

@@ -1,5 +1,6 @@
 #include "quadpath/sim/simulator.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -17,6 +18,20 @@ constexpr double kReachHysteresis = 0.05;
 [[noreturn]] void bad_field(const char* field, const char* requirement, double value) {
   detail::invalid_field("SimulationConfig", field, requirement, value);
 }
+
+/// Root mean square and maximum of a series of distances [m].
+struct ErrorStats {
+  double sum_sq{0.0};
+  double max{0.0};
+  long count{0};
+
+  void add(double d) noexcept {
+    sum_sq += d * d;
+    max = std::max(max, d);
+    ++count;
+  }
+  [[nodiscard]] double rms() const noexcept { return count > 0 ? std::sqrt(sum_sq / static_cast<double>(count)) : 0.0; }
+};
 
 std::unique_ptr<AdaptationStage> default_adaptation(const SimulatedVehicleConfig& config) {
   return std::make_unique<PidVelocityAdaptation>(config.adaptation);
@@ -210,12 +225,9 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   rec.resize(max_rows, kRecordColumns);
   long rows = 0;
   double travelled = 0.0;
-  double sum_sq = 0.0;
-  double max_error = 0.0;
-  double true_sum_sq = 0.0;
-  double true_max_error = 0.0;
+  ErrorStats fed_error;   // of the distance the controller sees (its fed-back pose)
+  ErrorStats true_error;  // of the true position's distance
   double true_distance = 0.0;
-  long error_count = 0;
   // The tracking-error stop is armed from the start, or (error_check_after_reaching_path) once the distance, having
   // come within the limit, stops decreasing: the vehicle has reached the path (its closest approach).
   bool armed = !config.error_check_after_reaching_path;
@@ -245,11 +257,8 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
       }
     }
     if (armed) max_error_on_path = std::max(max_error_on_path, o.distance);
-    sum_sq += o.distance * o.distance;
-    max_error = std::max(max_error, o.distance);
-    true_sum_sq += true_distance * true_distance;
-    true_max_error = std::max(true_max_error, true_distance);
-    ++error_count;
+    fed_error.add(o.distance);
+    true_error.add(true_distance);
   };
   ControllerOutput out;
   // Ring buffer of the commands in flight (the link's dead time), allocated before the loop; hover at start.
@@ -265,33 +274,19 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
     auto r = rec.row(rows++);
     using C = RecordColumn;
     auto set = [&r](C c, double v) { r[static_cast<int>(c)] = v; };
+    // Runs of adjacent columns (RecordColumn's order) from one vector each.
+    auto set4 = [&r](C first, const Vector4d& v) { r.segment<4>(static_cast<int>(first)) = v.transpose(); };
     set(C::Time, s.time);
-    set(C::X, s.position_world.x());
-    set(C::Y, s.position_world.y());
-    set(C::Z, s.position_world.z());
+    r.segment<3>(static_cast<int>(C::X)) = s.position_world.transpose();
     set(C::Yaw, s.yaw);
-    set(C::VxWorld, s.velocity_world.x());
-    set(C::VyWorld, s.velocity_world.y());
-    set(C::VzWorld, s.velocity_world.z());
-    set(C::VaxMeasured, um[0]);
-    set(C::VayMeasured, um[1]);
-    set(C::VazMeasured, um[2]);
-    set(C::WazMeasured, um[3]);
-    set(C::VaxCommand, o.command_body[0]);
-    set(C::VayCommand, o.command_body[1]);
-    set(C::VazCommand, o.command_body[2]);
-    set(C::WazCommand, o.command_body[3]);
+    r.segment<3>(static_cast<int>(C::VxWorld)) = s.velocity_world.transpose();
+    set4(C::VaxMeasured, um);
+    set4(C::VaxCommand, o.command_body);
     set(C::DesiredSpeed, o.desired_speed);
-    set(C::ErrorX, o.error[0]);
-    set(C::ErrorY, o.error[1]);
-    set(C::ErrorZ, o.error[2]);
-    set(C::ErrorYaw, o.error[3]);
+    set4(C::ErrorX, o.error);
     set(C::PathDistance, o.distance);
     set(C::Progress, o.progress);
-    set(C::XRef, o.reference[0]);
-    set(C::YRef, o.reference[1]);
-    set(C::ZRef, o.reference[2]);
-    set(C::YawRef, o.reference[3]);
+    set4(C::XRef, o.reference);
     set(C::Roll, s.roll);
     set(C::Pitch, s.pitch);
     set(C::RollCommand, ac.roll);
@@ -306,11 +301,7 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
     set(C::ChargeMah, b.consumed_charge);
     set(C::Travelled, travelled);
     set(C::ControllerStatus, static_cast<double>(static_cast<int>(o.status)));
-    const Vector4d fed = feedback_pose();
-    set(C::XEstimate, fed[0]);
-    set(C::YEstimate, fed[1]);
-    set(C::ZEstimate, fed[2]);
-    set(C::YawEstimate, fed[3]);
+    set4(C::XEstimate, feedback_pose());
     set(C::TruePathDistance, true_distance);
   };
 
@@ -382,17 +373,17 @@ SimulationResult simulate(PathFollowingController& controller, SimulatedVehicle&
   m.time = vehicle.vehicle().state().time;
   m.distance = travelled;
   m.mean_speed = m.time > 0.0 ? travelled / m.time : 0.0;
-  m.rmse = error_count > 0 ? std::sqrt(sum_sq / static_cast<double>(error_count)) : 0.0;
-  m.max_error = max_error;
+  m.rmse = fed_error.rms();
+  m.max_error = fed_error.max;
   m.max_error_on_path = max_error_on_path;
-  m.true_rmse = error_count > 0 ? std::sqrt(true_sum_sq / static_cast<double>(error_count)) : 0.0;
-  m.true_max_error = true_max_error;
+  m.true_rmse = true_error.rms();
+  m.true_max_error = true_error.max;
   m.consumed_soc = b.consumed_soc;
   m.consumed_energy = b.consumed_energy;
   m.consumed_charge = b.consumed_charge;
   m.final_soc = b.soc;
-  m.overhead_soc = overhead_soc;
   m.mean_power = m.time > 0.0 ? (b.consumed_energy - overhead_energy) * 3600.0 / m.time : 0.0;
+  m.overhead_soc = overhead_soc;
   m.controller_rate = 1.0 / dt_control;
   m.stop_reason = reason;
   return result;

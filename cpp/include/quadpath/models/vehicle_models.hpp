@@ -110,10 +110,21 @@ struct IncrementalSinCos {
   }
 };
 
+/// World direction of the body z axis (the thrust's) of roll, pitch and yaw given by their sines and cosines
+/// (ZYX Euler angles, vehicle.hpp's convention) [-].
+inline Vector3d thrust_direction(const IncrementalSinCos& roll, const IncrementalSinCos& pitch,
+                                 const IncrementalSinCos& yaw) noexcept {
+  const double sr = roll.s, cr = roll.c;
+  const double sp = pitch.s, cp = pitch.c;
+  const double sy = yaw.s, cy = yaw.c;
+  return Vector3d(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+}
+
 /// Per-dt factors of a model's first-order responses (recomputed only when dt changes) and the running sines and
 /// cosines of its angles.
 struct ModelStepCache {
   double dt{-1.0};                                       ///< dt of the cached factors [s] (< 0: none yet).
+  double inv_dt{0.0};                                    ///< 1 / dt [1/s].
   Eigen::Vector4d decay{Eigen::Vector4d::Zero()};        ///< exp(-k_i dt) of the model's four responses [-].
   Eigen::Vector4d inv_rate{Eigen::Vector4d::Zero()};     ///< 1 / k_i (0 where k_i = 0) [s].
   Eigen::Vector4d gain{Eigen::Vector4d::Zero()};         ///< (1 - exp(-k_i dt)) / k_i (dt where k_i = 0) [s].
