@@ -24,6 +24,24 @@ BatteryParams no_rc() {
   return p;
 }
 
+TEST(Battery, OcvPolynomialAgreesWithHornersRuleToAFewUlp) {
+  // cell_open_circuit_voltage evaluates the polynomial by Estrin's scheme; Horner's rule is the oracle.
+  // Both round within a few eps of sum |c_k| soc^k (the alternating coefficients cancel to the OCV), so they
+  // agree to 8 eps of that sum: below 1e-12 V.
+  const BatteryParams b;
+  constexpr double kEps = std::numeric_limits<double>::epsilon();
+  for (int i = 0; i <= 1000; ++i) {
+    const double soc = i / 1000.0;
+    double horner = 0.0;
+    double magnitude = 0.0;
+    for (int k = kOcvOrder - 1; k >= 0; --k) {
+      horner = horner * soc + b.ocv_coefficients[k];
+      magnitude = magnitude * soc + std::abs(b.ocv_coefficients[k]);
+    }
+    EXPECT_NEAR(cell_open_circuit_voltage(b, soc), horner, 8.0 * kEps * magnitude) << "soc " << soc;
+  }
+}
+
 TEST(Battery, PresetIsThePapersThreeCellPack) {
   const Battery b(battery_preset("3s1050"));
   EXPECT_EQ(b.params().series_cells, 3);

@@ -130,9 +130,16 @@ double cell_open_circuit_voltage(const BatteryParams& params, double soc) noexce
     const int i = std::min(static_cast<int>(x), last - 1);
     return params.ocv_table[i] + (x - i) * (params.ocv_table[i + 1] - params.ocv_table[i]);
   }
-  double v = 0.0;
-  for (int i = kOcvOrder - 1; i >= 0; --i) v = v * s + params.ocv_coefficients[i];
-  return v;
+  // Estrin's scheme: the 7th-order polynomial in three levels of independent multiply-adds instead of Horner's
+  // chain of seven (the simulator evaluates it every 1 kHz step, on the path from one step's SOC to the next's);
+  // the same value to a few ulp.
+  static_assert(kOcvOrder == 8, "Estrin's scheme below is written for 8 coefficients");
+  const std::array<double, kOcvOrder>& c = params.ocv_coefficients;
+  const double s2 = s * s;
+  const double s4 = s2 * s2;
+  const double low = (c[0] + c[1] * s) + s2 * (c[2] + c[3] * s);
+  const double high = (c[4] + c[5] * s) + s2 * (c[6] + c[7] * s);
+  return low + s4 * high;
 }
 
 double cell_open_circuit_voltage_slope(const BatteryParams& params, double soc) noexcept {
