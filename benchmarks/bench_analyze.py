@@ -288,6 +288,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--keep", help="write the logs into this folder (kept) instead of a temporary one")
     ap.add_argument("--only", help="only the formats whose name contains this (e.g. ULog)")
+    ap.add_argument("--json", help="also write the figures here (benchmarks/perf_table.py reads them)")
     ap.add_argument("--child", nargs=2, metavar=("KIND", "PATH"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
@@ -322,6 +323,7 @@ def main(argv=None) -> int:
     print(f"\n{'format':22} {'raw read [s]':>13} {'analyze [s]':>12} {'ratio':>6} "
           f"{'raw RSS [MB]':>13} {'analyze RSS [MB]':>17}   result")
     worst = 0.0
+    figures = {"messages": 2 * n, "minutes": a.minutes, "rate_hz": a.rate, "repeat": a.repeat, "formats": {}}
     for name, (p, _) in files.items():
         raw, ana, stream = [], [], []
         for _ in range(a.repeat):
@@ -336,16 +338,23 @@ def main(argv=None) -> int:
         res = ana[-1]["result"]
         assert raw[0]["messages"] == res["messages"] == 2 * n, (raw[0]["messages"], res["messages"])
         worst = max(worst, at / rt)
+        peer = {"MCAP (ROS 2 CDR)": "mcap make_reader", "ROS 2 bag (sqlite3)": "rosbags AnyReader",
+                "LCM eventlog": "lcm EventLog", "PX4 ULog": "pyulog ULog()"}[name]
+        figures["formats"][name] = {"analyze_s": at, "raw_s": rt, "peer": peer, "analyze_rss_mb": ar,
+                                    "messages_per_s": 2 * n / at}
         print(f"{name:22} {rt:13.2f} {at:12.2f} {at / rt:6.2f} {rr:13.0f} {ar:17.0f}   "
               f"TD {res['td']:.0f} m, RMSE {res['rmse']:.3f} m, energy {res['energy']:.1f} %")
         if stream:
             st = statistics.median(r["wall"] for r in stream)
             worst = max(worst, at / st)
+            figures["formats"][name].update(stream_s=st)
             print(f"{'  (mcap StreamReader)':22} {st:13.2f} {at:12.2f} {at / st:6.2f} "
                   f"{max(r['rss_mb'] for r in stream):13.0f}   raw = linear StreamReader, as quadpath reads")
     print(f"\nmedians of {a.repeat} runs each; peak RSS = VmHWM, max over runs (whole child process: "
           "interpreter, numpy, quadpath and the readers included)")
     print(f"target: analyze <= 2x raw read, <= 200 MB peak; worst ratio here {worst:.2f}")
+    if a.json:
+        Path(a.json).write_text(json.dumps(figures, indent=2))
     return 0
 
 
