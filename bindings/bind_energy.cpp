@@ -24,6 +24,14 @@ std::string num(double v) {
   return os.str();
 }
 
+// One of energy_profile.hpp's solvers, fn(path, [path_args...,] vehicle, power, battery, params), run without the
+// GIL, the models and settings defaulting to their structs' defaults.
+template <typename Fn, typename... PathArgs>
+void def_profile_solver(py::module_& m, const char* name, Fn fn, const char* doc, PathArgs... path_args) {
+  m.def(name, fn, py::call_guard<py::gil_scoped_release>(), "path"_a, path_args..., "vehicle"_a = VehicleParams{},
+        "power"_a = PowerParams{}, "battery"_a = BatteryParams{}, "params"_a = EnergyProfileParams{}, doc);
+}
+
 }  // namespace
 
 void bind_energy(py::module_& m) {
@@ -108,34 +116,12 @@ void bind_energy(py::module_& m) {
                " Wh, charge=" + num(e.charge) + " mAh)";
       });
 
-  m.def(
-      "optimal_speed_profile",
-      [](const Path& path, const VehicleParams& vehicle, const PowerParams& power, const BatteryParams& battery,
-         const EnergyProfileParams& params) {
-        py::gil_scoped_release release;
-        return optimal_speed_profile(path, vehicle, power, battery, params);
-      },
-      "path"_a, "vehicle"_a = VehicleParams{}, "power"_a = PowerParams{}, "battery"_a = BatteryParams{},
-      "params"_a = EnergyProfileParams{},
-      "The energy-optimal speed profile (dynamic programming over b = v^2; energy_profile.hpp).");
-  m.def(
-      "time_optimal_speed_profile",
-      [](const Path& path, const VehicleParams& vehicle, const PowerParams& power, const BatteryParams& battery,
-         const EnergyProfileParams& params) {
-        py::gil_scoped_release release;
-        return time_optimal_speed_profile(path, vehicle, power, battery, params);
-      },
-      "path"_a, "vehicle"_a = VehicleParams{}, "power"_a = PowerParams{}, "battery"_a = BatteryParams{},
-      "params"_a = EnergyProfileParams{}, "The time-optimal profile under the same bounds, evaluated alike.");
-  m.def(
-      "evaluate_speed_profile",
-      [](const Path& path, const Eigen::VectorXd& speed, const VehicleParams& vehicle, const PowerParams& power,
-         const BatteryParams& battery, const EnergyProfileParams& params) {
-        py::gil_scoped_release release;
-        return evaluate_speed_profile(path, speed, vehicle, power, battery, params);
-      },
-      "path"_a, "speed"_a, "vehicle"_a = VehicleParams{}, "power"_a = PowerParams{}, "battery"_a = BatteryParams{},
-      "params"_a = EnergyProfileParams{}, "Any per-point speed profile [m/s] evaluated with the same models.");
+  def_profile_solver(m, "optimal_speed_profile", &optimal_speed_profile,
+                     "The energy-optimal speed profile (dynamic programming over b = v^2; energy_profile.hpp).");
+  def_profile_solver(m, "time_optimal_speed_profile", &time_optimal_speed_profile,
+                     "The time-optimal profile under the same bounds, evaluated alike.");
+  def_profile_solver(m, "evaluate_speed_profile", &evaluate_speed_profile,
+                     "Any per-point speed profile [m/s] evaluated with the same models.", "speed"_a);
 
   py::class_<SteadyDraw>(m, "SteadyDraw", "A pack's draw under a steady load (RC branches settled).")
       .def_readonly("current", &SteadyDraw::current, "[A]")
