@@ -53,7 +53,7 @@ stamp "sdist: $(basename "$SDIST") ($(tar -tzf "$SDIST" | wc -l) files)"
 # ---- 2. the wheel, from the sdist ----
 mkdir "$WORK/unpacked"
 tar -xzf "$SDIST" -C "$WORK/unpacked"
-"$PY" -m pip wheel "$WORK"/unpacked/quadpath-* --no-deps --no-build-isolation -w "$WORK/wheel"
+"$PY" -m pip wheel -v "$WORK"/unpacked/quadpath-* --no-deps --no-build-isolation -w "$WORK/wheel"  # -v: each compile as it runs
 WHEEL=$(ls "$WORK"/wheel/quadpath-*.whl)
 stamp "wheel: $(basename "$WHEEL")"
 
