@@ -61,6 +61,52 @@ stamp "wheel: $(basename "$WHEEL")"
 "$PY" -m auditwheel show "$WHEEL"
 "$PY" -m auditwheel repair --plat "$PLAT" -w "$WORK/repaired" "$WHEEL"
 REPAIRED=$(ls "$WORK"/repaired/quadpath-*.whl)
+# GLib (which liblcm links) is on the manylinux policy's list of libraries a system provides, so auditwheel
+# leaves it out; a minimal Debian has none (scripts/bare_machine_test.sh). It goes into quadpath.libs/ beside
+# liblcm, whose RPATH is that folder, with what it links (libpcre2-8), and the wheel's RECORD is rewritten.
+"$PY" - "$REPAIRED" <<'PYEOF'
+import base64, hashlib, os, subprocess, sys, tempfile, zipfile
+whl = sys.argv[1]
+found = {}
+for lib in ("libglib-2.0.so.0", "libpcre2-8.so.0"):
+    path = subprocess.run(["sh", "-c", f"ldconfig -p | awk '$1 == \"{lib}\" && /x86-64/ {{print $NF; exit}}'"],
+                          capture_output=True, text=True).stdout.strip()
+    if not path:
+        sys.exit(f"scripts/wheel.sh: {lib} not found on this machine (Debian: libglib2.0-0)")
+    found[lib] = os.path.realpath(path)
+with tempfile.TemporaryDirectory() as tmp:
+    with zipfile.ZipFile(whl) as z:
+        z.extractall(tmp)
+        names = z.namelist()
+    libs = next(os.path.dirname(n) for n in names if n.endswith(".libs/") or "/" in n and n.split("/")[0].endswith(".libs"))
+    libs = libs.split("/")[0]
+    for lib, src in found.items():
+        dst = os.path.join(tmp, libs, lib)
+        with open(src, "rb") as f, open(dst, "wb") as g:
+            g.write(f.read())
+        os.chmod(dst, 0o755)
+        subprocess.run(["patchelf", "--set-rpath", "$ORIGIN", dst], check=True)
+        names.append(f"{libs}/{lib}")
+    record = next(n for n in names if n.endswith(".dist-info/RECORD"))
+    rows = []
+    for n in sorted(set(names)):
+        full = os.path.join(tmp, n)
+        if n == record or n.endswith("/") or not os.path.isfile(full):
+            continue
+        data = open(full, "rb").read()
+        digest = base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode()
+        rows.append(f"{n},sha256={digest},{len(data)}")
+    rows.append(f"{record},,")
+    with open(os.path.join(tmp, record), "w") as f:
+        f.write("\n".join(rows) + "\n")
+    os.remove(whl)
+    with zipfile.ZipFile(whl, "w", zipfile.ZIP_DEFLATED) as z:
+        for n in sorted(set(names), key=lambda n: (n == record, n)):
+            full = os.path.join(tmp, n)
+            if os.path.isfile(full):
+                z.write(full, n)
+print("bundled:", ", ".join(f"{k} ({v})" for k, v in found.items()))
+PYEOF
 "$PY" -m auditwheel show "$REPAIRED"
 cp "$REPAIRED" "$OUT/"
 stamp "repaired wheel: $OUT/$(basename "$REPAIRED") ($(du -h "$REPAIRED" | cut -f1))"
