@@ -78,6 +78,7 @@ with tempfile.TemporaryDirectory() as tmp:
     with zipfile.ZipFile(whl) as z:
         z.extractall(tmp)
         names = z.namelist()
+        modes = {i.filename: i.external_attr for i in z.infolist()}  # extractall drops the executable bits
     libs = next(os.path.dirname(n) for n in names if n.endswith(".libs/") or "/" in n and n.split("/")[0].endswith(".libs"))
     libs = libs.split("/")[0]
     for lib, src in found.items():
@@ -104,7 +105,11 @@ with tempfile.TemporaryDirectory() as tmp:
         for n in sorted(set(names), key=lambda n: (n == record, n)):
             full = os.path.join(tmp, n)
             if os.path.isfile(full):
-                z.write(full, n)
+                info = zipfile.ZipInfo(n, date_time=(2026, 1, 1, 0, 0, 0))
+                info.external_attr = modes.get(n, 0o755 << 16)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                with open(full, "rb") as f:
+                    z.writestr(info, f.read())
 print("bundled:", ", ".join(f"{k} ({v})" for k, v in found.items()))
 PYEOF
 "$PY" -m auditwheel show "$REPAIRED"
