@@ -106,7 +106,7 @@ with tempfile.TemporaryDirectory() as tmp:
             full = os.path.join(tmp, n)
             if os.path.isfile(full):
                 info = zipfile.ZipInfo(n, date_time=(2026, 1, 1, 0, 0, 0))
-                info.external_attr = modes.get(n, 0o755 << 16)
+                info.external_attr = modes.get(n, 0o100755 << 16)  # a new file: regular, rwxr-xr-x
                 info.compress_type = zipfile.ZIP_DEFLATED
                 with open(full, "rb") as f:
                     z.writestr(info, f.read())
