@@ -49,6 +49,9 @@ MAX_LOG_MESSAGES = 2000
 MAX_PARAM_CHANGES = 100_000
 #: Bytes of one log text message, parameter name or value text kept (the rest is cut, and said with "...").
 MAX_TEXT_BYTES = 200
+#: Runs of a repeating pattern of records, read as blocks (LCM eventlog, MCAP): records walked one by one before
+#: looking for one; the longest pattern looked for (records); the fewest repetitions read as a run.
+RUN_PROBE, RUN_MAX_PERIOD, RUN_MIN = 16, 8, 4
 
 
 @dataclass(eq=False)
@@ -325,6 +328,19 @@ class LogReader:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({str(self.path)!r}, format={self.format!r})"
+
+
+def run_period(hist: list) -> int | None:
+    """The shortest period P (at most RUN_MAX_PERIOD records) with which the last records walked repeat:
+    ``hist[i][1:]`` (what makes a record's layout: its lengths and channel, never its time) equal for the last P
+    records and the P before them; None when there is none."""
+    m = len(hist)
+    for p in range(1, RUN_MAX_PERIOD + 1):
+        if 2 * p > m:
+            return None
+        if all(hist[m - 1 - i][1:] == hist[m - 1 - i - p][1:] for i in range(p)):
+            return p
+    return None
 
 
 def clip_text(text, limit: int = MAX_TEXT_BYTES) -> str:

@@ -14,7 +14,7 @@ import struct
 
 import numpy as np
 
-from .base import Channel, LogReader, register_reader
+from .base import RUN_MIN, RUN_PROBE, Channel, LogReader, register_reader, run_period
 from .files import open_regular
 from .limits import LimitExceeded
 
@@ -30,9 +30,6 @@ BLOCK = 1 << 20
 MAX_DAMAGE_WARNINGS = 20
 
 
-#: Events walked one by one before looking for a repeating pattern (a run, read as blocks); the longest
-#: pattern looked for (events); the fewest repetitions read as a run.
-_RUN_PROBE, _RUN_MAX_PERIOD, _RUN_MIN = 16, 8, 4
 #: |utime| [us] whose nanoseconds fit int64.
 _MAX_UTIME = ((1 << 63) - 1) // 1000
 
@@ -45,20 +42,15 @@ def _run(buf: bytes, hist: list, p: int, blen: int):
     Exact: an event at a predicted offset with the period's sync word, lengths, channel name and
     fingerprint is the event the walk would read there, and leads it to the next predicted offset; the
     first that differs (or whose utime would overflow in nanoseconds) ends the run."""
-    m = len(hist)
-    for P in range(1, _RUN_MAX_PERIOD + 1):
-        if 2 * P > m:
-            return None
-        if all(hist[m - 1 - i][1:] == hist[m - 1 - i - P][1:] for i in range(P)):
-            break
-    else:
+    P = run_period(hist)
+    if P is None:
         return None
-    period = hist[m - P:]
+    period = hist[len(hist) - P:]
     if any(hit[2].wanted and not hit[2].blocks for _, _, _, hit in period):
         return None  # such a channel's events must come one by one, in file order
     S = sum(HEAD_SIZE + clen + dlen for _, clen, dlen, _ in period)
     J = (blen - p) // S
-    if J < _RUN_MIN:
+    if J < RUN_MIN:
         return None
     u8 = np.frombuffer(buf, dtype=np.uint8)
     ok = np.ones(J, dtype=bool)
@@ -78,7 +70,7 @@ def _run(buf: bytes, hist: list, p: int, blen: int):
         pre += HEAD_SIZE + clen + dlen
     if not ok.all():
         J = int(np.argmin(ok))
-    if J < _RUN_MIN:
+    if J < RUN_MIN:
         return None
     blocks = []
     for (pre, utime), (_, clen, dlen, (_n, _f, ch)) in zip(heads, period):
@@ -145,7 +137,7 @@ class LcmLogReader(LogReader):
                 blen = len(buf)
                 # the common case: whole, plausible events inside the block, no damage pending
                 while damage is None and blen - p >= HEAD_SIZE:
-                    if len(hist) >= _RUN_PROBE:
+                    if len(hist) >= RUN_PROBE:
                         got = _run(buf, hist, p, blen) if self._runs else None
                         hist = []
                         if got is not None:

@@ -18,7 +18,7 @@ import zlib
 import numpy as np
 
 from ..errors import LimitExceeded, UnreadableLogError
-from .base import Channel, LogReader, register_reader
+from .base import RUN_MIN, RUN_PROBE, Channel, LogReader, register_reader, run_period
 from .files import open_regular
 from .limits import decompress
 
@@ -37,9 +37,6 @@ _SCAN_FIRST = 1024
 #: Warnings listed per kind of damage (bad chunks, CRC mismatches, unknown channel ids, corrupt records);
 #: further ones are only counted, and one line per kind closes the read with the totals.
 MAX_DAMAGE_WARNINGS = 20
-#: Messages walked one by one before looking for a repeating pattern of records (runs, read as blocks);
-#: the longest pattern looked for (records); the fewest repetitions read as a run.
-_RUN_PROBE, _RUN_MAX_PERIOD, _RUN_MIN = 16, 8, 4
 #: Statistics record: the offset of message_start_time (after message_count u64, schema_count u16,
 #: channel_count u32, attachment_count u32, metadata_count u32, chunk_count u32).
 _STATS_START = 8 + 2 + 4 + 4 + 4 + 4
@@ -440,7 +437,7 @@ class McapReader(LogReader):
         hist: list = []  # (offset, record length, channel) of the messages walked since the last run
         try:
             while q + 9 <= n:
-                if runs and len(hist) >= _RUN_PROBE:
+                if runs and len(hist) >= RUN_PROBE:
                     got = self._run(buf, hist, q, n, left - count)
                     hist = []
                     if got is not None:
@@ -508,20 +505,15 @@ class McapReader(LogReader):
         Exact, not a guess: a record at a predicted offset whose opcode, length and channel id are the
         period's leads the walk to the next predicted offset, so every record accepted is the one the walk
         would read there; the first that differs ends the run and the walk goes on from it."""
-        m = len(hist)
-        for P in range(1, _RUN_MAX_PERIOD + 1):
-            if 2 * P > m:
-                return None
-            if all(hist[m - 1 - i][1:] == hist[m - 1 - i - P][1:] for i in range(P)):
-                break
-        else:
+        P = run_period(hist)
+        if P is None:
             return None
-        period = hist[m - P:]
+        period = hist[len(hist) - P:]
         if any(ch.wanted and not ch.blocks for _, _, ch in period):
             return None  # such a channel's messages must come one by one, in file order
         S = sum(9 + rl for _, rl, _ in period)  # bytes of one period
         J = min((n - q) // S, left // P)
-        if J < _RUN_MIN:
+        if J < RUN_MIN:
             return None
         u8 = np.frombuffer(buf, dtype=np.uint8)
         ok = np.ones(J, dtype=bool)
@@ -536,7 +528,7 @@ class McapReader(LogReader):
             heads.append(pre)
             pre += 9 + rl
         J = int(np.argmin(ok)) if not ok.all() else J  # whole periods up to the first that differs
-        if J < _RUN_MIN:
+        if J < RUN_MIN:
             return None
         blocks = []
         for pre, (_, rl, ch) in zip(heads, period):

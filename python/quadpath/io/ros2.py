@@ -122,19 +122,13 @@ class Ros2Db3Reader(LogReader):
                 if blocks:  # every channel read takes blocks: the rows are handled a batch at a time
                     yield from self._batches(rows, by_id, total)
                     return
-                for tid, t, data, length in rows:
+                for row in rows:
                     n += 1
                     if n & 1023 == 0 and total:
                         self.bytes_read = int(self.size * n / total)
-                    ch = by_id.get(tid)
-                    if ch is None:
-                        continue
-                    if data is None:
-                        if length is not None:
-                            self.warn(str(LimitExceeded("message_bytes", length, self.limits.message_bytes,
-                                                        f"message on {ch.topic} skipped")))
-                        continue
-                    yield ch, int(t), bytes(data) if ch.wanted else None
+                    message = self._row(row, by_id)
+                    if message is not None:
+                        yield message
             except sqlite3.Error as e:
                 self.warn(f"read stopped after {n} messages: sqlite: {e}")
         finally:
@@ -214,17 +208,25 @@ class Ros2Db3Reader(LogReader):
                 pos += L * (stop - start)
                 start = stop
 
+    def _row(self, row, by_id: dict):
+        """One row of the messages query as (channel, time, data), or None: an unknown topic, or a message over
+        message_bytes (its data NULL, its length given: skipped with a warning)."""
+        tid, t, data, length = row
+        ch = by_id.get(tid)
+        if ch is None:
+            return None
+        if data is None:
+            if length is not None:
+                self.warn(str(LimitExceeded("message_bytes", length, self.limits.message_bytes,
+                                            f"message on {ch.topic} skipped")))
+            return None
+        return ch, int(t), bytes(data) if ch.wanted else None
+
     def _rows_one_by_one(self, rows, by_id: dict):
-        for tid, t, data, length in rows:
-            ch = by_id.get(tid)
-            if ch is None:
-                continue
-            if data is None:
-                if length is not None:
-                    self.warn(str(LimitExceeded("message_bytes", length, self.limits.message_bytes,
-                                                f"message on {ch.topic} skipped")))
-                continue
-            yield ch, int(t), bytes(data) if ch.wanted else None
+        for row in rows:
+            message = self._row(row, by_id)
+            if message is not None:
+                yield message
 
 
 class AliasRefused(ValueError):
