@@ -10,7 +10,8 @@
 # The root is kept in QUADPATH_BARE_ROOT (default /tmp/quadpath-bare-root) and reused when it exists, so a rerun
 # skips debootstrap (and pip's cache in it skips the downloads); delete the folder for a fresh one. The only
 # packages added to the minimal root are iproute2 (`ip`, which quadpath-fly's private network namespace needs
-# beside util-linux's `unshare`, docs/onboard.md).
+# beside util-linux's `unshare`) and, after quadpath's own binaries have run without it, libglib2.0-0 for the
+# PyPI lcm wheel that quadpath-fly's recorder imports (that wheel links the system's GLib).
 set -euo pipefail
 
 if [[ $# -ne 1 || ! -f $1 || $1 != *.whl ]]; then
@@ -95,8 +96,17 @@ timed "quadpath-node --help" in_root sh -c 'quadpath-node --help >/dev/null'
 echo "--- ldd quadpath-node's binary: every library found, liblcm and GLib from the wheel ---"
 in_root sh -c "for f in /qp/venv/bin/quadpath-node \$(find /qp/venv/lib -path '*quadpath*' -name 'quadpath-node*' -type f); do
   if head -c4 \$f | grep -q ELF; then ldd \$f; fi; done" | grep -E 'lcm|glib|not found' || true
-echo "--- quadpath-fly --duration 5 ---"
-timed "quadpath-fly --duration 5" in_root sh -c 'cd /qp/out && quadpath-fly --duration 5'
+# The PyPI lcm wheel (quadpath-fly's recorder imports it) links the system's GLib, which the manylinux policy
+# assumes present and a minimal Debian lacks: `import lcm` fails there. quadpath's own binaries ran above
+# without it; for the flight, Debian's GLib is added (one runtime library, no compiler or LCM).
+if ! in_root python3 -c 'import lcm' 2>/dev/null && ! in_root sh -c 'ls /usr/lib/x86_64-linux-gnu/libglib-2.0.so.0' >/dev/null 2>&1; then
+  echo "import lcm fails without GLib (the PyPI lcm wheel links the system's): apt-get install libglib2.0-0"
+  timed "apt-get install libglib2.0-0 (for the lcm wheel)" in_root sh -c \
+    'apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends libglib2.0-0 >/dev/null'
+fi
+echo "--- quadpath-fly --duration 10 ---"
+timed "quadpath-fly --duration 10" in_root sh -c 'cd /qp/out && quadpath-fly --duration 10'
+in_root sh -c 'dpkg -s libglib2.0-0 >/dev/null 2>&1 && dpkg --purge libglib2.0-0 >/dev/null' || true  # bare again for a rerun
 echo "--- the C++ package: quadpath.cmake_prefix() ---"
 in_root python3 -c 'import quadpath; print(quadpath.cmake_prefix())'
 ls "$ROOT$(in_root /qp/venv/bin/python -c 'import quadpath; print(quadpath.cmake_prefix())')/lib/cmake/quadpath"
