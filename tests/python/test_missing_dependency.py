@@ -35,10 +35,6 @@ sys.argv = [sys.argv[2]] + sys.argv[3:]
 sys.exit(getattr(importlib.import_module(module), function)())
 """
 
-#: What the needs-a-change tests wait for, outside the import guards (see the issue 24 report).
-NEEDS_FAILURE_MAP = ("quadpath.analysis.reading.failure: an ImportError (a missing package, named by its import "
-                     "guard) is its one line with EXIT_USAGE, not an internal error")
-NEEDS_DECODER_PASS = NEEDS_FAILURE_MAP + "; analysis.decoders.make_decoder lets ImportError through"
 
 
 def run_blocked(blocked: str, entry: str, *args, cwd=None) -> subprocess.CompletedProcess:
@@ -68,7 +64,6 @@ def flight():
 
 
 # ---- default dependencies (pip install quadpath installs them; a user's environment may lack one) ----
-@pytest.mark.xfail(strict=True, reason=NEEDS_DECODER_PASS)
 @pytest.mark.parametrize("fmt", ["ros1", "ros2-sqlite3"])
 def test_rosbags(tmp_path, flight, fmt):
     from quadpath.io.writers import write_log
@@ -79,7 +74,6 @@ def test_rosbags(tmp_path, flight, fmt):
     assert_one_line(p, "decoding ROS messages needs the rosbags package: pip install rosbags")
 
 
-@pytest.mark.xfail(strict=True, reason=NEEDS_FAILURE_MAP)
 def test_pymavlink_tlog(tmp_path, flight):
     from quadpath.io.tlog_writer import record_to_tlog
 
@@ -88,8 +82,6 @@ def test_pymavlink_tlog(tmp_path, flight):
     assert_one_line(p, "reading a tlog needs the pymavlink package: pip install pymavlink")
 
 
-@pytest.mark.xfail(strict=True, reason=NEEDS_FAILURE_MAP + "; io.dataflash lets the ImportError of _guarded "
-                                                          "through instead of 'not a readable DataFlash log'")
 def test_pymavlink_dataflash(tmp_path, flight):
     from quadpath.io.autopilot_writers import record_to_dataflash
 
@@ -120,7 +112,6 @@ def test_compressed_chunks(tmp_path, package, compression):
     assert "corrupt" not in out, out  # not mistaken for damaged data
 
 
-@pytest.mark.xfail(strict=True, reason=NEEDS_FAILURE_MAP)
 def test_matplotlib_plot(tmp_path):
     p = run_blocked("matplotlib", "quadpath.analysis.cli:main", ULOG, "--plot", tmp_path / "plots")
     assert_one_line(p, "--plot needs the matplotlib package: pip install matplotlib")
@@ -132,15 +123,12 @@ def test_matplotlib_experiments(tmp_path):
     assert not (tmp_path / "exp").exists() or not any((tmp_path / "exp").iterdir())  # refused before flying
 
 
-@pytest.mark.xfail(strict=True, reason="quadpath.analysis.cli: --report checks `import bokeh` with the flags, "
-                                       "before the analysis (one line, EXIT_USAGE)")
 def test_bokeh_report(tmp_path):
     p = run_blocked("bokeh", "quadpath.analysis.cli:main", ULOG, "--report", tmp_path / "r.html")
     assert_one_line(p, "--report needs the bokeh package: pip install bokeh")
     assert not (tmp_path / "r.html").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="quadpath.onboard.record.main catches ImportError as it does RecordError")
 @pytest.mark.parametrize("package, line", [("lcm", "quadpath-record needs the lcm package: pip install lcm"),
                                            ("mcap", "writing MCAP needs the mcap package: pip install mcap")])
 def test_record(tmp_path, package, line):

@@ -219,6 +219,12 @@ def main(argv: list[str] | None = None) -> int:
         from ..report import FlightReport, FleetReport
 
         try:
+            import bokeh  # noqa: F401
+        except ImportError:
+            err.write("quadpath-analyze: error: --report needs the bokeh package: pip install bokeh\n")
+            return EXIT_USAGE
+
+        try:
             check_new_output(a.report)  # fail now, not after the analysis
         except FileExistsError as e:
             err.write(f"quadpath-analyze: error: --report {e}\n")

@@ -80,6 +80,8 @@ def make_decoder(log, channel, lcm_registry: LcmTypeRegistry | None = None,
         raise DecodeError(f"{where}: schema over a limit: {e}") from e
     except DecodeError as e:
         raise DecodeError(f"{where}: {_first_line(e)}") from e
+    except ImportError:  # a missing package (rosbags): the whole log needs it, not only this channel
+        raise
     except Exception as e:
         raise DecodeError(f"{where}: cannot build a decoder: {type(e).__name__}: {_first_line(e)}") from e
 

@@ -128,6 +128,8 @@ def read_flight(log, opt: AnalyzeOptions, res: dict, keep_reconstructed: bool = 
 def failure(e: Exception, debug: bool = False) -> dict:
     """What a result says of an exception raised while analysing a file: its ``error`` and ``exit_code`` (and,
     for a bug with ``debug``, its ``traceback``; call it inside the ``except`` block)."""
+    if isinstance(e, ImportError):  # a missing package: its import guard's one line names it
+        return {"error": str(e), "exit_code": EXIT_USAGE}
     if isinstance(e, (UnknownFormatError, UnreadableLogError)):
         return {"error": str(e), "exit_code": EXIT_UNREADABLE}
     if isinstance(e, (NoSignalError, DecodeError)):

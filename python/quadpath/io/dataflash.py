@@ -349,6 +349,8 @@ class DataFlashReader(LogReader):
         try:
             with _fd_capture(cap), contextlib.redirect_stdout(cap), contextlib.redirect_stderr(cap):
                 r = _guarded("text" if self.text else "binary")(os.fspath(self.path))
+        except ImportError:  # pymavlink missing: _guarded's one line names it
+            raise
         except (MemoryError, RecursionError) as e:
             raise UnreadableLogError(f"{self.path}: pymavlink could not index the DataFlash log "
                                      f"({type(e).__name__})") from None

@@ -210,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
                 p.error("--duration must be >= 0")
             counts = record(args.output, args.lcm_log, args.channels, args.duration, args.lcm_url, args.force,
                             args.ready_file)
-    except RecordError as exc:
+    except (RecordError, ImportError) as exc:  # ImportError: a missing package, named in one line
         print(f"quadpath-record: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
