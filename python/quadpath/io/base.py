@@ -343,6 +343,12 @@ def run_period(hist: list) -> int | None:
     return None
 
 
+def period_rows(u8: np.ndarray, start: int, count: int, width: int, stride: int) -> np.ndarray:
+    """A read-only (count, width) view of ``u8``: row j is the ``width`` bytes at ``start + j * stride`` (the same
+    record of each period of a run)."""
+    return np.lib.stride_tricks.as_strided(u8[start:], shape=(count, width), strides=(stride, 1), writeable=False)
+
+
 def clip_text(text, limit: int = MAX_TEXT_BYTES) -> str:
     """``text`` (str or bytes) as printable text of at most ``limit`` characters ("..." marks a cut)."""
     if isinstance(text, (bytes, bytearray, memoryview)):

@@ -14,7 +14,7 @@ import struct
 
 import numpy as np
 
-from .base import RUN_MIN, RUN_PROBE, Channel, LogReader, register_reader, run_period
+from .base import RUN_MIN, RUN_PROBE, Channel, LogReader, period_rows, register_reader, run_period
 from .files import open_regular
 from .limits import LimitExceeded
 
@@ -58,8 +58,7 @@ def _run(buf: bytes, hist: list, p: int, blen: int):
     heads = []
     for _, clen, dlen, (name, fp, _ch) in period:
         w = HEAD_SIZE + clen + 8
-        h = np.ascontiguousarray(np.lib.stride_tricks.as_strided(u8[p + pre:], shape=(J, w), strides=(S, 1),
-                                                                 writeable=False))
+        h = np.ascontiguousarray(period_rows(u8, p + pre, J, w, S))
         want = np.frombuffer(SYNC_BYTES + b"\0" * 16 + struct.pack(">ii", clen, dlen) + name + fp, np.uint8)
         keep = np.ones(w, dtype=bool)
         keep[4:20] = False  # the event number and the utime may be anything (utime checked below)
@@ -77,8 +76,7 @@ def _run(buf: bytes, hist: list, p: int, blen: int):
         times = utime[:J].astype(np.int64) * 1000
         rows = None
         if ch.wanted:
-            rows = np.lib.stride_tricks.as_strided(u8[p + pre + HEAD_SIZE + clen:], shape=(J, dlen),
-                                                   strides=(S, 1), writeable=False)
+            rows = period_rows(u8, p + pre + HEAD_SIZE + clen, J, dlen, S)
         blocks.append((ch, times, rows))
     return p + J * S, blocks
 

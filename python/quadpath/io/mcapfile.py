@@ -18,7 +18,7 @@ import zlib
 import numpy as np
 
 from ..errors import LimitExceeded, UnreadableLogError
-from .base import RUN_MIN, RUN_PROBE, Channel, LogReader, register_reader, run_period
+from .base import RUN_MIN, RUN_PROBE, Channel, LogReader, period_rows, register_reader, run_period
 from .files import open_regular
 from .limits import decompress
 
@@ -520,8 +520,7 @@ class McapReader(LogReader):
         pre = 0
         heads = []
         for _, rl, ch in period:  # opcode, record length and channel id of each record of the period
-            h = np.ascontiguousarray(np.lib.stride_tricks.as_strided(u8[q + pre:], shape=(J, 11), strides=(S, 1),
-                                                                     writeable=False))
+            h = np.ascontiguousarray(period_rows(u8, q + pre, J, 11, S))
             ok &= h[:, 0] == OP_MESSAGE
             ok &= h[:, 1:9].view("<u8")[:, 0] == rl
             ok &= h[:, 9:11].view("<u2")[:, 0] == ch.key
@@ -533,11 +532,10 @@ class McapReader(LogReader):
         blocks = []
         for pre, (_, rl, ch) in zip(heads, period):
             base = q + pre
-            raw = np.lib.stride_tricks.as_strided(u8[base + 15:], shape=(J, 8), strides=(S, 1), writeable=False)
+            raw = period_rows(u8, base + 15, J, 8, S)
             times = np.ascontiguousarray(raw).view("<u8").ravel()
             rows = None
             if ch.wanted:
-                rows = np.lib.stride_tricks.as_strided(u8[base + 31:], shape=(J, rl - 22), strides=(S, 1),
-                                                       writeable=False)
+                rows = period_rows(u8, base + 31, J, rl - 22, S)
             blocks.append((ch, times, rows))
         return q + J * S, J * P, blocks
